@@ -1,0 +1,53 @@
+# PODA firmware for the ATmega2560 (Arduino Mega 2560) at 16 MHz.
+#
+#   make                      build/poda.elf at the default 10 Hz tick
+#   make TICK_HZ=100          a 100 Hz build
+#   make BUILD=/some/dir      put objects and the ELF elsewhere (the Rust
+#                             build does this, one directory per variant)
+#   make EXTRA_CFLAGS=-D...   extra defines for a variant
+#
+# The harness's build script runs this, so `cargo test` / `cargo run`
+# rebuild the ELF whenever a C file changes.
+
+MCU      ?= atmega2560
+F_CPU    ?= 16000000UL
+TICK_HZ  ?= 10
+BAUD     ?= 1000000UL
+BUILD    ?= build
+CC       := avr-gcc
+OBJCOPY  := avr-objcopy
+SIZE     := avr-size
+
+CFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DTICK_HZ=$(TICK_HZ) -DBAUD=$(BAUD) \
+          -std=gnu11 -Os -g -Wall -Wextra -Werror -Wno-unused-parameter \
+          -ffunction-sections -fdata-sections \
+          -Iinclude -Isrc $(EXTRA_CFLAGS)
+LDFLAGS := -mmcu=$(MCU) -Wl,--gc-sections -Wl,-Map,$(BUILD)/poda.map
+
+SRCS := $(wildcard src/*.c src/hal/*.c src/drivers/*.c)
+OBJS := $(patsubst src/%.c,$(BUILD)/obj/%.o,$(SRCS))
+DEPS := $(OBJS:.o=.d)
+
+all: $(BUILD)/poda.elf $(BUILD)/poda.hex
+
+$(BUILD)/obj/%.o: src/%.c Makefile $(BUILD)/cflags
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -MMD -MP -c $< -o $@
+
+# Rebuild everything when the flags change (another TICK_HZ, another variant).
+$(BUILD)/cflags: FORCE
+	@mkdir -p $(BUILD)
+	@echo '$(CFLAGS)' | cmp -s - $@ || echo '$(CFLAGS)' > $@
+
+$(BUILD)/poda.elf: $(OBJS)
+	$(CC) $(LDFLAGS) $^ -o $@
+	@$(SIZE) $@
+
+$(BUILD)/poda.hex: $(BUILD)/poda.elf
+	$(OBJCOPY) -O ihex -R .eeprom $< $@
+
+clean:
+	rm -rf $(BUILD)
+
+.PHONY: all clean FORCE
+-include $(DEPS)

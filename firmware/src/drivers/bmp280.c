@@ -1,0 +1,85 @@
+/* BMP280 driver. Writes are (register, value) pairs: the BMP280 does not
+ * auto-increment on writes (SENSORS.md §6.5). */
+#include "drivers/bmp280.h"
+#include "hal/timer.h"
+#include "hal/twi.h"
+
+bmp280_calib_t bmp280_calib;
+
+static uint16_t le16(const uint8_t *b)
+{
+    return (uint16_t)b[0] | ((uint16_t)b[1] << 8);
+}
+
+uint8_t bmp280_init(uint8_t *id, uint8_t calib_raw[24])
+{
+    *id = 0;
+    for (uint8_t i = 0; i < 24; i++)
+        calib_raw[i] = 0;
+    if (twi_read_regs(BMP280_ADDR, 0xD0, id, 1) != TWI_OK) {
+        *id = 0;
+        return 0;
+    }
+    if (*id != BMP280_CHIP_ID)
+        return 0;
+    if (twi_write_reg(BMP280_ADDR, 0xE0, 0xB6) != TWI_OK)
+        return 0;
+    idle_ms(12); /* Bosch: 2 ms start-up, then 10 ms */
+    if (twi_read_regs(BMP280_ADDR, 0x88, calib_raw, 24) != TWI_OK)
+        return 0;
+    bmp280_calib_t *c = &bmp280_calib;
+    c->t1 = le16(calib_raw + 0);
+    c->t2 = (int16_t)le16(calib_raw + 2);
+    c->t3 = (int16_t)le16(calib_raw + 4);
+    c->p1 = le16(calib_raw + 6);
+    c->p2 = (int16_t)le16(calib_raw + 8);
+    c->p3 = (int16_t)le16(calib_raw + 10);
+    c->p4 = (int16_t)le16(calib_raw + 12);
+    c->p5 = (int16_t)le16(calib_raw + 14);
+    c->p6 = (int16_t)le16(calib_raw + 16);
+    c->p7 = (int16_t)le16(calib_raw + 18);
+    c->p8 = (int16_t)le16(calib_raw + 20);
+    c->p9 = (int16_t)le16(calib_raw + 22);
+    const uint8_t cfg[4] = {0xF5, 0x00, 0xF4, 0x57};
+    return twi_write(BMP280_ADDR, cfg, 4) == TWI_OK;
+}
+
+uint8_t bmp280_read(uint32_t *adc_t, uint32_t *adc_p)
+{
+    uint8_t b[6];
+    if (twi_read_regs(BMP280_ADDR, 0xF7, b, 6) != TWI_OK)
+        return 0;
+    *adc_p = ((uint32_t)b[0] << 12) | ((uint32_t)b[1] << 4) | (b[2] >> 4);
+    *adc_t = ((uint32_t)b[3] << 12) | ((uint32_t)b[4] << 4) | (b[5] >> 4);
+    return 1;
+}
+
+int32_t bmp280_compensate_t(const bmp280_calib_t *c, int32_t adc_t, int32_t *t_fine)
+{
+    int32_t var1 = (((adc_t >> 3) - ((int32_t)c->t1 << 1)) * (int32_t)c->t2) >> 11;
+    int32_t d = (adc_t >> 4) - (int32_t)c->t1;
+    int32_t var2 = (((d * d) >> 12) * (int32_t)c->t3) >> 14;
+    *t_fine = var1 + var2;
+    return (*t_fine * 5 + 128) >> 8;
+}
+
+uint32_t bmp280_compensate_p(const bmp280_calib_t *c, int32_t adc_p, int32_t t_fine)
+{
+    int32_t var1 = (t_fine >> 1) - (int32_t)64000;
+    int32_t s = var1 >> 2;
+    int32_t var2 = ((s * s) >> 11) * (int32_t)c->p6;
+    var2 = var2 + var1 * (int32_t)c->p5 * 2;
+    var2 = (var2 >> 2) + ((int32_t)c->p4 << 16);
+    var1 = ((((int32_t)c->p3 * ((s * s) >> 13)) >> 3) + (((int32_t)c->p2 * var1) >> 1)) >> 18;
+    var1 = ((32768L + var1) * (int32_t)c->p1) >> 15;
+    if (var1 == 0)
+        return 0; /* guards the division */
+    uint32_t p = ((uint32_t)(1048576L - adc_p) - (uint32_t)(var2 >> 12)) * 3125u;
+    if (p < 0x80000000UL)
+        p = (p << 1) / (uint32_t)var1;
+    else
+        p = (p / (uint32_t)var1) * 2;
+    int32_t c9 = ((int32_t)c->p9 * (int32_t)(((p >> 3) * (p >> 3)) >> 13)) >> 12;
+    int32_t c8 = ((int32_t)(p >> 2) * (int32_t)c->p8) >> 13;
+    return (uint32_t)((int32_t)p + ((c9 + c8 + c->p7) >> 4));
+}

@@ -1,0 +1,11 @@
+/* HMC5883L magnetometer at 0x1E (SENSORS.md §5.1). */
+#ifndef DRV_HMC5883L_H
+#define DRV_HMC5883L_H
+#include <stdint.h>
+#define HMC5883L_ADDR 0x1E
+/* Checks identification 'H' '4' '3'; CRA = 0x18 (1 sample, 75 Hz), CRB =
+ * 0x20 (±1.3 Ga, 1090 LSB/Ga), MR = 0x00 (continuous). */
+uint8_t hmc5883l_init(uint8_t id[3]);
+/* Reads all six data bytes (X, Z, Y on the device) into x, y, z. */
+uint8_t hmc5883l_read(int16_t xyz[3]);
+#endif

@@ -1,0 +1,11 @@
+/* ITG-3205 gyro at 0x68 (SENSORS.md §4). */
+#ifndef DRV_ITG3205_H
+#define DRV_ITG3205_H
+#include <stdint.h>
+#define ITG3205_ADDR 0x68
+/* Checks WHO_AM_I & 0x7E == 0x68, resets, PLL on X gyro, 100 Hz, FS_SEL = 3,
+ * 42 Hz low-pass. Returns 1 if present. */
+uint8_t itg3205_init(uint8_t *whoami);
+/* Reads TEMP, X, Y, Z (8 bytes from 0x1B, big-endian). */
+uint8_t itg3205_read(int16_t *temp, int16_t xyz[3]);
+#endif

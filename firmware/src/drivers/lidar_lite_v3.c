@@ -1,0 +1,50 @@
+#include "drivers/lidar_lite_v3.h"
+#include "hal/timer.h"
+#include "hal/twi.h"
+
+/* Each poll is a register write plus a one-byte read, about 70 us at
+ * 400 kHz; 150 polls bound the wait at about 10 ms, past the ~4.5 ms a
+ * bias-corrected measurement takes. */
+#define LIDAR_POLL_BOUND 150u
+
+uint8_t lidar_init(uint8_t *status)
+{
+    *status = 0;
+    if (twi_write(LIDAR_ADDR, 0, 0) != TWI_OK)
+        return 0;
+    if (twi_read_regs(LIDAR_ADDR, 0x01, status, 1) != TWI_OK)
+        return 0;
+    if (twi_write_reg(LIDAR_ADDR, 0x02, 0x80) != TWI_OK)
+        return 0;
+    idle_ms(1);
+    if (twi_write_reg(LIDAR_ADDR, 0x04, 0x08) != TWI_OK)
+        return 0;
+    idle_ms(1);
+    if (twi_write_reg(LIDAR_ADDR, 0x1C, 0x00) != TWI_OK)
+        return 0;
+    idle_ms(1);
+    return twi_write_reg(LIDAR_ADDR, 0x00, 0x04) == TWI_OK;
+}
+
+uint8_t lidar_read(uint16_t *cm, uint8_t *status)
+{
+    uint8_t s = 0x01;
+    uint8_t polls = 0;
+    do {
+        if (twi_read_regs(LIDAR_ADDR, 0x01, &s, 1) != TWI_OK)
+            return 0;
+    } while ((s & 0x01) && ++polls < LIDAR_POLL_BOUND);
+    *status = s;
+    uint8_t ok = 1;
+    if (s & 0x01) {
+        ok = 0; /* still busy: keep the old distance, restart below */
+    } else {
+        uint8_t b[2];
+        if (twi_read_regs(LIDAR_ADDR, 0x8F, b, 2) != TWI_OK)
+            return 0;
+        *cm = (uint16_t)(((uint16_t)b[0] << 8) | b[1]);
+    }
+    if (twi_write_reg(LIDAR_ADDR, 0x00, 0x04) != TWI_OK)
+        return 0;
+    return ok;
+}

@@ -1,0 +1,15 @@
+/* Garmin LIDAR-Lite v3 at 0x62 (SENSORS.md §7). */
+#ifndef DRV_LIDAR_LITE_V3_H
+#define DRV_LIDAR_LITE_V3_H
+#include <stdint.h>
+#define LIDAR_ADDR 0x62
+/* Address probe (it has no ID register), STATUS read, Garmin's configure(0)
+ * (0x02 = 0x80, 0x04 = 0x08, 0x1C = 0x00), then starts the first
+ * measurement. Returns 1 if present. */
+uint8_t lidar_init(uint8_t *status);
+/* Polls STATUS until not busy (bounded), reads the distance from 0x8F (two
+ * bytes, auto-increment), then starts the next measurement with
+ * ACQ_COMMAND = 0x04 (receiver bias correction). The measurement is thus
+ * pipelined: each tick reads the one started the tick before. */
+uint8_t lidar_read(uint16_t *cm, uint8_t *status);
+#endif

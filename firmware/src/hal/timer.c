@@ -1,0 +1,119 @@
+#include "hal/timer.h"
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <avr/sleep.h>
+
+#if (F_CPU / 64UL) % TICK_HZ != 0 || (F_CPU / 64UL / TICK_HZ) > 65536UL
+#error "TICK_HZ must divide F_CPU / 64 and give a period that fits Timer1"
+#endif
+
+static volatile uint16_t cyc_hi;
+static volatile uint32_t tick_count;
+static volatile uint32_t tick_stamp;
+static volatile uint8_t ticks_pending;
+
+void timer_init(void)
+{
+    /* Timer3: free-running clk/1, overflow extends to 32 bits. */
+    TCCR3A = 0;
+    TCNT3 = 0;
+    TIFR3 = _BV(TOV3);
+    TIMSK3 = _BV(TOIE3);
+    TCCR3B = _BV(CS30);
+    set_sleep_mode(SLEEP_MODE_IDLE);
+}
+
+void tick_start(void)
+{
+    /* Timer1: CTC on OCR1A, clk/64; the first tick one period from now. */
+    uint8_t s = SREG;
+    cli();
+    TCCR1B = 0;
+    TCCR1A = 0;
+    TCNT1 = 0;
+    OCR1A = (uint16_t)(F_CPU / 64UL / TICK_HZ - 1);
+    TIFR1 = _BV(OCF1A);
+    TIMSK1 = _BV(OCIE1A);
+    tick_count = 0;
+    ticks_pending = 0;
+    TCCR1B = _BV(WGM12) | _BV(CS11) | _BV(CS10);
+    SREG = s;
+}
+
+ISR(TIMER3_OVF_vect)
+{
+    cyc_hi++;
+}
+
+/* With interrupts off: the 32-bit count, allowing for a pending overflow. */
+static uint32_t cycles_locked(void)
+{
+    uint16_t lo = TCNT3;
+    uint16_t hi = cyc_hi;
+    if ((TIFR3 & _BV(TOV3)) && lo < 0x8000u)
+        hi++;
+    return ((uint32_t)hi << 16) | lo;
+}
+
+uint32_t cycles_now(void)
+{
+    uint8_t s = SREG;
+    cli();
+    uint32_t c = cycles_locked();
+    SREG = s;
+    return c;
+}
+
+ISR(TIMER1_COMPA_vect)
+{
+    tick_stamp = cycles_locked();
+    tick_count++;
+    if (ticks_pending < 255)
+        ticks_pending++;
+}
+
+void tick_take(uint32_t *ticks, uint32_t *stamp)
+{
+    cli();
+    *ticks = tick_count;
+    *stamp = tick_stamp;
+    ticks_pending = 0;
+    sei();
+}
+
+uint8_t tick_pending(void)
+{
+    return ticks_pending;
+}
+
+void idle_until_interrupt(void)
+{
+    cli();
+    sleep_enable();
+    sei(); /* the instruction after SEI runs before any interrupt */
+    sleep_cpu();
+    sleep_disable();
+}
+
+void idle_ms(uint16_t ms)
+{
+    uint32_t start = cycles_now();
+    uint32_t span = (uint32_t)ms * (F_CPU / 1000UL);
+    while (cycles_now() - start < span)
+        idle_until_interrupt();
+}
+
+void wait_tick(void)
+{
+    for (;;) {
+        cli();
+        if (ticks_pending) {
+            sei();
+            return;
+        }
+        sleep_enable();
+        sei();
+        sleep_cpu();
+        sleep_disable();
+    }
+}

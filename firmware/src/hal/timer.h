@@ -1,0 +1,29 @@
+/* Time base.
+ * - Timer1, CTC, clk/64: the tick interrupt at TICK_HZ (OCR1A = F_CPU / 64 /
+ *   TICK_HZ - 1; exact for 10 Hz and 100 Hz at 16 MHz).
+ * - Timer3, normal mode, clk/1, overflow interrupt extends it to a 32-bit
+ *   cycle counter, so step costs are measured in exact CPU cycles. */
+#ifndef HAL_TIMER_H
+#define HAL_TIMER_H
+#include <stdint.h>
+
+/* Starts the cycle counter (Timer3). */
+void timer_init(void);
+/* Starts the tick (Timer1); the first tick comes one period later. */
+void tick_start(void);
+/* CPU cycles since timer_init (wraps after 268 s). */
+uint32_t cycles_now(void);
+/* Timer ticks since timer_init, and the cycle count at the latest tick. */
+void tick_take(uint32_t *ticks, uint32_t *stamp);
+/* Number of tick interrupts not yet taken. */
+uint8_t tick_pending(void);
+/* SLEEP (idle) until an interrupt has run. */
+void idle_until_interrupt(void);
+/* SLEEP (idle) until no earlier than ms milliseconds from now. */
+void idle_ms(uint16_t ms);
+#endif
+#ifndef HAL_TIMER_WAIT_TICK
+#define HAL_TIMER_WAIT_TICK
+/* SLEEP (idle) until a tick interrupt is pending. */
+void wait_tick(void);
+#endif

@@ -1,0 +1,56 @@
+#include "hal/uart.h"
+#include "hal/timer.h"
+#include <avr/interrupt.h>
+#include <avr/io.h>
+
+#if (F_CPU % (8UL * BAUD)) != 0
+#error "BAUD is not exact at this F_CPU with U2X; pick one that divides F_CPU / 8"
+#endif
+
+#define TX_SIZE 256u /* a power of two; indices are uint8_t */
+static uint8_t tx_buf[TX_SIZE];
+static volatile uint8_t tx_head, tx_tail;
+
+void uart_init(void)
+{
+    /* U2X before UBRR: simavr derives its byte time from UBRR writes and
+     * reads U2X at that moment (real hardware does not care). */
+    UCSR0A = _BV(U2X0);
+    UBRR0 = (uint16_t)(F_CPU / (8UL * BAUD) - 1);
+    UCSR0C = _BV(UCSZ01) | _BV(UCSZ00); /* 8N1 */
+    UCSR0B = _BV(TXEN0);
+}
+
+ISR(USART0_UDRE_vect)
+{
+    if (tx_head == tx_tail) {
+        UCSR0B &= (uint8_t)~_BV(UDRIE0);
+        return;
+    }
+    UDR0 = tx_buf[tx_tail];
+    tx_tail = (uint8_t)(tx_tail + 1);
+}
+
+uint8_t uart_write(const uint8_t *data, uint16_t n)
+{
+    uint8_t stalled = 0;
+    for (uint16_t i = 0; i < n; i++) {
+        uint8_t next = (uint8_t)(tx_head + 1);
+        while (next == tx_tail) {
+            stalled = 1;
+            idle_until_interrupt(); /* the UDRE interrupt makes room */
+        }
+        tx_buf[tx_head] = data[i];
+        tx_head = next;
+        UCSR0B |= _BV(UDRIE0);
+    }
+    return stalled;
+}
+
+void uart_flush(void)
+{
+    while (tx_head != tx_tail)
+        idle_until_interrupt();
+    while (!(UCSR0A & _BV(TXC0)) && (UCSR0B & _BV(UDRIE0)))
+        ;
+}

@@ -1,0 +1,12 @@
+/* Telemetry framing (docs/protocol.md): COBS(type | body | crc16) 0x00,
+ * CRC-16/CCITT-FALSE over type and body, little-endian bodies laid out by
+ * the generated poda_proto.h. */
+#ifndef TELEMETRY_H
+#define TELEMETRY_H
+#include "poda_proto.h"
+#include <stdint.h>
+
+uint16_t crc16_ccitt(const uint8_t *data, uint16_t n, uint16_t crc);
+/* Frames and queues one frame. Returns 1 if the transmit buffer stalled. */
+uint8_t telemetry_send(uint8_t type, const void *body, uint16_t n);
+#endif

@@ -1,0 +1,2 @@
+//! One module per `hil` subcommand.
+pub mod run;

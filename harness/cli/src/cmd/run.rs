@@ -1,0 +1,73 @@
+//! `hil run`: the default scenario (a hover at 1.2 m) or a configured one,
+//! through the simulated firmware; prints a summary.
+
+use anyhow::{bail, Context, Result};
+use poda_runner::synthetic::Hover;
+use poda_runner::{firmware, run, RunConfig, SampleSource, Summary};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Print one JSON object instead of the human summary.
+    #[arg(long)]
+    json: bool,
+    /// Virtual seconds to run.
+    #[arg(long, default_value_t = 30.0, value_name = "S")]
+    duration: f64,
+    /// Tick rate of the prebuilt firmware to use (10 or 100 Hz).
+    #[arg(long, default_value_t = 10, value_name = "HZ")]
+    tick_hz: u32,
+    /// Run this firmware ELF instead of the prebuilt one.
+    #[arg(long, value_name = "PATH")]
+    elf: Option<PathBuf>,
+    /// Hover height of the synthetic scenario, metres.
+    #[arg(long, default_value_t = 1.2, value_name = "M")]
+    height: f64,
+    /// Seed of the synthetic sensor noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Unplug a device for the whole run (adxl345, itg3205, hmc5883l, bmp280, lidar_lite_v3). Repeatable.
+    #[arg(long, value_name = "DEVICE")]
+    detach: Vec<String>,
+    /// Make a device stop answering from a virtual time on, e.g. `bmp280=5.0`. Repeatable.
+    #[arg(long, value_name = "DEVICE=S")]
+    silent_from: Vec<String>,
+}
+
+pub fn main(args: Args) -> Result<ExitCode> {
+    if !(args.duration > 0.0 && args.duration.is_finite()) {
+        bail!("--duration must be a positive number of seconds, got {}", args.duration);
+    }
+    let elf = match &args.elf {
+        Some(p) => p.clone(),
+        None => firmware::prebuilt(args.tick_hz).with_context(|| {
+            format!("no prebuilt firmware at {} Hz (have 10 and 100); build one and pass --elf", args.tick_hz)
+        })?,
+    };
+    let source = Hover { height_m: args.height, duration_s: args.duration, seed: args.seed, ..Hover::default() };
+    let mut config = RunConfig::new(elf, (args.duration * 1e9) as u64);
+    for name in &args.detach {
+        config.faults.push((name.clone(), poda_devices::Fault::Detached));
+    }
+    for spec in &args.silent_from {
+        let (name, t) =
+            spec.split_once('=').with_context(|| format!("--silent-from {spec:?}: expected DEVICE=SECONDS"))?;
+        let t: f64 = t.parse().with_context(|| format!("--silent-from {spec:?}: {t:?} is not a number of seconds"))?;
+        config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
+    }
+    let out =
+        run(&config, &source).with_context(|| format!("running {} on {}", config.elf.display(), source.name()))?;
+    let summary = Summary::of(&out, source.name());
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        print!("{}", summary.human());
+    }
+    let gaps = out.ticks.windows(2).filter(|w| w[1].frame.seq != w[0].frame.seq + 1).count();
+    if summary.corrupt_frames > 0 || gaps > 0 {
+        eprintln!("error: {} corrupt frames and {} gaps in the tick sequence", summary.corrupt_frames, gaps);
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,450 @@
+//! Register-level emulation of the InvenSense **ITG-3205** (ITG-3200
+//! compatible) gyroscope as an I²C slave (SENSORS.md §4; bus rules §1).
+//!
+//! * Address 0x68 (AD0 low, as on the SEN0140), 0x69 with
+//!   [`Itg3205::with_address`]. WHO_AM_I 0x00 reads 0x68 (§4.1). Writes to
+//!   WHO_AM_I are stored (bits 6:1) and read back, but do not move the
+//!   device's address (❓ §4.1: "optionally honour").
+//! * Registers (§4.2): SMPLRT_DIV 0x15, DLPF_FS 0x16, INT_CFG 0x17,
+//!   INT_STATUS 0x1A, data 0x1B–0x22 (TEMP, X, Y, Z, each high byte first,
+//!   §4.3), PWR_MGM 0x3E. All reset to 0x00 (DLPF_FS power-on value ❓,
+//!   assumed 0x00). Other registers read 0x00 and ignore writes.
+//! * Burst reads and writes increment over 0x00–0x22; once the pointer is
+//!   past 0x22 it stops advancing and reads return 0 (⚠️ §4.4). PWR_MGM
+//!   (0x3E) is addressed directly; after it the pointer also parks at 0x3F.
+//! * **DLPF_FS changes take effect at the next sample boundary** (✅ §4.5,
+//!   observed on a real ITG-3205): a written value reads back (and sets the
+//!   sample clock) only once the earlier of the next track sample time and
+//!   one sample period (at the old settings) after the write has passed.
+//! * The sample period is (DLPF_CFG = 0 ? 125 µs : 1 ms) · (SMPLRT_DIV + 1)
+//!   (§4.2); DLPF_CFG 7 (reserved) is taken as 1 kHz.
+//! * INT_STATUS bit 0 RAW_DATA_RDY is set when a new sample is available: a
+//!   new track sample or a tick of the sample clock since it was last
+//!   cleared. Reading INT_STATUS clears it, or reading any register when
+//!   INT_CFG bit 4 INT_ANYRD_2CLEAR is set (⚠️ §4.5). It is set whatever
+//!   RAW_RDY_EN says (the enable only routes it to the INT pin).
+//!   Bit 2 ITG_RDY (PLL ready) always reads 1: the clock is never waited for
+//!   (❓, chosen so drivers that wait for it proceed).
+//! * PWR_MGM bit 7 H_RESET restores every register to its reset value and
+//!   self-clears (❓ §4.2). Bit 6 SLEEP freezes the output at the sample it
+//!   held when SLEEP was set, and stops RAW_DATA_RDY. The STBY_xG bits and
+//!   CLK_SEL are stored only.
+//! * The output follows the track sample-and-hold at the time of the read
+//!   (temperature and rates as raw counts, 14.375 LSB per °/s; FS_SEL ≠ 3 is
+//!   not modelled); the data registers are held still from the first byte of
+//!   a read transaction to its end, so a burst is one coherent sample.
+
+use crate::regs::{DeviceStats, Protocol, RegFile, WriteMode, Written};
+use crate::{periods_elapsed, GyroSample, I2cDevice, Nanos, Served, Track};
+
+/// 7-bit address with AD0 low (the SEN0140 strapping).
+pub const DEFAULT_ADDRESS: u8 = 0x68;
+/// 7-bit address with AD0 high.
+pub const ALT_ADDRESS: u8 = 0x69;
+
+/// Register addresses (SENSORS.md §4.2).
+pub mod reg {
+    pub const WHO_AM_I: u8 = 0x00;
+    pub const SMPLRT_DIV: u8 = 0x15;
+    pub const DLPF_FS: u8 = 0x16;
+    pub const INT_CFG: u8 = 0x17;
+    pub const INT_STATUS: u8 = 0x1A;
+    pub const TEMP_OUT_H: u8 = 0x1B;
+    pub const GYRO_XOUT_H: u8 = 0x1D;
+    pub const GYRO_YOUT_H: u8 = 0x1F;
+    pub const GYRO_ZOUT_H: u8 = 0x21;
+    pub const GYRO_ZOUT_L: u8 = 0x22;
+    pub const PWR_MGM: u8 = 0x3E;
+}
+
+/// WHO_AM_I value (bits 6:1 = 110100).
+pub const WHO_AM_I_VALUE: u8 = 0x68;
+/// INT_STATUS RAW_DATA_RDY bit.
+pub const INT_RAW_DATA_RDY: u8 = 0x01;
+/// INT_STATUS ITG_RDY bit.
+pub const INT_ITG_RDY: u8 = 0x04;
+/// INT_CFG INT_ANYRD_2CLEAR bit.
+pub const INT_CFG_ANYRD_2CLEAR: u8 = 0x10;
+/// PWR_MGM H_RESET bit.
+pub const PWR_MGM_H_RESET: u8 = 0x80;
+/// PWR_MGM SLEEP bit.
+pub const PWR_MGM_SLEEP: u8 = 0x40;
+
+/// Sample period for the given SMPLRT_DIV and DLPF_FS values (§4.2).
+pub fn sample_period_ns(smplrt_div: u8, dlpf_fs: u8) -> Nanos {
+    let internal: Nanos = if dlpf_fs & 0x07 == 0 { 125_000 } else { 1_000_000 };
+    internal * (Nanos::from(smplrt_div) + 1)
+}
+
+/// The ITG's increment rule: +1 up to 0x22 (and from PWR_MGM), then park.
+fn next_pointer(r: u8) -> u8 {
+    if r <= reg::GYRO_ZOUT_L || r == reg::PWR_MGM {
+        r + 1
+    } else {
+        r
+    }
+}
+
+/// The emulated ITG-3205.
+pub struct Itg3205 {
+    address: u8,
+    track: Track<GyroSample>,
+    regs: RegFile,
+    /// A written DLPF_FS value and the time it takes effect.
+    dlpf_pending: Option<(u8, Nanos)>,
+    raw_ready: bool,
+    /// Sample events up to this time have been looked at.
+    checked_until: Nanos,
+    /// Anchor of the sample clock (last reset or rate change).
+    tick_anchor: Nanos,
+    /// The output held while SLEEP is set.
+    frozen: Option<GyroSample>,
+    served: Vec<Served<GyroSample>>,
+}
+
+impl Itg3205 {
+    /// An ITG-3205 at 0x68 serving `track`, in its power-on state.
+    pub fn new(track: Track<GyroSample>) -> Self {
+        let protocol = Protocol { write_mode: WriteMode::Sequential, pointer_mask: 0xFF, next: next_pointer };
+        let mut dev = Self {
+            address: DEFAULT_ADDRESS,
+            track,
+            regs: RegFile::new(protocol),
+            dlpf_pending: None,
+            raw_ready: false,
+            checked_until: 0,
+            tick_anchor: 0,
+            frozen: None,
+            served: Vec::new(),
+        };
+        dev.reset(0);
+        dev
+    }
+
+    /// The same device at another 7-bit address (0x69 with AD0 high).
+    pub fn with_address(mut self, address: u8) -> Self {
+        self.address = address;
+        self
+    }
+
+    /// Every sample served: one entry per read transaction that started at TEMP_OUT_H (0x1B).
+    pub fn served(&self) -> &[Served<GyroSample>] {
+        &self.served
+    }
+
+    /// The stored value of register `r`, as of the last bus activity (no side effects).
+    pub fn reg(&self, r: u8) -> u8 {
+        self.regs.get(r)
+    }
+
+    /// Transaction and byte counters.
+    pub fn stats(&self) -> DeviceStats {
+        self.regs.stats()
+    }
+
+    /// The track being served.
+    pub fn track(&self) -> &Track<GyroSample> {
+        &self.track
+    }
+
+    /// H_RESET / power-on: every register to its reset value.
+    fn reset(&mut self, now: Nanos) {
+        for r in [reg::SMPLRT_DIV, reg::DLPF_FS, reg::INT_CFG, reg::INT_STATUS, reg::PWR_MGM] {
+            self.regs.set(r, 0);
+        }
+        self.regs.set(reg::WHO_AM_I, WHO_AM_I_VALUE);
+        self.dlpf_pending = None;
+        self.raw_ready = false;
+        self.frozen = None;
+        self.tick_anchor = now;
+        self.checked_until = now;
+    }
+
+    fn period(&self) -> Nanos {
+        sample_period_ns(self.regs.get(reg::SMPLRT_DIV), self.regs.get(reg::DLPF_FS))
+    }
+
+    /// The sample the data registers hold, as the firmware decodes it.
+    fn output(&self) -> GyroSample {
+        let word = |r: u8| self.regs.get_be16(r) as i16;
+        GyroSample {
+            temp: word(reg::TEMP_OUT_H),
+            rate: [word(reg::GYRO_XOUT_H), word(reg::GYRO_YOUT_H), word(reg::GYRO_ZOUT_H)],
+        }
+    }
+
+    fn update(&mut self, now: Nanos) {
+        if self.frozen.is_none() {
+            let from = self.checked_until;
+            let period = self.period();
+            if now > from
+                && (self.track.has_sample_in(from, now)
+                    || periods_elapsed(self.tick_anchor, period, now) > periods_elapsed(self.tick_anchor, period, from))
+            {
+                self.raw_ready = true;
+            }
+        }
+        self.checked_until = self.checked_until.max(now);
+        if let Some((value, due)) = self.dlpf_pending {
+            if due <= now {
+                self.regs.set(reg::DLPF_FS, value);
+                self.dlpf_pending = None;
+                self.tick_anchor = due;
+            }
+        }
+        if !self.regs.in_read_burst() {
+            let sample = self.frozen.unwrap_or(*self.track.at(now));
+            self.regs.set_be16(reg::TEMP_OUT_H, sample.temp as u16);
+            for (i, rate) in sample.rate.iter().enumerate() {
+                self.regs.set_be16(reg::GYRO_XOUT_H + 2 * i as u8, *rate as u16);
+            }
+        }
+        self.set_int_status();
+    }
+
+    fn set_int_status(&mut self) {
+        let rdy = if self.raw_ready { INT_RAW_DATA_RDY } else { 0 };
+        self.regs.set(reg::INT_STATUS, rdy | INT_ITG_RDY);
+    }
+
+    fn write_reg(&mut self, r: u8, value: u8, now: Nanos) {
+        match r {
+            reg::WHO_AM_I => self.regs.set(r, value & 0x7E),
+            reg::SMPLRT_DIV => {
+                self.regs.set(r, value);
+                self.tick_anchor = now;
+            }
+            reg::DLPF_FS => {
+                let boundary = now.saturating_add(self.period());
+                let due = self.track.next_time_after(now).map_or(boundary, |t| t.min(boundary));
+                self.dlpf_pending = Some((value & 0x1F, due));
+            }
+            // Bits 3 and 1 are not defined.
+            reg::INT_CFG => self.regs.set(r, value & 0xF5),
+            reg::PWR_MGM => {
+                if value & PWR_MGM_H_RESET != 0 {
+                    self.reset(now);
+                } else {
+                    self.regs.set(r, value);
+                    if value & PWR_MGM_SLEEP != 0 {
+                        if self.frozen.is_none() {
+                            self.frozen = Some(self.output());
+                        }
+                    } else if self.frozen.take().is_some() {
+                        self.checked_until = now;
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+impl I2cDevice for Itg3205 {
+    fn name(&self) -> &'static str {
+        "itg3205"
+    }
+
+    fn address(&self) -> u8 {
+        self.address
+    }
+
+    fn start(&mut self, read: bool, now: Nanos) -> bool {
+        self.regs.start(read);
+        self.update(now);
+        true
+    }
+
+    fn write(&mut self, byte: u8, now: Nanos) -> bool {
+        self.update(now);
+        if let Written::Data { reg, value } = self.regs.write_byte(byte) {
+            self.write_reg(reg, value, now);
+            self.update(now);
+        }
+        true
+    }
+
+    fn read(&mut self, _master_ack: bool, now: Nanos) -> u8 {
+        self.update(now);
+        let r = self.regs.pointer();
+        if self.regs.at_first_read() && r == reg::TEMP_OUT_H {
+            self.served.push(Served { t_ns: now, sample: self.output() });
+        }
+        let value = self.regs.get(r);
+        if r == reg::INT_STATUS || self.regs.get(reg::INT_CFG) & INT_CFG_ANYRD_2CLEAR != 0 {
+            self.raw_ready = false;
+            self.set_int_status();
+        }
+        self.regs.finish_read();
+        value
+    }
+
+    fn stop(&mut self, now: Nanos) {
+        self.regs.stop();
+        self.update(now);
+    }
+
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
+        self
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::*;
+    use crate::{ms, Bus, Fault};
+
+    const A: u8 = DEFAULT_ADDRESS;
+
+    fn gyro(temp: i16, x: i16, y: i16, z: i16) -> GyroSample {
+        GyroSample { temp, rate: [x, y, z] }
+    }
+
+    fn bus_with(track: Track<GyroSample>) -> Bus {
+        let mut bus = Bus::new();
+        bus.attach(Itg3205::new(track));
+        bus
+    }
+
+    fn dev(bus: &Bus) -> &Itg3205 {
+        bus.device::<Itg3205>().expect("itg3205 attached")
+    }
+
+    /// The PODA firmware's init (the CircuitPython SEN0140 port's, §4.6).
+    fn firmware_init(bus: &mut Bus, t: Nanos) {
+        let who = read_regs(bus, A, reg::WHO_AM_I, 1, t)[0];
+        assert_eq!(who & 0x7E, 0x68);
+        assert!(write_regs(bus, A, reg::PWR_MGM, &[0x80], t));
+        assert!(write_regs(bus, A, reg::PWR_MGM, &[0x01], t + ms(20)));
+        assert!(write_regs(bus, A, reg::DLPF_FS, &[0x1B], t + ms(20)));
+        assert!(write_regs(bus, A, reg::SMPLRT_DIV, &[9], t + ms(20)));
+    }
+
+    #[test]
+    fn who_am_i_and_reset_values() {
+        let mut bus = bus_with(Track::constant(gyro(0, 0, 0, 0)));
+        assert_eq!(read_regs(&mut bus, A, reg::WHO_AM_I, 1, 0), vec![0x68]);
+        assert_eq!(read_regs(&mut bus, A, reg::SMPLRT_DIV, 3, 0), vec![0, 0, 0]);
+        assert_eq!(read_regs(&mut bus, A, reg::PWR_MGM, 1, 0), vec![0]);
+        assert_eq!(read_regs(&mut bus, A, 0x05, 1, 0), vec![0]);
+        write_regs(&mut bus, A, 0x05, &[0xAB], 0);
+        assert_eq!(read_regs(&mut bus, A, 0x05, 1, 0), vec![0]);
+        assert!(probe(&mut bus, A, 0));
+        assert!(!probe(&mut bus, ALT_ADDRESS, 0));
+    }
+
+    #[test]
+    fn big_endian_data_and_served_log() {
+        // +100 °/s = 1438 (05 9E), -100 °/s (FA 62), 25 °C = -16000 (C1 80) (§4.3).
+        let mut bus = bus_with(Track::constant(gyro(-16000, 1438, -1438, 1)));
+        firmware_init(&mut bus, 0);
+        let b = read_regs(&mut bus, A, reg::TEMP_OUT_H, 8, ms(30));
+        assert_eq!(b, vec![0xC1, 0x80, 0x05, 0x9E, 0xFA, 0x62, 0x00, 0x01]);
+        // A 6-byte read from 0x1D (DFRobot, FreeIMU) is not logged.
+        assert_eq!(read_regs(&mut bus, A, reg::GYRO_XOUT_H, 6, ms(31)), b[2..].to_vec());
+        // Seeed reads H and L as single bytes.
+        assert_eq!(read_regs(&mut bus, A, reg::GYRO_YOUT_H, 1, ms(32)), vec![0xFA]);
+        assert_eq!(dev(&bus).served(), &[Served { t_ns: ms(30), sample: gyro(-16000, 1438, -1438, 1) }]);
+        assert_eq!(read_regs_rs(&mut bus, A, reg::TEMP_OUT_H, 2, ms(33)), vec![0xC1, 0x80]);
+        assert_eq!(dev(&bus).served().len(), 2);
+    }
+
+    #[test]
+    fn burst_stops_past_0x22() {
+        let mut bus = bus_with(Track::constant(gyro(0x0102, 0x0304, 0x0506, 0x0708)));
+        let b = read_regs(&mut bus, A, reg::GYRO_ZOUT_H, 5, 0);
+        assert_eq!(b, vec![0x07, 0x08, 0, 0, 0]);
+        assert_eq!(dev(&bus).regs.pointer(), 0x23, "parked past 0x22");
+        // A burst through INT_STATUS into the data.
+        let b = read_regs(&mut bus, A, 0x19, 4, 0);
+        assert_eq!(b[0], 0);
+        assert_eq!(&b[2..], &[0x01, 0x02]);
+        // Burst write over SMPLRT_DIV, DLPF_FS, INT_CFG.
+        assert!(write_regs(&mut bus, A, reg::SMPLRT_DIV, &[7, 0x18, 0x05], 0));
+        assert_eq!(read_regs(&mut bus, A, reg::SMPLRT_DIV, 1, 0), vec![7]);
+        assert_eq!(read_regs(&mut bus, A, reg::INT_CFG, 1, 0), vec![0x05]);
+        // Writes past 0x22 are ignored and do not wander into PWR_MGM.
+        write_regs(&mut bus, A, 0x3C, &[0x41, 0x42, 0x43], 0);
+        assert_eq!(read_regs(&mut bus, A, reg::PWR_MGM, 1, 0), vec![0]);
+    }
+
+    #[test]
+    fn dlpf_fs_applies_at_next_sample() {
+        // No track sample after the write: the boundary is one sample period later.
+        let mut bus = bus_with(Track::constant(gyro(0, 0, 0, 0)));
+        write_regs(&mut bus, A, reg::SMPLRT_DIV, &[9], 0); // 8 kHz / 10: 1.25 ms
+        write_regs(&mut bus, A, reg::DLPF_FS, &[0x1B], ms(10));
+        assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(10)), vec![0x00], "old value straight after");
+        assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(11)), vec![0x00]);
+        assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(10) + 1_250_000), vec![0x1B]);
+        // Now 1 kHz / 10 = 10 ms; a track sample 2 ms after the write comes first.
+        let track = Track::new(vec![(0, gyro(0, 0, 0, 0)), (ms(52), gyro(1, 1, 1, 1))]).expect("valid track");
+        let mut bus = bus_with(track);
+        write_regs(&mut bus, A, reg::SMPLRT_DIV, &[9], 0);
+        write_regs(&mut bus, A, reg::DLPF_FS, &[0x1B], ms(1));
+        write_regs(&mut bus, A, reg::DLPF_FS, &[0x18], ms(50));
+        assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(51)), vec![0x1B]);
+        assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(52)), vec![0x18]);
+        // The CircuitPython port's workaround: a 5 ms delay before verifying.
+        let mut bus = bus_with(Track::constant(gyro(0, 0, 0, 0)));
+        firmware_init(&mut bus, 0);
+        assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(25)), vec![0x1B]);
+    }
+
+    #[test]
+    fn raw_data_ready() {
+        let track = Track::new(vec![(0, gyro(0, 1, 1, 1)), (ms(3), gyro(0, 2, 2, 2))]).expect("valid track");
+        let mut bus = bus_with(track);
+        write_regs(&mut bus, A, reg::DLPF_FS, &[0x1B], 0);
+        write_regs(&mut bus, A, reg::SMPLRT_DIV, &[99], 0); // 1 kHz / 100: 100 ms
+        assert_eq!(read_regs(&mut bus, A, reg::INT_STATUS, 1, ms(1)), vec![0x04]);
+        assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(2)), vec![0x1B]);
+        assert_eq!(read_regs(&mut bus, A, reg::INT_STATUS, 1, ms(4)), vec![0x05], "new track sample");
+        assert_eq!(read_regs(&mut bus, A, reg::INT_STATUS, 1, ms(5)), vec![0x04], "cleared by reading");
+        assert_eq!(read_regs(&mut bus, A, reg::INT_STATUS, 1, ms(100)), vec![0x04]);
+        assert_eq!(read_regs(&mut bus, A, reg::INT_STATUS, 1, ms(101)), vec![0x05], "sample clock tick");
+        // INT_ANYRD_2CLEAR: reading any register clears it.
+        write_regs(&mut bus, A, reg::INT_CFG, &[0x11], ms(150));
+        assert!(probe(&mut bus, A, ms(201)));
+        assert_eq!(dev(&bus).reg(reg::INT_STATUS), 0x04 | 0x01, "tick at 200.125 ms");
+        read_regs(&mut bus, A, reg::TEMP_OUT_H, 2, ms(202));
+        assert_eq!(dev(&bus).reg(reg::INT_STATUS), 0x04);
+    }
+
+    #[test]
+    fn h_reset_restores_defaults_and_self_clears() {
+        let mut bus = bus_with(Track::constant(gyro(0, 0, 0, 0)));
+        write_regs(&mut bus, A, reg::SMPLRT_DIV, &[9, 0x1B, 0x11], 0);
+        write_regs(&mut bus, A, reg::PWR_MGM, &[0x01], ms(5));
+        assert_eq!(read_regs(&mut bus, A, reg::SMPLRT_DIV, 3, ms(5)), vec![9, 0x1B, 0x11]);
+        // Seeed: PWR_MGM = 0x80.
+        write_regs(&mut bus, A, reg::PWR_MGM, &[0x80], ms(6));
+        assert_eq!(read_regs(&mut bus, A, reg::PWR_MGM, 1, ms(6)), vec![0]);
+        assert_eq!(read_regs(&mut bus, A, reg::SMPLRT_DIV, 3, ms(6)), vec![0, 0, 0]);
+        assert_eq!(read_regs(&mut bus, A, reg::WHO_AM_I, 1, ms(6)), vec![0x68]);
+    }
+
+    #[test]
+    fn sleep_freezes_output() {
+        let track = Track::new(vec![(0, gyro(5, 1, 1, 1)), (ms(10), gyro(6, 2, 2, 2))]).expect("valid track");
+        let mut bus = bus_with(track);
+        write_regs(&mut bus, A, reg::PWR_MGM, &[0x40], ms(5));
+        assert_eq!(read_regs(&mut bus, A, reg::TEMP_OUT_H, 2, ms(20)), vec![0, 5]);
+        write_regs(&mut bus, A, reg::PWR_MGM, &[0x01], ms(21));
+        assert_eq!(read_regs(&mut bus, A, reg::TEMP_OUT_H, 2, ms(22)), vec![0, 6]);
+    }
+
+    #[test]
+    fn nack_when_faulted() {
+        let mut bus = bus_with(Track::constant(gyro(0, 0, 0, 0)));
+        bus.set_fault("itg3205", Fault::Detached);
+        assert!(!probe(&mut bus, A, 0));
+        assert_eq!(read_regs(&mut bus, A, reg::WHO_AM_I, 1, 0), vec![0xFF]);
+        assert_eq!(dev(&bus).stats().read_transactions, 0);
+    }
+}

@@ -1,0 +1,209 @@
+//! The PODA telemetry wire format, defined once (DESIGN.md §5).
+//!
+//! A frame on the wire is `COBS(type ‖ body ‖ crc16) 0x00`: the body is a
+//! packed little-endian struct (the layouts below), the CRC is
+//! CRC-16/CCITT-FALSE over type and body, and COBS with a zero delimiter
+//! lets a receiver resynchronise at the next zero after any damage.
+//!
+//! The firmware's C header `firmware/include/poda_proto.h` is generated from
+//! these layouts ([`c_header`]); a test fails if the committed header and
+//! this crate disagree on any field. The format is documented in
+//! docs/protocol.md.
+
+pub mod cobs;
+pub mod crc;
+pub mod decoder;
+pub mod header;
+pub mod wire;
+
+pub use decoder::{Decoder, DecoderStats, Event};
+pub use header::{c_header, markdown_tables};
+
+/// Protocol version: bumped on any change to a layout or to the framing.
+pub const PROTO_VERSION: u16 = 1;
+
+/// Longest frame body any layout has; longer runs between zeros are garbage.
+pub const MAX_BODY: usize = 512;
+
+/// Bits of [`Hello::present`] and [`Tick::health`], one per device.
+pub mod dev {
+    pub const ACCEL: u8 = 1 << 0;
+    pub const GYRO: u8 = 1 << 1;
+    pub const MAG: u8 = 1 << 2;
+    pub const BARO: u8 = 1 << 3;
+    pub const LIDAR: u8 = 1 << 4;
+    /// All five devices.
+    pub const ALL: u8 = 0x1F;
+    /// Names, in bit order.
+    pub const NAMES: [&str; 5] = ["adxl345", "itg3205", "hmc5883l", "bmp280", "lidar_lite_v3"];
+    /// 7-bit I²C addresses, in bit order.
+    pub const ADDRESSES: [u8; 5] = [0x53, 0x68, 0x1E, 0x77, 0x62];
+}
+
+/// Bits of [`Tick::status`].
+pub mod status {
+    /// A TWI status poll hit its bound this tick (bus stuck or no answer).
+    pub const TWI_TIMEOUT: u8 = 1 << 0;
+    /// The previous step overran its tick period.
+    pub const OVERRUN: u8 = 1 << 1;
+    /// The telemetry buffer was full and the firmware had to wait.
+    pub const TX_STALL: u8 = 1 << 2;
+}
+
+frame! {
+    /// Sent once at boot: versions, configuration, which devices answered and their IDs.
+    pub struct Hello = 0x01 as "poda_hello_t" {
+        /// PROTO_VERSION the firmware was built with.
+        proto_version: u16,
+        /// Firmware version, major.minor.patch.
+        fw_version: [u8; 3],
+        /// CPU clock in Hz.
+        f_cpu: u32,
+        /// USART0 baud rate.
+        baud: u32,
+        /// Tick rate in Hz.
+        tick_hz: u16,
+        /// MCUSR at boot (reset cause).
+        reset_cause: u8,
+        /// Devices that answered at boot and passed their ID check (dev:: bits).
+        present: u8,
+        /// ADXL345 DEVID (0xE5 expected; 0 if it did not answer).
+        adxl_devid: u8,
+        /// ITG-3205 WHO_AM_I (0x68 expected).
+        itg_whoami: u8,
+        /// HMC5883L identification A/B/C ('H' '4' '3').
+        hmc_id: [u8; 3],
+        /// BMP280 chip id (0x58 expected).
+        bmp_id: u8,
+        /// LIDAR-Lite v3 STATUS at boot (it has no ID register; 0x20 = healthy).
+        lidar_status: u8,
+        /// BMP280 trimming registers 0x88..0x9F as read (dig_T1..dig_P9, LSB first).
+        bmp_calib: [u8; 24],
+    }
+}
+
+frame! {
+    /// One per tick: the raw values the step read, health and timing.
+    pub struct Tick = 0x02 as "poda_tick_t" {
+        /// Tick sequence number, from 0 at the first tick after boot.
+        seq: u32,
+        /// Tick time in µs since the first tick (seq × period).
+        t_us: u32,
+        /// ADXL345 x/y/z counts (full resolution).
+        accel: [i16; 3],
+        /// ITG-3205 temperature counts.
+        gyro_temp: i16,
+        /// ITG-3205 x/y/z rate counts.
+        gyro: [i16; 3],
+        /// HMC5883L x/y/z counts (reordered from the device's X, Z, Y).
+        mag: [i16; 3],
+        /// BMP280 20-bit raw temperature.
+        baro_adc_t: u32,
+        /// BMP280 20-bit raw pressure.
+        baro_adc_p: u32,
+        /// BMP280 temperature in 0.01 °C (datasheet 32-bit integer compensation).
+        baro_t_centi: i32,
+        /// BMP280 pressure in Pa (datasheet 32-bit integer compensation).
+        baro_p_pa: u32,
+        /// LIDAR-Lite v3 distance in cm.
+        lidar_cm: u16,
+        /// LIDAR-Lite v3 STATUS from the last poll.
+        lidar_status: u8,
+        /// Devices whose read succeeded this tick (dev:: bits).
+        health: u8,
+        /// status:: bits.
+        status: u8,
+        /// CPU cycles from the tick interrupt to the end of the step (sensor reads), before telemetry.
+        step_cycles: u32,
+    }
+}
+
+/// A decoded frame.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[serde(tag = "type", rename_all = "snake_case")]
+pub enum Frame {
+    Hello(Hello),
+    Tick(Tick),
+}
+
+/// Every layout, for the header generator and docs.
+pub const LAYOUTS: &[wire::LayoutDesc] = &[Hello::LAYOUT, Tick::LAYOUT];
+
+/// Why a frame could not be decoded.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FrameError {
+    #[error("bad COBS encoding at byte {at} of the frame")]
+    Cobs { at: usize },
+    #[error("frame too short ({len} bytes after COBS decoding; at least 3 needed)")]
+    TooShort { len: usize },
+    #[error("CRC mismatch: frame says {expected:#06x}, bytes give {computed:#06x}")]
+    Crc { expected: u16, computed: u16 },
+    #[error("unknown frame type {type_byte:#04x}")]
+    UnknownType { type_byte: u8 },
+    #[error("{frame} frame body is {got} bytes, layout has {expected}")]
+    BadLength { frame: &'static str, expected: usize, got: usize },
+    #[error("frame longer than {max} bytes without a delimiter")]
+    Overlong { max: usize },
+    #[error("firmware is using protocol version {firmware}, this tool supports version {supported}")]
+    Version { firmware: u16, supported: u16 },
+}
+
+impl Frame {
+    /// Decodes one frame's bytes after COBS decoding (type ‖ body ‖ crc).
+    pub fn from_raw(raw: &[u8]) -> Result<Frame, FrameError> {
+        if raw.len() < 3 {
+            return Err(FrameError::TooShort { len: raw.len() });
+        }
+        let (content, crc_bytes) = raw.split_at(raw.len() - 2);
+        let expected = u16::from_le_bytes([crc_bytes[0], crc_bytes[1]]);
+        let computed = crc::crc16(content);
+        if expected != computed {
+            return Err(FrameError::Crc { expected, computed });
+        }
+        let (type_byte, body) = (content[0], &content[1..]);
+        match type_byte {
+            Hello::TYPE => {
+                // Check the version before the layout: an older or newer
+                // firmware's hello has another size, and the version is
+                // what the user needs to hear about.
+                if body.len() >= 2 {
+                    let firmware = u16::from_le_bytes([body[0], body[1]]);
+                    if firmware != PROTO_VERSION {
+                        return Err(FrameError::Version { firmware, supported: PROTO_VERSION });
+                    }
+                }
+                Hello::decode(body).map(Frame::Hello)
+            }
+            Tick::TYPE => Tick::decode(body).map(Frame::Tick),
+            other => Err(FrameError::UnknownType { type_byte: other }),
+        }
+    }
+
+    /// Encodes a frame as it goes on the wire, delimiter included.
+    pub fn to_wire(&self) -> Vec<u8> {
+        let mut raw = Vec::with_capacity(MAX_BODY);
+        match self {
+            Frame::Hello(h) => {
+                raw.push(Hello::TYPE);
+                h.encode(&mut raw);
+            }
+            Frame::Tick(t) => {
+                raw.push(Tick::TYPE);
+                t.encode(&mut raw);
+            }
+        }
+        let crc = crc::crc16(&raw);
+        raw.extend_from_slice(&crc.to_le_bytes());
+        let mut out = cobs::encode(&raw);
+        out.push(0);
+        out
+    }
+}
+
+impl Hello {
+    /// Firmware version as "major.minor.patch".
+    pub fn fw_version_string(&self) -> String {
+        let [a, b, c] = self.fw_version;
+        format!("{a}.{b}.{c}")
+    }
+}

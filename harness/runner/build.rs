@@ -1,0 +1,49 @@
+//! Builds the PODA firmware with avr-gcc (`make -C firmware`) into OUT_DIR,
+//! once per tick-rate variant, so `cargo build`/`test`/`run` need no manual
+//! step and rebuild the ELF when a C file changes.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// Tick-rate variants built ahead of time; others are built on demand by
+/// `poda_runner::firmware::build_variant`.
+const VARIANTS: &[u32] = &[10, 100];
+
+fn main() {
+    let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"));
+    let firmware = manifest.join("../../firmware").canonicalize().expect("firmware/ beside harness/");
+    let out = PathBuf::from(std::env::var("OUT_DIR").expect("cargo sets OUT_DIR"));
+    println!("cargo:rerun-if-changed={}", firmware.join("src").display());
+    println!("cargo:rerun-if-changed={}", firmware.join("include").display());
+    println!("cargo:rerun-if-changed={}", firmware.join("Makefile").display());
+    println!("cargo:rustc-env=PODA_FIRMWARE_DIR={}", firmware.display());
+
+    if Command::new("avr-gcc").arg("--version").output().is_err() {
+        panic!(
+            "\n\navr-gcc was not found: the PODA firmware cannot be built.\n\
+             Install the AVR toolchain with `ci/setup` (Debian: gcc-avr binutils-avr avr-libc make).\n\n"
+        );
+    }
+    for hz in VARIANTS {
+        let build = out.join(format!("fw-{hz}hz"));
+        make(&firmware, &build, *hz);
+        println!("cargo:rustc-env=PODA_ELF_{hz}HZ={}", build.join("poda.elf").display());
+    }
+}
+
+fn make(firmware: &Path, build: &Path, hz: u32) {
+    let output = Command::new("make")
+        .arg("-C")
+        .arg(firmware)
+        .arg(format!("BUILD={}", build.display()))
+        .arg(format!("TICK_HZ={hz}"))
+        .output()
+        .expect("running make");
+    if !output.status.success() {
+        panic!(
+            "\n\nbuilding the firmware ({hz} Hz) failed:\n{}\n{}\n",
+            String::from_utf8_lossy(&output.stdout),
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+}

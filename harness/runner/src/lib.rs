@@ -1,0 +1,23 @@
+//! Runs the PODA firmware under simavr against the emulated sensors.
+//!
+//! [`run`] takes a [`RunConfig`] (which ELF, which sample source, which
+//! faults, how long), builds the bus of five emulated devices from the
+//! source's tracks, runs the simulated ATmega2560, decodes the telemetry as
+//! it comes out, and returns a [`RunOutput`]: every frame with the virtual
+//! time it arrived, corruption reports, what each device served, and the
+//! summary `hil run` prints.
+
+pub mod firmware;
+pub mod noise;
+pub mod run;
+pub mod source;
+pub mod summary;
+pub mod synthetic;
+
+pub use run::{run, Received, RunConfig, RunError, RunOutput};
+pub use source::{SampleSource, SourceError, Tracks};
+pub use summary::Summary;
+
+/// The simulated part and its clock.
+pub const MCU: &str = "atmega2560";
+pub const F_CPU: u32 = 16_000_000;

@@ -1,0 +1,179 @@
+//! One simulated run, end to end.
+
+use crate::source::{SampleSource, SourceError, Tracks};
+use crate::{F_CPU, MCU};
+use poda_devices::bus::Fault;
+use poda_devices::{
+    adxl345::Adxl345, bmp280::Bmp280, hmc5883l::Hmc5883l, itg3205::Itg3205, lidar_lite_v3::LidarLiteV3, Bus, Nanos,
+};
+use poda_proto::{Decoder, DecoderStats, Event, Frame, FrameError, Hello, Tick};
+use poda_sim::{Avr, SimError};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// What to run.
+pub struct RunConfig {
+    /// The firmware ELF.
+    pub elf: PathBuf,
+    /// Virtual time to run for.
+    pub duration_ns: Nanos,
+    /// Faults to apply, by device name (poda_proto::dev::NAMES).
+    pub faults: Vec<(String, Fault)>,
+    /// Record every bus event (large; for debugging and tests).
+    pub trace_bus: bool,
+    /// Virtual time allowed from reset to the hello frame.
+    pub hello_budget_ns: Nanos,
+}
+
+impl RunConfig {
+    pub fn new(elf: PathBuf, duration_ns: Nanos) -> Self {
+        Self { elf, duration_ns, faults: Vec::new(), trace_bus: false, hello_budget_ns: 2_000_000_000 }
+    }
+}
+
+/// A frame and the virtual time its last byte left the USART.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Received<T> {
+    pub t_ns: Nanos,
+    pub frame: T,
+}
+
+/// A run's results.
+#[derive(Debug)]
+pub struct RunOutput {
+    pub hello: Received<Hello>,
+    pub ticks: Vec<Received<Tick>>,
+    /// Corrupt blocks: the error, stream offset and length.
+    pub corrupt: Vec<(FrameError, u64, usize)>,
+    pub decoder: DecoderStats,
+    /// Every byte the firmware sent, in order.
+    pub uart: Vec<u8>,
+    pub virtual_ns: Nanos,
+    pub wall: Duration,
+    pub cycles: u64,
+    /// The bus after the run, devices and their served logs included.
+    pub bus: Bus,
+}
+
+/// Why a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Source(#[from] SourceError),
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error("unknown device {0:?} in a fault (known: adxl345, itg3205, hmc5883l, bmp280, lidar_lite_v3)")]
+    UnknownDevice(String),
+    #[error("{0}")]
+    Protocol(FrameError),
+    #[error("the firmware sent a second hello frame at {t_s:.6} s: it reset mid-run")]
+    Reset { t_s: f64 },
+    #[error("no hello frame within {budget_s} s of virtual time ({bytes} bytes received, {corrupt} corrupt blocks)")]
+    NoHello { budget_s: f64, bytes: u64, corrupt: u64 },
+}
+
+/// The five devices of the PODA platform, each served from its track.
+pub fn platform_bus(tracks: Tracks) -> Bus {
+    let mut bus = Bus::new();
+    bus.attach(Adxl345::new(tracks.accel))
+        .attach(Itg3205::new(tracks.gyro))
+        .attach(Hmc5883l::new(tracks.mag))
+        .attach(Bmp280::new(tracks.baro))
+        .attach(LidarLiteV3::new(tracks.lidar));
+    bus
+}
+
+/// Decodes USART bytes as the simulation produces them.
+#[derive(Default)]
+struct Capture {
+    decoder: Decoder,
+    uart: Vec<u8>,
+    hello: Option<Received<Hello>>,
+    ticks: Vec<Received<Tick>>,
+    corrupt: Vec<(FrameError, u64, usize)>,
+    fatal: Option<RunError>,
+}
+
+impl Capture {
+    /// Takes the bytes the firmware sent since the last call; frames are
+    /// stamped with the virtual time their last byte went out.
+    fn take(&mut self, avr: &mut Avr) {
+        let bytes = avr.take_uart_output();
+        self.uart.extend_from_slice(&bytes);
+        self.decoder.push(&bytes);
+        let t_ns = avr.time_ns();
+        while let Some(event) = self.decoder.next_event() {
+            match event {
+                Event::Frame(Frame::Hello(h)) => {
+                    if self.hello.is_some() {
+                        self.fatal = Some(RunError::Reset { t_s: t_ns as f64 / 1e9 });
+                    } else {
+                        self.hello = Some(Received { t_ns, frame: h });
+                    }
+                }
+                Event::Frame(Frame::Tick(t)) => self.ticks.push(Received { t_ns, frame: t }),
+                Event::Corrupt { error: e @ FrameError::Version { .. }, .. } => {
+                    self.fatal = Some(RunError::Protocol(e));
+                }
+                Event::Corrupt { error, offset, len } => self.corrupt.push((error, offset, len)),
+            }
+        }
+    }
+}
+
+/// Runs `config` with data from `source`.
+pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, RunError> {
+    let mut bus = platform_bus(source.tracks()?);
+    for (name, fault) in &config.faults {
+        if !bus.set_fault(name, *fault) {
+            return Err(RunError::UnknownDevice(name.clone()));
+        }
+    }
+    if config.trace_bus {
+        bus.enable_trace();
+    }
+    let started = Instant::now();
+    let mut avr = Avr::load(MCU, F_CPU, &config.elf)?;
+    avr.attach_bus(bus);
+    let mut cap = Capture::default();
+
+    // Boot: the hello frame must arrive within its budget.
+    let budget = config.hello_budget_ns;
+    avr.run_for(poda_sim::ns_to_cycles(budget, F_CPU), |a| {
+        cap.take(a);
+        cap.hello.is_some() || cap.fatal.is_some()
+    })?;
+    if let Some(e) = cap.fatal.take() {
+        return Err(e);
+    }
+    if cap.hello.is_none() {
+        let stats = cap.decoder.stats();
+        return Err(RunError::NoHello {
+            budget_s: budget as f64 / 1e9,
+            bytes: stats.bytes,
+            corrupt: stats.corrupt_frames,
+        });
+    }
+    let remaining = config.duration_ns.saturating_sub(avr.time_ns());
+    avr.run_for(poda_sim::ns_to_cycles(remaining, F_CPU), |a| {
+        cap.take(a);
+        cap.fatal.is_some()
+    })?;
+    if let Some(e) = cap.fatal.take() {
+        return Err(e);
+    }
+    let wall = started.elapsed();
+    let Capture { decoder, uart, hello, ticks, corrupt, .. } = cap;
+    let hello = hello.ok_or(RunError::NoHello { budget_s: 0.0, bytes: 0, corrupt: 0 })?;
+    Ok(RunOutput {
+        hello,
+        ticks,
+        corrupt,
+        decoder: decoder.stats(),
+        uart,
+        virtual_ns: avr.time_ns(),
+        wall,
+        cycles: avr.cycle(),
+        bus: avr.detach_bus().unwrap_or_default(),
+    })
+}

@@ -1,0 +1,143 @@
+//! The run summary `hil run` prints (human form) and `hil run --json` emits.
+
+use crate::run::RunOutput;
+use poda_proto::dev;
+use serde::Serialize;
+
+/// One device as the firmware reported it at boot.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct DeviceSummary {
+    pub name: &'static str,
+    /// 7-bit I²C address.
+    pub address: u8,
+    /// Answered at boot and passed its ID check.
+    pub present: bool,
+    /// The ID the firmware read, as hex ("0xe5", "H43"; the LIDAR reports its STATUS).
+    pub id: String,
+    /// Ticks in which its read succeeded.
+    pub healthy_ticks: u64,
+}
+
+/// min / mean / max of a cycle count.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct CycleStats {
+    pub min: u32,
+    pub mean: f64,
+    pub max: u32,
+}
+
+impl CycleStats {
+    pub fn of(values: impl Iterator<Item = u32>) -> Option<Self> {
+        let (mut min, mut max, mut sum, mut n) = (u32::MAX, 0u32, 0u64, 0u64);
+        for v in values {
+            min = min.min(v);
+            max = max.max(v);
+            sum += v as u64;
+            n += 1;
+        }
+        (n > 0).then(|| CycleStats { min, mean: sum as f64 / n as f64, max })
+    }
+}
+
+/// What a run did, in numbers.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Summary {
+    pub source: String,
+    pub firmware_version: String,
+    pub protocol_version: u16,
+    pub tick_hz: u16,
+    pub frames: u64,
+    pub tick_frames: u64,
+    pub corrupt_frames: u64,
+    pub virtual_seconds: f64,
+    pub wall_seconds: f64,
+    pub real_time_factor: f64,
+    pub simulated_cycles: u64,
+    pub devices: Vec<DeviceSummary>,
+    /// Cycles of the whole step (sensor reads), from the tick interrupt.
+    pub step_cycles: Option<CycleStats>,
+    /// Ticks that reported a TWI timeout, an overrun, a transmit stall.
+    pub twi_timeout_ticks: u64,
+    pub overrun_ticks: u64,
+    pub tx_stall_ticks: u64,
+}
+
+impl Summary {
+    pub fn of(out: &RunOutput, source: String) -> Self {
+        let h = &out.hello.frame;
+        let ids = [
+            format!("{:#04x}", h.adxl_devid),
+            format!("{:#04x}", h.itg_whoami),
+            String::from_utf8_lossy(&h.hmc_id).chars().map(|c| if c.is_ascii_graphic() { c } else { '?' }).collect(),
+            format!("{:#04x}", h.bmp_id),
+            format!("status {:#04x}", h.lidar_status),
+        ];
+        let devices = (0..5)
+            .map(|i| DeviceSummary {
+                name: dev::NAMES[i],
+                address: dev::ADDRESSES[i],
+                present: h.present & (1 << i) != 0,
+                id: ids[i].clone(),
+                healthy_ticks: out.ticks.iter().filter(|t| t.frame.health & (1 << i) != 0).count() as u64,
+            })
+            .collect();
+        let count = |bit: u8| out.ticks.iter().filter(|t| t.frame.status & bit != 0).count() as u64;
+        let virtual_seconds = out.virtual_ns as f64 / 1e9;
+        let wall_seconds = out.wall.as_secs_f64();
+        Summary {
+            source,
+            firmware_version: h.fw_version_string(),
+            protocol_version: h.proto_version,
+            tick_hz: h.tick_hz,
+            frames: out.decoder.frames,
+            tick_frames: out.ticks.len() as u64,
+            corrupt_frames: out.decoder.corrupt_frames,
+            virtual_seconds,
+            wall_seconds,
+            real_time_factor: if wall_seconds > 0.0 { virtual_seconds / wall_seconds } else { f64::INFINITY },
+            simulated_cycles: out.cycles,
+            devices,
+            step_cycles: CycleStats::of(out.ticks.iter().map(|t| t.frame.step_cycles)),
+            twi_timeout_ticks: count(poda_proto::status::TWI_TIMEOUT),
+            overrun_ticks: count(poda_proto::status::OVERRUN),
+            tx_stall_ticks: count(poda_proto::status::TX_STALL),
+        }
+    }
+
+    /// The human form.
+    pub fn human(&self) -> String {
+        let mut s = String::new();
+        s += &format!("poda-hil run: {}\n", self.source);
+        s += &format!(
+            "  firmware {} (protocol {}), {} Hz tick, ATmega2560 @ 16 MHz under simavr\n",
+            self.firmware_version, self.protocol_version, self.tick_hz
+        );
+        s += "  devices:\n";
+        for d in &self.devices {
+            s += &format!(
+                "    {:<14} 0x{:02X}  {:<8} id {:<12} healthy in {} of {} ticks\n",
+                d.name,
+                d.address,
+                if d.present { "present" } else { "MISSING" },
+                d.id,
+                d.healthy_ticks,
+                self.tick_frames
+            );
+        }
+        s += &format!("  frames: {} ({} ticks), corrupt: {}\n", self.frames, self.tick_frames, self.corrupt_frames);
+        if let Some(c) = self.step_cycles {
+            s += &format!("  step cycles: min {} / mean {:.1} / max {}\n", c.min, c.mean, c.max);
+        }
+        if self.twi_timeout_ticks + self.overrun_ticks + self.tx_stall_ticks > 0 {
+            s += &format!(
+                "  faults: {} ticks with a TWI timeout, {} overruns, {} transmit stalls\n",
+                self.twi_timeout_ticks, self.overrun_ticks, self.tx_stall_ticks
+            );
+        }
+        s += &format!(
+            "  {:.3} s virtual in {:.3} s wall: {:.0}x real time ({} cycles)\n",
+            self.virtual_seconds, self.wall_seconds, self.real_time_factor, self.simulated_cycles
+        );
+        s
+    }
+}

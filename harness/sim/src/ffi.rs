@@ -1,0 +1,240 @@
+//! The unsafe part: simavr-ffi calls, the C callbacks, and ownership of
+//! the `avr_t`. Everything above this module is safe.
+
+use crate::{cycles_to_ns, Shared, SimError};
+use simavr_ffi as sys;
+use std::ffi::{c_void, CString};
+use std::path::Path;
+use std::ptr::NonNull;
+
+/// `AVR_IOCTL_DEF(a, b, c, d)` from sim_io.h (a function-like macro bindgen cannot see).
+const fn ioctl_def(a: u8, b: u8, c: u8, d: u8) -> u32 {
+    ((a as u32) << 24) | ((b as u32) << 16) | ((c as u32) << 8) | d as u32
+}
+
+// Enum values from sim_avr.h, avr_uart.h and avr_twi.h.
+const CPU_RUNNING: i32 = 2;
+const CPU_SLEEPING: i32 = 3;
+const CPU_DONE: i32 = 6;
+const CPU_CRASHED: i32 = 7;
+const UART_IRQ_OUTPUT: i32 = 1;
+const UART_FLAG_POLL_SLEEP: u32 = 1 << 0;
+const UART_FLAG_STDIO: u32 = 1 << 1;
+const TWI_IRQ_INPUT: i32 = 0;
+const TWI_IRQ_OUTPUT: i32 = 1;
+const TWI_COND_START: u8 = 1 << 0;
+const TWI_COND_STOP: u8 = 1 << 1;
+const TWI_COND_ACK: u8 = 1 << 3;
+const TWI_COND_WRITE: u8 = 1 << 4;
+const TWI_COND_READ: u8 = 1 << 5;
+
+/// What `avr_run` reported.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum CpuState {
+    Running,
+    Sleeping,
+    Done,
+    Crashed,
+}
+
+extern "C" {
+    fn free(p: *mut c_void);
+    fn vsnprintf(
+        buf: *mut std::ffi::c_char,
+        n: usize,
+        fmt: *const std::ffi::c_char,
+        ap: *mut sys::__va_list_tag,
+    ) -> i32;
+}
+
+const LOG_ERROR: i32 = 2;
+
+/// simavr's global logger, replaced: its default prints loader chatter to
+/// stdout (which belongs to `hil --json`) whatever the level. Errors still
+/// reach stderr; everything else is dropped.
+unsafe extern "C" fn logger(
+    _avr: *mut sys::avr_t,
+    level: i32,
+    format: *const std::ffi::c_char,
+    ap: *mut sys::__va_list_tag,
+) {
+    if level > LOG_ERROR || format.is_null() {
+        return;
+    }
+    let mut buf = [0 as std::ffi::c_char; 512];
+    let n = unsafe { vsnprintf(buf.as_mut_ptr(), buf.len(), format, ap) };
+    if n > 0 {
+        let msg = unsafe { std::ffi::CStr::from_ptr(buf.as_ptr()) };
+        eprint!("simavr: {}", msg.to_string_lossy());
+    }
+}
+
+fn install_logger() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| unsafe { sys::avr_global_logger_set(Some(logger)) });
+}
+
+/// The sleep callback: return at once, so simavr jumps over sleeps instead
+/// of holding virtual time to wall time with usleep.
+unsafe extern "C" fn sleep_noop(_avr: *mut sys::avr_t, _how_long: sys::avr_cycle_count_t) {}
+
+/// Owns an `avr_t` and the heap-pinned [`Shared`] its callbacks use.
+pub(crate) struct RawAvr {
+    avr: NonNull<sys::avr_t>,
+    shared: Box<Shared>,
+    twi_input: *mut sys::avr_irq_t,
+}
+
+// The avr_t is used from one thread at a time (we own it, and &mut self
+// guards every call); nothing in it is tied to the creating thread.
+unsafe impl Send for RawAvr {}
+
+/// Checks that the bindings match the constants above (asserted in tests).
+pub fn version_check() -> bool {
+    // avr_twi_irq_msg packs (msg, addr, data) into bits 8.., 16.., 24..
+    let v = unsafe { sys::avr_twi_irq_msg(0x12, 0x34, 0x56) };
+    v == 0x5634_1200
+}
+
+impl RawAvr {
+    pub(crate) fn new(mcu: &str, frequency: u32, elf: &Path) -> Result<Self, SimError> {
+        let elf_err = |reason: &str| SimError::Elf { path: elf.to_path_buf(), reason: reason.to_string() };
+        if !elf.is_file() {
+            return Err(elf_err("no such file"));
+        }
+        let c_mcu = CString::new(mcu).map_err(|_| SimError::UnknownMcu(mcu.to_string()))?;
+        let c_path = CString::new(elf.as_os_str().as_encoded_bytes()).map_err(|_| elf_err("path has a NUL byte"))?;
+        install_logger();
+        unsafe {
+            let mut fw: sys::elf_firmware_t = std::mem::zeroed();
+            if sys::elf_read_firmware(c_path.as_ptr(), &mut fw) != 0 {
+                return Err(elf_err("not a readable AVR ELF file"));
+            }
+            let avr = NonNull::new(sys::avr_make_mcu_by_name(c_mcu.as_ptr()))
+                .ok_or_else(|| SimError::UnknownMcu(mcu.to_string()))?;
+            let a = avr.as_ptr();
+            if sys::avr_init(a) != 0 {
+                free(a.cast());
+                return Err(SimError::UnknownMcu(mcu.to_string()));
+            }
+            (*a).frequency = frequency;
+            (*a).set_log(0); // LOG_NONE: simavr would print to stdout, which belongs to `hil --json`; failures come back as SimError
+            sys::avr_load_firmware(a, &mut fw);
+            (*a).sleep = Some(sleep_noop);
+
+            let mut shared = Box::new(Shared { frequency, ..Default::default() });
+            let param: *mut Shared = &mut *shared;
+
+            // USART0: no echo to stdout, no usleep on RX polling; capture bytes.
+            let mut flags: u32 = 0;
+            let uart = b'0';
+            sys::avr_ioctl(a, ioctl_def(b'u', b'a', b'g', uart), (&mut flags as *mut u32).cast());
+            flags &= !(UART_FLAG_STDIO | UART_FLAG_POLL_SLEEP);
+            sys::avr_ioctl(a, ioctl_def(b'u', b'a', b's', uart), (&mut flags as *mut u32).cast());
+            let uart_out = sys::avr_io_getirq(a, ioctl_def(b'u', b'a', b'r', uart), UART_IRQ_OUTPUT);
+            if !uart_out.is_null() {
+                sys::avr_irq_register_notify(uart_out, Some(on_uart_byte), param.cast());
+            }
+
+            // TWI: messages from the master go to our bus; answers go back in.
+            let twi_out = sys::avr_io_getirq(a, ioctl_def(b't', b'w', b'i', 0), TWI_IRQ_OUTPUT);
+            let twi_input = sys::avr_io_getirq(a, ioctl_def(b't', b'w', b'i', 0), TWI_IRQ_INPUT);
+            let mut raw = RawAvr { avr, shared, twi_input };
+            raw.shared.twi_avr = a;
+            if !twi_out.is_null() && !twi_input.is_null() {
+                raw.shared.twi_input = twi_input;
+                sys::avr_irq_register_notify(twi_out, Some(on_twi_message), param.cast());
+            }
+            Ok(raw)
+        }
+    }
+
+    pub(crate) fn shared(&self) -> &Shared {
+        &self.shared
+    }
+
+    pub(crate) fn shared_mut(&mut self) -> &mut Shared {
+        &mut self.shared
+    }
+
+    pub(crate) fn frequency(&self) -> u32 {
+        self.shared.frequency
+    }
+
+    pub(crate) fn cycle(&self) -> u64 {
+        unsafe { (*self.avr.as_ptr()).cycle }
+    }
+
+    pub(crate) fn pc(&self) -> u32 {
+        unsafe { (*self.avr.as_ptr()).pc }
+    }
+
+    /// One `avr_run`: one instruction, or one sleep jump to the next event.
+    #[inline]
+    pub(crate) fn step(&mut self) -> CpuState {
+        let _ = self.twi_input;
+        match unsafe { sys::avr_run(self.avr.as_ptr()) } {
+            CPU_RUNNING => CpuState::Running,
+            CPU_SLEEPING => CpuState::Sleeping,
+            CPU_CRASHED => CpuState::Crashed,
+            CPU_DONE => CpuState::Done,
+            // Limbo/Stopped/Step states do not occur without gdb; treat as halted.
+            _ => CpuState::Done,
+        }
+    }
+}
+
+impl Drop for RawAvr {
+    fn drop(&mut self) {
+        unsafe {
+            sys::avr_terminate(self.avr.as_ptr());
+            free(self.avr.as_ptr().cast());
+        }
+    }
+}
+
+unsafe extern "C" fn on_uart_byte(_irq: *mut sys::avr_irq_t, value: u32, param: *mut c_void) {
+    let shared = unsafe { &mut *(param as *mut Shared) };
+    shared.uart_out.push(value as u8);
+    shared.uart_total += 1;
+    if let Some(times) = shared.uart_times.as_mut() {
+        let cycle = unsafe { (*shared.twi_avr).cycle };
+        times.push(cycles_to_ns(cycle, shared.frequency));
+    }
+}
+
+/// The TWI slave adapter: simavr presents the address byte with START
+/// (8-bit form), data bytes with WRITE or READ (READ carries the master's
+/// ACK), and STOP. Slaves answer synchronously by raising the TWI input
+/// irq: ACK for the address and written bytes, READ with the data byte.
+unsafe extern "C" fn on_twi_message(_irq: *mut sys::avr_irq_t, value: u32, param: *mut c_void) {
+    let shared = unsafe { &mut *(param as *mut Shared) };
+    let msg = (value >> 8) as u8;
+    let addr = (value >> 16) as u8;
+    let data = (value >> 24) as u8;
+    let avr = shared.twi_avr;
+    let input = shared.twi_input;
+    if avr.is_null() || input.is_null() {
+        return;
+    }
+    let now = cycles_to_ns(unsafe { (*avr).cycle }, shared.frequency);
+    let Some(bus) = shared.bus.as_mut() else { return };
+    let answer = |m: u8, d: u8| unsafe { sys::avr_raise_irq(input, sys::avr_twi_irq_msg(m, addr, d)) };
+    if msg & TWI_COND_STOP != 0 {
+        bus.stop(now);
+    }
+    if msg & TWI_COND_START != 0 {
+        if bus.start(addr, now) {
+            answer(TWI_COND_ACK, 1);
+        }
+        return;
+    }
+    if msg & TWI_COND_WRITE != 0 {
+        if bus.write(data, now) {
+            answer(TWI_COND_ACK, 1);
+        }
+    } else if msg & TWI_COND_READ != 0 {
+        let byte = bus.read(msg & TWI_COND_ACK != 0, now);
+        answer(TWI_COND_READ, byte);
+    }
+}

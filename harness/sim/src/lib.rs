@@ -1,0 +1,223 @@
+//! A thin safe layer over `simavr-ffi` (DESIGN.md §3).
+//!
+//! [`Avr`] owns one simulated microcontroller: load an ELF, run it for a
+//! span of virtual time, with SLEEP fast-forwarded (simavr's default sleep
+//! callback holds simulated time to wall time; ours is a no-op), USART0
+//! bytes captured, and a TWI slave adapter that routes simavr's TWI
+//! messages to a [`poda_devices::Bus`]. A halted or crashed CPU, or a run
+//! that did not reach its goal in time, comes back as a [`SimError`] with
+//! the PC and the virtual time — never a panic.
+//!
+//! All the unsafe code of the project is in this crate.
+
+mod ffi;
+
+use poda_devices::{Bus, Nanos};
+use std::path::{Path, PathBuf};
+
+pub use ffi::version_check;
+
+/// Why a simulation could not go on.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SimError {
+    #[error("simavr does not know the MCU {0:?}")]
+    UnknownMcu(String),
+    #[error("cannot load firmware {path}: {reason}")]
+    Elf { path: PathBuf, reason: String },
+    #[error("the CPU crashed at PC {pc:#07x} after {} (cycle {cycle})", fmt_time(*t_ns))]
+    Crashed { pc: u32, cycle: u64, t_ns: Nanos },
+    #[error("the CPU halted (sleep with interrupts off, or a break) at PC {pc:#07x} after {} (cycle {cycle})", fmt_time(*t_ns))]
+    Halted { pc: u32, cycle: u64, t_ns: Nanos },
+    #[error("timed out after {} of virtual time waiting for {what} (PC {pc:#07x})", fmt_time(*t_ns))]
+    TimedOut { what: String, pc: u32, cycle: u64, t_ns: Nanos },
+}
+
+fn fmt_time(t_ns: Nanos) -> String {
+    format!("{:.6} s", t_ns as f64 / 1e9)
+}
+
+/// How a bounded run ended when it did not fail.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stop {
+    /// The cycle budget was used up.
+    Deadline,
+    /// The caller's condition became true.
+    Condition,
+}
+
+/// One simulated AVR with its peripherals wired to the harness.
+pub struct Avr {
+    raw: ffi::RawAvr,
+}
+
+impl std::fmt::Debug for Avr {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Avr").field("cycle", &self.cycle()).field("pc", &self.pc()).finish()
+    }
+}
+
+impl Avr {
+    /// A new MCU (for example "atmega2560") at `frequency` Hz, running
+    /// `elf`. Sleep is fast-forwarded and USART0 is captured from reset.
+    pub fn load(mcu: &str, frequency: u32, elf: &Path) -> Result<Self, SimError> {
+        let raw = ffi::RawAvr::new(mcu, frequency, elf)?;
+        Ok(Self { raw })
+    }
+
+    /// Puts a TWI bus on the MCU's TWI pins; the devices on it answer the
+    /// firmware's master transactions.
+    pub fn attach_bus(&mut self, bus: Bus) {
+        self.raw.shared_mut().bus = Some(bus);
+    }
+
+    /// The attached bus.
+    pub fn bus(&self) -> Option<&Bus> {
+        self.raw.shared().bus.as_ref()
+    }
+
+    /// The attached bus, mutably (to change faults mid-run).
+    pub fn bus_mut(&mut self) -> Option<&mut Bus> {
+        self.raw.shared_mut().bus.as_mut()
+    }
+
+    /// Takes the bus back off the MCU.
+    pub fn detach_bus(&mut self) -> Option<Bus> {
+        self.raw.shared_mut().bus.take()
+    }
+
+    /// CPU clock in Hz.
+    pub fn frequency(&self) -> u32 {
+        self.raw.frequency()
+    }
+
+    /// Cycles since reset.
+    pub fn cycle(&self) -> u64 {
+        self.raw.cycle()
+    }
+
+    /// Virtual time since reset.
+    pub fn time_ns(&self) -> Nanos {
+        cycles_to_ns(self.cycle(), self.frequency())
+    }
+
+    /// Program counter (byte address).
+    pub fn pc(&self) -> u32 {
+        self.raw.pc()
+    }
+
+    /// Bytes the firmware sent on USART0 and nobody took yet.
+    pub fn uart_output(&self) -> &[u8] {
+        &self.raw.shared().uart_out
+    }
+
+    /// Takes the USART0 bytes sent so far.
+    pub fn take_uart_output(&mut self) -> Vec<u8> {
+        std::mem::take(&mut self.raw.shared_mut().uart_out)
+    }
+
+    /// Virtual times (ns) at which each byte in [`Avr::uart_output`] went
+    /// out, when timing capture is on.
+    pub fn set_uart_timing(&mut self, on: bool) {
+        self.raw.shared_mut().uart_times = if on { Some(Vec::new()) } else { None };
+    }
+
+    /// Times of the captured bytes (empty unless [`Avr::set_uart_timing`]).
+    pub fn take_uart_times(&mut self) -> Vec<Nanos> {
+        self.raw.shared_mut().uart_times.as_mut().map(std::mem::take).unwrap_or_default()
+    }
+
+    /// Total USART0 bytes sent since reset.
+    pub fn uart_bytes_total(&self) -> u64 {
+        self.raw.shared().uart_total
+    }
+
+    /// Runs until `cycles` more cycles have passed, or `stop` returns true
+    /// (checked after every USART byte the firmware sends). A halt or
+    /// crash is an error.
+    pub fn run_for(&mut self, cycles: u64, mut stop: impl FnMut(&mut Avr) -> bool) -> Result<Stop, SimError> {
+        let deadline = self.cycle().saturating_add(cycles);
+        loop {
+            let seen = self.raw.shared().uart_total;
+            while self.cycle() < deadline && self.raw.shared().uart_total == seen {
+                match self.raw.step() {
+                    ffi::CpuState::Running | ffi::CpuState::Sleeping => {}
+                    ffi::CpuState::Crashed => {
+                        return Err(SimError::Crashed { pc: self.pc(), cycle: self.cycle(), t_ns: self.time_ns() })
+                    }
+                    ffi::CpuState::Done => {
+                        return Err(SimError::Halted { pc: self.pc(), cycle: self.cycle(), t_ns: self.time_ns() })
+                    }
+                }
+            }
+            if self.raw.shared().uart_total != seen && stop(self) {
+                return Ok(Stop::Condition);
+            }
+            if self.cycle() >= deadline {
+                return Ok(Stop::Deadline);
+            }
+        }
+    }
+
+    /// Runs for a span of virtual time.
+    pub fn run_ns(&mut self, span_ns: Nanos) -> Result<(), SimError> {
+        let cycles = ns_to_cycles(span_ns, self.frequency());
+        self.run_for(cycles, |_| false).map(|_| ())
+    }
+
+    /// Runs until `stop` is true, or fails with [`SimError::TimedOut`]
+    /// after `budget_ns` of virtual time.
+    pub fn run_until(
+        &mut self,
+        budget_ns: Nanos,
+        what: &str,
+        stop: impl FnMut(&mut Avr) -> bool,
+    ) -> Result<(), SimError> {
+        let cycles = ns_to_cycles(budget_ns, self.frequency());
+        match self.run_for(cycles, stop)? {
+            Stop::Condition => Ok(()),
+            Stop::Deadline => Err(SimError::TimedOut {
+                what: what.to_string(),
+                pc: self.pc(),
+                cycle: self.cycle(),
+                t_ns: self.time_ns(),
+            }),
+        }
+    }
+}
+
+/// Cycle count → virtual nanoseconds.
+pub fn cycles_to_ns(cycles: u64, frequency: u32) -> Nanos {
+    (cycles as u128 * 1_000_000_000 / frequency as u128) as Nanos
+}
+
+/// Virtual nanoseconds → cycles (rounded up).
+pub fn ns_to_cycles(ns: Nanos, frequency: u32) -> u64 {
+    (ns as u128 * frequency as u128).div_ceil(1_000_000_000) as u64
+}
+
+/// State the C callbacks reach through their `param` pointer.
+pub(crate) struct Shared {
+    pub(crate) bus: Option<Bus>,
+    pub(crate) uart_out: Vec<u8>,
+    pub(crate) uart_times: Option<Vec<Nanos>>,
+    pub(crate) uart_total: u64,
+    pub(crate) frequency: u32,
+    /// The avr_t the callbacks read the cycle counter from.
+    pub(crate) twi_avr: *mut simavr_ffi::avr_t,
+    /// The TWI input irq slaves answer on.
+    pub(crate) twi_input: *mut simavr_ffi::avr_irq_t,
+}
+
+impl Default for Shared {
+    fn default() -> Self {
+        Self {
+            bus: None,
+            uart_out: Vec::new(),
+            uart_times: None,
+            uart_total: 0,
+            frequency: 16_000_000,
+            twi_avr: std::ptr::null_mut(),
+            twi_input: std::ptr::null_mut(),
+        }
+    }
+}

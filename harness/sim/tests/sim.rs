@@ -1,0 +1,132 @@
+//! The safe simavr layer on small purpose-built programs (compiled here
+//! with avr-gcc): loading errors, USART capture, halts as errors with PC and
+//! time, and sleep fast-forwarding.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use poda_sim::{Avr, SimError, Stop};
+use std::path::PathBuf;
+use std::process::Command;
+
+/// Compiles a one-file C program for the ATmega2560 and returns its ELF.
+fn build(name: &str, source: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("poda-sim-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let c = dir.join(format!("{name}.c"));
+    let elf = dir.join(format!("{name}.elf"));
+    std::fs::write(&c, source).expect("write C");
+    let out = Command::new("avr-gcc")
+        .args(["-mmcu=atmega2560", "-DF_CPU=16000000UL", "-Os", "-o"])
+        .arg(&elf)
+        .arg(&c)
+        .output()
+        .expect("avr-gcc (run ci/setup)");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    elf
+}
+
+const HELLO: &str = r#"
+#include <avr/io.h>
+#include <avr/sleep.h>
+#include <avr/interrupt.h>
+int main(void) {
+    UCSR0A = _BV(U2X0); UBRR0 = 1; UCSR0B = _BV(TXEN0); UCSR0C = 3 << UCSZ00;
+    const char *s = "hello";
+    while (*s) { while (!(UCSR0A & _BV(UDRE0))); UDR0 = *s++; }
+    while (!(UCSR0A & _BV(TXC0)));
+    /* sleep forever with interrupts on: a wake-up never comes */
+    set_sleep_mode(SLEEP_MODE_IDLE); sei();
+    for (;;) { sleep_enable(); sleep_cpu(); }
+}
+"#;
+
+const HALT: &str = r#"
+#include <avr/io.h>
+#include <avr/sleep.h>
+#include <avr/interrupt.h>
+int main(void) { cli(); set_sleep_mode(SLEEP_MODE_PWR_DOWN); sleep_enable(); sleep_cpu(); for (;;); }
+"#;
+
+#[test]
+fn bindings_match_the_constants_the_layer_uses() {
+    assert!(poda_sim::version_check());
+}
+
+#[test]
+fn a_missing_elf_is_an_error_naming_the_file() {
+    let err = Avr::load("atmega2560", 16_000_000, std::path::Path::new("/nonexistent/poda.elf")).unwrap_err();
+    assert!(matches!(err, SimError::Elf { .. }));
+    assert!(err.to_string().contains("/nonexistent/poda.elf"), "{err}");
+}
+
+#[test]
+fn a_file_that_is_not_an_elf_is_an_error() {
+    let p = std::env::temp_dir().join(format!("poda-sim-garbage-{}.elf", std::process::id()));
+    std::fs::write(&p, b"this is not an ELF file at all").unwrap();
+    let err = Avr::load("atmega2560", 16_000_000, &p).unwrap_err();
+    assert!(matches!(err, SimError::Elf { .. }), "{err:?}");
+}
+
+#[test]
+fn an_unknown_mcu_is_an_error() {
+    let elf = build("hello_mcu", HELLO);
+    let err = Avr::load("atmega9999", 16_000_000, &elf).unwrap_err();
+    assert_eq!(err, SimError::UnknownMcu("atmega9999".into()));
+}
+
+#[test]
+fn uart_bytes_are_captured_and_sleep_is_fast_forwarded() {
+    let elf = build("hello", HELLO);
+    let mut avr = Avr::load("atmega2560", 16_000_000, &elf).unwrap();
+    avr.set_uart_timing(true);
+    // Ten virtual seconds: the program sleeps nearly all of it. With
+    // simavr's default sleep callback this would take ten wall seconds.
+    let wall = std::time::Instant::now();
+    avr.run_ns(10_000_000_000).unwrap();
+    assert!(wall.elapsed().as_secs_f64() < 5.0, "sleep was not fast-forwarded");
+    assert_eq!(avr.uart_output(), b"hello");
+    assert!(avr.time_ns() >= 10_000_000_000);
+    // 1 Mbaud: 16 cycles per bit. simavr counts 11 bits per 8N1 byte (it
+    // always adds a parity bit), so 176 cycles = 11 µs per byte, not 10,
+    // plus the few cycles of the program's UDRE polling loop.
+    let times = avr.take_uart_times();
+    assert_eq!(times.len(), 5);
+    for w in times.windows(2) {
+        let gap = w[1] - w[0];
+        assert!((11_000..11_000 + 16 * 62 + 1).contains(&gap), "{gap} ns between bytes: {times:?}");
+    }
+}
+
+#[test]
+fn run_until_times_out_with_the_pc_and_time() {
+    let elf = build("hello_timeout", HELLO);
+    let mut avr = Avr::load("atmega2560", 16_000_000, &elf).unwrap();
+    let err = avr.run_until(50_000_000, "a sixth byte", |a| a.uart_output().len() > 5).unwrap_err();
+    match err {
+        SimError::TimedOut { ref what, t_ns, .. } => {
+            assert_eq!(what, "a sixth byte");
+            assert!(t_ns >= 50_000_000);
+        }
+        other => panic!("expected a time-out, got {other:?}"),
+    }
+    assert!(err.to_string().contains("a sixth byte"));
+}
+
+#[test]
+fn stop_condition_ends_the_run_at_that_byte() {
+    let elf = build("hello_stop", HELLO);
+    let mut avr = Avr::load("atmega2560", 16_000_000, &elf).unwrap();
+    let stop = avr.run_for(16_000_000, |a| a.uart_output().len() == 3).unwrap();
+    assert_eq!(stop, Stop::Condition);
+    assert_eq!(avr.uart_output(), b"hel");
+}
+
+#[test]
+fn a_halted_cpu_is_an_error_with_pc_and_time() {
+    let elf = build("halt", HALT);
+    let mut avr = Avr::load("atmega2560", 16_000_000, &elf).unwrap();
+    let err = avr.run_ns(1_000_000).unwrap_err();
+    let SimError::Halted { pc, cycle, .. } = err else { panic!("expected a halt, got {err:?}") };
+    assert!(pc > 0 && cycle > 0);
+    assert!(err.to_string().contains("halted"), "{err}");
+}
