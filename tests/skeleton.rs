@@ -26,6 +26,7 @@ fn hello_names_all_five_devices_with_their_ids() {
     assert_eq!(h.bmp_calib, Calibration::default().to_bytes());
     assert_eq!((h.f_cpu, h.baud, h.tick_hz), (16_000_000, 1_000_000, 10));
     assert_eq!(out.decoder.corrupt_frames, 0);
+    assert_eq!(h.boot_twi_timeouts, 0);
 }
 
 #[test]
@@ -150,4 +151,26 @@ fn two_runs_give_byte_identical_telemetry() {
     assert!(a.uart.len() > 1000);
     assert_eq!(a.uart, b.uart);
     assert_eq!(a.cycles, b.cycles);
+}
+
+#[test]
+fn twi_waits_are_bounded_so_a_stuck_bus_cannot_hang_the_loop() {
+    // simavr's TWI always completes, so to exercise the bound, build a
+    // variant whose bound is far below one byte time: every status wait
+    // then times out, as on a bus held low. The firmware must reset the
+    // TWI, flag the timeouts and keep ticking.
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let elf =
+        poda_runner::firmware::build_variant(dir, "twi-bound-3", 10, "-DTWI_POLL_BOUND=3").expect("variant builds");
+    let config = poda_runner::RunConfig::new(elf, 3_000_000_000);
+    let out = poda_runner::run(&config, &poda_runner::synthetic::Hover { duration_s: 3.0, ..Default::default() })
+        .expect("the firmware still boots and reports");
+    assert_eq!(out.hello.frame.present, 0, "no device can pass its ID check");
+    assert!(out.hello.frame.boot_twi_timeouts >= 5, "{} timeouts at boot", out.hello.frame.boot_twi_timeouts);
+    assert!(out.ticks.len() >= 28, "{} ticks in 3 s", out.ticks.len());
+    // Nothing is read (nothing present), so nothing times out per tick; the
+    // boot probes did, and the loop kept its period.
+    for w in out.ticks.windows(2) {
+        assert_eq!(w[1].frame.t_us - w[0].frame.t_us, 100_000);
+    }
 }

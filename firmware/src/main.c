@@ -45,6 +45,7 @@ static void boot(uint8_t reset_cause)
     if (lidar_init(&hello.lidar_status))
         present |= PODA_DEV_LIDAR;
     hello.present = present;
+    hello.boot_twi_timeouts = twi_timeouts;
     telemetry_send(PODA_FRAME_HELLO, &hello, sizeof hello);
 }
 

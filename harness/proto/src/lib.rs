@@ -79,6 +79,8 @@ frame! {
         lidar_status: u8,
         /// BMP280 trimming registers 0x88..0x9F as read (dig_T1..dig_P9, LSB first).
         bmp_calib: [u8; 24],
+        /// TWI status waits that hit their bound during boot (each reset the TWI).
+        boot_twi_timeouts: u16,
     }
 }
 
