@@ -19,12 +19,12 @@ OBJCOPY  := avr-objcopy
 SIZE     := avr-size
 
 CFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DTICK_HZ=$(TICK_HZ) -DBAUD=$(BAUD) \
-          -std=gnu11 -Os -g -Wall -Wextra -Werror -Wno-unused-parameter \
+          -std=gnu11 -Os -g -ffp-contract=off -Wall -Wextra -Werror -Wno-unused-parameter \
           -ffunction-sections -fdata-sections \
           -Iinclude -Isrc $(EXTRA_CFLAGS)
 LDFLAGS := -mmcu=$(MCU) -Wl,--gc-sections -Wl,-Map,$(BUILD)/poda.map
 
-SRCS := $(wildcard src/*.c src/hal/*.c src/drivers/*.c)
+SRCS := $(wildcard src/*.c src/hal/*.c src/drivers/*.c src/estimator/*.c)
 OBJS := $(patsubst src/%.c,$(BUILD)/obj/%.o,$(SRCS))
 DEPS := $(OBJS:.o=.d)
 
@@ -51,3 +51,17 @@ clean:
 
 .PHONY: all clean FORCE
 -include $(DEPS)
+
+# The float conformance program (firmware/conformance/floatconf.c, checked by
+# harness/runner/src/conformance.rs): compiled with the firmware's CFLAGS and
+# linked like poda.elf, so it exercises the same float routines.
+#   make conformance          $(BUILD)/floatconf.elf
+conformance: $(BUILD)/floatconf.elf
+
+$(BUILD)/floatconf.elf: conformance/floatconf.c Makefile $(BUILD)/cflags
+	@mkdir -p $(BUILD)
+	$(CC) $(CFLAGS) -c $< -o $(BUILD)/floatconf.o
+	$(CC) -mmcu=$(MCU) -Wl,--gc-sections -Wl,-Map,$(BUILD)/floatconf.map $(BUILD)/floatconf.o -o $@
+	@$(SIZE) $@
+
+.PHONY: conformance

@@ -85,15 +85,18 @@ fn check_tick_period(tick_hz: u32, seconds: f64) {
         assert_eq!(w[1].frame.t_us - w[0].frame.t_us, (period_ns / 1000) as u32);
         assert_eq!(w[1].frame.status & status::OVERRUN, 0);
     }
-    // ...and so does virtual time: frame k leaves at (first tick + k periods
-    // + its step), the step is the same length every tick to within the
-    // bus-polling jitter.
-    let t0 = ticks[0].t_ns;
+    // ...and so does virtual time: frame k's last byte leaves at its tick
+    // (first tick + k periods) plus its step's cycles (which the frame
+    // reports) plus the transmit time of the frame, which varies only by the
+    // few bytes COBS adds.
+    let step_ns = |t: &poda_runner::Received<poda_proto::Tick>| t.frame.step_cycles as u64 * 1_000 / 16;
+    let t0 = ticks[0].t_ns - step_ns(&ticks[0]);
     for (k, t) in ticks.iter().enumerate() {
-        let offset = t.t_ns as i64 - (t0 + k as u64 * period_ns) as i64;
-        assert!(offset.abs() < 200_000, "tick {k} at {tick_hz} Hz is {offset} ns off its slot");
+        let start = t.t_ns - step_ns(t);
+        let offset = start as i64 - (t0 + k as u64 * period_ns) as i64;
+        assert!(offset.abs() < 50_000, "tick {k} at {tick_hz} Hz starts {offset} ns off its slot");
     }
-    let span = ticks.last().map(|t| t.t_ns - t0).unwrap_or(0);
+    let span = ticks.last().map(|t| t.t_ns - step_ns(t) - t0).unwrap_or(0);
     let mean = span as f64 / (ticks.len() - 1) as f64;
     assert!((mean - period_ns as f64).abs() < 1_000.0, "mean period {mean} ns at {tick_hz} Hz");
 }

@@ -6,7 +6,7 @@
 
 #include <stdint.h>
 
-#define PODA_PROTO_VERSION 1u
+#define PODA_PROTO_VERSION 2u
 #define PODA_MAX_BODY 512u
 
 #define PODA_DEV_ACCEL 0x01u /* adxl345 @ 0x53 */
@@ -18,6 +18,24 @@
 #define PODA_STATUS_TWI_TIMEOUT 0x01u
 #define PODA_STATUS_OVERRUN 0x02u
 #define PODA_STATUS_TX_STALL 0x04u
+#define PODA_STATUS_CMD_REJECTED 0x08u
+#define PODA_CMD_SET_CONFIG 0x81u /* body: poda_config_t */
+#define PODA_STAGE_CALIB 0u
+#define PODA_STAGE_PREFILTER 1u
+#define PODA_STAGE_ATTITUDE 2u
+#define PODA_STAGE_KF6 3u
+#define PODA_STAGE_FUSION 4u
+#define PODA_STAGE_DETECT 5u
+#define PODA_EST_OBSTACLE 0x01u
+#define PODA_EST_LANDING_ZONE 0x02u
+#define PODA_EST_TOUCHDOWN 0x04u
+#define PODA_EST_GYRO_BIAS_READY 0x08u
+#define PODA_EST_RANGE_VALID 0x10u
+#define PODA_EST_CALIBRATING 0x20u
+#define PODA_CONFIG_SOURCE_DEFAULT 0u
+#define PODA_CONFIG_SOURCE_EEPROM 1u
+#define PODA_CONFIG_SOURCE_SIX_POSITION 2u
+#define PODA_CONFIG_SOURCE_HOST 3u
 
 /* Sent once at boot: versions, configuration, which devices answered and their IDs. */
 #define PODA_FRAME_HELLO 0x01u
@@ -56,8 +74,63 @@ typedef struct __attribute__((packed)) {
     uint8_t lidar_status; /* @46 LIDAR-Lite v3 STATUS from the last poll. */
     uint8_t health; /* @47 Devices whose read succeeded this tick (dev:: bits). */
     uint8_t status; /* @48 status:: bits. */
-    uint32_t step_cycles; /* @49 CPU cycles from the tick interrupt to the end of the step (sensor reads), before telemetry. */
+    uint32_t step_cycles; /* @49 CPU cycles from the tick interrupt to the end of the step (sensor reads and estimator), before telemetry. */
+    float acc_cal[3]; /* @53 Calibrated acceleration, Eq. (2), m/s² (x, y, z). */
+    float acc_f[3]; /* @65 Pre-filtered (1-D Kalman) acceleration, m/s². */
+    float range_f; /* @77 Pre-filtered LIDAR range, m. */
+    float att[3]; /* @81 Roll, pitch, yaw from the integrated gyro rates, rad. */
+    float pos[3]; /* @93 Position estimate of the 6-state KF, Eqs. (4)-(12), m. */
+    float vel[3]; /* @105 Velocity estimate, m/s. */
+    float fused_h; /* @117 Fused height, Eq. (13), m. */
+    float p_diag[6]; /* @121 Diagonal of P: position variances (m²), then velocity variances (m²/s²). */
+    uint8_t est_flags; /* @145 est:: flags. */
+    uint16_t stage_cycles[6]; /* @146 Cycles of each estimator stage: calib, prefilter, attitude, kf6, fusion, detect. */
+    uint32_t est_cycles; /* @158 Cycles of the whole estimator step (all stages, no I²C, no telemetry). */
 } poda_tick_t;
-_Static_assert(sizeof(poda_tick_t) == 53, "poda_tick_t layout");
+_Static_assert(sizeof(poda_tick_t) == 162, "poda_tick_t layout");
+
+/* The estimator configuration, sent after the hello frame and whenever it changes. */
+#define PODA_FRAME_CONFIG 0x03u
+typedef struct __attribute__((packed)) {
+    uint32_t effective_seq; /* @0 First tick sequence number computed with this configuration. */
+    uint8_t source; /* @4 Where X came from: config_source:: values. */
+    float x[12]; /* @5 Eq. (2) matrix X, row-major 3×4: raw ADXL345 counts → g. */
+    float g; /* @53 Gravity, m/s². */
+    float dt; /* @57 Tick period, s. */
+    float acc_q; /* @61 Acceleration pre-filter process noise q, (m/s²)². */
+    float acc_r; /* @65 Acceleration pre-filter measurement noise r, (m/s²)². */
+    float range_q; /* @69 Range pre-filter process noise q, m². */
+    float range_r; /* @73 Range pre-filter measurement noise r, m². */
+    float kf_r; /* @77 Eq. (12) R = kf_r·I, m²/s⁴. */
+    float kf_p0_pos; /* @81 Initial position variance, m². */
+    float kf_p0_vel; /* @85 Initial velocity variance, m²/s². */
+    float var_floor; /* @89 Lower bound of every variance. */
+    float sigma2_lidar; /* @93 Eq. (13) σ_L², m². */
+    float sigma2_acc; /* @97 Eq. (13) σ_acc², m². */
+    float obstacle_m; /* @101 Obstacle threshold on the range, m. */
+    float landing_m; /* @105 Landing-zone threshold on the fused height, m. */
+    float touchdown_m; /* @109 Touchdown threshold on the fused height, m. */
+    float hysteresis_m; /* @113 Hysteresis of every detection flag, m. */
+    uint16_t gyro_bias_n; /* @117 Gyro samples averaged for the bias. */
+} poda_config_t;
+_Static_assert(sizeof(poda_config_t) == 119, "poda_config_t layout");
+
+/* The result of a six-position calibration (Section 2.3, Eq. (3)). */
+#define PODA_FRAME_CALRESULT 0x04u
+typedef struct __attribute__((packed)) {
+    uint8_t ok; /* @0 1 if X was solved (and stored in EEPROM), 0 if the system was singular. */
+    uint16_t n; /* @1 Samples averaged per position. */
+    int32_t sums[18]; /* @3 Sums of raw counts per position (+x, −x, +y, −y, +z, −z), x/y/z each. */
+    float x[12]; /* @75 The solved X, row-major 3×4. */
+} poda_cal_result_t;
+_Static_assert(sizeof(poda_cal_result_t) == 123, "poda_cal_result_t layout");
+
+/* Host → firmware: start the six-position calibration. */
+#define PODA_FRAME_STARTCALIBRATION 0x82u
+typedef struct __attribute__((packed)) {
+    uint16_t n; /* @0 Samples to average per position. */
+    uint16_t settle; /* @2 Consecutive samples in one orientation before collecting starts. */
+} poda_start_calibration_t;
+_Static_assert(sizeof(poda_start_calibration_t) == 4, "poda_start_calibration_t layout");
 
 #endif /* PODA_PROTO_H */

@@ -1,14 +1,18 @@
-/* PODA firmware, main loop (walking skeleton).
+/* PODA firmware, main loop.
  *
- * Boot: probe and initialise the five sensors, send the hello frame. Then
- * once per tick (Timer1 at TICK_HZ): read every present sensor, send a tick
- * frame with the raw values, per-sensor health and the cycles the step
- * took, and SLEEP (idle) until the next tick. */
+ * Boot: probe and initialise the five sensors, load the calibration matrix
+ * X from EEPROM, send the hello frame and the estimator configuration.
+ * Then once per tick (Timer1 at TICK_HZ): read every present sensor, run
+ * the estimator (src/estimator/), send a tick frame with the raw values,
+ * the estimates, per-sensor health and the cycles each part took, handle
+ * host commands, and SLEEP (idle) until the next tick. */
 #include "drivers/adxl345.h"
 #include "drivers/bmp280.h"
 #include "drivers/hmc5883l.h"
 #include "drivers/itg3205.h"
+#include "config_store.h"
 #include "drivers/lidar_lite_v3.h"
+#include "estimator/estimator.h"
 #include "hal/timer.h"
 #include "hal/twi.h"
 #include "hal/uart.h"
@@ -22,6 +26,61 @@
 
 static poda_hello_t hello;
 static poda_tick_t tick;
+static est_config_t config;
+static uint8_t config_source;
+static est_state_t est;
+static calib6_t cal;
+
+static void send_config(uint32_t effective_seq)
+{
+    poda_config_t w;
+    config_to_wire(&config, effective_seq, config_source, &w);
+    telemetry_send(PODA_FRAME_CONFIG, &w, sizeof w);
+}
+
+/* Six-position calibration done: solve Eq. (3), store X, report. */
+static void finish_calibration(uint32_t next_seq)
+{
+    poda_cal_result_t r;
+    float x[12];
+    r.ok = calib6_solve(&cal, x);
+    r.n = cal.n;
+    for (uint8_t p = 0; p < CAL6_POSITIONS; p++)
+        for (uint8_t j = 0; j < 3; j++)
+            r.sums[3 * p + j] = cal.sum[p][j];
+    for (uint8_t i = 0; i < 12; i++)
+        r.x[i] = r.ok ? x[i] : 0.0f;
+    cal.active = 0;
+    telemetry_send(PODA_FRAME_CALRESULT, &r, sizeof r);
+    if (r.ok) {
+        for (uint8_t i = 0; i < 12; i++)
+            config.x[i] = x[i];
+        config_source = PODA_CONFIG_SOURCE_SIX_POSITION;
+        config_store_x(x);
+        send_config(next_seq);
+    }
+}
+
+/* Applies host commands; changes take effect from tick next_seq. */
+static uint8_t handle_commands(uint32_t next_seq)
+{
+    static uint8_t body[CMD_BODY_MAX];
+    uint8_t type, rejected = 0;
+    uint16_t n;
+    while (telemetry_poll_command(&type, body, &n, &rejected)) {
+        if (type == PODA_CMD_SET_CONFIG) {
+            const poda_config_t *w = (const poda_config_t *)body;
+            config_from_wire(w, &config);
+            config_source = PODA_CONFIG_SOURCE_HOST;
+            config_store_x(config.x);
+            send_config(next_seq);
+        } else if (type == PODA_FRAME_STARTCALIBRATION) {
+            const poda_start_calibration_t *c = (const poda_start_calibration_t *)body;
+            calib6_start(&cal, c->n, c->settle);
+        }
+    }
+    return rejected;
+}
 
 static void boot(uint8_t reset_cause)
 {
@@ -47,6 +106,11 @@ static void boot(uint8_t reset_cause)
     hello.present = present;
     hello.boot_twi_timeouts = twi_timeouts;
     telemetry_send(PODA_FRAME_HELLO, &hello, sizeof hello);
+
+    est_config_default(&config, 1.0f / (float)TICK_HZ);
+    config_source = config_load_x(config.x) ? PODA_CONFIG_SOURCE_EEPROM : PODA_CONFIG_SOURCE_DEFAULT;
+    est_init(&est, &config);
+    send_config(0);
 }
 
 /* Reads every present sensor into the tick frame; returns the health bits. */
@@ -70,6 +134,40 @@ static uint8_t read_sensors(uint8_t present)
     return health;
 }
 
+/* Runs the estimator on this tick's raw values and copies the estimates
+ * into the tick frame. */
+static void estimate(void)
+{
+    est_input_t in;
+    for (uint8_t i = 0; i < 3; i++) {
+        in.accel[i] = tick.accel[i];
+        in.gyro[i] = tick.gyro[i];
+    }
+    in.lidar_cm = tick.lidar_cm;
+    in.health = tick.health;
+    uint8_t calibrating = 0;
+    if (cal.active && (in.health & PODA_DEV_ACCEL)) {
+        calibrating = 1;
+        if (calib6_add(&cal, in.accel))
+            cal.active = 2; /* complete: solved after this tick's frame */
+    }
+    uint32_t t0 = cycles_now();
+    est_step(&est, &config, &in, cycles_now, tick.stage_cycles);
+    tick.est_cycles = cycles_now() - t0;
+    for (uint8_t i = 0; i < 3; i++) {
+        tick.acc_cal[i] = est.acc_cal[i];
+        tick.acc_f[i] = est.acc_f.x[i];
+        tick.att[i] = est.att[i];
+        tick.pos[i] = est.pos[i];
+        tick.vel[i] = est.vel[i];
+        tick.p_diag[i] = est.p[0];
+        tick.p_diag[3 + i] = est.p[2];
+    }
+    tick.range_f = est.range_f.x;
+    tick.fused_h = est.fused_h;
+    tick.est_flags = (uint8_t)(est.flags | (calibrating ? PODA_EST_CALIBRATING : 0));
+}
+
 int main(void)
 {
     uint8_t reset_cause = MCUSR;
@@ -83,7 +181,7 @@ int main(void)
     tick_start();
 
     uint32_t first_tick = 0, seq = 0, last_tick = 0;
-    uint8_t stalled = 0;
+    uint8_t stalled = 0, rejected = 0;
     for (;;) {
         wait_tick();
         uint8_t late = tick_pending() > 1;
@@ -99,10 +197,15 @@ int main(void)
         tick.seq = seq;
         tick.t_us = (ticks - first_tick) * TICK_US;
         tick.health = read_sensors(hello.present);
+        estimate();
         tick.status = (uint8_t)((twi_timeouts != timeouts_before ? PODA_STATUS_TWI_TIMEOUT : 0) |
-                                (late ? PODA_STATUS_OVERRUN : 0) | (stalled ? PODA_STATUS_TX_STALL : 0));
+                                (late ? PODA_STATUS_OVERRUN : 0) | (stalled ? PODA_STATUS_TX_STALL : 0) |
+                                (rejected ? PODA_STATUS_CMD_REJECTED : 0));
         tick.step_cycles = cycles_now() - stamp;
         stalled = telemetry_send(PODA_FRAME_TICK, &tick, sizeof tick);
         seq++;
+        if (cal.active == 2)
+            finish_calibration(seq);
+        rejected = handle_commands(seq);
     }
 }

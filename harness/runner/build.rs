@@ -29,6 +29,12 @@ fn main() {
         make(&firmware, &build, *hz);
         println!("cargo:rustc-env=PODA_ELF_{hz}HZ={}", build.join("poda.elf").display());
     }
+
+    // The float conformance program (firmware/conformance, see src/conformance.rs).
+    println!("cargo:rerun-if-changed={}", firmware.join("conformance").display());
+    let build = out.join("fw-conformance");
+    make_conformance(&firmware, &build);
+    println!("cargo:rustc-env=PODA_FLOATCONF_ELF={}", build.join("floatconf.elf").display());
 }
 
 fn make(firmware: &Path, build: &Path, hz: u32) {
@@ -42,6 +48,23 @@ fn make(firmware: &Path, build: &Path, hz: u32) {
     if !output.status.success() {
         panic!(
             "\n\nbuilding the firmware ({hz} Hz) failed:\n{}\n{}\n",
+            String::from_utf8_lossy(&output.stdout),
+            String::from_utf8_lossy(&output.stderr)
+        );
+    }
+}
+
+fn make_conformance(firmware: &Path, build: &Path) {
+    let output = Command::new("make")
+        .arg("-C")
+        .arg(firmware)
+        .arg(format!("BUILD={}", build.display()))
+        .arg("conformance")
+        .output()
+        .expect("running make");
+    if !output.status.success() {
+        panic!(
+            "\n\nbuilding the float conformance program failed:\n{}\n{}\n",
             String::from_utf8_lossy(&output.stdout),
             String::from_utf8_lossy(&output.stderr)
         );

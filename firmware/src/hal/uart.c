@@ -11,6 +11,11 @@
 static uint8_t tx_buf[TX_SIZE];
 static volatile uint8_t tx_head, tx_tail;
 
+#define RX_SIZE 256u /* one whole host command fits */
+static uint8_t rx_buf[RX_SIZE];
+static volatile uint8_t rx_head, rx_tail;
+volatile uint16_t uart_rx_overruns;
+
 void uart_init(void)
 {
     /* U2X before UBRR: simavr derives its byte time from UBRR writes and
@@ -18,7 +23,28 @@ void uart_init(void)
     UCSR0A = _BV(U2X0);
     UBRR0 = (uint16_t)(F_CPU / (8UL * BAUD) - 1);
     UCSR0C = _BV(UCSZ01) | _BV(UCSZ00); /* 8N1 */
-    UCSR0B = _BV(TXEN0);
+    UCSR0B = _BV(TXEN0) | _BV(RXEN0) | _BV(RXCIE0);
+}
+
+ISR(USART0_RX_vect)
+{
+    uint8_t b = UDR0;
+    uint8_t next = (uint8_t)(rx_head + 1);
+    if (next == rx_tail) {
+        uart_rx_overruns++;
+        return;
+    }
+    rx_buf[rx_head] = b;
+    rx_head = next;
+}
+
+uint8_t uart_read(uint8_t *byte)
+{
+    if (rx_head == rx_tail)
+        return 0;
+    *byte = rx_buf[rx_tail];
+    rx_tail = (uint8_t)(rx_tail + 1);
+    return 1;
 }
 
 ISR(USART0_UDRE_vect)

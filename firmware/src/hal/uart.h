@@ -8,6 +8,10 @@
 void uart_init(void);
 /* Queues n bytes. Returns 1 if it had to wait for room (the buffer was full). */
 uint8_t uart_write(const uint8_t *data, uint16_t n);
+/* Takes one received byte; returns 0 when none is waiting. */
+uint8_t uart_read(uint8_t *byte);
+/* Received bytes dropped because the receive buffer was full. */
+extern volatile uint16_t uart_rx_overruns;
 /* Waits until every queued byte has left the shift register. */
 void uart_flush(void);
 #endif

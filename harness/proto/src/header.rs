@@ -27,10 +27,35 @@ pub fn c_header() -> String {
         );
     }
     let _ = writeln!(w);
-    for (name, bit) in
-        [("TWI_TIMEOUT", status::TWI_TIMEOUT), ("OVERRUN", status::OVERRUN), ("TX_STALL", status::TX_STALL)]
-    {
+    for (name, bit) in [
+        ("TWI_TIMEOUT", status::TWI_TIMEOUT),
+        ("OVERRUN", status::OVERRUN),
+        ("TX_STALL", status::TX_STALL),
+        ("CMD_REJECTED", status::CMD_REJECTED),
+    ] {
         let _ = writeln!(w, "#define PODA_STATUS_{name} 0x{bit:02X}u");
+    }
+    let _ = writeln!(w, "#define PODA_CMD_SET_CONFIG 0x{:02X}u /* body: poda_config_t */", crate::SET_CONFIG);
+    for (i, name) in crate::est::STAGES.iter().enumerate() {
+        let _ = writeln!(w, "#define PODA_STAGE_{} {i}u", name.to_ascii_uppercase());
+    }
+    for (name, bit) in [
+        ("OBSTACLE", crate::est::OBSTACLE),
+        ("LANDING_ZONE", crate::est::LANDING_ZONE),
+        ("TOUCHDOWN", crate::est::TOUCHDOWN),
+        ("GYRO_BIAS_READY", crate::est::GYRO_BIAS_READY),
+        ("RANGE_VALID", crate::est::RANGE_VALID),
+        ("CALIBRATING", crate::est::CALIBRATING),
+    ] {
+        let _ = writeln!(w, "#define PODA_EST_{name} 0x{bit:02X}u");
+    }
+    for (name, v) in [
+        ("DEFAULT", crate::config_source::DEFAULT),
+        ("EEPROM", crate::config_source::EEPROM),
+        ("SIX_POSITION", crate::config_source::SIX_POSITION),
+        ("HOST", crate::config_source::HOST),
+    ] {
+        let _ = writeln!(w, "#define PODA_CONFIG_SOURCE_{name} {v}u");
     }
     for layout in LAYOUTS {
         write_layout(w, layout);

@@ -20,7 +20,7 @@ pub use decoder::{Decoder, DecoderStats, Event};
 pub use header::{c_header, markdown_tables};
 
 /// Protocol version: bumped on any change to a layout or to the framing.
-pub const PROTO_VERSION: u16 = 1;
+pub const PROTO_VERSION: u16 = 2;
 
 /// Longest frame body any layout has; longer runs between zeros are garbage.
 pub const MAX_BODY: usize = 512;
@@ -48,6 +48,8 @@ pub mod status {
     pub const OVERRUN: u8 = 1 << 1;
     /// The telemetry buffer was full and the firmware had to wait.
     pub const TX_STALL: u8 = 1 << 2;
+    /// A host command was rejected since the last tick (bad CRC, COBS, type or length).
+    pub const CMD_REJECTED: u8 = 1 << 3;
 }
 
 frame! {
@@ -115,9 +117,130 @@ frame! {
         health: u8,
         /// status:: bits.
         status: u8,
-        /// CPU cycles from the tick interrupt to the end of the step (sensor reads), before telemetry.
+        /// CPU cycles from the tick interrupt to the end of the step (sensor reads and estimator), before telemetry.
         step_cycles: u32,
+        /// Calibrated acceleration, Eq. (2), m/s² (x, y, z).
+        acc_cal: [f32; 3],
+        /// Pre-filtered (1-D Kalman) acceleration, m/s².
+        acc_f: [f32; 3],
+        /// Pre-filtered LIDAR range, m.
+        range_f: f32,
+        /// Roll, pitch, yaw from the integrated gyro rates, rad.
+        att: [f32; 3],
+        /// Position estimate of the 6-state KF, Eqs. (4)-(12), m.
+        pos: [f32; 3],
+        /// Velocity estimate, m/s.
+        vel: [f32; 3],
+        /// Fused height, Eq. (13), m.
+        fused_h: f32,
+        /// Diagonal of P: position variances (m²), then velocity variances (m²/s²).
+        p_diag: [f32; 6],
+        /// est:: flags.
+        est_flags: u8,
+        /// Cycles of each estimator stage: calib, prefilter, attitude, kf6, fusion, detect.
+        stage_cycles: [u16; 6],
+        /// Cycles of the whole estimator step (all stages, no I²C, no telemetry).
+        est_cycles: u32,
     }
+}
+
+frame! {
+    /// The estimator configuration, sent after the hello frame and whenever it changes.
+    pub struct Config = 0x03 as "poda_config_t" {
+        /// First tick sequence number computed with this configuration.
+        effective_seq: u32,
+        /// Where X came from: config_source:: values.
+        source: u8,
+        /// Eq. (2) matrix X, row-major 3×4: raw ADXL345 counts → g.
+        x: [f32; 12],
+        /// Gravity, m/s².
+        g: f32,
+        /// Tick period, s.
+        dt: f32,
+        /// Acceleration pre-filter process noise q, (m/s²)².
+        acc_q: f32,
+        /// Acceleration pre-filter measurement noise r, (m/s²)².
+        acc_r: f32,
+        /// Range pre-filter process noise q, m².
+        range_q: f32,
+        /// Range pre-filter measurement noise r, m².
+        range_r: f32,
+        /// Eq. (12) R = kf_r·I, m²/s⁴.
+        kf_r: f32,
+        /// Initial position variance, m².
+        kf_p0_pos: f32,
+        /// Initial velocity variance, m²/s².
+        kf_p0_vel: f32,
+        /// Lower bound of every variance.
+        var_floor: f32,
+        /// Eq. (13) σ_L², m².
+        sigma2_lidar: f32,
+        /// Eq. (13) σ_acc², m².
+        sigma2_acc: f32,
+        /// Obstacle threshold on the range, m.
+        obstacle_m: f32,
+        /// Landing-zone threshold on the fused height, m.
+        landing_m: f32,
+        /// Touchdown threshold on the fused height, m.
+        touchdown_m: f32,
+        /// Hysteresis of every detection flag, m.
+        hysteresis_m: f32,
+        /// Gyro samples averaged for the bias.
+        gyro_bias_n: u16,
+    }
+}
+
+frame! {
+    /// The result of a six-position calibration (Section 2.3, Eq. (3)).
+    pub struct CalResult = 0x04 as "poda_cal_result_t" {
+        /// 1 if X was solved (and stored in EEPROM), 0 if the system was singular.
+        ok: u8,
+        /// Samples averaged per position.
+        n: u16,
+        /// Sums of raw counts per position (+x, −x, +y, −y, +z, −z), x/y/z each.
+        sums: [i32; 18],
+        /// The solved X, row-major 3×4.
+        x: [f32; 12],
+    }
+}
+
+frame! {
+    /// Host → firmware: start the six-position calibration.
+    pub struct StartCalibration = 0x82 as "poda_start_calibration_t" {
+        /// Samples to average per position.
+        n: u16,
+        /// Consecutive samples in one orientation before collecting starts.
+        settle: u16,
+    }
+}
+
+/// Type byte of the host → firmware command that replaces the estimator
+/// configuration from the next tick on; its body is a [`Config`] (whose
+/// `effective_seq` and `source` the firmware ignores).
+pub const SET_CONFIG: u8 = 0x81;
+
+/// Values of [`Config::source`]: where the calibration matrix X came from.
+pub mod config_source {
+    /// The nominal 3.9 mg/LSB, no offsets.
+    pub const DEFAULT: u8 = 0;
+    /// Loaded from EEPROM at boot.
+    pub const EEPROM: u8 = 1;
+    /// Solved by the six-position calibration.
+    pub const SIX_POSITION: u8 = 2;
+    /// Set by the host.
+    pub const HOST: u8 = 3;
+}
+
+/// Bits of [`Tick::est_flags`].
+pub mod est {
+    pub const OBSTACLE: u8 = 0x01;
+    pub const LANDING_ZONE: u8 = 0x02;
+    pub const TOUCHDOWN: u8 = 0x04;
+    pub const GYRO_BIAS_READY: u8 = 0x08;
+    pub const RANGE_VALID: u8 = 0x10;
+    pub const CALIBRATING: u8 = 0x20;
+    /// Names of the estimator stages, in the order of [`super::Tick::stage_cycles`].
+    pub const STAGES: [&str; 6] = ["calib", "prefilter", "attitude", "kf6", "fusion", "detect"];
 }
 
 /// A decoded frame.
@@ -126,10 +249,17 @@ frame! {
 pub enum Frame {
     Hello(Hello),
     Tick(Tick),
+    Config(Config),
+    CalResult(CalResult),
+    /// Host → firmware.
+    SetConfig(Config),
+    /// Host → firmware.
+    StartCalibration(StartCalibration),
 }
 
 /// Every layout, for the header generator and docs.
-pub const LAYOUTS: &[wire::LayoutDesc] = &[Hello::LAYOUT, Tick::LAYOUT];
+pub const LAYOUTS: &[wire::LayoutDesc] =
+    &[Hello::LAYOUT, Tick::LAYOUT, Config::LAYOUT, CalResult::LAYOUT, StartCalibration::LAYOUT];
 
 /// Why a frame could not be decoded.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -177,6 +307,10 @@ impl Frame {
                 Hello::decode(body).map(Frame::Hello)
             }
             Tick::TYPE => Tick::decode(body).map(Frame::Tick),
+            Config::TYPE => Config::decode(body).map(Frame::Config),
+            CalResult::TYPE => CalResult::decode(body).map(Frame::CalResult),
+            SET_CONFIG => Config::decode(body).map(Frame::SetConfig),
+            StartCalibration::TYPE => StartCalibration::decode(body).map(Frame::StartCalibration),
             other => Err(FrameError::UnknownType { type_byte: other }),
         }
     }
@@ -185,13 +319,29 @@ impl Frame {
     pub fn to_wire(&self) -> Vec<u8> {
         let mut raw = Vec::with_capacity(MAX_BODY);
         match self {
-            Frame::Hello(h) => {
+            Frame::Hello(f) => {
                 raw.push(Hello::TYPE);
-                h.encode(&mut raw);
+                f.encode(&mut raw);
             }
-            Frame::Tick(t) => {
+            Frame::Tick(f) => {
                 raw.push(Tick::TYPE);
-                t.encode(&mut raw);
+                f.encode(&mut raw);
+            }
+            Frame::Config(f) => {
+                raw.push(Config::TYPE);
+                f.encode(&mut raw);
+            }
+            Frame::CalResult(f) => {
+                raw.push(CalResult::TYPE);
+                f.encode(&mut raw);
+            }
+            Frame::SetConfig(f) => {
+                raw.push(SET_CONFIG);
+                f.encode(&mut raw);
+            }
+            Frame::StartCalibration(f) => {
+                raw.push(StartCalibration::TYPE);
+                f.encode(&mut raw);
             }
         }
         let crc = crc::crc16(&raw);

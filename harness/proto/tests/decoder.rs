@@ -21,6 +21,12 @@ fn tick(seq: u32) -> Frame {
         health: 0x1F,
         status: 0,
         step_cycles: 12345 + seq,
+        pos: [seq as f32 * 0.25, -1.5, 1.2],
+        p_diag: [1e-3; 6],
+        est_flags: 0x18,
+        stage_cycles: [2800, 4500, 1800, 10000, 1450, 490],
+        est_cycles: 21000,
+        ..Default::default()
     })
 }
 

@@ -35,9 +35,70 @@ pub enum BuildError {
 /// and returns the ELF path. `make` only rebuilds what changed.
 pub fn build_variant(dir: &Path, name: &str, tick_hz: u32, extra_cflags: &str) -> Result<PathBuf, BuildError> {
     let build = dir.join(name);
+    make(source_dir(), &build, tick_hz, extra_cflags)?;
+    Ok(build.join("poda.elf"))
+}
+
+/// One text replacement in a firmware source file, for a patched variant.
+#[derive(Debug, Clone)]
+pub struct Patch<'a> {
+    /// Path under `firmware/`, e.g. "src/estimator/fusion.c".
+    pub file: &'a str,
+    pub from: &'a str,
+    pub to: &'a str,
+}
+
+/// Why a patched variant could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum PatchError {
+    #[error("copying the firmware sources to {dir}: {source}")]
+    Copy { dir: PathBuf, source: std::io::Error },
+    #[error("patch for {file}: the text {from:?} is not in the file")]
+    NotFound { file: String, from: String },
+    #[error(transparent)]
+    Build(#[from] BuildError),
+}
+
+fn copy_tree(from: &Path, to: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(to)?;
+    for entry in std::fs::read_dir(from)? {
+        let entry = entry?;
+        let target = to.join(entry.file_name());
+        if entry.file_type()?.is_dir() {
+            if entry.file_name() != "build" {
+                copy_tree(&entry.path(), &target)?;
+            }
+        } else {
+            std::fs::copy(entry.path(), &target)?;
+        }
+    }
+    Ok(())
+}
+
+/// Copies the firmware sources to `dir/name/src`, applies `patches`, and
+/// builds that copy (the real sources are not touched). Used to show the
+/// checker catches a deliberate change, e.g. one ulp in one stage.
+pub fn build_patched(dir: &Path, name: &str, tick_hz: u32, patches: &[Patch]) -> Result<PathBuf, PatchError> {
+    let tree = dir.join(name).join("src");
+    copy_tree(source_dir(), &tree).map_err(|source| PatchError::Copy { dir: tree.clone(), source })?;
+    for p in patches {
+        let path = tree.join(p.file);
+        let text = std::fs::read_to_string(&path).map_err(|source| PatchError::Copy { dir: path.clone(), source })?;
+        if !text.contains(p.from) {
+            return Err(PatchError::NotFound { file: p.file.to_string(), from: p.from.to_string() });
+        }
+        std::fs::write(&path, text.replacen(p.from, p.to, 1))
+            .map_err(|source| PatchError::Copy { dir: path, source })?;
+    }
+    let build = dir.join(name).join("build");
+    make(&tree, &build, tick_hz, "")?;
+    Ok(build.join("poda.elf"))
+}
+
+fn make(src: &Path, build: &Path, tick_hz: u32, extra_cflags: &str) -> Result<(), BuildError> {
     let output = Command::new("make")
         .arg("-C")
-        .arg(source_dir())
+        .arg(src)
         .arg(format!("BUILD={}", build.display()))
         .arg(format!("TICK_HZ={tick_hz}"))
         .arg(format!("EXTRA_CFLAGS={extra_cflags}"))
@@ -45,9 +106,9 @@ pub fn build_variant(dir: &Path, name: &str, tick_hz: u32, extra_cflags: &str) -
         .map_err(BuildError::Spawn)?;
     if !output.status.success() {
         return Err(BuildError::Failed {
-            name: name.to_string(),
+            name: build.display().to_string(),
             log: format!("{}{}", String::from_utf8_lossy(&output.stdout), String::from_utf8_lossy(&output.stderr)),
         });
     }
-    Ok(build.join("poda.elf"))
+    Ok(())
 }

@@ -7,6 +7,8 @@
 //! time it arrived, corruption reports, what each device served, and the
 //! summary `hil run` prints.
 
+pub mod checker;
+pub mod conformance;
 pub mod firmware;
 pub mod noise;
 pub mod run;

@@ -1,5 +1,6 @@
 //! One simulated run, end to end.
 
+use crate::checker::{CheckReport, Checker};
 use crate::source::{SampleSource, SourceError, Tracks};
 use crate::{F_CPU, MCU};
 use poda_devices::bus::Fault;
@@ -23,11 +24,24 @@ pub struct RunConfig {
     pub trace_bus: bool,
     /// Virtual time allowed from reset to the hello frame.
     pub hello_budget_ns: Nanos,
+    /// Host commands: each is sent once virtual time has reached its time
+    /// (checked at every telemetry byte), and shown to the checker.
+    pub commands: Vec<(Nanos, Frame)>,
+    /// EEPROM contents at power-up (None: as simavr starts it).
+    pub eeprom: Option<Vec<u8>>,
 }
 
 impl RunConfig {
     pub fn new(elf: PathBuf, duration_ns: Nanos) -> Self {
-        Self { elf, duration_ns, faults: Vec::new(), trace_bus: false, hello_budget_ns: 2_000_000_000 }
+        Self {
+            elf,
+            duration_ns,
+            faults: Vec::new(),
+            trace_bus: false,
+            hello_budget_ns: 2_000_000_000,
+            commands: Vec::new(),
+            eeprom: None,
+        }
     }
 }
 
@@ -43,6 +57,10 @@ pub struct Received<T> {
 pub struct RunOutput {
     pub hello: Received<Hello>,
     pub ticks: Vec<Received<Tick>>,
+    /// Every frame, in order (hello, configs, ticks, calibration results).
+    pub frames: Vec<Received<Frame>>,
+    /// The checker's findings: every tick against the reference.
+    pub check: CheckReport,
     /// Corrupt blocks: the error, stream offset and length.
     pub corrupt: Vec<(FrameError, u64, usize)>,
     pub decoder: DecoderStats,
@@ -53,6 +71,8 @@ pub struct RunOutput {
     pub cycles: u64,
     /// The bus after the run, devices and their served logs included.
     pub bus: Bus,
+    /// EEPROM contents at the end of the run.
+    pub eeprom: Vec<u8>,
 }
 
 /// Why a run failed.
@@ -90,8 +110,12 @@ struct Capture {
     uart: Vec<u8>,
     hello: Option<Received<Hello>>,
     ticks: Vec<Received<Tick>>,
+    frames: Vec<Received<Frame>>,
     corrupt: Vec<(FrameError, u64, usize)>,
     fatal: Option<RunError>,
+    checker: Checker,
+    /// Commands not yet sent, in time order.
+    commands: std::collections::VecDeque<(Nanos, Frame)>,
 }
 
 impl Capture {
@@ -103,6 +127,10 @@ impl Capture {
         self.decoder.push(&bytes);
         let t_ns = avr.time_ns();
         while let Some(event) = self.decoder.next_event() {
+            if let Event::Frame(f) = &event {
+                self.checker.frame(f, t_ns);
+                self.frames.push(Received { t_ns, frame: f.clone() });
+            }
             match event {
                 Event::Frame(Frame::Hello(h)) => {
                     if self.hello.is_some() {
@@ -112,10 +140,17 @@ impl Capture {
                     }
                 }
                 Event::Frame(Frame::Tick(t)) => self.ticks.push(Received { t_ns, frame: t }),
+                Event::Frame(_) => {}
                 Event::Corrupt { error: e @ FrameError::Version { .. }, .. } => {
                     self.fatal = Some(RunError::Protocol(e));
                 }
                 Event::Corrupt { error, offset, len } => self.corrupt.push((error, offset, len)),
+            }
+        }
+        while self.hello.is_some() && self.commands.front().is_some_and(|(t, _)| *t <= t_ns) {
+            if let Some((_, cmd)) = self.commands.pop_front() {
+                self.checker.command(&cmd);
+                avr.uart_send(&cmd.to_wire());
             }
         }
     }
@@ -135,7 +170,13 @@ pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, R
     let started = Instant::now();
     let mut avr = Avr::load(MCU, F_CPU, &config.elf)?;
     avr.attach_bus(bus);
+    if let Some(ee) = &config.eeprom {
+        avr.set_eeprom(ee)?;
+    }
     let mut cap = Capture::default();
+    let mut commands = config.commands.clone();
+    commands.sort_by_key(|(t, _)| *t);
+    cap.commands = commands.into();
 
     // Boot: the hello frame must arrive within its budget.
     let budget = config.hello_budget_ns;
@@ -163,17 +204,20 @@ pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, R
         return Err(e);
     }
     let wall = started.elapsed();
-    let Capture { decoder, uart, hello, ticks, corrupt, .. } = cap;
+    let Capture { decoder, uart, hello, ticks, frames, corrupt, checker, .. } = cap;
     let hello = hello.ok_or(RunError::NoHello { budget_s: 0.0, bytes: 0, corrupt: 0 })?;
     Ok(RunOutput {
         hello,
         ticks,
+        frames,
+        check: checker.into_report(),
         corrupt,
         decoder: decoder.stats(),
         uart,
         virtual_ns: avr.time_ns(),
         wall,
         cycles: avr.cycle(),
+        eeprom: avr.eeprom(),
         bus: avr.detach_bus().unwrap_or_default(),
     })
 }

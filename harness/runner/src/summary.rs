@@ -39,6 +39,31 @@ impl CycleStats {
     }
 }
 
+/// Cycle statistics per tick, exact from the simulation.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct StepCycles {
+    pub step: Option<CycleStats>,
+    pub estimator: Option<CycleStats>,
+    /// Per stage, in poda_proto::est::STAGES order.
+    pub stages: Vec<(String, Option<CycleStats>)>,
+}
+
+impl StepCycles {
+    pub fn of(ticks: &[crate::Received<poda_proto::Tick>]) -> Self {
+        StepCycles {
+            step: CycleStats::of(ticks.iter().map(|t| t.frame.step_cycles)),
+            estimator: CycleStats::of(ticks.iter().map(|t| t.frame.est_cycles)),
+            stages: poda_proto::est::STAGES
+                .iter()
+                .enumerate()
+                .map(|(i, name)| {
+                    (name.to_string(), CycleStats::of(ticks.iter().map(|t| t.frame.stage_cycles[i] as u32)))
+                })
+                .collect(),
+        }
+    }
+}
+
 /// What a run did, in numbers.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Summary {
@@ -54,8 +79,17 @@ pub struct Summary {
     pub real_time_factor: f64,
     pub simulated_cycles: u64,
     pub devices: Vec<DeviceSummary>,
-    /// Cycles of the whole step (sensor reads), from the tick interrupt.
-    pub step_cycles: Option<CycleStats>,
+    /// Cycles per tick: the whole step (sensor reads and estimator) from the
+    /// tick interrupt, the estimator alone, and each estimator stage.
+    pub step_cycles: StepCycles,
+    /// Estimate fields that differ from the reference, bit for bit.
+    pub divergences: u64,
+    /// Ticks checked against the reference.
+    pub ticks_checked: u64,
+    /// The first divergences, in full.
+    pub first_divergences: Vec<crate::checker::Divergence>,
+    /// What could not be checked (missing frames, no configuration).
+    pub check_errors: Vec<String>,
     /// Ticks that reported a TWI timeout, an overrun, a transmit stall.
     pub twi_timeout_ticks: u64,
     pub overrun_ticks: u64,
@@ -97,7 +131,11 @@ impl Summary {
             real_time_factor: if wall_seconds > 0.0 { virtual_seconds / wall_seconds } else { f64::INFINITY },
             simulated_cycles: out.cycles,
             devices,
-            step_cycles: CycleStats::of(out.ticks.iter().map(|t| t.frame.step_cycles)),
+            step_cycles: StepCycles::of(&out.ticks),
+            divergences: out.check.divergences,
+            ticks_checked: out.check.ticks_checked,
+            first_divergences: out.check.first.iter().take(10).cloned().collect(),
+            check_errors: out.check.errors.iter().map(|e| e.to_string()).collect(),
             twi_timeout_ticks: count(poda_proto::status::TWI_TIMEOUT),
             overrun_ticks: count(poda_proto::status::OVERRUN),
             tx_stall_ticks: count(poda_proto::status::TX_STALL),
@@ -125,8 +163,29 @@ impl Summary {
             );
         }
         s += &format!("  frames: {} ({} ticks), corrupt: {}\n", self.frames, self.tick_frames, self.corrupt_frames);
-        if let Some(c) = self.step_cycles {
-            s += &format!("  step cycles: min {} / mean {:.1} / max {}\n", c.min, c.mean, c.max);
+        let fmt = |c: &Option<CycleStats>| match c {
+            Some(c) => format!("min {:>6} / mean {:>9.1} / max {:>6}", c.min, c.mean, c.max),
+            None => "-".to_string(),
+        };
+        s += "  cycles per tick (exact, simulated):\n";
+        s += &format!("    {:<12} {}\n", "step", fmt(&self.step_cycles.step));
+        s += &format!("    {:<12} {}\n", "estimator", fmt(&self.step_cycles.estimator));
+        for (name, c) in &self.step_cycles.stages {
+            s += &format!("      {:<10} {}\n", name, fmt(c));
+        }
+        if self.divergences == 0 && self.check_errors.is_empty() {
+            s += &format!("  checker: {} ticks bit-exact against the reference\n", self.ticks_checked);
+        } else {
+            s += &format!(
+                "  checker: {} DIVERGENT fields over {} ticks checked\n",
+                self.divergences, self.ticks_checked
+            );
+            for d in &self.first_divergences {
+                s += &format!("    {d}\n");
+            }
+            for e in &self.check_errors {
+                s += &format!("    {e}\n");
+            }
         }
         if self.twi_timeout_ticks + self.overrun_ticks + self.tx_stall_ticks > 0 {
             s += &format!(

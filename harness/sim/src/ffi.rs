@@ -17,7 +17,11 @@ const CPU_RUNNING: i32 = 2;
 const CPU_SLEEPING: i32 = 3;
 const CPU_DONE: i32 = 6;
 const CPU_CRASHED: i32 = 7;
+const UART_IRQ_INPUT: i32 = 0;
 const UART_IRQ_OUTPUT: i32 = 1;
+const UART_IRQ_OUT_XON: i32 = 2;
+/// simavr's UART receive FIFO holds 64 bytes; feed at most this many at once.
+const UART_FIFO_CHUNK: usize = 60;
 const UART_FLAG_POLL_SLEEP: u32 = 1 << 0;
 const UART_FLAG_STDIO: u32 = 1 << 1;
 const TWI_IRQ_INPUT: i32 = 0;
@@ -135,6 +139,14 @@ impl RawAvr {
             if !uart_out.is_null() {
                 sys::avr_irq_register_notify(uart_out, Some(on_uart_byte), param.cast());
             }
+            // Host -> firmware bytes: fed in chunks the receive FIFO can hold;
+            // simavr raises XON when the firmware has emptied it.
+            let uart_in = sys::avr_io_getirq(a, ioctl_def(b'u', b'a', b'r', uart), UART_IRQ_INPUT);
+            let uart_xon = sys::avr_io_getirq(a, ioctl_def(b'u', b'a', b'r', uart), UART_IRQ_OUT_XON);
+            shared.uart_input = uart_in;
+            if !uart_xon.is_null() {
+                sys::avr_irq_register_notify(uart_xon, Some(on_uart_xon), param.cast());
+            }
 
             // TWI: messages from the master go to our bus; answers go back in.
             let twi_out = sys::avr_io_getirq(a, ioctl_def(b't', b'w', b'i', 0), TWI_IRQ_OUTPUT);
@@ -147,6 +159,37 @@ impl RawAvr {
             }
             Ok(raw)
         }
+    }
+
+    /// EEPROM contents (`size` bytes from 0), or None if the MCU has none.
+    pub(crate) fn eeprom(&self, size: usize) -> Option<Vec<u8>> {
+        let mut buf = vec![0u8; size];
+        let mut desc = sys::avr_eeprom_desc_t { ee: buf.as_mut_ptr(), offset: 0, size: size as u32 };
+        let r = unsafe {
+            sys::avr_ioctl(
+                self.avr.as_ptr(),
+                ioctl_def(b'e', b'e', b'g', b'p'),
+                (&mut desc as *mut sys::avr_eeprom_desc_t).cast(),
+            )
+        };
+        (r == 0).then_some(buf)
+    }
+
+    /// Writes EEPROM contents from offset 0; false if they do not fit.
+    pub(crate) fn set_eeprom(&mut self, data: &[u8]) -> bool {
+        if data.is_empty() {
+            return true;
+        }
+        let mut copy = data.to_vec();
+        let mut desc = sys::avr_eeprom_desc_t { ee: copy.as_mut_ptr(), offset: 0, size: copy.len() as u32 };
+        let r = unsafe {
+            sys::avr_ioctl(
+                self.avr.as_ptr(),
+                ioctl_def(b'e', b'e', b's', b'p'),
+                (&mut desc as *mut sys::avr_eeprom_desc_t).cast(),
+            )
+        };
+        r == 0
     }
 
     pub(crate) fn shared(&self) -> &Shared {
@@ -190,6 +233,26 @@ impl Drop for RawAvr {
             sys::avr_terminate(self.avr.as_ptr());
             free(self.avr.as_ptr().cast());
         }
+    }
+}
+
+/// Feeds queued host bytes into the UART while the receive FIFO has room.
+pub(crate) fn feed_uart(shared: &mut Shared) {
+    if shared.uart_input.is_null() {
+        return;
+    }
+    while shared.uart_in_flight < UART_FIFO_CHUNK {
+        let Some(b) = shared.uart_in.pop_front() else { break };
+        shared.uart_in_flight += 1;
+        unsafe { sys::avr_raise_irq(shared.uart_input, b as u32) };
+    }
+}
+
+unsafe extern "C" fn on_uart_xon(_irq: *mut sys::avr_irq_t, value: u32, param: *mut c_void) {
+    let shared = unsafe { &mut *(param as *mut Shared) };
+    if value != 0 {
+        shared.uart_in_flight = 0;
+        feed_uart(shared);
     }
 }
 

@@ -28,6 +28,8 @@ pub enum SimError {
     Crashed { pc: u32, cycle: u64, t_ns: Nanos },
     #[error("the CPU halted (sleep with interrupts off, or a break) at PC {pc:#07x} after {} (cycle {cycle})", fmt_time(*t_ns))]
     Halted { pc: u32, cycle: u64, t_ns: Nanos },
+    #[error("EEPROM image of {len} bytes does not fit the MCU's {size} bytes")]
+    Eeprom { len: usize, size: usize },
     #[error("timed out after {} of virtual time waiting for {what} (PC {pc:#07x})", fmt_time(*t_ns))]
     TimedOut { what: String, pc: u32, cycle: u64, t_ns: Nanos },
 }
@@ -35,6 +37,9 @@ pub enum SimError {
 fn fmt_time(t_ns: Nanos) -> String {
     format!("{:.6} s", t_ns as f64 / 1e9)
 }
+
+/// EEPROM size of the ATmega2560.
+pub const EEPROM_SIZE: usize = 4096;
 
 /// How a bounded run ended when it did not fail.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -126,6 +131,37 @@ impl Avr {
         self.raw.shared_mut().uart_times.as_mut().map(std::mem::take).unwrap_or_default()
     }
 
+    /// Sends bytes to the firmware's USART0 receiver (the host side of the
+    /// serial line). They arrive at the line's byte rate; simavr's 64-byte
+    /// receive FIFO is never overrun.
+    pub fn uart_send(&mut self, bytes: &[u8]) {
+        let shared = self.raw.shared_mut();
+        shared.uart_in.extend(bytes);
+        if shared.uart_in_flight == 0 {
+            ffi::feed_uart(shared);
+        }
+    }
+
+    /// Host bytes not yet handed to the simulated UART.
+    pub fn uart_send_pending(&self) -> usize {
+        self.raw.shared().uart_in.len()
+    }
+
+    /// The whole EEPROM (4 KiB on the ATmega2560).
+    pub fn eeprom(&self) -> Vec<u8> {
+        self.raw.eeprom(EEPROM_SIZE).unwrap_or_default()
+    }
+
+    /// Loads EEPROM contents (from address 0), as a board keeps them across
+    /// power cycles. Call before running.
+    pub fn set_eeprom(&mut self, data: &[u8]) -> Result<(), SimError> {
+        if self.raw.set_eeprom(data) {
+            Ok(())
+        } else {
+            Err(SimError::Eeprom { len: data.len(), size: EEPROM_SIZE })
+        }
+    }
+
     /// Total USART0 bytes sent since reset.
     pub fn uart_bytes_total(&self) -> u64 {
         self.raw.shared().uart_total
@@ -206,6 +242,10 @@ pub(crate) struct Shared {
     pub(crate) twi_avr: *mut simavr_ffi::avr_t,
     /// The TWI input irq slaves answer on.
     pub(crate) twi_input: *mut simavr_ffi::avr_irq_t,
+    /// USART0 receive side: bytes waiting, bytes in simavr's FIFO, its irq.
+    pub(crate) uart_in: std::collections::VecDeque<u8>,
+    pub(crate) uart_in_flight: usize,
+    pub(crate) uart_input: *mut simavr_ffi::avr_irq_t,
 }
 
 impl Default for Shared {
@@ -218,6 +258,9 @@ impl Default for Shared {
             frequency: 16_000_000,
             twi_avr: std::ptr::null_mut(),
             twi_input: std::ptr::null_mut(),
+            uart_in: Default::default(),
+            uart_in_flight: 0,
+            uart_input: std::ptr::null_mut(),
         }
     }
 }

@@ -65,8 +65,11 @@ pub fn main(args: Args) -> Result<ExitCode> {
         print!("{}", summary.human());
     }
     let gaps = out.ticks.windows(2).filter(|w| w[1].frame.seq != w[0].frame.seq + 1).count();
-    if summary.corrupt_frames > 0 || gaps > 0 {
-        eprintln!("error: {} corrupt frames and {} gaps in the tick sequence", summary.corrupt_frames, gaps);
+    if summary.corrupt_frames > 0 || gaps > 0 || !out.check.clean() {
+        eprintln!(
+            "error: {} corrupt frames, {} gaps in the tick sequence, {} divergences from the reference",
+            summary.corrupt_frames, gaps, summary.divergences
+        );
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)

@@ -1,0 +1,13 @@
+/* The estimator configuration on the wire and in EEPROM. */
+#ifndef CONFIG_STORE_H
+#define CONFIG_STORE_H
+#include "estimator/estimator.h"
+#include "poda_proto.h"
+
+void config_to_wire(const est_config_t *c, uint32_t effective_seq, uint8_t source, poda_config_t *w);
+void config_from_wire(const poda_config_t *w, est_config_t *c);
+/* Loads X from EEPROM if a valid record is there; returns 1 if it was. */
+uint8_t config_load_x(float x[12]);
+/* Stores X in EEPROM (magic, the 12 floats, CRC-16). */
+void config_store_x(const float x[12]);
+#endif

@@ -1,0 +1,108 @@
+/* One estimator step over a tick's raw inputs, stage by stage. A stage
+ * whose sensor was not healthy this tick holds its previous output. */
+#include "estimator/estimator.h"
+#include "poda_proto.h"
+
+void est_config_default(est_config_t *c, float dt)
+{
+    calib_default(c->x);
+    c->g = 9.8066f;
+    c->dt = dt;
+    c->acc_f.q = 0.02f;
+    c->acc_f.r = 0.8f;
+    c->range_f.q = 1.0e-5f;
+    c->range_f.r = 1.69e-4f;
+    c->kf_r = 0.8f;
+    c->kf_p0_pos = 1.0f;
+    c->kf_p0_vel = 1.0f;
+    c->var_floor = 1.0e-12f;
+    c->sigma2_lidar = 1.69e-4f;
+    c->sigma2_acc = 1.0e-4f;
+    c->obstacle_m = 0.5f;
+    c->landing_m = 0.3f;
+    c->touchdown_m = 0.05f;
+    c->hysteresis_m = 0.05f;
+    c->gyro_bias_n = 50;
+}
+
+void est_init(est_state_t *s, const est_config_t *c)
+{
+    uint8_t *b = (uint8_t *)s;
+    for (uint16_t i = 0; i < sizeof *s; i++)
+        b[i] = 0;
+    kf6_init(s, c);
+}
+
+static uint32_t no_clock(void)
+{
+    return 0;
+}
+
+void est_step(est_state_t *s, const est_config_t *c, const est_input_t *in, est_clock_t clock,
+              uint16_t stage_cycles[EST_STAGES])
+{
+    if (!clock)
+        clock = no_clock;
+    uint32_t t0 = clock(), t1;
+
+    /* 1. calibration, Eq. (2) */
+    if (in->health & PODA_DEV_ACCEL)
+        calib_apply(c->x, c->g, in->accel, s->acc_cal);
+    t1 = clock();
+    stage_cycles[0] = (uint16_t)(t1 - t0);
+    t0 = t1;
+
+    /* 2. pre-filters: each acceleration axis, and the range in metres */
+    if (in->health & PODA_DEV_ACCEL)
+        kf1d3_step(&s->acc_f, &c->acc_f, c->var_floor, s->acc_cal);
+    uint8_t range_ok = (in->health & PODA_DEV_LIDAR) && in->lidar_cm > 1;
+    if (range_ok) {
+        float z = (float)in->lidar_cm * 0.01f;
+        kf1d_step(&s->range_f, &c->range_f, c->var_floor, z);
+        if (!s->z0_set) {
+            s->z0 = z;
+            s->z0_set = 1;
+        }
+    }
+    t1 = clock();
+    stage_cycles[1] = (uint16_t)(t1 - t0);
+    t0 = t1;
+
+    /* 3. gyro bias, then attitude */
+    if (in->health & PODA_DEV_GYRO) {
+        if (s->gyro_n < c->gyro_bias_n)
+            gyro_bias_add(s, in->gyro, c->gyro_bias_n);
+        else
+            attitude_step(s, in->gyro, c->dt);
+    }
+    t1 = clock();
+    stage_cycles[2] = (uint16_t)(t1 - t0);
+    t0 = t1;
+
+    /* 4. position/velocity KF, Eqs. (7)-(11), on the pre-filtered accelerations */
+    if (in->health & PODA_DEV_ACCEL) {
+        kf6_step(s, c, s->acc_f.x);
+    }
+    t1 = clock();
+    stage_cycles[3] = (uint16_t)(t1 - t0);
+    t0 = t1;
+
+    /* 5. height fusion, Eq. (13): the double-integrated height starts at the
+     *    first valid range */
+    float z_acc = s->z0 + s->pos[2];
+    s->fused_h = s->range_f.init ? fusion_height(s->range_f.x, z_acc, c->sigma2_lidar, c->sigma2_acc) : z_acc;
+    t1 = clock();
+    stage_cycles[4] = (uint16_t)(t1 - t0);
+    t0 = t1;
+
+    /* 6. detection */
+    uint8_t flags = detect_step(s->flags, c, s->range_f.x, s->range_f.init, s->fused_h);
+    flags &= (uint8_t)~(EST_FLAG_GYRO_BIAS_READY | EST_FLAG_RANGE_VALID);
+    if (s->gyro_n >= c->gyro_bias_n)
+        flags |= EST_FLAG_GYRO_BIAS_READY;
+    if (range_ok)
+        flags |= EST_FLAG_RANGE_VALID;
+    s->flags = flags;
+    t1 = clock();
+    stage_cycles[5] = (uint16_t)(t1 - t0);
+}

@@ -1,0 +1,65 @@
+//! Mirrors `firmware/src/estimator/kf1d.c`: the 1-D Kalman low-pass
+//! pre-filter (Sections 2.2 and 2.5), and three of them sharing one
+//! variance (`kf1d3_t`).
+
+/// `kf1d_params_t`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kf1dParams {
+    pub q: f32,
+    pub r: f32,
+}
+
+/// `kf1d_gain`: predicts the variance, returns the gain, updates the variance.
+pub fn kf1d_gain(p: &mut f32, par: &Kf1dParams, floor: f32) -> f32 {
+    let pp = *p + par.q;
+    let k = pp / (pp + par.r);
+    let pn = (1.0f32 - k) * pp;
+    *p = if pn < floor { floor } else { pn };
+    k
+}
+
+/// `kf1d_t`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Kf1d {
+    pub x: f32,
+    pub p: f32,
+    pub init: bool,
+}
+
+impl Kf1d {
+    /// `kf1d_step`.
+    pub fn step(&mut self, par: &Kf1dParams, floor: f32, z: f32) {
+        if !self.init {
+            self.x = z;
+            self.p = par.r;
+            self.init = true;
+            return;
+        }
+        let k = kf1d_gain(&mut self.p, par, floor);
+        self.x = self.x + k * (z - self.x);
+    }
+}
+
+/// `kf1d3_t`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Kf1d3 {
+    pub x: [f32; 3],
+    pub p: f32,
+    pub init: bool,
+}
+
+impl Kf1d3 {
+    /// `kf1d3_step`.
+    pub fn step(&mut self, par: &Kf1dParams, floor: f32, z: [f32; 3]) {
+        if !self.init {
+            self.x = z;
+            self.p = par.r;
+            self.init = true;
+            return;
+        }
+        let k = kf1d_gain(&mut self.p, par, floor);
+        for i in 0..3 {
+            self.x[i] = self.x[i] + k * (z[i] - self.x[i]);
+        }
+    }
+}

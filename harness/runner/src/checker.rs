@@ -1,0 +1,319 @@
+//! The frame-by-frame checker: runs the bit-exact reference
+//! (`poda-reference`) on each tick frame's raw inputs and compares every
+//! estimate field bit for bit (DESIGN.md §1, STYLE.md "the checker reports
+//! the first divergence exactly").
+//!
+//! It is push-style, like the decoder, so the same code checks a simulated
+//! run, a serial port or a TCP stream: feed it the commands the host sent
+//! ([`Checker::command`]) and the frames that came back
+//! ([`Checker::frame`]), in order.
+
+use poda_proto::{est, CalResult, Config, Frame, Tick};
+use poda_reference::calib::Calib6;
+use poda_reference::estimator::Outputs;
+use poda_reference::{EstConfig, EstInput, Estimator};
+use serde::Serialize;
+use std::collections::VecDeque;
+
+/// One field of one frame on which firmware and reference disagree.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Divergence {
+    /// Tick sequence number (or the CalResult that followed it).
+    pub seq: u32,
+    /// Virtual (or arrival) time of the frame, ns.
+    pub t_ns: u64,
+    /// The field, e.g. "pos[2]" or "cal.x[5]".
+    pub field: String,
+    pub firmware: f32,
+    pub reference: f32,
+    pub firmware_bits: u32,
+    pub reference_bits: u32,
+    /// Distance in units in the last place (u64::MAX across a sign or NaN).
+    pub ulps: u64,
+    /// The frame's raw inputs.
+    pub inputs: EstInput,
+}
+
+impl std::fmt::Display for Divergence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let ulps = if self.ulps == u64::MAX { "∞".to_string() } else { self.ulps.to_string() };
+        write!(
+            f,
+            "tick {} at {:.6} s: {} firmware {:e} ({:#010x}) reference {:e} ({:#010x}), {} ulp; inputs accel {:?} gyro {:?} lidar {} cm health {:#04x}",
+            self.seq,
+            self.t_ns as f64 / 1e9,
+            self.field,
+            self.firmware,
+            self.firmware_bits,
+            self.reference,
+            self.reference_bits,
+            ulps,
+            self.inputs.accel,
+            self.inputs.gyro,
+            self.inputs.lidar_cm,
+            self.inputs.health
+        )
+    }
+}
+
+/// What cannot be checked at all (as opposed to a divergence).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, thiserror::Error)]
+pub enum CheckError {
+    #[error("tick {seq} arrived before any config frame: the reference cannot start")]
+    NoConfig { seq: u32 },
+    #[error("tick {seq} follows tick {prev}: {missing} frames are missing, the reference cannot follow the firmware's state")]
+    Gap { seq: u32, prev: u32, missing: u32 },
+    #[error("a calibration result arrived but no calibration was started by this host")]
+    UnexpectedCalResult,
+}
+
+/// Distance between two floats in units in the last place.
+pub fn ulp_distance(a: f32, b: f32) -> u64 {
+    if a.is_nan() || b.is_nan() {
+        return if a.is_nan() && b.is_nan() { 0 } else { u64::MAX };
+    }
+    let key = |x: f32| {
+        let i = x.to_bits() as i32;
+        if i < 0 {
+            i64::from(i32::MIN) - i64::from(i)
+        } else {
+            i64::from(i)
+        }
+    };
+    (key(a) - key(b)).unsigned_abs()
+}
+
+/// Bitwise equality, with any NaN equal to any NaN (avr-libc NaN payloads differ; DESIGN.md §4).
+pub fn same_bits(a: f32, b: f32) -> bool {
+    a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
+}
+
+/// The checker's counters and findings.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct CheckReport {
+    pub ticks_checked: u64,
+    /// Ticks with at least one divergent field.
+    pub divergent_ticks: u64,
+    /// Total divergent fields.
+    pub divergences: u64,
+    /// The first divergences, in order (at most [`Checker::KEEP`]).
+    pub first: Vec<Divergence>,
+    pub errors: Vec<CheckError>,
+    pub configs: u64,
+    pub calibrations_checked: u64,
+}
+
+impl CheckReport {
+    /// True when everything checked agreed and nothing was uncheckable.
+    pub fn clean(&self) -> bool {
+        self.divergences == 0 && self.errors.is_empty()
+    }
+}
+
+/// The checker. See the module docs.
+#[derive(Debug, Default)]
+pub struct Checker {
+    est: Option<Estimator>,
+    pending: VecDeque<Config>,
+    cal: Option<Calib6>,
+    /// A StartCalibration the host sent that the firmware has not begun yet.
+    cal_requested: Option<(u16, u16)>,
+    last_seq: Option<u32>,
+    report: CheckReport,
+}
+
+impl Checker {
+    /// Divergences kept in full; the rest are counted.
+    pub const KEEP: usize = 64;
+
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// A command the host sent to the firmware (so the reference can follow).
+    pub fn command(&mut self, frame: &Frame) {
+        if let Frame::StartCalibration(c) = frame {
+            self.cal_requested = Some((c.n, c.settle));
+        }
+    }
+
+    /// A frame from the firmware.
+    pub fn frame(&mut self, frame: &Frame, t_ns: u64) {
+        match frame {
+            Frame::Hello(_) => {
+                // A new boot: the firmware starts from scratch.
+                self.est = None;
+                self.pending.clear();
+                self.cal = None;
+                self.cal_requested = None;
+                self.last_seq = None;
+            }
+            Frame::Config(c) => {
+                self.report.configs += 1;
+                if self.est.is_none() {
+                    self.est = Some(Estimator::new(EstConfig::from_wire(c)));
+                } else {
+                    self.pending.push_back(*c);
+                }
+            }
+            Frame::Tick(t) => self.tick(t, t_ns),
+            Frame::CalResult(r) => self.cal_result(r, t_ns),
+            Frame::SetConfig(_) | Frame::StartCalibration(_) => {}
+        }
+    }
+
+    fn tick(&mut self, t: &Tick, t_ns: u64) {
+        if let Some(prev) = self.last_seq {
+            if t.seq != prev.wrapping_add(1) {
+                self.report.errors.push(CheckError::Gap { seq: t.seq, prev, missing: t.seq.wrapping_sub(prev) - 1 });
+            }
+        }
+        self.last_seq = Some(t.seq);
+        let Some(est) = self.est.as_mut() else {
+            if !self.report.errors.iter().any(|e| matches!(e, CheckError::NoConfig { .. })) {
+                self.report.errors.push(CheckError::NoConfig { seq: t.seq });
+            }
+            return;
+        };
+        while let Some(c) = self.pending.front() {
+            if c.effective_seq > t.seq {
+                break;
+            }
+            est.config = EstConfig::from_wire(c);
+            self.pending.pop_front();
+        }
+        let inputs = EstInput::from_tick(t);
+        // The firmware applies a command between ticks; its CALIBRATING flag
+        // says from which tick on, whatever the line's latency.
+        if t.est_flags & est::CALIBRATING != 0 && !self.cal.is_some_and(|c| c.active) {
+            if let Some((n, settle)) = self.cal_requested.take() {
+                self.cal = Some(Calib6::start(n, settle));
+            }
+        }
+        let calibrating = if let Some(cal) = self.cal.as_mut().filter(|c| c.active) {
+            if inputs.health & poda_proto::dev::ACCEL != 0 {
+                if cal.add(inputs.accel) {
+                    cal.active = false;
+                }
+                true
+            } else {
+                false
+            }
+        } else {
+            false
+        };
+        est.step(&inputs);
+        let mine = est.outputs();
+        let theirs = Outputs::of_tick(t);
+        let mut diverged = 0u64;
+        let mut push = |report: &mut CheckReport, field: String, fw: f32, rf: f32| {
+            diverged += 1;
+            if report.first.len() < Self::KEEP {
+                report.first.push(Divergence {
+                    seq: t.seq,
+                    t_ns,
+                    field,
+                    firmware: fw,
+                    reference: rf,
+                    firmware_bits: fw.to_bits(),
+                    reference_bits: rf.to_bits(),
+                    ulps: ulp_distance(fw, rf),
+                    inputs,
+                });
+            }
+        };
+        for ((name, i, fw), (_, _, rf)) in theirs.floats().zip(mine.floats()) {
+            if !same_bits(fw, rf) {
+                let field =
+                    if matches!(name, "range_f" | "fused_h") { name.to_string() } else { format!("{name}[{i}]") };
+                push(&mut self.report, field, fw, rf);
+            }
+        }
+        if theirs.est_flags != mine.est_flags {
+            push(&mut self.report, "est_flags".into(), theirs.est_flags as f32, mine.est_flags as f32);
+        }
+        if (t.est_flags & est::CALIBRATING != 0) != calibrating {
+            push(
+                &mut self.report,
+                "est_flags.calibrating".into(),
+                f32::from(u8::from(!calibrating)),
+                f32::from(u8::from(calibrating)),
+            );
+        }
+        self.report.ticks_checked += 1;
+        if diverged > 0 {
+            self.report.divergent_ticks += 1;
+            self.report.divergences += diverged;
+        }
+    }
+
+    fn cal_result(&mut self, r: &CalResult, t_ns: u64) {
+        let Some(cal) = self.cal.take() else {
+            self.report.errors.push(CheckError::UnexpectedCalResult);
+            return;
+        };
+        self.report.calibrations_checked += 1;
+        let seq = self.last_seq.unwrap_or(0);
+        let fail = |report: &mut CheckReport, field: String, fw: f32, rf: f32| {
+            report.divergences += 1;
+            if report.first.len() < Self::KEEP {
+                report.first.push(Divergence {
+                    seq,
+                    t_ns,
+                    field,
+                    firmware: fw,
+                    reference: rf,
+                    firmware_bits: fw.to_bits(),
+                    reference_bits: rf.to_bits(),
+                    ulps: ulp_distance(fw, rf),
+                    inputs: EstInput::default(),
+                });
+            }
+        };
+        for (k, (&fw, rf)) in r.sums.iter().zip(cal.sum.iter().flatten()).enumerate() {
+            if fw != *rf {
+                fail(&mut self.report, format!("cal.sums[{k}]"), fw as f32, *rf as f32);
+            }
+        }
+        let solved = cal.solve();
+        if (r.ok != 0) != solved.is_some() {
+            fail(&mut self.report, "cal.ok".into(), f32::from(r.ok), f32::from(u8::from(solved.is_some())));
+        }
+        if let Some(x) = solved {
+            for (k, (&fw, &rf)) in r.x.iter().zip(x.iter()).enumerate() {
+                if !same_bits(fw, rf) {
+                    fail(&mut self.report, format!("cal.x[{k}]"), fw, rf);
+                }
+            }
+        }
+    }
+
+    /// The reference estimator as it stands (None before the first config).
+    pub fn estimator(&self) -> Option<&Estimator> {
+        self.est.as_ref()
+    }
+
+    pub fn report(&self) -> &CheckReport {
+        &self.report
+    }
+
+    pub fn into_report(self) -> CheckReport {
+        self.report
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ulp_distance_counts_representable_steps() {
+        let a = 1.0f32;
+        let b = f32::from_bits(a.to_bits() + 3);
+        assert_eq!(ulp_distance(a, b), 3);
+        assert_eq!(ulp_distance(b, a), 3);
+        assert_eq!(ulp_distance(0.0, -0.0), 0);
+        assert_eq!(ulp_distance(f32::from_bits(1), -f32::from_bits(1)), 2);
+        assert_eq!(ulp_distance(f32::NAN, 1.0), u64::MAX);
+    }
+}
