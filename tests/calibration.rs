@@ -122,5 +122,9 @@ fn six_positions_recover_the_model_bit_exact_and_persist_in_eeprom() {
     };
     assert_eq!(c.source, config_source::EEPROM);
     assert_eq!(c.x.map(f32::to_bits), r.x.map(f32::to_bits));
+    // ...and the hello frame reports it.
+    assert_eq!(again.hello.frame.calib_source, config_source::EEPROM);
+    assert_eq!(again.hello.frame.calib_x.map(f32::to_bits), r.x.map(f32::to_bits));
+    assert_eq!(out.hello.frame.calib_source, config_source::DEFAULT);
     assert!(again.check.clean());
 }

@@ -63,6 +63,15 @@ fn every_raw_value_is_exactly_what_the_emulators_served() {
         assert_eq!(t.baro_t_centi, t_centi, "tick {k} temperature");
         assert_eq!(t.baro_p_pa, calib.compensate_p(t.baro_adc_p, t_fine), "tick {k} pressure");
     }
+    // The runner's own check (what `hil run` reports) agrees, and catches a
+    // single changed count.
+    assert_eq!(out.served_mismatches(), Vec::<String>::new());
+    let mut tampered = out;
+    tampered.ticks[57].frame.accel[1] += 1;
+    let found = tampered.served_mismatches();
+    assert_eq!(found.len(), 1, "{found:?}");
+    assert!(found[0].starts_with("tick 57: accel"), "{found:?}");
+    let ticks: Vec<_> = tampered.ticks.iter().map(|t| &t.frame).collect();
     // The values vary (noise), so equality is not a coincidence of constants.
     let distinct: std::collections::BTreeSet<_> = ticks.iter().map(|t| t.accel).collect();
     assert!(distinct.len() > ticks.len() / 2, "{} distinct accel triples", distinct.len());

@@ -54,8 +54,10 @@ typedef struct __attribute__((packed)) {
     uint8_t lidar_status; /* @23 LIDAR-Lite v3 STATUS at boot (it has no ID register; 0x20 = healthy). */
     uint8_t bmp_calib[24]; /* @24 BMP280 trimming registers 0x88..0x9F as read (dig_T1..dig_P9, LSB first). */
     uint16_t boot_twi_timeouts; /* @48 TWI status waits that hit their bound during boot (each reset the TWI). */
+    float calib_x[12]; /* @50 The accelerometer calibration matrix X in use at boot (Eq. 2, row-major 3×4). */
+    uint8_t calib_source; /* @98 Where it came from (config_source:: values). */
 } poda_hello_t;
-_Static_assert(sizeof(poda_hello_t) == 50, "poda_hello_t layout");
+_Static_assert(sizeof(poda_hello_t) == 99, "poda_hello_t layout");
 
 /* One per tick: the raw values the step read, health and timing. */
 #define PODA_FRAME_TICK 0x02u

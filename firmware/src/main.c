@@ -105,11 +105,14 @@ static void boot(uint8_t reset_cause)
         present |= PODA_DEV_LIDAR;
     hello.present = present;
     hello.boot_twi_timeouts = twi_timeouts;
-    telemetry_send(PODA_FRAME_HELLO, &hello, sizeof hello);
 
     est_config_default(&config, 1.0f / (float)TICK_HZ);
     config_source = config_load_x(config.x) ? PODA_CONFIG_SOURCE_EEPROM : PODA_CONFIG_SOURCE_DEFAULT;
     est_init(&est, &config);
+    for (uint8_t i = 0; i < 12; i++)
+        hello.calib_x[i] = config.x[i];
+    hello.calib_source = config_source;
+    telemetry_send(PODA_FRAME_HELLO, &hello, sizeof hello);
     send_config(0);
 }
 

@@ -30,7 +30,7 @@ pub use hmc5883l::Hmc5883l;
 pub use itg3205::Itg3205;
 pub use lidar_lite_v3::LidarLiteV3;
 pub use regs::DeviceStats;
-pub use track::{Served, Track, TrackError};
+pub use track::{Served, Track, TrackError, Tracks};
 
 /// Virtual time in nanoseconds since the simulation started.
 pub type Nanos = u64;

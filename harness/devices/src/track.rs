@@ -115,3 +115,13 @@ mod tests {
         assert_eq!(Track::<u8>::new(vec![]), Err(TrackError::Empty));
     }
 }
+
+/// One track per sensor of the PODA platform: what each device will serve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tracks {
+    pub accel: Track<crate::AccelSample>,
+    pub gyro: Track<crate::GyroSample>,
+    pub mag: Track<crate::MagSample>,
+    pub baro: Track<crate::BaroSample>,
+    pub lidar: Track<crate::LidarSample>,
+}

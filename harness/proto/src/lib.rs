@@ -83,6 +83,10 @@ frame! {
         bmp_calib: [u8; 24],
         /// TWI status waits that hit their bound during boot (each reset the TWI).
         boot_twi_timeouts: u16,
+        /// The accelerometer calibration matrix X in use at boot (Eq. 2, row-major 3×4).
+        calib_x: [f32; 12],
+        /// Where it came from (config_source:: values).
+        calib_source: u8,
     }
 }
 

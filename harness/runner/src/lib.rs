@@ -10,7 +10,7 @@
 pub mod checker;
 pub mod conformance;
 pub mod firmware;
-pub mod noise;
+pub use poda_vectors::noise;
 pub mod run;
 pub mod source;
 pub mod summary;

@@ -29,6 +29,9 @@ pub struct RunConfig {
     pub commands: Vec<(Nanos, Frame)>,
     /// EEPROM contents at power-up (None: as simavr starts it).
     pub eeprom: Option<Vec<u8>>,
+    /// Raw bytes for the firmware's serial input, sent like `commands`
+    /// (line noise, damaged commands: the firmware must reject them).
+    pub host_bytes: Vec<(Nanos, Vec<u8>)>,
 }
 
 impl RunConfig {
@@ -41,6 +44,7 @@ impl RunConfig {
             hello_budget_ns: 2_000_000_000,
             commands: Vec::new(),
             eeprom: None,
+            host_bytes: Vec::new(),
         }
     }
 }
@@ -114,8 +118,15 @@ struct Capture {
     corrupt: Vec<(FrameError, u64, usize)>,
     fatal: Option<RunError>,
     checker: Checker,
-    /// Commands not yet sent, in time order.
-    commands: std::collections::VecDeque<(Nanos, Frame)>,
+    /// Commands (or raw bytes) not yet sent, in time order.
+    commands: std::collections::VecDeque<(Nanos, HostTx)>,
+}
+
+/// Something for the firmware's serial input.
+#[derive(Debug, Clone)]
+enum HostTx {
+    Command(Frame),
+    Raw(Vec<u8>),
 }
 
 impl Capture {
@@ -148,9 +159,13 @@ impl Capture {
             }
         }
         while self.hello.is_some() && self.commands.front().is_some_and(|(t, _)| *t <= t_ns) {
-            if let Some((_, cmd)) = self.commands.pop_front() {
-                self.checker.command(&cmd);
-                avr.uart_send(&cmd.to_wire());
+            match self.commands.pop_front() {
+                Some((_, HostTx::Command(cmd))) => {
+                    self.checker.command(&cmd);
+                    avr.uart_send(&cmd.to_wire());
+                }
+                Some((_, HostTx::Raw(bytes))) => avr.uart_send(&bytes),
+                None => {}
             }
         }
     }
@@ -174,7 +189,9 @@ pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, R
         avr.set_eeprom(ee)?;
     }
     let mut cap = Capture::default();
-    let mut commands = config.commands.clone();
+    let mut commands: Vec<(Nanos, HostTx)> =
+        config.commands.iter().map(|(t, f)| (*t, HostTx::Command(f.clone()))).collect();
+    commands.extend(config.host_bytes.iter().map(|(t, b)| (*t, HostTx::Raw(b.clone()))));
     commands.sort_by_key(|(t, _)| *t);
     cap.commands = commands.into();
 
@@ -220,4 +237,91 @@ pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, R
         eeprom: avr.eeprom(),
         bus: avr.detach_bus().unwrap_or_default(),
     })
+}
+
+impl RunOutput {
+    /// In simulation, checks that every raw value in the telemetry is
+    /// exactly what the emulated device served for that tick's read (the
+    /// checker's input side). Returns one message per mismatch.
+    pub fn served_mismatches(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let ticks: Vec<&Tick> = self.ticks.iter().map(|t| &t.frame).collect();
+        fn pair<S: PartialEq + std::fmt::Debug, V: PartialEq + std::fmt::Debug>(
+            out: &mut Vec<String>,
+            name: &str,
+            bit: u8,
+            ticks: &[&Tick],
+            served: Option<&[poda_devices::Served<S>]>,
+            value: impl Fn(&Tick) -> V,
+            of: impl Fn(&S) -> V,
+        ) {
+            let Some(served) = served else { return };
+            let mut it = served.iter();
+            for t in ticks.iter().filter(|t| t.health & bit != 0) {
+                match it.next() {
+                    Some(s) if of(&s.sample) == value(t) => {}
+                    Some(s) => out.push(format!(
+                        "tick {}: {name} telemetry {:?}, device served {:?} at {} ns",
+                        t.seq,
+                        value(t),
+                        of(&s.sample),
+                        s.t_ns
+                    )),
+                    None => out.push(format!("tick {}: {name} read reported but the device served nothing", t.seq)),
+                }
+            }
+            // At most one read may be left: the last tick's, if its frame was still leaving the UART.
+            let left = it.count();
+            if left > 1 {
+                out.push(format!("{name}: {left} reads served that no tick frame reports"));
+            }
+        }
+        let b = &self.bus;
+        pair(
+            &mut out,
+            "accel",
+            poda_proto::dev::ACCEL,
+            &ticks,
+            b.device::<Adxl345>().map(|d| d.served()),
+            |t| t.accel,
+            |s| s.raw,
+        );
+        pair(
+            &mut out,
+            "gyro",
+            poda_proto::dev::GYRO,
+            &ticks,
+            b.device::<Itg3205>().map(|d| d.served()),
+            |t| (t.gyro_temp, t.gyro),
+            |s| (s.temp, s.rate),
+        );
+        pair(
+            &mut out,
+            "mag",
+            poda_proto::dev::MAG,
+            &ticks,
+            b.device::<Hmc5883l>().map(|d| d.served()),
+            |t| t.mag,
+            |s| s.raw,
+        );
+        pair(
+            &mut out,
+            "baro",
+            poda_proto::dev::BARO,
+            &ticks,
+            b.device::<Bmp280>().map(|d| d.served()),
+            |t| (t.baro_adc_t, t.baro_adc_p),
+            |s| (s.adc_t, s.adc_p),
+        );
+        pair(
+            &mut out,
+            "lidar",
+            poda_proto::dev::LIDAR,
+            &ticks,
+            b.device::<LidarLiteV3>().map(|d| d.served()),
+            |t| t.lidar_cm,
+            |s| s.distance_cm,
+        );
+        out
+    }
 }

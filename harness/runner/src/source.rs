@@ -4,17 +4,8 @@
 //! synthetic hover ([`crate::synthetic::Hover`]) is one; the MCAP vector
 //! reader is another.
 
-use poda_devices::{AccelSample, BaroSample, GyroSample, LidarSample, MagSample, Nanos, Track};
-
-/// One track per sensor: what each device will serve.
-#[derive(Debug, Clone)]
-pub struct Tracks {
-    pub accel: Track<AccelSample>,
-    pub gyro: Track<GyroSample>,
-    pub mag: Track<MagSample>,
-    pub baro: Track<BaroSample>,
-    pub lidar: Track<LidarSample>,
-}
+use poda_devices::Nanos;
+pub use poda_devices::Tracks;
 
 /// Why a source could not produce its tracks.
 #[derive(Debug, thiserror::Error)]

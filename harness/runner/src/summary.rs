@@ -90,6 +90,9 @@ pub struct Summary {
     pub first_divergences: Vec<crate::checker::Divergence>,
     /// What could not be checked (missing frames, no configuration).
     pub check_errors: Vec<String>,
+    /// Raw values in the telemetry that differ from what the emulated
+    /// devices served (simulation only; should always be 0).
+    pub served_mismatches: u64,
     /// Ticks that reported a TWI timeout, an overrun, a transmit stall.
     pub twi_timeout_ticks: u64,
     pub overrun_ticks: u64,
@@ -135,7 +138,14 @@ impl Summary {
             divergences: out.check.divergences,
             ticks_checked: out.check.ticks_checked,
             first_divergences: out.check.first.iter().take(10).cloned().collect(),
-            check_errors: out.check.errors.iter().map(|e| e.to_string()).collect(),
+            check_errors: out
+                .check
+                .errors
+                .iter()
+                .map(|e| e.to_string())
+                .chain(out.served_mismatches().into_iter().take(10))
+                .collect(),
+            served_mismatches: out.served_mismatches().len() as u64,
             twi_timeout_ticks: count(poda_proto::status::TWI_TIMEOUT),
             overrun_ticks: count(poda_proto::status::OVERRUN),
             tx_stall_ticks: count(poda_proto::status::TX_STALL),
@@ -174,7 +184,10 @@ impl Summary {
             s += &format!("      {:<10} {}\n", name, fmt(c));
         }
         if self.divergences == 0 && self.check_errors.is_empty() {
-            s += &format!("  checker: {} ticks bit-exact against the reference\n", self.ticks_checked);
+            s += &format!(
+                "  checker: {} ticks bit-exact against the reference; raw inputs equal what the devices served\n",
+                self.ticks_checked
+            );
         } else {
             s += &format!(
                 "  checker: {} DIVERGENT fields over {} ticks checked\n",

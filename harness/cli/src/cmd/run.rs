@@ -65,10 +65,10 @@ pub fn main(args: Args) -> Result<ExitCode> {
         print!("{}", summary.human());
     }
     let gaps = out.ticks.windows(2).filter(|w| w[1].frame.seq != w[0].frame.seq + 1).count();
-    if summary.corrupt_frames > 0 || gaps > 0 || !out.check.clean() {
+    if summary.corrupt_frames > 0 || gaps > 0 || !out.check.clean() || summary.served_mismatches > 0 {
         eprintln!(
-            "error: {} corrupt frames, {} gaps in the tick sequence, {} divergences from the reference",
-            summary.corrupt_frames, gaps, summary.divergences
+            "error: {} corrupt frames, {} gaps in the tick sequence, {} divergences from the reference, {} raw values unlike what the devices served",
+            summary.corrupt_frames, gaps, summary.divergences, summary.served_mismatches
         );
         return Ok(ExitCode::from(1));
     }

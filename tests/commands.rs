@@ -1,0 +1,75 @@
+//! Host commands to the simulated firmware over its serial input: a new
+//! estimator configuration takes effect at the tick the firmware announces
+//! (and the checker follows it bit for bit); damaged commands and line
+//! noise are rejected and flagged without disturbing the loop.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use poda_proto::{config_source, status, Frame};
+use poda_reference::EstConfig;
+use poda_runner::synthetic::Hover;
+use poda_runner::{firmware, run, RunConfig, RunOutput};
+
+fn hover(seconds: f64, setup: impl FnOnce(&mut RunConfig)) -> RunOutput {
+    let mut config = RunConfig::new(firmware::default_elf(), (seconds * 1e9) as u64);
+    setup(&mut config);
+    run(&config, &Hover { duration_s: seconds, ..Hover::default() }).expect("run")
+}
+
+fn new_config() -> poda_proto::Config {
+    let mut c = EstConfig::default_for(0.1);
+    c.acc_f.r = 0.2;
+    c.landing_m = 1.5; // the hover at 1.2 m is then inside the landing zone
+    c.to_wire(0, 0)
+}
+
+#[test]
+fn set_config_takes_effect_at_the_announced_tick_and_the_checker_follows() {
+    let base = hover(6.0, |_| {});
+    let changed = hover(6.0, |c| c.commands.push((3_000_000_000, Frame::SetConfig(new_config()))));
+    assert!(base.check.clean() && changed.check.clean(), "{:#?}", changed.check.first);
+
+    let configs: Vec<_> =
+        changed.frames.iter().filter_map(|f| if let Frame::Config(c) = &f.frame { Some(*c) } else { None }).collect();
+    assert_eq!(configs.len(), 2);
+    let c = configs[1];
+    assert_eq!(c.source, config_source::HOST);
+    assert_eq!(c.acc_r, 0.2);
+    let e = c.effective_seq as usize;
+    assert!((28..=32).contains(&e), "effective from tick {e}");
+    // Identical up to the change, different after it.
+    for k in 0..e {
+        assert_eq!(base.ticks[k].frame, changed.ticks[k].frame, "tick {k}");
+    }
+    assert_ne!(base.ticks[e].frame.acc_f, changed.ticks[e].frame.acc_f);
+    assert_eq!(base.ticks[e].frame.est_flags & poda_proto::est::LANDING_ZONE, 0);
+    assert_ne!(changed.ticks[e].frame.est_flags & poda_proto::est::LANDING_ZONE, 0);
+}
+
+#[test]
+fn damaged_commands_and_line_noise_are_rejected_and_flagged() {
+    let good = Frame::SetConfig(new_config()).to_wire();
+    let mut bad_crc = good.clone();
+    bad_crc[10] ^= 0x40;
+    let truncated = good[..good.len() / 2].to_vec();
+    let mut noise: Vec<u8> = (0..300u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8).collect();
+    noise.push(0);
+    let out = hover(6.0, |c| {
+        c.host_bytes.push((1_000_000_000, bad_crc));
+        c.host_bytes.push((1_500_000_000, [truncated, vec![0]].concat()));
+        c.host_bytes.push((2_000_000_000, noise));
+        // A good command after all that still works.
+        c.commands.push((3_000_000_000, Frame::SetConfig(new_config())));
+    });
+    let rejected = out.ticks.iter().filter(|t| t.frame.status & status::CMD_REJECTED != 0).count();
+    assert!(rejected >= 3, "{rejected} ticks flagged a rejected command");
+    assert!(out.ticks.len() >= 55, "{} ticks", out.ticks.len());
+    for w in out.ticks.windows(2) {
+        assert_eq!(w[1].frame.seq, w[0].frame.seq + 1);
+    }
+    let host_configs =
+        out.frames.iter().filter(|f| matches!(&f.frame, Frame::Config(c) if c.source == config_source::HOST)).count();
+    assert_eq!(host_configs, 1, "only the good command applied");
+    assert!(out.check.clean(), "{:#?}", out.check.first);
+    assert_eq!(out.decoder.corrupt_frames, 0);
+}
