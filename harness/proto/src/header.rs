@@ -97,3 +97,30 @@ pub fn markdown_tables() -> String {
     }
     s
 }
+
+/// A JSON schema for a frame layout as `serde_json` writes the Rust struct
+/// (for MCAP channels that carry decoded frames; Foxglove plots them).
+pub fn json_schema(l: &LayoutDesc) -> String {
+    let mut props = Vec::new();
+    for f in l.fields {
+        let item = if f.c_type == "float" { r#"{"type":"number"}"# } else { r#"{"type":"integer"}"# };
+        let doc = f.doc.trim().replace('\\', "\\\\").replace('"', "\\\"");
+        let p = if f.count > 1 {
+            format!(
+                r#""{}":{{"type":"array","items":{item},"minItems":{n},"maxItems":{n},"description":"{doc}"}}"#,
+                f.name,
+                n = f.count
+            )
+        } else {
+            let ty = if f.c_type == "float" { "number" } else { "integer" };
+            format!(r#""{}":{{"type":"{ty}","description":"{doc}"}}"#, f.name)
+        };
+        props.push(p);
+    }
+    format!(
+        r#"{{"title":"poda.{}","description":"{}","type":"object","properties":{{{}}}}}"#,
+        l.name,
+        l.doc.trim().replace('"', "\\\""),
+        props.join(",")
+    )
+}

@@ -17,7 +17,7 @@ pub mod header;
 pub mod wire;
 
 pub use decoder::{Decoder, DecoderStats, Event};
-pub use header::{c_header, markdown_tables};
+pub use header::{c_header, json_schema, markdown_tables};
 
 /// Protocol version: bumped on any change to a layout or to the framing.
 pub const PROTO_VERSION: u16 = 2;

@@ -39,3 +39,15 @@ fn offsets_are_contiguous_and_sizes_add_up() {
         assert_eq!(at, l.size, "{}", l.name);
     }
 }
+
+#[test]
+fn json_schemas_are_json_and_name_every_field() {
+    for l in poda_proto::LAYOUTS {
+        let v: serde_json::Value = serde_json::from_str(&poda_proto::json_schema(l)).expect("valid JSON");
+        let props = v["properties"].as_object().expect("properties");
+        assert_eq!(props.len(), l.fields.len(), "{}", l.name);
+        for f in l.fields {
+            assert!(props.contains_key(f.name), "{}.{}", l.name, f.name);
+        }
+    }
+}

@@ -15,6 +15,7 @@ pub mod run;
 pub mod source;
 pub mod summary;
 pub mod synthetic;
+pub mod vector;
 
 pub use run::{run, Received, RunConfig, RunError, RunOutput};
 pub use source::{SampleSource, SourceError, Tracks};

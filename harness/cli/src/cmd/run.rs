@@ -1,20 +1,28 @@
-//! `hil run`: the default scenario (a hover at 1.2 m) or a configured one,
-//! through the simulated firmware; prints a summary.
+//! `hil run`: a vector (MCAP), or the built-in hover at 1.2 m, through the
+//! simulated firmware and the checker; prints a summary, optionally records
+//! the run as MCAP.
 
 use anyhow::{bail, Context, Result};
 use poda_runner::synthetic::Hover;
+use poda_runner::vector::{record_run, VectorSource};
 use poda_runner::{firmware, run, RunConfig, SampleSource, Summary};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(clap::Args)]
 pub struct Args {
+    /// A vector file (MCAP) to run; without one, the built-in hover at --height.
+    vector: Option<PathBuf>,
     /// Print one JSON object instead of the human summary.
     #[arg(long)]
     json: bool,
-    /// Virtual seconds to run.
-    #[arg(long, default_value_t = 30.0, value_name = "S")]
-    duration: f64,
+    /// Virtual seconds to run (default: the vector's length, or 30 s for the hover).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Write the run to this MCAP: the input tracks (a replayable vector),
+    /// every telemetry frame, the checker's results and the truth.
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
     /// Tick rate of the prebuilt firmware to use (10 or 100 Hz).
     #[arg(long, default_value_t = 10, value_name = "HZ")]
     tick_hz: u32,
@@ -36,8 +44,10 @@ pub struct Args {
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
-    if !(args.duration > 0.0 && args.duration.is_finite()) {
-        bail!("--duration must be a positive number of seconds, got {}", args.duration);
+    if let Some(d) = args.duration {
+        if !(d > 0.0 && d.is_finite()) {
+            bail!("--duration must be a positive number of seconds, got {d}");
+        }
     }
     let elf = match &args.elf {
         Some(p) => p.clone(),
@@ -45,8 +55,22 @@ pub fn main(args: Args) -> Result<ExitCode> {
             format!("no prebuilt firmware at {} Hz (have 10 and 100); build one and pass --elf", args.tick_hz)
         })?,
     };
-    let source = Hover { height_m: args.height, duration_s: args.duration, seed: args.seed, ..Hover::default() };
-    let mut config = RunConfig::new(elf, (args.duration * 1e9) as u64);
+    let (source, truth): (Box<dyn SampleSource>, Vec<poda_vectors::TruthSample>) = match &args.vector {
+        Some(path) => {
+            let v = VectorSource::open(path)?;
+            let truth = v.vector.truth.clone();
+            (Box::new(v), truth)
+        }
+        None => {
+            let d = args.duration.unwrap_or(30.0);
+            (Box::new(Hover { height_m: args.height, duration_s: d, seed: args.seed, ..Hover::default() }), Vec::new())
+        }
+    };
+    let duration_ns = match args.duration {
+        Some(d) => (d * 1e9) as u64,
+        None => source.duration_ns(),
+    };
+    let mut config = RunConfig::new(elf, duration_ns);
     for name in &args.detach {
         config.faults.push((name.clone(), poda_devices::Fault::Detached));
     }
@@ -56,9 +80,16 @@ pub fn main(args: Args) -> Result<ExitCode> {
         let t: f64 = t.parse().with_context(|| format!("--silent-from {spec:?}: {t:?} is not a number of seconds"))?;
         config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
     }
-    let out =
-        run(&config, &source).with_context(|| format!("running {} on {}", config.elf.display(), source.name()))?;
+    let out = run(&config, source.as_ref())
+        .with_context(|| format!("running {} on {}", config.elf.display(), source.name()))?;
     let summary = Summary::of(&out, source.name());
+    if let Some(path) = &args.record {
+        let tracks = source.tracks()?;
+        record_run(path, &source.name(), &tracks, &truth, &out)?;
+        if !args.json {
+            eprintln!("recorded the run to {}", path.display());
+        }
+    }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {

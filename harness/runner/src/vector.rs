@@ -1,0 +1,99 @@
+//! Vectors as sample sources, and runs recorded as MCAP.
+
+use crate::run::RunOutput;
+use crate::source::{SampleSource, SourceError, Tracks};
+use poda_devices::Nanos;
+use poda_proto::Frame;
+use poda_vectors::mcap_format::{self, Kind, Vector, VectorError, VectorMeta, VectorWriter};
+use poda_vectors::TruthSample;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A vector file, read and checked, ready to serve.
+#[derive(Debug, Clone)]
+pub struct VectorSource {
+    pub path: PathBuf,
+    pub vector: Vector,
+}
+
+impl VectorSource {
+    /// Reads and checks a vector file.
+    pub fn open(path: &Path) -> Result<Self, VectorError> {
+        Ok(Self { path: path.to_path_buf(), vector: mcap_format::read_file(path)? })
+    }
+}
+
+impl SampleSource for VectorSource {
+    fn name(&self) -> String {
+        format!("{} ({})", self.path.display(), self.vector.meta.name)
+    }
+    fn duration_ns(&self) -> Nanos {
+        self.vector.duration_ns()
+    }
+    fn tracks(&self) -> Result<Tracks, SourceError> {
+        Ok(self.vector.tracks.clone())
+    }
+}
+
+/// Topics a run recording adds to the vector channels.
+pub const TELEMETRY_TOPICS: [&str; 4] =
+    ["/telemetry/hello", "/telemetry/config", "/telemetry/tick", "/telemetry/cal_result"];
+pub const DIVERGENCE_TOPIC: &str = "/check/divergence";
+pub const CHECK_SUMMARY_TOPIC: &str = "/check/summary";
+
+const DIVERGENCE_SCHEMA: &str = r#"{"title":"poda.Divergence","description":"An estimate field where firmware and reference differ","type":"object","properties":{"seq":{"type":"integer"},"t_ns":{"type":"integer"},"field":{"type":"string"},"firmware":{"type":"number"},"reference":{"type":"number"},"firmware_bits":{"type":"integer"},"reference_bits":{"type":"integer"},"ulps":{"type":"integer"}}}"#;
+const CHECK_SCHEMA: &str = r#"{"title":"poda.CheckReport","description":"The checker's counters at the end of the run","type":"object","properties":{"ticks_checked":{"type":"integer"},"divergent_ticks":{"type":"integer"},"divergences":{"type":"integer"}}}"#;
+
+/// Writes a run as one MCAP: the input tracks (so the file is itself a
+/// vector that replays the run), the truth when there is one, every
+/// decoded frame on a telemetry channel, and the checker's results.
+pub fn record_run(
+    path: &Path,
+    source_name: &str,
+    tracks: &Tracks,
+    truth: &[TruthSample],
+    out: &RunOutput,
+) -> Result<(), VectorError> {
+    let file = std::fs::File::create(path).map_err(|source| VectorError::Io { path: path.to_path_buf(), source })?;
+    let mut w = VectorWriter::new(std::io::BufWriter::new(file), path)?;
+    let mut extra = BTreeMap::new();
+    extra.insert("source".into(), format!("simulated run of {source_name}"));
+    extra.insert("firmware".into(), out.hello.frame.fw_version_string());
+    extra.insert("protocol".into(), out.hello.frame.proto_version.to_string());
+    extra.insert("tick_hz".into(), out.hello.frame.tick_hz.to_string());
+    w.write_meta(&VectorMeta {
+        format_version: mcap_format::FORMAT_VERSION.into(),
+        kind: Kind::Recorded,
+        name: format!("run of {source_name}"),
+        scenario: None,
+        seed: None,
+        generator: poda_vectors::GENERATOR_VERSION.into(),
+        extra,
+    })?;
+    w.write_tracks(tracks)?;
+    if !truth.is_empty() {
+        w.write_truth(truth)?;
+    }
+    use poda_proto::{json_schema, CalResult, Config, Hello, Tick};
+    for (topic, layout) in TELEMETRY_TOPICS.iter().zip([Hello::LAYOUT, Config::LAYOUT, Tick::LAYOUT, CalResult::LAYOUT])
+    {
+        w.add_channel(topic, &format!("poda.{}", layout.name), &json_schema(&layout))?;
+    }
+    for f in &out.frames {
+        match &f.frame {
+            Frame::Hello(h) => w.write_json(TELEMETRY_TOPICS[0], f.t_ns, h)?,
+            Frame::Config(c) => w.write_json(TELEMETRY_TOPICS[1], f.t_ns, c)?,
+            Frame::Tick(t) => w.write_json(TELEMETRY_TOPICS[2], f.t_ns, t)?,
+            Frame::CalResult(r) => w.write_json(TELEMETRY_TOPICS[3], f.t_ns, r)?,
+            Frame::SetConfig(_) | Frame::StartCalibration(_) => {}
+        }
+    }
+    w.add_channel(DIVERGENCE_TOPIC, "poda.Divergence", DIVERGENCE_SCHEMA)?;
+    for d in &out.check.first {
+        w.write_json(DIVERGENCE_TOPIC, d.t_ns, d)?;
+    }
+    w.add_channel(CHECK_SUMMARY_TOPIC, "poda.CheckReport", CHECK_SCHEMA)?;
+    w.write_json(CHECK_SUMMARY_TOPIC, out.virtual_ns, &out.check)?;
+    w.finish()?;
+    Ok(())
+}
