@@ -7,9 +7,11 @@
 //! time it arrived, corruption reports, what each device served, and the
 //! summary `hil run` prints.
 
+pub mod bridge;
 pub mod checker;
 pub mod conformance;
 pub mod firmware;
+pub mod live;
 pub use poda_vectors::noise;
 pub mod run;
 pub mod source;

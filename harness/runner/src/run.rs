@@ -1,7 +1,7 @@
 //! One simulated run, end to end.
 
 use crate::checker::{CheckReport, Checker};
-use crate::source::{SampleSource, SourceError, Tracks};
+use crate::source::{SampleSource, SourceError, TimeOrigin, Tracks};
 use crate::{F_CPU, MCU};
 use poda_devices::bus::Fault;
 use poda_devices::{
@@ -120,6 +120,8 @@ struct Capture {
     checker: Checker,
     /// Commands (or raw bytes) not yet sent, in time order.
     commands: std::collections::VecDeque<(Nanos, HostTx)>,
+    /// Start the devices' clock at the hello frame (replaying a board recording).
+    origin_at_hello: bool,
 }
 
 /// Something for the firmware's serial input.
@@ -148,6 +150,11 @@ impl Capture {
                         self.fatal = Some(RunError::Reset { t_s: t_ns as f64 / 1e9 });
                     } else {
                         self.hello = Some(Received { t_ns, frame: h });
+                        if self.origin_at_hello {
+                            if let Some(bus) = avr.bus_mut() {
+                                bus.set_time_origin(t_ns);
+                            }
+                        }
                     }
                 }
                 Event::Frame(Frame::Tick(t)) => self.ticks.push(Received { t_ns, frame: t }),
@@ -188,7 +195,7 @@ pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, R
     if let Some(ee) = &config.eeprom {
         avr.set_eeprom(ee)?;
     }
-    let mut cap = Capture::default();
+    let mut cap = Capture { origin_at_hello: source.time_origin() == TimeOrigin::Hello, ..Capture::default() };
     let mut commands: Vec<(Nanos, HostTx)> =
         config.commands.iter().map(|(t, f)| (*t, HostTx::Command(f.clone()))).collect();
     commands.extend(config.host_bytes.iter().map(|(t, b)| (*t, HostTx::Raw(b.clone()))));

@@ -24,6 +24,12 @@ impl VectorSource {
 }
 
 impl SampleSource for VectorSource {
+    fn time_origin(&self) -> crate::source::TimeOrigin {
+        match self.vector.meta.extra.get("time_origin").map(String::as_str) {
+            Some("hello") => crate::source::TimeOrigin::Hello,
+            _ => crate::source::TimeOrigin::Reset,
+        }
+    }
     fn name(&self) -> String {
         format!("{} ({})", self.path.display(), self.vector.meta.name)
     }

@@ -1,0 +1,94 @@
+//! A virtual board: the simulated firmware with its USART0 bridged to a
+//! byte stream (a pseudo-terminal, a file, stdout), paced to wall time, so
+//! any serial tool talks to it as to a real board.
+
+use crate::run::{platform_bus, RunError};
+use crate::source::SampleSource;
+use crate::{F_CPU, MCU};
+use poda_devices::Nanos;
+use poda_sim::Avr;
+use std::io::{ErrorKind, Read, Write};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// How to run the virtual board.
+#[derive(Debug, Clone)]
+pub struct BridgeConfig {
+    pub elf: PathBuf,
+    /// Virtual seconds to run (None: until the output closes).
+    pub duration_ns: Option<Nanos>,
+    /// Virtual seconds per wall second: 1.0 is a real board's pace; 0 runs
+    /// as fast as the reader takes the bytes.
+    pub speed: f64,
+}
+
+/// How the bridge ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BridgeEnd {
+    pub virtual_ns: Nanos,
+    pub bytes_out: u64,
+    pub bytes_in: u64,
+    /// The output side went away (the terminal was closed).
+    pub output_closed: bool,
+}
+
+/// Why the bridge stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeError {
+    #[error(transparent)]
+    Run(#[from] RunError),
+    #[error("writing the board's output: {0}")]
+    Output(std::io::Error),
+}
+
+/// Runs the firmware on `source`, writing its USART0 bytes to `out` and
+/// feeding `input` (if any; reads must not block for long: a port with a
+/// short timeout) to its receiver. `stop` is polled between slices.
+pub fn serve(
+    config: &BridgeConfig,
+    source: &dyn SampleSource,
+    out: &mut dyn Write,
+    mut input: Option<&mut dyn Read>,
+    stop: &dyn Fn() -> bool,
+) -> Result<BridgeEnd, BridgeError> {
+    let bus = platform_bus(source.tracks().map_err(RunError::from)?);
+    let mut avr = Avr::load(MCU, F_CPU, &config.elf).map_err(RunError::from)?;
+    avr.attach_bus(bus);
+    let started = Instant::now();
+    let slice = poda_sim::ns_to_cycles(2_000_000, F_CPU); // 2 ms of virtual time
+    let (mut bytes_out, mut bytes_in) = (0u64, 0u64);
+    let mut buf = [0u8; 512];
+    loop {
+        if stop() || config.duration_ns.is_some_and(|d| avr.time_ns() >= d) {
+            break;
+        }
+        avr.run_for(slice, |_| false).map_err(RunError::from)?;
+        let bytes = avr.take_uart_output();
+        if !bytes.is_empty() {
+            bytes_out += bytes.len() as u64;
+            match out.write_all(&bytes).and_then(|_| out.flush()) {
+                Ok(()) => {}
+                Err(e) if matches!(e.kind(), ErrorKind::BrokenPipe) => {
+                    return Ok(BridgeEnd { virtual_ns: avr.time_ns(), bytes_out, bytes_in, output_closed: true });
+                }
+                Err(e) => return Err(BridgeError::Output(e)),
+            }
+        }
+        if let Some(inp) = input.as_deref_mut() {
+            match inp.read(&mut buf) {
+                Ok(n) if n > 0 => {
+                    bytes_in += n as u64;
+                    avr.uart_send(&buf[..n]);
+                }
+                _ => {}
+            }
+        }
+        if config.speed > 0.0 {
+            let due = Duration::from_secs_f64(avr.time_ns() as f64 / 1e9 / config.speed);
+            if let Some(wait) = due.checked_sub(started.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+    }
+    Ok(BridgeEnd { virtual_ns: avr.time_ns(), bytes_out, bytes_in, output_closed: false })
+}

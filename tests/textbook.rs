@@ -1,0 +1,938 @@
+//! Independent textbook cross-check of the PODA estimator. The firmware's C
+//! estimator (firmware/src/estimator/) and its bit-exact f32 mirror
+//! (poda-reference) share every structural shortcut: one covariance for the
+//! three per-axis KF blocks, one variance for the three acceleration
+//! pre-filters, 2×2 blocks instead of the 6×6 filter, a hand-written
+//! Gauss–Jordan for Eq. (3). A wrong algorithm in the C would be mirrored
+//! faithfully, so the bit-exact conformance tests cannot see it. Here a plain
+//! nalgebra f64 implementation written from the paper (Ponte et al.,
+//! Electronics 2020, Eqs. (1)–(13)) with full matrices and one independent
+//! scalar filter per axis runs on the same inputs as the reference, and every
+//! output of every step must agree within a tolerance derived from f32
+//! rounding: a first-order forward error bound, accumulated step by step
+//! along the run from the textbook's own magnitudes (see [`Budget`]). Variants
+//! of the textbook with a deliberate error (H = [0 I], g not subtracted, …)
+//! are shown to fall far outside that tolerance, and an algebraically
+//! equivalent one (the Joseph form of Eq. (11)) inside it.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use nalgebra::{
+    Matrix3, Matrix3x4, Matrix3x6, Matrix4, Matrix4x6, Matrix6, Matrix6x3, Rotation3, Vector3, Vector4, Vector6,
+};
+use poda_proto::dev;
+use poda_reference::calib::{classify, Calib6};
+use poda_reference::{EstConfig, EstInput, Estimator};
+
+/// f32 machine epsilon, 2⁻²³ ≈ 1.19e-7. One correctly rounded f32 operation
+/// has a relative error of at most half of it (the unit roundoff); every
+/// bound below counts a full ε per rounding, a factor 2 of margin.
+const EPS: f64 = f32::EPSILON as f64;
+/// The tolerance is SAFETY × the first-order bound. The bound leaves out
+/// second-order terms: the largest first-order relative error in any run is
+/// the ≤ 1.3e-2 of the first velocity-variance update at Δt = 0.01 (see
+/// [`Budget`]), so second-order terms are ≲ 1.3e-2 of the first-order ones,
+/// and a factor 2 covers them with a wide margin.
+const SAFETY: f64 = 2.0;
+/// Relative slack for the f64 textbook's own rounding (~1e-16 times the same
+/// amplification factors, < 1e-12 everywhere here).
+const F64_SLACK: f64 = 1e-12;
+/// g at 45° latitude, Section 2.3.
+const G45: f64 = 9.8066;
+/// ITG-3205 at FS_SEL = 3: 14.375 LSB per °/s, in rad/s per count.
+const GYRO_RAD_PER_COUNT: f64 = std::f64::consts::PI / 180.0 / 14.375;
+const HEALTHY: u8 = dev::ACCEL | dev::GYRO | dev::LIDAR;
+
+// ---------------------------------------------------------------------------
+// Deterministic inputs
+
+/// A 64-bit LCG (Knuth's MMIX constants), high bits out.
+struct Lcg(u64);
+
+impl Lcg {
+    fn next(&mut self) -> u32 {
+        self.0 = self.0.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        (self.0 >> 33) as u32
+    }
+
+    /// Uniform in lo..=hi.
+    fn int(&mut self, lo: i32, hi: i32) -> i32 {
+        lo + (self.next() % (hi - lo + 1) as u32) as i32
+    }
+}
+
+/// `n` ticks of a noisy hover: accelerometer counts around `mean` ± 12
+/// (256 counts = 1 g), gyro counts around a fixed bias ± 20 with a steady
+/// 2 °/s roll between ticks 100 and 200, LIDAR 100–150 cm, all healthy.
+fn random_inputs(n: usize, seed: u64, mean: [f64; 3]) -> Vec<EstInput> {
+    let mut r = Lcg(seed);
+    (0..n)
+        .map(|k| {
+            let roll = if (100..200).contains(&k) { 29 } else { 0 };
+            let accel = [0, 1, 2].map(|i| (mean[i].round() as i32 + r.int(-12, 12)) as i16);
+            let gyro = [4 + roll + r.int(-20, 20), -6 + r.int(-20, 20), 2 + r.int(-20, 20)].map(|v| v as i16);
+            EstInput { accel, gyro, lidar_cm: r.int(100, 150) as u16, health: HEALTHY }
+        })
+        .collect()
+}
+
+// ---------------------------------------------------------------------------
+// The textbook, from the paper
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Variant {
+    /// The paper, as DESIGN.md §8 and kf6.c read it.
+    Paper,
+    /// Eq. (11) in Joseph form, P = (I−KH)P(I−KH)ᵀ + KRKᵀ: algebraically the
+    /// same filter, so it must stay inside the tolerance.
+    Joseph,
+    /// Wrong: H = [0 I] instead of [0 I/Δt].
+    HWithoutDt,
+    /// Wrong: gravity not subtracted from the z acceleration.
+    GravityKept,
+    /// Wrong: B's position rows Δt² instead of Δt²/2.
+    BWithoutHalf,
+    /// Wrong: the pre-filters without process noise (q = 0).
+    PrefilterWithoutQ,
+    /// Wrong: the gyro bias from N − 1 samples.
+    GyroBiasOffByOne,
+    /// Wrong: the weights of Eq. (13) swapped.
+    FusionWeightsSwapped,
+}
+
+/// One 1-D Kalman low-pass (Sections 2.2, 2.5): random-walk state observed
+/// directly, x_k = x_{k−1} + w (var q), z_k = x_k + v (var r); the first
+/// measurement initialises it with variance r.
+#[derive(Clone, Copy, Debug, Default)]
+struct LowPass {
+    x: f64,
+    p: f64,
+    init: bool,
+}
+
+impl LowPass {
+    fn step(&mut self, q: f64, r: f64, z: f64) {
+        if !self.init {
+            *self = LowPass { x: z, p: r, init: true };
+            return;
+        }
+        let p_pred = self.p + q;
+        let k = p_pred / (p_pred + r);
+        self.x += k * (z - self.x);
+        self.p = (1.0 - k) * p_pred;
+    }
+}
+
+#[derive(Clone, Debug)]
+struct Textbook {
+    variant: Variant,
+    dt: f64,
+    g: f64,
+    /// Eq. (2): X, raw counts → g.
+    xcal: Matrix3x4<f64>,
+    acc_q: f64,
+    acc_r: f64,
+    range_q: f64,
+    range_r: f64,
+    kf_r: f64,
+    sigma2_lidar: f64,
+    sigma2_acc: f64,
+    gyro_bias_n: u32,
+    /// Eq. (6).
+    a: Matrix6<f64>,
+    b: Matrix6x3<f64>,
+    h: Matrix3x6<f64>,
+    /// Eq. (12).
+    r: Matrix3<f64>,
+
+    acc_cal: Vector3<f64>,
+    /// One independent filter per axis, each with its own variance.
+    acc_f: [LowPass; 3],
+    range_f: LowPass,
+    gyro_sum: Vector3<f64>,
+    gyro_n: u32,
+    bias: Option<Vector3<f64>>,
+    att: Vector3<f64>,
+    /// [x y z vx vy vz]ᵀ and its 6×6 covariance.
+    x: Vector6<f64>,
+    p: Matrix6<f64>,
+    /// The last KF input u (= measurement z), m/s².
+    u: Vector3<f64>,
+    z0: Option<f64>,
+    fused_h: f64,
+}
+
+impl Textbook {
+    /// The configuration's parameters, widened to f64: they are inputs, the
+    /// same for both sides. Only g, 1/14.375 °/s and π come from the paper.
+    fn new(c: &EstConfig, variant: Variant) -> Self {
+        let f = f64::from;
+        let dt = f(c.dt);
+        let mut a = Matrix6::identity();
+        let mut b = Matrix6x3::zeros();
+        let mut h = Matrix3x6::zeros();
+        for i in 0..3 {
+            a[(i, i + 3)] = dt;
+            b[(i, i)] = if variant == Variant::BWithoutHalf { dt * dt } else { 0.5 * dt * dt };
+            b[(i + 3, i)] = dt;
+            h[(i, i + 3)] = if variant == Variant::HWithoutDt { 1.0 } else { 1.0 / dt };
+        }
+        let (pp, pv) = (f(c.kf_p0_pos), f(c.kf_p0_vel));
+        let q_scale = if variant == Variant::PrefilterWithoutQ { 0.0 } else { 1.0 };
+        Textbook {
+            variant,
+            dt,
+            g: G45,
+            xcal: Matrix3x4::from_row_slice(&c.x.map(f)),
+            acc_q: q_scale * f(c.acc_f.q),
+            acc_r: f(c.acc_f.r),
+            range_q: q_scale * f(c.range_f.q),
+            range_r: f(c.range_f.r),
+            kf_r: f(c.kf_r),
+            sigma2_lidar: f(c.sigma2_lidar),
+            sigma2_acc: f(c.sigma2_acc),
+            gyro_bias_n: u32::from(c.gyro_bias_n) - u32::from(variant == Variant::GyroBiasOffByOne),
+            a,
+            b,
+            h,
+            r: Matrix3::identity() * f(c.kf_r),
+            acc_cal: Vector3::zeros(),
+            acc_f: [LowPass::default(); 3],
+            range_f: LowPass::default(),
+            gyro_sum: Vector3::zeros(),
+            gyro_n: 0,
+            bias: None,
+            att: Vector3::zeros(),
+            x: Vector6::zeros(),
+            p: Matrix6::from_diagonal(&Vector6::new(pp, pp, pp, pv, pv, pv)),
+            u: Vector3::zeros(),
+            z0: None,
+            fused_h: 0.0,
+        }
+    }
+
+    /// One tick. A stage whose sensor is not healthy is skipped and holds
+    /// its outputs (estimator.c); a LIDAR reading of 0 or 1 cm is no return.
+    fn step(&mut self, inp: &EstInput) {
+        let accel_ok = inp.health & dev::ACCEL != 0;
+        if accel_ok {
+            // Eq. (2), times g.
+            let [ax, ay, az] = inp.accel.map(f64::from);
+            self.acc_cal = self.xcal * Vector4::new(ax, ay, az, 1.0) * self.g;
+            for i in 0..3 {
+                self.acc_f[i].step(self.acc_q, self.acc_r, self.acc_cal[i]);
+            }
+        }
+        if inp.health & dev::LIDAR != 0 && inp.lidar_cm > 1 {
+            let z = f64::from(inp.lidar_cm) / 100.0;
+            self.range_f.step(self.range_q, self.range_r, z);
+            self.z0.get_or_insert(z);
+        }
+        if inp.health & dev::GYRO != 0 {
+            let raw = Vector3::from(inp.gyro.map(f64::from));
+            match self.bias {
+                None => {
+                    self.gyro_sum += raw;
+                    self.gyro_n += 1;
+                    if self.gyro_n == self.gyro_bias_n {
+                        self.bias = Some(self.gyro_sum / f64::from(self.gyro_n));
+                    }
+                }
+                Some(bias) => self.att += (raw - bias) * GYRO_RAD_PER_COUNT * self.dt,
+            }
+        }
+        if accel_ok {
+            self.kf_step();
+        }
+        // Eq. (13); before the first range the height is the integrated one.
+        let z_acc = self.z0.unwrap_or(0.0) + self.x[2];
+        self.fused_h = if self.range_f.init {
+            let (l, a) = (self.sigma2_lidar, self.sigma2_acc);
+            let w = if self.variant == Variant::FusionWeightsSwapped { a / (a + l) } else { l / (a + l) };
+            self.range_f.x + w * (z_acc - self.range_f.x)
+        } else {
+            z_acc
+        };
+    }
+
+    /// Eqs. (7)–(11) with u = z = the pre-filtered calibrated acceleration,
+    /// gravity removed from z (kf6.c's reading), Q = 0.
+    fn kf_step(&mut self) {
+        let mut u = Vector3::new(self.acc_f[0].x, self.acc_f[1].x, self.acc_f[2].x);
+        if self.variant != Variant::GravityKept {
+            u[2] -= self.g;
+        }
+        let z = u;
+        let x_pred = self.a * self.x + self.b * u; // (7)
+        let p_pred = self.a * self.p * self.a.transpose(); // (8)
+        let s = self.h * p_pred * self.h.transpose() + self.r;
+        let k = p_pred * self.h.transpose() * s.try_inverse().expect("H P Hᵀ + R is positive definite"); // (9)
+        self.x = x_pred + k * (z - self.h * x_pred); // (10)
+        let i_kh = Matrix6::identity() - k * self.h;
+        self.p = if self.variant == Variant::Joseph {
+            i_kh * p_pred * i_kh.transpose() + k * self.r * k.transpose()
+        } else {
+            i_kh * p_pred // (11)
+        };
+        self.u = u;
+    }
+}
+
+// ---------------------------------------------------------------------------
+// The tolerance: a first-order forward error bound of the f32 computation
+
+/// Absolute first-order bounds on |reference − exact| for every output,
+/// carried from step to step. Each f32 operation of the reference (in the
+/// order estimator.c / kf6.c / kf1d.c do them) contributes ε × the magnitude
+/// of its result (or of its operands, for a subtraction that cancels),
+/// propagated to the outputs through the exact map's partial derivatives,
+/// which are evaluated with the textbook's values (exact to ~1e-16). Errors
+/// carried in from the previous step propagate through the same derivatives.
+/// What this gives, per quantity:
+/// - calibrated acceleration: 3ε × Σ|X_ij a_j| g + 2ε|a_c| (four products
+///   and three sums, × g, and g's own f32 representation);
+/// - pre-filters: (1−k)e + k e_z + local; the data-independent variance
+///   recursion p ↦ (1−k)(p+q) contracts (derivative (1−k)² < 1), so its
+///   relative error stays at a few ε and the value's error at
+///   ~ (local error)/k: about 4ε|x|/0.146 for the acceleration (steady gain
+///   0.146) and 4ε|x|/0.215 for the range, independent of the run length;
+/// - attitude: a plain running sum, so the bound grows linearly with the
+///   number of steps n: ≈ ε Σ(|rate|Δt + |att|);
+/// - KF covariance: the exact map is contracting in v (∂v'/∂v = (r/s)²)
+///   but (I−KH)P cancels: v' = v − b v with b = vh²/(vh²+r) close to 1
+///   while v h² ≫ r, so the relative error of v' is ~ 9ε b/(1−b), i.e.
+///   9ε p0_vel/(r Δt²) ≈ 1.3e-2 on the first step at Δt = 0.01 (1.3e-4 at
+///   Δt = 0.1; the reference really is 8e-4 and 1.1e-5 off there); it then
+///   decays like 1/n (information adds) while the new local errors add up,
+///   ~ nε; the position variance is not observed (Q = 0, H sees only
+///   velocity), so its error just accumulates;
+/// - position and velocity: the exact update is v' = (1−b) v + Δt u and
+///   p' = p + (Δt − a) v + Δt²/2 u, so errors in v and the input u
+///   (calibration + pre-filter, and the cancellation a_z − g: the z input
+///   is ~0.02 m/s² while its error scales with |a_z| ≈ g) are integrated
+///   once into velocity and twice into position, ~ nε and n²ε growth at
+///   worst. The gains' errors enter multiplied by the innovation (≈ −v/Δt,
+///   large); they are taken a posteriori, from the reference's own
+///   covariance (which is checked against its own bound above) instead of
+///   from that bound (see [`Budget::kf_step`]). The rest is a worst case
+///   (every rounding of the same sign), so the bound is loose by one to two
+///   orders of magnitude; a real algorithmic error changes these quantities
+///   at O(1) relative, far beyond it (see the variants test).
+/// - fused height: Eq. (13) over the range and z0 + position bounds.
+#[derive(Clone, Debug, Default)]
+struct Budget {
+    cal: [f64; 3],
+    acc_f: [LowPassBound; 3],
+    range_f: LowPassBound,
+    bias: [f64; 3],
+    att: [f64; 3],
+    pp: [f64; 3],
+    pv: [f64; 3],
+    vv: [f64; 3],
+    pos: [f64; 3],
+    vel: [f64; 3],
+    z0: f64,
+    fused_h: f64,
+}
+
+/// The bounds of one pre-filter: its value, and its variance relative.
+#[derive(Clone, Copy, Debug, Default)]
+struct LowPassBound {
+    x: f64,
+    rho_p: f64,
+}
+
+impl LowPassBound {
+    /// One pre-filter step (kf1d.c: pp = p + q; k = pp/(pp + r);
+    /// p = (1 − k) pp; x = x + k (z − x)) on a measurement z with bound e_z.
+    fn step(&mut self, before: &LowPass, after: &LowPass, (q, r): (f64, f64), z: f64, e_z: f64) {
+        if !before.init {
+            *self = LowPassBound { x: e_z, rho_p: 0.0 };
+            return;
+        }
+        let pp = before.p + q;
+        let k = pp / (pp + r);
+        let rho_pp = before.p * self.rho_p / pp + EPS;
+        let rho_k = (1.0 - k) * rho_pp + 2.0 * EPS;
+        self.rho_p = (1.0 - k) * rho_pp + 2.0 * EPS * k / (1.0 - k) + 2.0 * EPS;
+        let d = (z - before.x).abs();
+        self.x = (1.0 - k) * self.x + k * e_z + k * d * (rho_k + 2.0 * EPS) + EPS * after.x.abs();
+    }
+}
+
+impl Budget {
+    /// Advances the bounds over one step of `tb` (the Paper textbook) from
+    /// `before`.
+    fn step(&mut self, before: &Textbook, tb: &Textbook, inp: &EstInput, ref_p: [f32; 3]) {
+        let dt = tb.dt;
+        if inp.health & dev::ACCEL != 0 {
+            let raw = inp.accel.map(f64::from);
+            for i in 0..3 {
+                let row = tb.xcal.row(i);
+                let mag: f64 = (0..3).map(|j| (row[j] * raw[j]).abs()).sum::<f64>() + row[3].abs();
+                self.cal[i] = 3.0 * EPS * mag * tb.g + 2.0 * EPS * tb.acc_cal[i].abs();
+                let (z, e_z) = (tb.acc_cal[i], self.cal[i]);
+                self.acc_f[i].step(&before.acc_f[i], &tb.acc_f[i], (tb.acc_q, tb.acc_r), z, e_z);
+            }
+        }
+        if inp.health & dev::LIDAR != 0 && inp.lidar_cm > 1 {
+            let z = f64::from(inp.lidar_cm) / 100.0;
+            // cm × 0.01f32: the constant's representation and the product.
+            let e_z = EPS * z;
+            self.range_f.step(&before.range_f, &tb.range_f, (tb.range_q, tb.range_r), z, e_z);
+            if before.z0.is_none() {
+                self.z0 = e_z;
+            }
+        }
+        if inp.health & dev::GYRO != 0 {
+            match (before.bias, tb.bias) {
+                (None, Some(bias)) => self.bias = bias.map(|b| EPS * b.abs()).into(),
+                (Some(bias), _) => {
+                    for i in 0..3 {
+                        let d = f64::from(inp.gyro[i]) - bias[i];
+                        let rate = d * GYRO_RAD_PER_COUNT;
+                        // (raw − bias) × c: the subtraction, the product, c's representation.
+                        let e_rate = GYRO_RAD_PER_COUNT * (self.bias[i] + EPS * d.abs()) + 2.0 * EPS * rate.abs();
+                        self.att[i] += dt * e_rate + EPS * ((rate * dt).abs() + tb.att[i].abs());
+                    }
+                }
+                (None, None) => {}
+            }
+        }
+        if inp.health & dev::ACCEL != 0 {
+            self.kf_step(before, tb, ref_p);
+        }
+        let z0 = tb.z0.unwrap_or(0.0);
+        let z_acc = z0 + tb.x[2];
+        let e_zacc = self.z0 + self.pos[2] + EPS * z_acc.abs();
+        self.fused_h = if tb.range_f.init {
+            let w = tb.sigma2_lidar / (tb.sigma2_acc + tb.sigma2_lidar);
+            let d = (z_acc - tb.range_f.x).abs();
+            (1.0 - w) * self.range_f.x + w * e_zacc + 3.0 * EPS * w * d + EPS * (d + tb.fused_h.abs())
+        } else {
+            e_zacc
+        };
+    }
+
+    /// kf6.c's operations: per axis, the 2×2 block {pp, pv, vv}, the gains
+    /// k0, k1, then the state. `ref_p` is the reference's covariance block
+    /// before the step.
+    fn kf_step(&mut self, before: &Textbook, tb: &Textbook, ref_p: [f32; 3]) {
+        let dt = tb.dt;
+        let h = 1.0 / dt;
+        let r = tb.kf_r;
+        for i in 0..3 {
+            let (pp, pv, vv) = (before.p[(i, i)], before.p[(i, i + 3)], before.p[(i + 3, i + 3)]);
+            let w = pv + dt * vv; // predicted pv
+            let ppm = pp + dt * pv + dt * w; // predicted pp
+            let s = vv * h * h + r;
+            let (k0, k1) = (w * h / s, vv * h / s);
+            let (a, b) = (k0 * h, k1 * h);
+            let (n0, n1, n2) = (ppm - a * w, w - a * vv, vv - b * vv);
+            let (e0, e1, e2) = (self.pp[i], self.pv[i], self.vv[i]);
+            let (rs, dta) = (r / s, (dt - a).abs());
+            let e_w = EPS * (dt * vv.abs() + w.abs());
+            // The gains' errors, a posteriori: the exact gains of the
+            // reference's own covariance (checked against its bound, p_*)
+            // against the textbook's, plus the roundings of computing them.
+            // A priori they would be (h/s)(e1 + |Δt−a| e2) and (h r/s²) e2,
+            // bounds that grow as nε and, multiplied by the innovation
+            // (≈ v/Δt) and summed over the steps, would put n²ε into the
+            // position bound, ~100× the rounding the covariance really has.
+            let (rk0, rk1) = kf_gains(ref_p.map(f64::from), dt, r);
+            let ek0 = (rk0 - k0).abs() + e_w * h / s + 6.0 * EPS * k0.abs();
+            let ek1 = (rk1 - k1).abs() + 6.0 * EPS * k1.abs();
+            let loc0 = e_w * (dt - 2.0 * a).abs()
+                + EPS
+                    * (dt * pv.abs()
+                        + (pp + dt * pv).abs()
+                        + dt * w.abs()
+                        + ppm.abs()
+                        + 9.0 * (a * w).abs()
+                        + n0.abs());
+            let loc1 = e_w * (1.0 - b).abs() + EPS * (9.0 * (b * w).abs() + n1.abs());
+            let loc2 = EPS * (9.0 * (b * vv).abs() + n2.abs());
+            self.vv[i] = rs * rs * e2 + loc2;
+            self.pv[i] = rs * e1 + rs * dta * e2 + loc1;
+            self.pp[i] = e0 + 2.0 * dta * e1 + dta * dta * e2 + loc0;
+
+            // The input: the pre-filter's bound; for z also the subtraction
+            // of g and g's f32 representation.
+            let u = tb.u[i];
+            let e_u = self.acc_f[i].x + if i == 2 { EPS * (u.abs() + 0.5 * tb.g) } else { 0.0 };
+            let (pos, vel) = (before.x[i], before.x[i + 3]);
+            let xv = vel + dt * u;
+            let innov = u - h * xv;
+            let xp = pos + dt * vel + 0.5 * dt * dt * u;
+            let (vel1, pos1) = (xv + k1 * innov, xp + k0 * innov);
+            let e_innov = EPS * (2.0 * h * xv.abs() + innov.abs());
+            let e_xv = EPS * (dt * u.abs() + xv.abs());
+            let (ep, ev) = (self.pos[i], self.vel[i]);
+            self.vel[i] = (1.0 - b).abs() * ev
+                + dt * e_u
+                + innov.abs() * ek1
+                + (1.0 - b).abs() * e_xv
+                + k1.abs() * e_innov
+                + EPS * ((k1 * innov).abs() + vel1.abs());
+            self.pos[i] = ep
+                + dta * ev
+                + 0.5 * dt * dt * e_u
+                + innov.abs() * ek0
+                + a.abs() * e_xv
+                + k0.abs() * e_innov
+                + EPS
+                    * ((k0 * innov).abs()
+                        + dt * vel.abs()
+                        + 1.5 * dt * dt * u.abs()
+                        + (pos + dt * vel).abs()
+                        + xp.abs()
+                        + pos1.abs());
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Comparison
+
+/// err ≤ tol, false for NaN.
+fn within(err: f64, tol: f64) -> bool {
+    err <= tol
+}
+
+/// The comparison record of one output component.
+#[derive(Clone, Debug)]
+struct Stat {
+    name: &'static str,
+    idx: usize,
+    max_err: f64,
+    max_ratio: f64,
+    at: usize,
+    last_err: f64,
+    last_value: f64,
+    last_tol: f64,
+}
+
+#[derive(Debug, Default)]
+struct Checker {
+    stats: Vec<Stat>,
+    failures: Vec<String>,
+}
+
+impl Checker {
+    /// |reference − textbook| ≤ SAFETY × bound + F64_SLACK × |textbook|.
+    fn check(&mut self, name: &'static str, step: usize, idx: usize, reference: f32, textbook: f64, bound: f64) {
+        let tol = SAFETY * bound + F64_SLACK * textbook.abs();
+        let err = (f64::from(reference) - textbook).abs();
+        let ratio = if err == 0.0 { 0.0 } else { err / tol };
+        let pos = match self.stats.iter().position(|s| (s.name, s.idx) == (name, idx)) {
+            Some(p) => p,
+            None => {
+                self.stats.push(Stat {
+                    name,
+                    idx,
+                    max_err: 0.0,
+                    max_ratio: 0.0,
+                    at: 0,
+                    last_err: 0.0,
+                    last_value: 0.0,
+                    last_tol: 0.0,
+                });
+                self.stats.len() - 1
+            }
+        };
+        let s = &mut self.stats[pos];
+        s.max_err = s.max_err.max(err);
+        if ratio.is_nan() || ratio > s.max_ratio {
+            s.max_ratio = ratio;
+            s.at = step;
+        }
+        (s.last_err, s.last_value, s.last_tol) = (err, textbook, tol);
+        if !within(err, tol) && self.failures.len() < 20 {
+            self.failures.push(format!(
+                "step {step}: {name}[{idx}] reference {reference:e}, textbook {textbook:e}, |diff| {err:.3e} > tol {tol:.3e}"
+            ));
+        }
+    }
+
+    fn worst(&self) -> &Stat {
+        self.stats.iter().max_by(|a, b| a.max_ratio.total_cmp(&b.max_ratio)).expect("something was checked")
+    }
+
+    /// Per component: the largest |diff| over the run, the largest
+    /// |diff|/tol and its step, and at the last step the value, |diff| and
+    /// tol, and both relative to |value|.
+    fn report(&self, title: &str) {
+        println!("{title}");
+        println!(
+            "  {:<12} {:>10} {:>9} {:>5} | last: {:>11} {:>10} {:>10} {:>9} {:>9}",
+            "component", "max|diff|", "max d/tol", "step", "value", "|diff|", "tol", "rel diff", "rel tol"
+        );
+        for s in &self.stats {
+            let v = s.last_value.abs();
+            println!(
+                "  {:<12} {:>10.3e} {:>9.3e} {:>5} | {:>11.4e} {:>10.3e} {:>10.3e} {:>9.2e} {:>9.2e}",
+                format!("{}[{}]", s.name, s.idx),
+                s.max_err,
+                s.max_ratio,
+                s.at,
+                s.last_value,
+                s.last_err,
+                s.last_tol,
+                s.last_err / v,
+                s.last_tol / v
+            );
+        }
+    }
+
+    fn assert_ok(&self, title: &str) {
+        self.report(title);
+        assert!(self.failures.is_empty(), "{title}: textbook and reference disagree:\n{}", self.failures.join("\n"));
+    }
+}
+
+/// Eq. (9)'s gains for one axis, [K_pos, K_vel], from the block
+/// {pp, pv, vv} before the prediction.
+fn kf_gains([_, pv, vv]: [f64; 3], dt: f64, r: f64) -> (f64, f64) {
+    let h = 1.0 / dt;
+    let s = vv * h * h + r;
+    ((pv + dt * vv) * h / s, vv * h / s)
+}
+
+/// Runs the reference, the Paper textbook (which carries the tolerance) and
+/// the `variant` textbook on `inputs`, comparing the variant with the
+/// reference after every step.
+fn run(cfg: &EstConfig, inputs: &[EstInput], variant: Variant) -> Checker {
+    let mut est = Estimator::new(*cfg);
+    let mut paper = Textbook::new(cfg, Variant::Paper);
+    let mut tb = Textbook::new(cfg, variant);
+    let mut budget = Budget::default();
+    let mut ck = Checker::default();
+    for (k, inp) in inputs.iter().enumerate() {
+        let ref_p = est.state.p;
+        est.step(inp);
+        let before = paper.clone();
+        paper.step(inp);
+        budget.step(&before, &paper, inp, ref_p);
+        if variant != Variant::Paper {
+            tb.step(inp);
+        } else {
+            tb = paper.clone();
+        }
+        structural_checks(&tb, k);
+
+        let o = est.outputs();
+        for i in 0..3 {
+            ck.check("acc_cal", k, i, o.acc_cal[i], tb.acc_cal[i], budget.cal[i]);
+            ck.check("acc_f", k, i, o.acc_f[i], tb.acc_f[i].x, budget.acc_f[i].x);
+            ck.check("att", k, i, o.att[i], tb.att[i], budget.att[i]);
+            ck.check("pos", k, i, o.pos[i], tb.x[i], budget.pos[i]);
+            ck.check("vel", k, i, o.vel[i], tb.x[i + 3], budget.vel[i]);
+            ck.check("p_pos", k, i, o.p_diag[i], tb.p[(i, i)], budget.pp[i]);
+            ck.check("p_vel", k, i, o.p_diag[i + 3], tb.p[(i + 3, i + 3)], budget.vv[i]);
+            // The reference keeps one symmetric block: its pv against both
+            // off-diagonal entries of each of the textbook's three blocks.
+            ck.check("p_posvel", k, i, est.state.p[1], tb.p[(i, i + 3)], budget.pv[i]);
+            ck.check("p_velpos", k, i, est.state.p[1], tb.p[(i + 3, i)], budget.pv[i]);
+        }
+        ck.check("range_f", k, 0, o.range_f, tb.range_f.x, budget.range_f.x);
+        ck.check("fused_h", k, 0, o.fused_h, tb.fused_h, budget.fused_h);
+    }
+    ck
+}
+
+/// What the shortcuts rely on, checked on the full textbook: the 6×6
+/// covariance has no cross-axis entries (Eq. (6) is block diagonal per
+/// axis), and the variances are far above the reference's floor (1e-12),
+/// so the floor never acts.
+fn structural_checks(tb: &Textbook, step: usize) {
+    for r in 0..6 {
+        for c in 0..6 {
+            if r % 3 != c % 3 {
+                assert_eq!(tb.p[(r, c)], 0.0, "step {step}: P[{r}][{c}] is not zero");
+            }
+        }
+        assert!(tb.p[(r, r)] > 1e-9, "step {step}: P[{r}][{r}] = {:e} is near the floor", tb.p[(r, r)]);
+    }
+    for f in tb.acc_f.iter().chain([&tb.range_f]) {
+        assert!(!f.init || f.p > 1e-9, "step {step}: pre-filter variance {:e}", f.p);
+    }
+}
+
+// ---------------------------------------------------------------------------
+// 1. Random inputs
+
+const LEVEL: [f64; 3] = [5.0, -3.0, 256.0];
+
+#[test]
+fn random_inputs_dt_0_1_match_the_textbook() {
+    let cfg = EstConfig::default_for(0.1);
+    run(&cfg, &random_inputs(300, 1, LEVEL), Variant::Paper).assert_ok("300 random steps, dt = 0.1");
+}
+
+#[test]
+fn random_inputs_dt_0_01_match_the_textbook() {
+    let cfg = EstConfig::default_for(0.01);
+    run(&cfg, &random_inputs(300, 2, LEVEL), Variant::Paper).assert_ok("300 random steps, dt = 0.01");
+}
+
+/// The same with a full calibration matrix (the known misalignment, scales
+/// and offsets of the calibration test below, as f32) and raw counts that
+/// calibrate to a level hover.
+#[test]
+fn random_inputs_with_a_misaligned_calibration_match_the_textbook() {
+    let known = Known::new();
+    let mut cfg = EstConfig::default_for(0.1);
+    cfg.x = matrix3x4_to_f32(&known.x());
+    let mean = known.raw_for(&Vector3::new(0.0, 0.0, 1.0));
+    run(&cfg, &random_inputs(300, 3, [mean[0], mean[1], mean[2]]), Variant::Paper)
+        .assert_ok("300 random steps, dt = 0.1, misaligned calibration");
+}
+
+// ---------------------------------------------------------------------------
+// 2. Six-position calibration, Eq. (3)
+
+/// A known accelerometer error model, Eq. (1): a_c = A_m diag(1/s) (a − o),
+/// a_c in g, a in counts (s in counts per g: 256 ± 3 %).
+struct Known {
+    am: Matrix3<f64>,
+    s: Vector3<f64>,
+    o: Vector3<f64>,
+}
+
+impl Known {
+    fn new() -> Self {
+        Known {
+            am: Rotation3::from_euler_angles(0.021, -0.015, 0.032).into_inner(),
+            s: Vector3::new(256.0 * 1.03, 256.0 * 0.97, 256.0 * 1.018),
+            o: Vector3::new(10.0, -7.0, 4.0),
+        }
+    }
+
+    /// X of Eq. (2): [A_m diag(1/s) | −A_m diag(1/s) o].
+    fn x(&self) -> Matrix3x4<f64> {
+        let m = self.am * Matrix3::from_diagonal(&self.s.map(|v| 1.0 / v));
+        let mut x = Matrix3x4::zeros();
+        x.fixed_view_mut::<3, 3>(0, 0).copy_from(&m);
+        x.set_column(3, &(-m * self.o));
+        x
+    }
+
+    /// The raw mean that reads `a_c` (Eq. (1) inverted).
+    fn raw_for(&self, a_c: &Vector3<f64>) -> Vector3<f64> {
+        self.o + Matrix3::from_diagonal(&self.s) * self.am.transpose() * a_c
+    }
+}
+
+fn matrix3x4_to_f32(x: &Matrix3x4<f64>) -> [f32; 12] {
+    let mut out = [0.0f32; 12];
+    for i in 0..3 {
+        for j in 0..4 {
+            out[4 * i + j] = x[(i, j)] as f32;
+        }
+    }
+    out
+}
+
+/// Entrywise absolute value.
+fn abs<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> nalgebra::SMatrix<f64, R, C> {
+    m.map(f64::abs)
+}
+
+#[test]
+fn six_position_calibration_matches_eq3_and_recovers_the_known_parameters() {
+    const N: u16 = 1024; // a power of two: sum / N is exact in f32
+    const SETTLE: u16 = 5;
+    let known = Known::new();
+    let x_known = known.x();
+
+    // Position p = 2·axis + (1 if gravity is along −axis) reads a_c = ±e_axis.
+    let ac = Matrix3x6::from_fn(|i, p| {
+        if i == p / 2 {
+            if p % 2 == 0 {
+                1.0
+            } else {
+                -1.0
+            }
+        } else {
+            0.0
+        }
+    });
+    let mut cal = Calib6::start(N, SETTLE);
+    let mut sums = [[0i32; 3]; 6];
+    let mut done = false;
+    for (p, sum) in sums.iter_mut().enumerate() {
+        let mean = known.raw_for(&ac.column(p).into_owned());
+        // Integer samples whose sum over N is round(mean × N): the mean is
+        // reproduced to 1/(2N) count.
+        let target = [0, 1, 2].map(|j| (mean[j] * f64::from(N)).round() as i32);
+        *sum = target;
+        let sample = |t: i32| {
+            [0, 1, 2].map(|j| {
+                (target[j].div_euclid(i32::from(N)) + i32::from(t < target[j].rem_euclid(i32::from(N)))) as i16
+            })
+        };
+        for _ in 0..=SETTLE {
+            assert!(!cal.add(sample(0)), "complete too early");
+        }
+        for t in 0..i32::from(N) {
+            let raw = sample(t);
+            assert_eq!(usize::from(classify(raw)), p, "sample {raw:?} of position {p}");
+            done = cal.add(raw);
+        }
+        assert_eq!((cal.sum[p], cal.count[p]), (target, N), "position {p} accumulated other samples");
+    }
+    assert!(done, "the six positions are complete");
+
+    // Eq. (3) with full matrices: U (4×6) the mean raw samples with a 1.
+    let u = Matrix4x6::from_fn(|j, p| if j == 3 { 1.0 } else { f64::from(sums[p][j]) / f64::from(N) });
+    for v in u.iter() {
+        assert_eq!(f64::from(*v as f32), *v, "the means are exact in f32 ({v})");
+    }
+    let m = u * u.transpose();
+    let m_inv: Matrix4<f64> = m.try_inverse().expect("U Uᵀ is invertible");
+    let x_tb = ac * u.transpose() * m_inv;
+    let x_ref = cal.solve().expect("the reference solves Eq. (3)");
+
+    // Tolerance, reference vs textbook: first-order componentwise bound of
+    // the f32 solve. Forming M = U Uᵀ (six products and sums per entry)
+    // errs by ≤ 3ε|U||U|ᵀ; Gauss–Jordan inversion of the 4×4 M by ≤ 8ε
+    // |M⁻¹||M||M⁻¹| (c·n·u with c n ≤ 16); B = A Uᵀ (differences of exact
+    // means) by ≤ ε|B|; X = B M⁻¹ (four products, three sums) by 4ε|B||M⁻¹|.
+    // So |δX| ≤ |B||M⁻¹|(3ε|U||U|ᵀ + 8ε|M|)|M⁻¹| + 5ε|B||M⁻¹|, times SAFETY.
+    let b = ac * u.transpose();
+    let (ab, am_inv) = (abs(&b), abs(&m_inv));
+    let bound_ref = ab * am_inv * (abs(&u) * abs(&u).transpose() * (3.0 * EPS) + abs(&m) * (8.0 * EPS)) * am_inv
+        + ab * am_inv * (5.0 * EPS);
+    // Tolerance, textbook vs the known X: the data reproduce the means only
+    // to δU ≤ 1/(2N) in the first three rows, and X_tb = X_known − X_known δU U⁺
+    // exactly (U U⁺ = I), so |X_tb − X_known| ≤ |X_known| |δU| |U⁺|.
+    let u_pinv = u.transpose() * m_inv;
+    let du = Matrix4x6::from_fn(|j, _| if j == 3 { 0.0 } else { 0.5 / f64::from(N) });
+    let bound_known = abs(&x_known) * du * abs(&u_pinv);
+
+    println!("six-position calibration: X (row-major 3x4)");
+    println!(
+        "  {:>3} {:>14} {:>14} {:>14} {:>10} {:>10} {:>10} {:>10}",
+        "ij", "known", "textbook", "reference", "|tb-ref|", "tol", "|tb-known|", "tol"
+    );
+    let mut failures = vec![];
+    let (mut worst_ref, mut worst_known) = (0.0f64, 0.0f64);
+    for i in 0..3 {
+        for j in 0..4 {
+            let r = f64::from(x_ref[4 * i + j]);
+            let (t, kn) = (x_tb[(i, j)], x_known[(i, j)]);
+            let tol_ref = SAFETY * bound_ref[(i, j)] + F64_SLACK * t.abs();
+            let tol_known = SAFETY * bound_known[(i, j)] + F64_SLACK * t.abs();
+            let (d_ref, d_known) = ((t - r).abs(), (t - kn).abs());
+            println!("  {i}{j} {kn:>14.7e} {t:>14.7e} {r:>14.7e} {d_ref:>10.2e} {tol_ref:>10.2e} {d_known:>10.2e} {tol_known:>10.2e}");
+            worst_ref = worst_ref.max(d_ref / tol_ref);
+            worst_known = worst_known.max(d_known / tol_known);
+            if !within(d_ref, tol_ref) {
+                failures.push(format!("X[{i}][{j}]: reference {r:e} vs textbook {t:e}: {d_ref:.3e} > {tol_ref:.3e}"));
+            }
+            if !within(d_known, tol_known) {
+                failures.push(format!("X[{i}][{j}]: textbook {t:e} vs known {kn:e}: {d_known:.3e} > {tol_known:.3e}"));
+            }
+            let (dk, tk) = ((r - kn).abs(), tol_ref + tol_known);
+            if !within(dk, tk) {
+                failures.push(format!("X[{i}][{j}]: reference {r:e} vs known {kn:e}: {dk:.3e} > {tk:.3e}"));
+            }
+        }
+    }
+    println!("  worst |tb-ref|/tol {worst_ref:.3e}, worst |tb-known|/tol {worst_known:.3e}");
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+// ---------------------------------------------------------------------------
+// 3. Health gaps
+
+#[test]
+fn health_gaps_hold_the_outputs_and_match_the_textbook() {
+    let cfg = EstConfig::default_for(0.1);
+    let mut inputs = random_inputs(300, 4, LEVEL);
+    for (k, inp) in inputs.iter_mut().enumerate() {
+        let mut bad = 0;
+        if k < 3 || (100..130).contains(&k) {
+            bad |= dev::ACCEL;
+        }
+        if (10..20).contains(&k) || (150..160).contains(&k) {
+            bad |= dev::GYRO; // the first gap falls within the bias samples
+        }
+        if k < 5 || (200..220).contains(&k) {
+            bad |= dev::LIDAR;
+        }
+        inp.health &= !bad;
+        // What an unhealthy device left in the frame must not matter.
+        if bad & dev::ACCEL != 0 {
+            inp.accel = [i16::MIN, i16::MAX, i16::MIN];
+        }
+        if bad & dev::GYRO != 0 {
+            inp.gyro = [i16::MAX; 3];
+        }
+        if bad & dev::LIDAR != 0 {
+            inp.lidar_cm = u16::MAX;
+        }
+        // Healthy, but no return.
+        if k == 240 || k == 241 {
+            inp.lidar_cm = (k - 240) as u16;
+        }
+    }
+
+    // The reference holds a stage's outputs while its sensor is unhealthy.
+    let mut est = Estimator::new(cfg);
+    let mut prev = est.outputs();
+    for (k, inp) in inputs.iter().enumerate() {
+        est.step(inp);
+        let o = est.outputs();
+        if inp.health & dev::ACCEL == 0 {
+            assert_eq!(
+                (o.acc_cal, o.acc_f, o.pos, o.vel, o.p_diag),
+                (prev.acc_cal, prev.acc_f, prev.pos, prev.vel, prev.p_diag),
+                "step {k}"
+            );
+        }
+        if inp.health & dev::LIDAR == 0 || inp.lidar_cm <= 1 {
+            assert_eq!(o.range_f.to_bits(), prev.range_f.to_bits(), "step {k}");
+        }
+        if inp.health & dev::GYRO == 0 {
+            assert_eq!(o.att, prev.att, "step {k}");
+        }
+        if k < 5 {
+            assert_eq!(o.fused_h, o.pos[2], "step {k}: no range yet, the height is the integrated one");
+        }
+        prev = o;
+    }
+
+    run(&cfg, &inputs, Variant::Paper).assert_ok("300 steps with health gaps, dt = 0.1");
+}
+
+// ---------------------------------------------------------------------------
+// The tolerance discriminates
+
+#[test]
+fn wrong_textbook_variants_fall_outside_the_tolerance() {
+    let wrong = [
+        Variant::HWithoutDt,
+        Variant::GravityKept,
+        Variant::BWithoutHalf,
+        Variant::PrefilterWithoutQ,
+        Variant::GyroBiasOffByOne,
+        Variant::FusionWeightsSwapped,
+    ];
+    for (dt, seed) in [(0.1f32, 1), (0.01, 2)] {
+        let cfg = EstConfig::default_for(dt);
+        let inputs = random_inputs(300, seed, LEVEL);
+        let joseph = run(&cfg, &inputs, Variant::Joseph);
+        joseph.assert_ok(&format!("Joseph form, dt = {dt}"));
+        for v in wrong {
+            let ck = run(&cfg, &inputs, v);
+            let w = ck.worst();
+            println!("dt = {dt}: {v:?}: worst {}[{}] |diff|/tol = {:.3e} (step {})", w.name, w.idx, w.max_ratio, w.at);
+            assert!(
+                w.max_ratio > 10.0,
+                "dt = {dt}: the wrong variant {v:?} stays within 10x the tolerance ({:.3e})",
+                w.max_ratio
+            );
+        }
+    }
+}
