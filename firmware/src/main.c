@@ -112,6 +112,10 @@ static void boot(uint8_t reset_cause)
     for (uint8_t i = 0; i < 12; i++)
         hello.calib_x[i] = config.x[i];
     hello.calib_source = config_source;
+    /* A delimiter first: a host that opened the port while the board ran
+     * (or saw noise at power-up) is in sync before the hello frame. */
+    const uint8_t sync = 0;
+    uart_write(&sync, 1);
     telemetry_send(PODA_FRAME_HELLO, &hello, sizeof hello);
     send_config(0);
 }

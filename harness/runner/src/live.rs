@@ -259,7 +259,7 @@ impl TickRecorder {
                     self.sensors(t)?;
                 }
                 self.ticks += 1;
-                if self.ticks % 10 == 0 {
+                if self.ticks.is_multiple_of(10) {
                     self.writer.flush()?;
                 }
                 Ok(())

@@ -1,0 +1,96 @@
+//! The board path without a board: the simulated firmware's USART is
+//! bridged to a pseudo-terminal (poda_runner::bridge), and the real serial
+//! code (serialport) reads the other end, exactly as it would a USB port.
+//! Live check, recording, and the recording replayed under simavr.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use poda_runner::bridge::{serve, BridgeConfig};
+use poda_runner::live::{LiveSession, TickRecorder};
+use poda_runner::synthetic::Hover;
+use poda_runner::vector::VectorSource;
+use poda_runner::{firmware, run, RunConfig};
+use serialport::SerialPort;
+use std::io::Read;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Starts a virtual board on a pty; returns the slave's path, the stop
+/// flag, the thread, and the pty's slave end (kept open so no byte is lost
+/// before the test opens the path).
+fn virtual_board(seconds: f64) -> (String, Arc<AtomicBool>, std::thread::JoinHandle<()>, serialport::TTYPort) {
+    let (mut master, slave) = serialport::TTYPort::pair().expect("pty pair");
+    let path = slave.name().expect("slave path");
+    let stop = Arc::new(AtomicBool::new(false));
+    let stop2 = stop.clone();
+    let handle = std::thread::spawn(move || {
+        let mut input = master.try_clone_native().expect("clone");
+        input.set_timeout(Duration::from_millis(0)).ok();
+        let config =
+            BridgeConfig { elf: firmware::default_elf(), duration_ns: Some((seconds * 1e9) as u64), speed: 0.0 };
+        let source = Hover { duration_s: seconds, ..Hover::default() };
+        let _ = serve(&config, &source, &mut master, Some(&mut input), &|| stop2.load(Ordering::Relaxed));
+    });
+    (path, stop, handle, slave)
+}
+
+#[test]
+fn live_check_record_and_replay_through_a_pseudo_terminal() {
+    let (path, stop, handle, _slave) = virtual_board(12.0);
+    let mut port = serialport::new(&path, 1_000_000).timeout(Duration::from_millis(200)).open().expect("open the pty");
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let rec = dir.join("pty-recording.mcap");
+    let mut live = LiveSession::new();
+    live.record_to(TickRecorder::create(&rec, &format!("virtual board on {path}")).unwrap());
+    let started = Instant::now();
+    let mut buf = [0u8; 1024];
+    let mut mirror = poda_proto::Decoder::mid_stream();
+    let mut live_ticks = Vec::new();
+    while live.stats().tick_frames < 100 && started.elapsed() < Duration::from_secs(60) {
+        match port.read(&mut buf) {
+            Ok(n) => {
+                live.push(&buf[..n], started.elapsed().as_nanos() as u64);
+                mirror.push(&buf[..n]);
+                for e in mirror.by_ref() {
+                    if let poda_proto::Event::Frame(poda_proto::Frame::Tick(t)) = e {
+                        live_ticks.push(t);
+                    }
+                }
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {}
+            Err(e) => panic!("read: {e}"),
+        }
+    }
+    stop.store(true, Ordering::Relaxed);
+    drop(port);
+    handle.join().unwrap();
+    let stats = live.stats();
+    assert!(stats.tick_frames >= 100, "{stats:?}");
+    assert_eq!(stats.corrupt_frames, 0);
+    assert_eq!(live.hello().unwrap().present, poda_proto::dev::ALL);
+    let report = live.finish().unwrap();
+    assert!(report.clean(), "{:#?}", report.first);
+    assert!(report.ticks_checked >= 100);
+
+    // The recording replays under simavr: the simulated firmware computes
+    // the board's estimates bit for bit (the checker, fed the replayed
+    // frames, finds nothing; and the recorded ticks equal the replayed ones).
+    let source = VectorSource::open(&rec).expect("the recording is a valid vector");
+    let config = RunConfig::new(firmware::default_elf(), source.vector.duration_ns() + 500_000_000);
+    let replay = run(&config, &source).expect("replay");
+    assert!(replay.check.clean(), "{:#?}", replay.check.first);
+    assert!(replay.ticks.len() + 1 >= live_ticks.len(), "{} replayed, {} live", replay.ticks.len(), live_ticks.len());
+    for (k, (a, b)) in live_ticks.iter().zip(&replay.ticks).enumerate() {
+        assert_eq!(
+            poda_reference::estimator::Outputs::of_tick(a),
+            poda_reference::estimator::Outputs::of_tick(&b.frame),
+            "tick {k} estimates"
+        );
+        assert_eq!(
+            (a.accel, a.gyro, a.mag, a.baro_adc_p, a.lidar_cm),
+            (b.frame.accel, b.frame.gyro, b.frame.mag, b.frame.baro_adc_p, b.frame.lidar_cm),
+            "tick {k} raw"
+        );
+    }
+}
