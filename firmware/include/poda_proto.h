@@ -20,6 +20,7 @@
 #define PODA_STATUS_TX_STALL 0x04u
 #define PODA_STATUS_CMD_REJECTED 0x08u
 #define PODA_CMD_SET_CONFIG 0x81u /* body: poda_config_t */
+#define PODA_RESET_MAGIC 0xA5u
 #define PODA_STAGE_CALIB 0u
 #define PODA_STAGE_PREFILTER 1u
 #define PODA_STAGE_ATTITUDE 2u
@@ -134,5 +135,12 @@ typedef struct __attribute__((packed)) {
     uint16_t settle; /* @2 Consecutive samples in one orientation before collecting starts. */
 } poda_start_calibration_t;
 _Static_assert(sizeof(poda_start_calibration_t) == 4, "poda_start_calibration_t layout");
+
+/* Host → firmware: reset the board (a watchdog reset), as opening the port does on an Arduino; it then boots and says hello again. */
+#define PODA_FRAME_RESET 0x83u
+typedef struct __attribute__((packed)) {
+    uint8_t magic; /* @0 Must be RESET_MAGIC (0xA5): a reset is never the result of noise. */
+} poda_reset_t;
+_Static_assert(sizeof(poda_reset_t) == 1, "poda_reset_t layout");
 
 #endif /* PODA_PROTO_H */

@@ -64,19 +64,28 @@ static void finish_calibration(uint32_t next_seq)
 /* Applies host commands; changes take effect from tick next_seq. */
 static uint8_t handle_commands(uint32_t next_seq)
 {
-    static uint8_t body[CMD_BODY_MAX];
+    static union {
+        uint8_t bytes[CMD_BODY_MAX];
+        poda_config_t config;
+        poda_start_calibration_t cal;
+        poda_reset_t reset;
+    } cmd;
     uint8_t type, rejected = 0;
     uint16_t n;
-    while (telemetry_poll_command(&type, body, &n, &rejected)) {
+    while (telemetry_poll_command(&type, cmd.bytes, &n, &rejected)) {
         if (type == PODA_CMD_SET_CONFIG) {
-            const poda_config_t *w = (const poda_config_t *)body;
-            config_from_wire(w, &config);
+            config_from_wire(&cmd.config, &config);
             config_source = PODA_CONFIG_SOURCE_HOST;
             config_store_x(config.x);
             send_config(next_seq);
         } else if (type == PODA_FRAME_STARTCALIBRATION) {
-            const poda_start_calibration_t *c = (const poda_start_calibration_t *)body;
-            calib6_start(&cal, c->n, c->settle);
+            calib6_start(&cal, cmd.cal.n, cmd.cal.settle);
+        } else if (type == PODA_FRAME_RESET && cmd.reset.magic == PODA_RESET_MAGIC) {
+            uart_flush();
+            cli();
+            wdt_enable(WDTO_15MS); /* a watchdog reset, as a host expects from DTR */
+            for (;;)
+                ;
         }
     }
     return rejected;

@@ -67,6 +67,8 @@ static uint16_t expected_len(uint8_t type)
         return sizeof(poda_config_t);
     case PODA_FRAME_STARTCALIBRATION:
         return sizeof(poda_start_calibration_t);
+    case PODA_FRAME_RESET:
+        return sizeof(poda_reset_t);
     default:
         return 0xFFFFu;
     }

@@ -17,14 +17,23 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run the firmware under simavr on a scenario and summarise the telemetry.
+    /// Run the firmware under simavr on a vector (or the built-in hover), check every frame, summarise.
     Run(cmd::run::Args),
+    /// A virtual board: the firmware under simavr with its serial line on a pty or a stream.
+    Sim(cmd::sim::Args),
+    /// Live-check a board (or a virtual one) on a serial port or TCP: decode, check, summarise.
+    Board(cmd::board::Args),
+    /// Record a board's stream as a vector (MCAP) while checking it.
+    Record(cmd::board::RecordArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Run(args) => cmd::run::main(args),
+        Command::Sim(args) => cmd::sim::main(args),
+        Command::Board(args) => cmd::board::main(args),
+        Command::Record(args) => cmd::board::main(args.into()),
     };
     match result {
         Ok(code) => code,

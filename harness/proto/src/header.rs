@@ -36,6 +36,7 @@ pub fn c_header() -> String {
         let _ = writeln!(w, "#define PODA_STATUS_{name} 0x{bit:02X}u");
     }
     let _ = writeln!(w, "#define PODA_CMD_SET_CONFIG 0x{:02X}u /* body: poda_config_t */", crate::SET_CONFIG);
+    let _ = writeln!(w, "#define PODA_RESET_MAGIC 0x{:02X}u", crate::RESET_MAGIC);
     for (i, name) in crate::est::STAGES.iter().enumerate() {
         let _ = writeln!(w, "#define PODA_STAGE_{} {i}u", name.to_ascii_uppercase());
     }

@@ -247,6 +247,18 @@ pub mod est {
     pub const STAGES: [&str; 6] = ["calib", "prefilter", "attitude", "kf6", "fusion", "detect"];
 }
 
+frame! {
+    /// Host → firmware: reset the board (a watchdog reset), as opening the
+    /// port does on an Arduino; it then boots and says hello again.
+    pub struct Reset = 0x83 as "poda_reset_t" {
+        /// Must be RESET_MAGIC (0xA5): a reset is never the result of noise.
+        magic: u8,
+    }
+}
+
+/// The only accepted [`Reset::magic`].
+pub const RESET_MAGIC: u8 = 0xA5;
+
 /// A decoded frame.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 #[serde(tag = "type", rename_all = "snake_case")]
@@ -259,11 +271,13 @@ pub enum Frame {
     SetConfig(Config),
     /// Host → firmware.
     StartCalibration(StartCalibration),
+    /// Host → firmware.
+    Reset(Reset),
 }
 
 /// Every layout, for the header generator and docs.
 pub const LAYOUTS: &[wire::LayoutDesc] =
-    &[Hello::LAYOUT, Tick::LAYOUT, Config::LAYOUT, CalResult::LAYOUT, StartCalibration::LAYOUT];
+    &[Hello::LAYOUT, Tick::LAYOUT, Config::LAYOUT, CalResult::LAYOUT, StartCalibration::LAYOUT, Reset::LAYOUT];
 
 /// Why a frame could not be decoded.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -315,6 +329,7 @@ impl Frame {
             CalResult::TYPE => CalResult::decode(body).map(Frame::CalResult),
             SET_CONFIG => Config::decode(body).map(Frame::SetConfig),
             StartCalibration::TYPE => StartCalibration::decode(body).map(Frame::StartCalibration),
+            Reset::TYPE => Reset::decode(body).map(Frame::Reset),
             other => Err(FrameError::UnknownType { type_byte: other }),
         }
     }
@@ -345,6 +360,10 @@ impl Frame {
             }
             Frame::StartCalibration(f) => {
                 raw.push(StartCalibration::TYPE);
+                f.encode(&mut raw);
+            }
+            Frame::Reset(f) => {
+                raw.push(Reset::TYPE);
                 f.encode(&mut raw);
             }
         }

@@ -54,7 +54,7 @@ pub fn serve(
     let bus = platform_bus(source.tracks().map_err(RunError::from)?);
     let mut avr = Avr::load(MCU, F_CPU, &config.elf).map_err(RunError::from)?;
     avr.attach_bus(bus);
-    let started = Instant::now();
+    let mut anchor = (Instant::now(), 0u64);
     let slice = poda_sim::ns_to_cycles(2_000_000, F_CPU); // 2 ms of virtual time
     let (mut bytes_out, mut bytes_in) = (0u64, 0u64);
     let mut buf = [0u8; 512];
@@ -64,15 +64,27 @@ pub fn serve(
         }
         avr.run_for(slice, |_| false).map_err(RunError::from)?;
         let bytes = avr.take_uart_output();
-        if !bytes.is_empty() {
-            bytes_out += bytes.len() as u64;
-            match out.write_all(&bytes).and_then(|_| out.flush()) {
-                Ok(()) => {}
+        // A full pty or pipe holds the simulation back, as a real UART
+        // holds back nothing: the reader sets the pace then.
+        let mut off = 0;
+        while off < bytes.len() {
+            match out.write(&bytes[off..]) {
+                Ok(n) => off += n,
+                Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted) => {
+                    if stop() {
+                        break;
+                    }
+                    std::thread::sleep(Duration::from_millis(1));
+                }
                 Err(e) if matches!(e.kind(), ErrorKind::BrokenPipe) => {
                     return Ok(BridgeEnd { virtual_ns: avr.time_ns(), bytes_out, bytes_in, output_closed: true });
                 }
                 Err(e) => return Err(BridgeError::Output(e)),
             }
+        }
+        if !bytes.is_empty() {
+            bytes_out += off as u64;
+            let _ = out.flush();
         }
         if let Some(inp) = input.as_deref_mut() {
             match inp.read(&mut buf) {
@@ -84,9 +96,14 @@ pub fn serve(
             }
         }
         if config.speed > 0.0 {
-            let due = Duration::from_secs_f64(avr.time_ns() as f64 / 1e9 / config.speed);
-            if let Some(wait) = due.checked_sub(started.elapsed()) {
+            // Paced from an anchor; after a stall (nobody reading the
+            // pty), the pace starts again rather than racing to catch up.
+            let due = Duration::from_secs_f64((avr.time_ns() - anchor.1) as f64 / 1e9 / config.speed);
+            let since = anchor.0.elapsed();
+            if let Some(wait) = due.checked_sub(since) {
                 std::thread::sleep(wait);
+            } else if since - due > Duration::from_millis(50) {
+                anchor = (std::time::Instant::now(), avr.time_ns());
             }
         }
     }

@@ -36,6 +36,8 @@ pub struct LiveStats {
     pub healthy_ticks: [u64; 5],
     /// Ticks lost between two received ones (sequence gaps).
     pub missing_ticks: u64,
+    /// Frames received before the first hello (joined mid-stream; not checked).
+    pub before_hello: u64,
 }
 
 /// The live session.
@@ -47,6 +49,12 @@ pub struct LiveSession {
     last_seq: Option<u32>,
     last_health: Option<u8>,
     recorder: Option<TickRecorder>,
+}
+
+impl std::fmt::Debug for LiveSession {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LiveSession").field("hello", &self.hello).field("stats", &self.stats).finish()
+    }
 }
 
 impl Default for LiveSession {
@@ -99,6 +107,12 @@ impl LiveSession {
                         }
                         Frame::Tick(t) => self.tick(t),
                         _ => {}
+                    }
+                    if self.hello.is_none() {
+                        // Joined mid-stream: nothing before a hello can be
+                        // checked (the reference starts at boot).
+                        self.stats.before_hello += 1;
+                        continue;
                     }
                     self.checker.frame(&f, t_ns);
                     if let Some(r) = self.recorder.as_mut() {
@@ -264,7 +278,7 @@ impl TickRecorder {
                 }
                 Ok(())
             }
-            Frame::SetConfig(_) | Frame::StartCalibration(_) => Ok(()),
+            Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) => Ok(()),
         }
     }
 
@@ -296,4 +310,141 @@ impl TickRecorder {
     pub fn finish(self) -> Result<(), VectorError> {
         self.writer.finish().map(|_| ())
     }
+}
+
+/// Options of a live loop over a byte stream.
+#[derive(Debug, Clone)]
+pub struct LiveOptions {
+    /// What the stream is ("/dev/ttyACM0", "tcp 192.168.4.1:2323"), for messages.
+    pub name: String,
+    /// Stop after this long (None: until the stream ends or `stop`).
+    pub duration: Option<std::time::Duration>,
+    /// Give up if no hello frame has come by then.
+    pub hello_timeout: std::time::Duration,
+}
+
+/// How a live loop ended.
+#[derive(Debug)]
+pub struct LiveOutcome {
+    pub session: LiveSession,
+    pub elapsed: std::time::Duration,
+    /// Messages for the user, in order (resets, the end of the stream).
+    pub notes: Vec<String>,
+    /// The stream failed (unplugged, connection lost), after this much.
+    pub stream_error: Option<String>,
+}
+
+/// Why a live loop could not go on at all.
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    #[error("{name}: {error}")]
+    Version { name: String, error: FrameError },
+    #[error(
+        "{name}: no hello frame in {secs:.1} s ({bytes} bytes, {corrupt} corrupt blocks, {ticks} tick frames){hint}"
+    )]
+    NoHello { name: String, secs: f64, bytes: u64, corrupt: u64, ticks: u64, hint: String },
+}
+
+/// When no hello has come this long after opening, the host asks the board
+/// to reset (a board already running when the port opened, a virtual board).
+pub const RESET_AFTER: std::time::Duration = std::time::Duration::from_millis(1500);
+
+/// Reads `input` (a serial port or a TCP stream with a short read timeout)
+/// into a live session until the duration is up, the stream ends or fails,
+/// or `stop` says so. If no hello has come after [`RESET_AFTER`] and
+/// `output` is given, a reset command is sent on it (a real Arduino resets
+/// when the port opens; a board that did not, or a virtual one, needs it).
+/// `progress` is called about twice a second.
+pub fn live_loop(
+    input: &mut dyn std::io::Read,
+    mut output: Option<&mut dyn std::io::Write>,
+    mut session: LiveSession,
+    opts: &LiveOptions,
+    stop: &dyn Fn() -> bool,
+    progress: &mut dyn FnMut(&LiveSession, f64),
+) -> Result<LiveOutcome, LiveError> {
+    use std::io::ErrorKind;
+    let started = std::time::Instant::now();
+    let mut buf = [0u8; 4096];
+    let mut notes = Vec::new();
+    let mut stream_error = None;
+    let mut last_progress = 0.0f64;
+    let mut reset_sent = false;
+    loop {
+        let elapsed = started.elapsed();
+        if session.hello().is_none() && !reset_sent && elapsed >= RESET_AFTER {
+            reset_sent = true;
+            if let Some(out) = output.as_deref_mut() {
+                let cmd = Frame::Reset(poda_proto::Reset { magic: poda_proto::RESET_MAGIC });
+                if out.write_all(&cmd.to_wire()).and_then(|_| out.flush()).is_ok() {
+                    notes.push(format!(
+                        "{}: no hello after {:.1} s: asked the board to reset",
+                        opts.name,
+                        elapsed.as_secs_f64()
+                    ));
+                }
+            }
+        }
+        if stop() || opts.duration.is_some_and(|d| elapsed >= d) {
+            break;
+        }
+        if session.hello().is_none() && elapsed >= opts.hello_timeout {
+            let s = session.stats();
+            let hint = if s.corrupt_frames > 0 && s.frames == 0 {
+                "; only garbage arrived: is the baud rate right? (the PODA firmware talks at 1000000 baud)".to_string()
+            } else if s.tick_frames > 0 {
+                "; the board is running but its hello was missed: reset it (opening the port usually does)".to_string()
+            } else if s.bytes == 0 {
+                "; nothing arrived: is the board powered, flashed and on this port?".to_string()
+            } else {
+                String::new()
+            };
+            return Err(LiveError::NoHello {
+                name: opts.name.clone(),
+                secs: elapsed.as_secs_f64(),
+                bytes: s.bytes,
+                corrupt: s.corrupt_frames,
+                ticks: s.tick_frames,
+                hint,
+            });
+        }
+        match input.read(&mut buf) {
+            Ok(0) => {
+                notes.push(format!("{}: the stream ended after {:.1} s", opts.name, elapsed.as_secs_f64()));
+                break;
+            }
+            Ok(n) => {
+                for e in session.push(&buf[..n], elapsed.as_nanos() as u64) {
+                    match e {
+                        LiveEvent::Hello { hello, reset: true } => notes.push(format!(
+                            "{}: the board reset at {:.1} s (a new hello: firmware {}, reset cause {:#04x}); checking resumed from it",
+                            opts.name,
+                            elapsed.as_secs_f64(),
+                            hello.fw_version_string(),
+                            hello.reset_cause
+                        )),
+                        LiveEvent::Hello { .. } => {}
+                        LiveEvent::VersionMismatch(error) => {
+                            return Err(LiveError::Version { name: opts.name.clone(), error });
+                        }
+                    }
+                }
+            }
+            Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted) => {}
+            Err(e) => {
+                stream_error = Some(format!(
+                    "{}: the port went away after {:.1} s ({e}); the recording is kept up to the last frame",
+                    opts.name,
+                    elapsed.as_secs_f64()
+                ));
+                break;
+            }
+        }
+        let t = started.elapsed().as_secs_f64();
+        if t - last_progress >= 0.5 {
+            last_progress = t;
+            progress(&session, t);
+        }
+    }
+    Ok(LiveOutcome { session, elapsed: started.elapsed(), notes, stream_error })
 }

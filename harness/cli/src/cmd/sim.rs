@@ -1,0 +1,98 @@
+//! `hil sim`: a virtual board. The PODA firmware (or any ELF) runs under
+//! simavr against the emulated sensors, with USART0 on a pseudo-terminal
+//! (its path printed) or streamed raw to a file or stdout, at a real board's
+//! pace, so any serial tool talks to it as to a real board.
+
+use anyhow::{bail, Context, Result};
+use poda_runner::bridge::{serve, BridgeConfig};
+use poda_runner::synthetic::Hover;
+use poda_runner::vector::VectorSource;
+use poda_runner::{firmware, SampleSource};
+use serialport::SerialPort;
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// A vector (MCAP) for the emulated sensors; without one, the built-in hover.
+    vector: Option<PathBuf>,
+    /// The firmware to run (default: the PODA firmware at --tick-hz).
+    #[arg(long, value_name = "PATH")]
+    elf: Option<PathBuf>,
+    #[arg(long, default_value_t = 10, value_name = "HZ")]
+    tick_hz: u32,
+    /// USART0 on a new pseudo-terminal; its path is printed on stdout.
+    #[arg(long, conflicts_with = "uart_out", required_unless_present = "uart_out")]
+    pty: bool,
+    /// USART0 output streamed raw to FILE, or `-` for stdout.
+    #[arg(long, value_name = "FILE|-")]
+    uart_out: Option<String>,
+    /// Virtual seconds per wall second (1 = a real board; 0 = as fast as the reader takes it).
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Stop after this many virtual seconds (default: the vector's length, or 600 s of hover).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+}
+
+pub fn main(args: Args) -> Result<ExitCode> {
+    if !(args.speed >= 0.0 && args.speed.is_finite()) {
+        bail!("--speed must be 0 or more, got {}", args.speed);
+    }
+    let elf = match &args.elf {
+        Some(p) => p.clone(),
+        None => firmware::prebuilt(args.tick_hz)
+            .with_context(|| format!("no prebuilt firmware at {} Hz (have 10 and 100)", args.tick_hz))?,
+    };
+    let (source, default_len): (Box<dyn SampleSource>, Option<u64>) = match &args.vector {
+        Some(p) => {
+            let v = VectorSource::open(p)?;
+            let d = v.duration_ns();
+            (Box::new(v), Some(d))
+        }
+        None => {
+            // The hover's tracks are made up front: ten minutes unless asked for more.
+            let d = args.duration.unwrap_or(600.0);
+            (Box::new(Hover { duration_s: d, ..Hover::default() }), Some((d * 1e9) as u64))
+        }
+    };
+    let config =
+        BridgeConfig { elf, duration_ns: args.duration.map(|d| (d * 1e9) as u64).or(default_len), speed: args.speed };
+    let stop = Arc::new(AtomicBool::new(false));
+    let s2 = stop.clone();
+    let _ = ctrlc::set_handler(move || s2.store(true, Ordering::Relaxed));
+    let should_stop = || stop.load(Ordering::Relaxed);
+    let end = if args.pty {
+        let (mut master, slave) = serialport::TTYPort::pair().context("creating a pseudo-terminal")?;
+        let path = slave.name().unwrap_or_default();
+        println!("{path}");
+        std::io::stdout().flush().ok();
+        eprintln!("virtual board on {path} (Ctrl-C to stop)");
+        let mut input = master.try_clone_native().context("cloning the pty")?;
+        input.set_timeout(Duration::from_millis(0)).ok();
+        master.set_timeout(Duration::from_millis(100)).ok();
+        let end = serve(&config, source.as_ref(), &mut master, Some(&mut input), &should_stop);
+        drop(slave);
+        end?
+    } else {
+        match args.uart_out.as_deref() {
+            Some("-") | None => serve(&config, source.as_ref(), &mut std::io::stdout().lock(), None, &should_stop)?,
+            Some(file) => {
+                let mut f = std::fs::File::create(file).with_context(|| format!("creating {file}"))?;
+                serve(&config, source.as_ref(), &mut f, None, &should_stop)?
+            }
+        }
+    };
+    eprintln!(
+        "virtual board stopped after {:.1} s of virtual time ({} bytes out, {} in){}",
+        end.virtual_ns as f64 / 1e9,
+        end.bytes_out,
+        end.bytes_in,
+        if end.output_closed { ", the output was closed" } else { "" }
+    );
+    Ok(ExitCode::SUCCESS)
+}
