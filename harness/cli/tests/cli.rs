@@ -55,3 +55,36 @@ fn bad_arguments_are_clear_errors_not_panics() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("50 Hz"));
 }
+
+/// `hil board --port <path printed by hil sim --pty> --json`: frames, 0 divergences.
+#[test]
+fn board_checks_a_virtual_board_on_the_pty_that_sim_printed() {
+    use std::io::BufRead;
+    let mut sim = Command::new(env!("CARGO_BIN_EXE_hil"))
+        .args(["sim", "--pty", "--duration", "60", "--speed", "4"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("hil sim");
+    let mut line = String::new();
+    std::io::BufReader::new(sim.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let path = line.trim().to_string();
+    assert!(path.starts_with("/dev/"), "hil sim printed {line:?}");
+    let out = hil(&["board", "--port", &path, "--duration", "3", "--json"]);
+    let _ = sim.kill();
+    let _ = sim.wait();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["tick_frames"].as_u64().unwrap() >= 20, "{v}");
+    assert!(v["ticks_checked"].as_u64().unwrap() >= 20, "{v}");
+    assert_eq!(v["divergences"], 0);
+    assert_eq!(v["protocol_version"], poda_proto::PROTO_VERSION);
+}
+
+#[test]
+fn board_names_a_port_that_does_not_exist() {
+    let out = hil(&["board", "--port", "/dev/nonexistent-tty", "--duration", "1"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/dev/nonexistent-tty") && !err.contains("panicked"), "{err}");
+}

@@ -61,7 +61,7 @@ impl std::fmt::Display for Divergence {
 pub enum CheckError {
     #[error("tick {seq} arrived before any config frame: the reference cannot start")]
     NoConfig { seq: u32 },
-    #[error("tick {seq} follows tick {prev}: {missing} frames are missing, the reference cannot follow the firmware's state")]
+    #[error("tick {seq} follows tick {prev}: {missing} frames are missing; the reference cannot follow the firmware's state, so checking stops until the board boots again")]
     Gap { seq: u32, prev: u32, missing: u32 },
     #[error("a calibration result arrived but no calibration was started by this host")]
     UnexpectedCalResult,
@@ -119,6 +119,8 @@ pub struct Checker {
     /// A StartCalibration the host sent that the firmware has not begun yet.
     cal_requested: Option<(u16, u16)>,
     last_seq: Option<u32>,
+    /// Checking stopped after lost frames; it resumes at the next hello.
+    suspended: bool,
     report: CheckReport,
 }
 
@@ -147,6 +149,7 @@ impl Checker {
                 self.cal = None;
                 self.cal_requested = None;
                 self.last_seq = None;
+                self.suspended = false;
             }
             Frame::Config(c) => {
                 self.report.configs += 1;
@@ -164,13 +167,17 @@ impl Checker {
 
     fn tick(&mut self, t: &Tick, t_ns: u64) {
         if let Some(prev) = self.last_seq {
-            if t.seq != prev.wrapping_add(1) {
+            if t.seq != prev.wrapping_add(1) && self.est.is_some() {
+                // Lost frames: the reference cannot know what the firmware
+                // computed in them, so checking stops until the next boot.
                 self.report.errors.push(CheckError::Gap { seq: t.seq, prev, missing: t.seq.wrapping_sub(prev) - 1 });
+                self.est = None;
+                self.suspended = true;
             }
         }
         self.last_seq = Some(t.seq);
         let Some(est) = self.est.as_mut() else {
-            if !self.report.errors.iter().any(|e| matches!(e, CheckError::NoConfig { .. })) {
+            if !self.suspended && !self.report.errors.iter().any(|e| matches!(e, CheckError::NoConfig { .. })) {
                 self.report.errors.push(CheckError::NoConfig { seq: t.seq });
             }
             return;

@@ -1,0 +1,148 @@
+//! The live board path under faults, without hardware: the virtual board
+//! over TCP on loopback (the ESP8266 bridge's transport), a board reset
+//! mid-stream, garbage on the line, and a stream that ends.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use poda_runner::bridge::{serve, BridgeConfig};
+use poda_runner::live::{live_loop, LiveOptions, LiveSession};
+use poda_runner::synthetic::Hover;
+use poda_runner::{firmware, run, RunConfig};
+use std::io::{Cursor, Read};
+use std::time::Duration;
+
+fn opts(name: &str, secs: f64) -> LiveOptions {
+    LiveOptions {
+        name: name.into(),
+        duration: Some(Duration::from_secs_f64(secs)),
+        hello_timeout: Duration::from_secs(10),
+    }
+}
+
+#[test]
+fn live_check_over_tcp_on_loopback() {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap();
+    let board = std::thread::spawn(move || {
+        let (mut sock, _) = listener.accept().unwrap();
+        let mut input = sock.try_clone().unwrap();
+        input.set_nonblocking(true).unwrap();
+        let config = BridgeConfig { elf: firmware::default_elf(), duration_ns: Some(8_000_000_000), speed: 0.0 };
+        let _ = serve(&config, &Hover { duration_s: 8.0, ..Hover::default() }, &mut sock, Some(&mut input), &|| false);
+    });
+    let mut stream = std::net::TcpStream::connect(addr).unwrap();
+    stream.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
+    let mut out = stream.try_clone().unwrap();
+    let o = live_loop(&mut stream, Some(&mut out), LiveSession::new(), &opts("tcp", 30.0), &|| false, &mut |_, _| {})
+        .unwrap();
+    board.join().unwrap();
+    let stats = o.session.stats();
+    assert!(o.notes.iter().any(|n| n.contains("ended")), "{:?}", o.notes);
+    assert!(stats.tick_frames >= 70, "{stats:?}");
+    let report = o.session.finish().unwrap();
+    assert!(report.clean() && report.ticks_checked >= 70, "{report:?}");
+}
+
+/// A simulated stream to replay through a reader.
+fn stream(faults: impl FnOnce(&mut RunConfig)) -> Vec<u8> {
+    let mut config = RunConfig::new(firmware::default_elf(), 6_000_000_000);
+    faults(&mut config);
+    run(&config, &Hover { duration_s: 6.0, ..Hover::default() }).unwrap().uart
+}
+
+#[test]
+fn a_board_reset_mid_stream_is_reported_and_checking_resumes() {
+    // Two boots back to back, as a board that resets (the second one's
+    // first bytes follow the first one's last).
+    let mut bytes = stream(|_| {});
+    let first_ticks = 58;
+    bytes.truncate(bytes.len() * 2 / 3);
+    bytes.extend(stream(|_| {}));
+    let o = live_loop(
+        &mut Cursor::new(bytes),
+        None,
+        LiveSession::new(),
+        &opts("replayed", 30.0),
+        &|| false,
+        &mut |_, _| {},
+    )
+    .unwrap();
+    assert_eq!(o.session.stats().resets, 1);
+    assert!(o.notes.iter().any(|n| n.contains("reset")), "{:?}", o.notes);
+    let report = o.session.finish().unwrap();
+    // The cut frame is lost; every complete tick of both boots is checked, bit-exact.
+    assert!(report.clean(), "{:#?}", report.first);
+    assert!(report.ticks_checked >= first_ticks, "{}", report.ticks_checked);
+}
+
+#[test]
+fn garbage_on_the_line_is_counted_and_every_intact_frame_checked() {
+    let clean = stream(|_| {});
+    let mut noisy = Vec::new();
+    let mut x: u32 = 12345;
+    for (i, chunk) in clean.chunks(97).enumerate() {
+        noisy.extend_from_slice(chunk);
+        if i > 20 && i % 5 == 0 {
+            for _ in 0..13 {
+                x = x.wrapping_mul(1_103_515_245).wrapping_add(12345);
+                noisy.push((x >> 16) as u8);
+            }
+        }
+    }
+    let o =
+        live_loop(&mut Cursor::new(noisy), None, LiveSession::new(), &opts("noisy", 30.0), &|| false, &mut |_, _| {})
+            .unwrap();
+    let stats = o.session.stats();
+    assert!(stats.corrupt_frames > 10, "{stats:?}");
+    let report = o.session.finish().unwrap();
+    // Frames hit by noise are lost, so the checker stops at the first gap
+    // (and says so, once); everything it checked agrees.
+    assert_eq!(report.divergences, 0, "{:#?}", report.first);
+    assert!(report.ticks_checked >= 10, "{}", report.ticks_checked);
+    assert!(matches!(report.errors[..], [poda_runner::checker::CheckError::Gap { .. }]), "{:?}", report.errors);
+    // Frames after the noise still decode: more ticks arrived than were checked.
+    assert!(stats.tick_frames > report.ticks_checked + 20, "{stats:?}");
+}
+
+#[test]
+fn a_wrong_baud_rate_is_diagnosed() {
+    // At a wrong baud rate every byte is garbled: simulate with bytes that
+    // never form a frame.
+    let garbage: Vec<u8> = (0..20_000u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8).collect();
+    struct Slow(Cursor<Vec<u8>>);
+    impl Read for Slow {
+        fn read(&mut self, b: &mut [u8]) -> std::io::Result<usize> {
+            std::thread::sleep(Duration::from_millis(5));
+            let n = b.len().min(64);
+            match self.0.read(&mut b[..n])? {
+                0 => Err(std::io::Error::new(std::io::ErrorKind::TimedOut, "idle")),
+                k => Ok(k),
+            }
+        }
+    }
+    let o = LiveOptions { name: "/dev/ttyX".into(), duration: None, hello_timeout: Duration::from_millis(800) };
+    let err = live_loop(&mut Slow(Cursor::new(garbage)), None, LiveSession::new(), &o, &|| false, &mut |_, _| {})
+        .unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains("/dev/ttyX") && msg.contains("baud"), "{msg}");
+}
+
+#[test]
+fn a_protocol_mismatch_names_both_versions() {
+    let mut h = poda_proto::Hello { proto_version: poda_proto::PROTO_VERSION + 1, ..Default::default() };
+    h.tick_hz = 10;
+    let mut bytes = vec![0u8];
+    bytes.extend(poda_proto::Frame::Hello(h).to_wire());
+    let err = live_loop(
+        &mut Cursor::new(bytes),
+        None,
+        LiveSession::new(),
+        &opts("old board", 5.0),
+        &|| false,
+        &mut |_, _| {},
+    )
+    .unwrap_err();
+    let msg = err.to_string();
+    assert!(msg.contains(&format!("version {}", poda_proto::PROTO_VERSION + 1)), "{msg}");
+    assert!(msg.contains(&format!("supports version {}", poda_proto::PROTO_VERSION)), "{msg}");
+}
