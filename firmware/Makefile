@@ -5,6 +5,7 @@
 #   make BUILD=/some/dir      put objects and the ELF elsewhere (the Rust
 #                             build does this, one directory per variant)
 #   make EXTRA_CFLAGS=-D...   extra defines for a variant
+#   make INJECT=1             the injection build (a bare Mega driven by host frames)
 #
 # The harness's build script runs this, so `cargo test` / `cargo run`
 # rebuild the ELF whenever a C file changes.
@@ -14,6 +15,8 @@ F_CPU    ?= 16000000UL
 TICK_HZ  ?= 10
 BAUD     ?= 1000000UL
 BUILD    ?= build
+# INJECT=1: sensor values come from the host's Inject frames, not the I2C bus
+INJECT   ?= 0
 CC       := avr-gcc
 OBJCOPY  := avr-objcopy
 SIZE     := avr-size
@@ -22,6 +25,9 @@ CFLAGS := -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DTICK_HZ=$(TICK_HZ) -DBAUD=$(BAUD) \
           -std=gnu11 -Os -g -ffp-contract=off -Wall -Wextra -Werror -Wno-unused-parameter \
           -ffunction-sections -fdata-sections \
           -Iinclude -Isrc $(EXTRA_CFLAGS)
+ifeq ($(INJECT),1)
+CFLAGS += -DPODA_INJECT
+endif
 LDFLAGS := -mmcu=$(MCU) -Wl,--gc-sections -Wl,-Map,$(BUILD)/poda.map
 
 SRCS := $(wildcard src/*.c src/hal/*.c src/drivers/*.c src/estimator/*.c)

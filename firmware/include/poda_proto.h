@@ -57,8 +57,9 @@ typedef struct __attribute__((packed)) {
     uint16_t boot_twi_timeouts; /* @48 TWI status waits that hit their bound during boot (each reset the TWI). */
     float calib_x[12]; /* @50 The accelerometer calibration matrix X in use at boot (Eq. 2, row-major 3×4). */
     uint8_t calib_source; /* @98 Where it came from (config_source:: values). */
+    uint8_t mode; /* @99 0: sensors on the I²C bus; 1: injection build (sensor values come from the host's Inject frames). */
 } poda_hello_t;
-_Static_assert(sizeof(poda_hello_t) == 99, "poda_hello_t layout");
+_Static_assert(sizeof(poda_hello_t) == 100, "poda_hello_t layout");
 
 /* One per tick: the raw values the step read, health and timing. */
 #define PODA_FRAME_TICK 0x02u
@@ -142,5 +143,19 @@ typedef struct __attribute__((packed)) {
     uint8_t magic; /* @0 Must be RESET_MAGIC (0xA5): a reset is never the result of noise. */
 } poda_reset_t;
 _Static_assert(sizeof(poda_reset_t) == 1, "poda_reset_t layout");
+
+/* Host → firmware (injection builds only): one tick's sensor values; the firmware runs one step on them and answers with its tick frame. */
+#define PODA_FRAME_INJECT 0x84u
+typedef struct __attribute__((packed)) {
+    int16_t accel[3]; /* @0 ADXL345 x/y/z counts. */
+    int16_t gyro_temp; /* @6 ITG-3205 temperature counts. */
+    int16_t gyro[3]; /* @8 ITG-3205 x/y/z counts. */
+    int16_t mag[3]; /* @14 HMC5883L x/y/z counts. */
+    uint32_t baro_adc_t; /* @20 BMP280 20-bit raw temperature. */
+    uint32_t baro_adc_p; /* @24 BMP280 20-bit raw pressure. */
+    uint16_t lidar_cm; /* @28 LIDAR-Lite v3 distance, cm. */
+    uint8_t health; /* @30 Devices to treat as healthy this tick (dev:: bits). */
+} poda_inject_t;
+_Static_assert(sizeof(poda_inject_t) == 31, "poda_inject_t layout");
 
 #endif /* PODA_PROTO_H */

@@ -31,6 +31,12 @@ static uint8_t config_source;
 static est_state_t est;
 static calib6_t cal;
 
+#ifdef PODA_INJECT
+/* Injection build: sensor values come from the host's Inject frames. */
+static poda_inject_t inject;
+static volatile uint8_t inject_pending;
+#endif
+
 static void send_config(uint32_t effective_seq)
 {
     poda_config_t w;
@@ -69,6 +75,9 @@ static uint8_t handle_commands(uint32_t next_seq)
         poda_config_t config;
         poda_start_calibration_t cal;
         poda_reset_t reset;
+#ifdef PODA_INJECT
+        poda_inject_t inject;
+#endif
     } cmd;
     uint8_t type, rejected = 0;
     uint16_t n;
@@ -80,6 +89,12 @@ static uint8_t handle_commands(uint32_t next_seq)
             send_config(next_seq);
         } else if (type == PODA_FRAME_STARTCALIBRATION) {
             calib6_start(&cal, cmd.cal.n, cmd.cal.settle);
+#ifdef PODA_INJECT
+        } else if (type == PODA_FRAME_INJECT) {
+            inject = cmd.inject;
+            inject_pending = 1;
+            return rejected; /* one step per Inject: leave the rest for later */
+#endif
         } else if (type == PODA_FRAME_RESET && cmd.reset.magic == PODA_RESET_MAGIC) {
             uart_flush();
             cli();
@@ -102,6 +117,17 @@ static void boot(uint8_t reset_cause)
     hello.tick_hz = TICK_HZ;
     hello.reset_cause = reset_cause;
     uint8_t present = 0;
+#ifdef PODA_INJECT
+    /* No sensors: the host provides every value. The BMP280 compensation
+     * uses the datasheet's example trimming set, as the emulated part does. */
+    static const uint8_t example_trim[24] = {0x70, 0x6B, 0x43, 0x67, 0x18, 0xFC, 0x7D, 0x8E, 0x43, 0xD6, 0xD0, 0x0B,
+                                             0x27, 0x0B, 0x8C, 0x00, 0xF9, 0xFF, 0x8C, 0x3C, 0xF8, 0xC6, 0x70, 0x17};
+    for (uint8_t i = 0; i < 24; i++)
+        hello.bmp_calib[i] = example_trim[i];
+    bmp280_set_calibration(hello.bmp_calib);
+    present = PODA_DEV_ACCEL | PODA_DEV_GYRO | PODA_DEV_MAG | PODA_DEV_BARO | PODA_DEV_LIDAR;
+    hello.mode = 1;
+#else
     if (adxl345_init(&hello.adxl_devid))
         present |= PODA_DEV_ACCEL;
     if (itg3205_init(&hello.itg_whoami))
@@ -112,6 +138,7 @@ static void boot(uint8_t reset_cause)
         present |= PODA_DEV_BARO;
     if (lidar_init(&hello.lidar_status))
         present |= PODA_DEV_LIDAR;
+#endif
     hello.present = present;
     hello.boot_twi_timeouts = twi_timeouts;
 
@@ -129,6 +156,26 @@ static void boot(uint8_t reset_cause)
     send_config(0);
 }
 
+#ifdef PODA_INJECT
+/* Takes the host's values for this tick; returns their health bits. */
+static uint8_t read_sensors(uint8_t present)
+{
+    for (uint8_t i = 0; i < 3; i++) {
+        tick.accel[i] = inject.accel[i];
+        tick.gyro[i] = inject.gyro[i];
+        tick.mag[i] = inject.mag[i];
+    }
+    tick.gyro_temp = inject.gyro_temp;
+    tick.baro_adc_t = inject.baro_adc_t;
+    tick.baro_adc_p = inject.baro_adc_p;
+    tick.lidar_cm = inject.lidar_cm;
+    tick.lidar_status = 0x20;
+    int32_t t_fine;
+    tick.baro_t_centi = bmp280_compensate_t(&bmp280_calib, (int32_t)tick.baro_adc_t, &t_fine);
+    tick.baro_p_pa = bmp280_compensate_p(&bmp280_calib, (int32_t)tick.baro_adc_p, t_fine);
+    return inject.health & present;
+}
+#else
 /* Reads every present sensor into the tick frame; returns the health bits. */
 static uint8_t read_sensors(uint8_t present)
 {
@@ -149,6 +196,7 @@ static uint8_t read_sensors(uint8_t present)
         health |= PODA_DEV_LIDAR;
     return health;
 }
+#endif
 
 /* Runs the estimator on this tick's raw values and copies the estimates
  * into the tick frame. */
@@ -199,10 +247,22 @@ int main(void)
     uint32_t first_tick = 0, seq = 0, last_tick = 0;
     uint8_t stalled = 0, rejected = 0;
     for (;;) {
+#ifdef PODA_INJECT
+        /* One step per Inject frame, as soon as it has arrived. */
+        while (!inject_pending) {
+            idle_until_interrupt();
+            rejected |= handle_commands(seq);
+        }
+        inject_pending = 0;
+        uint8_t late = 0;
+        uint32_t ticks = seq, stamp = cycles_now();
+        (void)tick_pending;
+#else
         wait_tick();
         uint8_t late = tick_pending() > 1;
         uint32_t ticks, stamp;
         tick_take(&ticks, &stamp);
+#endif
         if (seq == 0)
             first_tick = ticks;
         else if (ticks - last_tick > 1)

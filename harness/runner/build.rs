@@ -26,9 +26,13 @@ fn main() {
     }
     for hz in VARIANTS {
         let build = out.join(format!("fw-{hz}hz"));
-        make(&firmware, &build, *hz);
+        make(&firmware, &build, *hz, &[]);
         println!("cargo:rustc-env=PODA_ELF_{hz}HZ={}", build.join("poda.elf").display());
     }
+    // The injection build (sensor values from host frames), at 10 Hz.
+    let build = out.join("fw-inject");
+    make(&firmware, &build, 10, &["INJECT=1"]);
+    println!("cargo:rustc-env=PODA_ELF_INJECT={}", build.join("poda.elf").display());
 
     // The float conformance program (firmware/conformance, see src/conformance.rs).
     println!("cargo:rerun-if-changed={}", firmware.join("conformance").display());
@@ -37,12 +41,13 @@ fn main() {
     println!("cargo:rustc-env=PODA_FLOATCONF_ELF={}", build.join("floatconf.elf").display());
 }
 
-fn make(firmware: &Path, build: &Path, hz: u32) {
+fn make(firmware: &Path, build: &Path, hz: u32, extra: &[&str]) {
     let output = Command::new("make")
         .arg("-C")
         .arg(firmware)
         .arg(format!("BUILD={}", build.display()))
         .arg(format!("TICK_HZ={hz}"))
+        .args(extra)
         .output()
         .expect("running make");
     if !output.status.success() {

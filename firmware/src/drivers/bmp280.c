@@ -27,6 +27,13 @@ uint8_t bmp280_init(uint8_t *id, uint8_t calib_raw[24])
     idle_ms(12); /* Bosch: 2 ms start-up, then 10 ms */
     if (twi_read_regs(BMP280_ADDR, 0x88, calib_raw, 24) != TWI_OK)
         return 0;
+    bmp280_set_calibration(calib_raw);
+    const uint8_t cfg[4] = {0xF5, 0x00, 0xF4, 0x57};
+    return twi_write(BMP280_ADDR, cfg, 4) == TWI_OK;
+}
+
+void bmp280_set_calibration(const uint8_t calib_raw[24])
+{
     bmp280_calib_t *c = &bmp280_calib;
     c->t1 = le16(calib_raw + 0);
     c->t2 = (int16_t)le16(calib_raw + 2);
@@ -40,8 +47,6 @@ uint8_t bmp280_init(uint8_t *id, uint8_t calib_raw[24])
     c->p7 = (int16_t)le16(calib_raw + 18);
     c->p8 = (int16_t)le16(calib_raw + 20);
     c->p9 = (int16_t)le16(calib_raw + 22);
-    const uint8_t cfg[4] = {0xF5, 0x00, 0xF4, 0x57};
-    return twi_write(BMP280_ADDR, cfg, 4) == TWI_OK;
 }
 
 uint8_t bmp280_read(uint32_t *adc_t, uint32_t *adc_p)

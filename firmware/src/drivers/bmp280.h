@@ -22,6 +22,8 @@ uint8_t bmp280_read(uint32_t *adc_t, uint32_t *adc_p);
 /* Datasheet 32-bit integer compensation (the shift form, SENSORS.md §6.7). */
 int32_t bmp280_compensate_t(const bmp280_calib_t *c, int32_t adc_t, int32_t *t_fine);
 uint32_t bmp280_compensate_p(const bmp280_calib_t *c, int32_t adc_p, int32_t t_fine);
+/* Decodes the 24 trimming bytes into bmp280_calib (done by bmp280_init). */
+void bmp280_set_calibration(const uint8_t calib_raw[24]);
 /* The trimming words decoded at init. */
 extern bmp280_calib_t bmp280_calib;
 #endif

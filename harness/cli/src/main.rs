@@ -17,6 +17,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Generate a synthetic vector (MCAP) from a scenario: `hil gen --list`, `hil gen landing-2min`.
+    Gen(cmd::gen::Args),
     /// Run the firmware under simavr on a vector (or the built-in hover), check every frame, summarise.
     Run(cmd::run::Args),
     /// A virtual board: the firmware under simavr with its serial line on a pty or a stream.
@@ -25,15 +27,19 @@ enum Command {
     Board(cmd::board::Args),
     /// Record a board's stream as a vector (MCAP) while checking it.
     Record(cmd::board::RecordArgs),
+    /// Write the firmware to an Arduino Mega 2560 with avrdude.
+    Flash(cmd::flash::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Gen(args) => cmd::gen::main(args),
         Command::Run(args) => cmd::run::main(args),
         Command::Sim(args) => cmd::sim::main(args),
         Command::Board(args) => cmd::board::main(args),
         Command::Record(args) => cmd::board::main(args.into()),
+        Command::Flash(args) => cmd::flash::main(args),
     };
     match result {
         Ok(code) => code,

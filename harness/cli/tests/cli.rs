@@ -88,3 +88,18 @@ fn board_names_a_port_that_does_not_exist() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("/dev/nonexistent-tty") && !err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn flash_without_avrdude_says_how_to_get_it() {
+    let out = Command::new(env!("CARGO_BIN_EXE_hil"))
+        .args(["flash", "--port", "/dev/ttyACM0"])
+        .env("PATH", "/nonexistent")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("avrdude is not installed") && err.contains("apt-get install avrdude"), "{err}");
+    let dry = hil(&["flash", "--port", "/dev/ttyACM0", "--dry-run"]);
+    let cmd = String::from_utf8_lossy(&dry.stdout);
+    assert!(cmd.contains("atmega2560") && cmd.contains("poda.hex") && cmd.contains("/dev/ttyACM0"), "{cmd}");
+}

@@ -87,6 +87,8 @@ frame! {
         calib_x: [f32; 12],
         /// Where it came from (config_source:: values).
         calib_source: u8,
+        /// 0: sensors on the I²C bus; 1: injection build (sensor values come from the host's Inject frames).
+        mode: u8,
     }
 }
 
@@ -256,6 +258,29 @@ frame! {
     }
 }
 
+frame! {
+    /// Host → firmware (injection builds only): one tick's sensor values; the
+    /// firmware runs one step on them and answers with its tick frame.
+    pub struct Inject = 0x84 as "poda_inject_t" {
+        /// ADXL345 x/y/z counts.
+        accel: [i16; 3],
+        /// ITG-3205 temperature counts.
+        gyro_temp: i16,
+        /// ITG-3205 x/y/z counts.
+        gyro: [i16; 3],
+        /// HMC5883L x/y/z counts.
+        mag: [i16; 3],
+        /// BMP280 20-bit raw temperature.
+        baro_adc_t: u32,
+        /// BMP280 20-bit raw pressure.
+        baro_adc_p: u32,
+        /// LIDAR-Lite v3 distance, cm.
+        lidar_cm: u16,
+        /// Devices to treat as healthy this tick (dev:: bits).
+        health: u8,
+    }
+}
+
 /// The only accepted [`Reset::magic`].
 pub const RESET_MAGIC: u8 = 0xA5;
 
@@ -273,11 +298,20 @@ pub enum Frame {
     StartCalibration(StartCalibration),
     /// Host → firmware.
     Reset(Reset),
+    /// Host → firmware (injection builds).
+    Inject(Inject),
 }
 
 /// Every layout, for the header generator and docs.
-pub const LAYOUTS: &[wire::LayoutDesc] =
-    &[Hello::LAYOUT, Tick::LAYOUT, Config::LAYOUT, CalResult::LAYOUT, StartCalibration::LAYOUT, Reset::LAYOUT];
+pub const LAYOUTS: &[wire::LayoutDesc] = &[
+    Hello::LAYOUT,
+    Tick::LAYOUT,
+    Config::LAYOUT,
+    CalResult::LAYOUT,
+    StartCalibration::LAYOUT,
+    Reset::LAYOUT,
+    Inject::LAYOUT,
+];
 
 /// Why a frame could not be decoded.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -330,6 +364,7 @@ impl Frame {
             SET_CONFIG => Config::decode(body).map(Frame::SetConfig),
             StartCalibration::TYPE => StartCalibration::decode(body).map(Frame::StartCalibration),
             Reset::TYPE => Reset::decode(body).map(Frame::Reset),
+            Inject::TYPE => Inject::decode(body).map(Frame::Inject),
             other => Err(FrameError::UnknownType { type_byte: other }),
         }
     }
@@ -364,6 +399,10 @@ impl Frame {
             }
             Frame::Reset(f) => {
                 raw.push(Reset::TYPE);
+                f.encode(&mut raw);
+            }
+            Frame::Inject(f) => {
+                raw.push(Inject::TYPE);
                 f.encode(&mut raw);
             }
         }

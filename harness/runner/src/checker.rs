@@ -161,7 +161,7 @@ impl Checker {
             }
             Frame::Tick(t) => self.tick(t, t_ns),
             Frame::CalResult(r) => self.cal_result(r, t_ns),
-            Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) => {}
+            Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => {}
         }
     }
 

@@ -17,6 +17,12 @@ pub fn prebuilt(tick_hz: u32) -> Option<PathBuf> {
     }
 }
 
+/// The injection build (10 Hz): sensor values come from the host's Inject
+/// frames instead of the I²C bus (`make INJECT=1`).
+pub fn inject_elf() -> PathBuf {
+    PathBuf::from(env!("PODA_ELF_INJECT"))
+}
+
 /// The default firmware: 10 Hz, as in the paper.
 pub fn default_elf() -> PathBuf {
     PathBuf::from(env!("PODA_ELF_10HZ"))

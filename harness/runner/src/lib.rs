@@ -11,6 +11,7 @@ pub mod bridge;
 pub mod checker;
 pub mod conformance;
 pub mod firmware;
+pub mod inject;
 pub mod live;
 pub use poda_vectors::noise;
 pub mod run;

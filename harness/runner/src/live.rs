@@ -49,6 +49,7 @@ pub struct LiveSession {
     last_seq: Option<u32>,
     last_health: Option<u8>,
     recorder: Option<TickRecorder>,
+    kept: Option<Vec<Tick>>,
 }
 
 impl std::fmt::Debug for LiveSession {
@@ -73,7 +74,18 @@ impl LiveSession {
             last_seq: None,
             last_health: None,
             recorder: None,
+            kept: None,
         }
+    }
+
+    /// Keeps every tick frame from now on (for tests and short sessions).
+    pub fn keep_ticks(&mut self) {
+        self.kept.get_or_insert_with(Vec::new);
+    }
+
+    /// The kept tick frames.
+    pub fn ticks(&self) -> &[Tick] {
+        self.kept.as_deref().unwrap_or(&[])
     }
 
     /// Records every tick's raw values (and the frames) from now on.
@@ -143,6 +155,9 @@ impl LiveSession {
         }
         self.last_seq = Some(t.seq);
         self.last_health = Some(t.health);
+        if let Some(k) = self.kept.as_mut() {
+            k.push(*t);
+        }
     }
 
     pub fn hello(&self) -> Option<&Hello> {
@@ -278,7 +293,7 @@ impl TickRecorder {
                 }
                 Ok(())
             }
-            Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) => Ok(()),
+            Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => Ok(()),
         }
     }
 

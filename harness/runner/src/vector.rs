@@ -91,7 +91,7 @@ pub fn record_run(
             Frame::Config(c) => w.write_json(TELEMETRY_TOPICS[1], f.t_ns, c)?,
             Frame::Tick(t) => w.write_json(TELEMETRY_TOPICS[2], f.t_ns, t)?,
             Frame::CalResult(r) => w.write_json(TELEMETRY_TOPICS[3], f.t_ns, r)?,
-            Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) => {}
+            Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => {}
         }
     }
     w.add_channel(DIVERGENCE_TOPIC, "poda.Divergence", DIVERGENCE_SCHEMA)?;

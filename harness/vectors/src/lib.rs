@@ -12,6 +12,7 @@
 //! - [`noise`]: deterministic random numbers from + − × ÷ and sqrt only, so
 //!   the same command and seed give the same bytes on every machine.
 
+pub mod fmath;
 pub mod generate;
 pub mod mcap_format;
 pub mod models;

@@ -33,6 +33,13 @@ pub struct Args {
     /// Print one JSON object at the end instead of the human summary.
     #[arg(long)]
     json: bool,
+    /// Drive an injection build (`make INJECT=1`, a bare Mega) from this
+    /// vector: one Inject frame per tick, in lock-step with its answers.
+    #[arg(long, value_name = "VECTOR")]
+    inject: Option<PathBuf>,
+    /// Tick rate the injected samples are taken at.
+    #[arg(long, default_value_t = 10, value_name = "HZ")]
+    inject_hz: u32,
 }
 
 /// `hil record`: the same, with the recording required.
@@ -65,6 +72,8 @@ impl From<RecordArgs> for Args {
             hello_timeout: r.hello_timeout,
             record: Some(r.output),
             json: r.json,
+            inject: None,
+            inject_hz: 10,
         }
     }
 }

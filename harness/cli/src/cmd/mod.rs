@@ -1,4 +1,6 @@
 //! One module per `hil` subcommand.
 pub mod board;
+pub mod flash;
+pub mod gen;
 pub mod run;
 pub mod sim;

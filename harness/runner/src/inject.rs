@@ -1,0 +1,122 @@
+//! Injection: drive a firmware built with `INJECT=1` (a bare Mega, no
+//! sensors) from a vector, one Inject frame per tick, in lock-step with the
+//! tick frames it answers, and check every answer against the reference.
+
+use crate::live::{LiveError, LiveEvent, LiveOptions, LiveOutcome, LiveSession, RESET_AFTER};
+use crate::source::Tracks;
+use poda_proto::{dev, Frame, Inject};
+use std::io::{ErrorKind, Read, Write};
+use std::time::{Duration, Instant};
+
+/// The Inject frames for `n` ticks at `tick_hz`: tick k gets the samples
+/// valid at k periods into the vector.
+pub fn frames(tracks: &Tracks, tick_hz: u32, n: usize) -> Vec<Inject> {
+    let period = 1_000_000_000 / u64::from(tick_hz.max(1));
+    (0..n as u64)
+        .map(|k| {
+            let t = k * period;
+            let (a, g, m, b, l) =
+                (tracks.accel.at(t), tracks.gyro.at(t), tracks.mag.at(t), tracks.baro.at(t), tracks.lidar.at(t));
+            Inject {
+                accel: a.raw,
+                gyro_temp: g.temp,
+                gyro: g.rate,
+                mag: m.raw,
+                baro_adc_t: b.adc_t,
+                baro_adc_p: b.adc_p,
+                lidar_cm: l.distance_cm,
+                health: dev::ALL,
+            }
+        })
+        .collect()
+}
+
+/// Sends `injects` one at a time, each after the board's answer to the one
+/// before, feeding everything that comes back to `session`. Fails if the
+/// board does not say hello (after a reset request) or stops answering.
+pub fn inject_loop(
+    input: &mut dyn Read,
+    output: &mut dyn Write,
+    mut session: LiveSession,
+    injects: &[Inject],
+    opts: &LiveOptions,
+) -> Result<LiveOutcome, LiveError> {
+    let started = Instant::now();
+    let mut notes = Vec::new();
+    let mut buf = [0u8; 4096];
+    let mut next = 0usize;
+    let mut answered = 0u64;
+    let mut sent_at = Instant::now();
+    let mut waiting = false;
+    let mut reset_sent = false;
+    let mut stream_error = None;
+    let answer_timeout = Duration::from_secs(2);
+    while answered < injects.len() as u64 {
+        let elapsed = started.elapsed();
+        if session.hello().is_none() {
+            if !reset_sent && elapsed >= RESET_AFTER {
+                reset_sent = true;
+                let cmd = Frame::Reset(poda_proto::Reset { magic: poda_proto::RESET_MAGIC });
+                let _ = output.write_all(&cmd.to_wire()).and_then(|_| output.flush());
+                notes.push(format!("{}: no hello: asked the board to reset", opts.name));
+            }
+            if elapsed >= opts.hello_timeout {
+                let s = session.stats();
+                return Err(LiveError::NoHello {
+                    name: opts.name.clone(),
+                    secs: elapsed.as_secs_f64(),
+                    bytes: s.bytes,
+                    corrupt: s.corrupt_frames,
+                    ticks: s.tick_frames,
+                    hint: "; is it the injection build (make INJECT=1)?".into(),
+                });
+            }
+        } else if session.hello().is_some_and(|h| h.mode != 1) {
+            notes.push(format!(
+                "{}: the board runs the sensor build (hello mode 0), not the injection build",
+                opts.name
+            ));
+            break;
+        } else if !waiting && next < injects.len() {
+            let f = Frame::Inject(injects[next]);
+            session.command_sent(&f);
+            if let Err(e) = output.write_all(&f.to_wire()).and_then(|_| output.flush()) {
+                stream_error = Some(format!("{}: writing inject {next}: {e}", opts.name));
+                break;
+            }
+            next += 1;
+            waiting = true;
+            sent_at = Instant::now();
+        } else if waiting && sent_at.elapsed() > answer_timeout {
+            stream_error =
+                Some(format!("{}: no tick frame within {answer_timeout:?} of inject {}", opts.name, next - 1));
+            break;
+        }
+        match input.read(&mut buf) {
+            Ok(0) => break,
+            Ok(n) => {
+                let before = session.stats().tick_frames;
+                for e in session.push(&buf[..n], started.elapsed().as_nanos() as u64) {
+                    match e {
+                        LiveEvent::VersionMismatch(error) => {
+                            return Err(LiveError::Version { name: opts.name.clone(), error })
+                        }
+                        LiveEvent::Hello { reset: true, .. } => notes.push(format!("{}: the board reset", opts.name)),
+                        LiveEvent::Hello { .. } => {}
+                    }
+                }
+                let got = session.stats().tick_frames - before;
+                if got > 0 && session.hello().is_some() {
+                    answered += got;
+                    waiting = false;
+                }
+            }
+            Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted) => {}
+            Err(e) => {
+                stream_error = Some(format!("{}: {e}", opts.name));
+                break;
+            }
+        }
+    }
+    Ok(LiveOutcome { session, elapsed: started.elapsed(), notes, stream_error })
+}
