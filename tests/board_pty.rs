@@ -94,3 +94,58 @@ fn live_check_record_and_replay_through_a_pseudo_terminal() {
         );
     }
 }
+
+#[test]
+fn the_port_vanishing_mid_run_is_reported_and_the_recording_stays_valid() {
+    let (path, stop, handle, slave) = virtual_board(600.0);
+    let mut port = serialport::new(&path, 1_000_000).timeout(Duration::from_millis(100)).open().unwrap();
+    let rec = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("vanished.mcap");
+    let mut live = LiveSession::new();
+    live.record_to(TickRecorder::create(&rec, "vanishing pty").unwrap());
+    // Unplug after a second: the board side of the pty goes away.
+    let unplug = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(1000));
+        stop.store(true, Ordering::Relaxed);
+        handle.join().unwrap();
+        drop(slave);
+    });
+    let opts = poda_runner::live::LiveOptions {
+        name: path.clone(),
+        duration: Some(Duration::from_secs(20)),
+        hello_timeout: Duration::from_secs(10),
+    };
+    let o = poda_runner::live::live_loop(&mut port, None, live, &opts, &|| false, &mut |_, _| {}).unwrap();
+    unplug.join().unwrap();
+    let msg = o.stream_error.clone().or_else(|| o.notes.last().cloned()).expect("the end is reported");
+    assert!(msg.contains(&path), "{msg}");
+    assert!(o.elapsed < Duration::from_secs(15), "no hang: {:?}", o.elapsed);
+    let ticks = o.session.stats().tick_frames;
+    assert!(ticks > 5, "{ticks}");
+    o.session.finish().unwrap();
+    // The recording is a valid vector up to the last frame.
+    let v = VectorSource::open(&rec).expect("valid MCAP after the unplug");
+    assert!(v.vector.tracks.accel.len() as u64 + 1 >= ticks, "{} samples, {ticks} ticks", v.vector.tracks.accel.len());
+}
+
+/// Against a real board: runs only when PODA_BOARD_PORT names its port.
+#[test]
+fn real_board_if_one_is_attached() {
+    let Ok(port) = std::env::var("PODA_BOARD_PORT") else {
+        eprintln!(
+            "skipped: set PODA_BOARD_PORT=/dev/ttyACM0 (a Mega flashed with `hil flash`) to run the real-board test"
+        );
+        return;
+    };
+    let mut p = serialport::new(&port, 1_000_000).timeout(Duration::from_millis(100)).open().expect("open the board");
+    let mut out = p.try_clone().unwrap();
+    let opts = poda_runner::live::LiveOptions {
+        name: port.clone(),
+        duration: Some(Duration::from_secs(10)),
+        hello_timeout: Duration::from_secs(5),
+    };
+    let o = poda_runner::live::live_loop(&mut p, Some(&mut out), LiveSession::new(), &opts, &|| false, &mut |_, _| {})
+        .expect("a hello from the board");
+    assert!(o.session.stats().tick_frames >= 50);
+    let report = o.session.finish().unwrap();
+    assert!(report.clean(), "{:#?}", report.first);
+}
