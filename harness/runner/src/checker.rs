@@ -34,6 +34,22 @@ pub struct Divergence {
     pub inputs: EstInput,
 }
 
+impl Divergence {
+    fn new(seq: u32, t_ns: u64, field: String, firmware: f32, reference: f32, inputs: EstInput) -> Self {
+        Divergence {
+            seq,
+            t_ns,
+            field,
+            firmware,
+            reference,
+            firmware_bits: firmware.to_bits(),
+            reference_bits: reference.to_bits(),
+            ulps: ulp_distance(firmware, reference),
+            inputs,
+        }
+    }
+}
+
 impl std::fmt::Display for Divergence {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let ulps = if self.ulps == u64::MAX { "∞".to_string() } else { self.ulps.to_string() };
@@ -104,6 +120,13 @@ pub struct CheckReport {
 }
 
 impl CheckReport {
+    /// Keeps a divergence in full while fewer than [`Checker::KEEP`] are kept.
+    fn keep(&mut self, d: Divergence) {
+        if self.first.len() < Checker::KEEP {
+            self.first.push(d);
+        }
+    }
+
     /// True when everything checked agreed and nothing was uncheckable.
     pub fn clean(&self) -> bool {
         self.divergences == 0 && self.errors.is_empty()
@@ -215,19 +238,7 @@ impl Checker {
         let mut diverged = 0u64;
         let mut push = |report: &mut CheckReport, field: String, fw: f32, rf: f32| {
             diverged += 1;
-            if report.first.len() < Self::KEEP {
-                report.first.push(Divergence {
-                    seq: t.seq,
-                    t_ns,
-                    field,
-                    firmware: fw,
-                    reference: rf,
-                    firmware_bits: fw.to_bits(),
-                    reference_bits: rf.to_bits(),
-                    ulps: ulp_distance(fw, rf),
-                    inputs,
-                });
-            }
+            report.keep(Divergence::new(t.seq, t_ns, field, fw, rf, inputs));
         };
         for ((name, i, fw), (_, _, rf)) in theirs.floats().zip(mine.floats()) {
             if !same_bits(fw, rf) {
@@ -263,19 +274,7 @@ impl Checker {
         let seq = self.last_seq.unwrap_or(0);
         let fail = |report: &mut CheckReport, field: String, fw: f32, rf: f32| {
             report.divergences += 1;
-            if report.first.len() < Self::KEEP {
-                report.first.push(Divergence {
-                    seq,
-                    t_ns,
-                    field,
-                    firmware: fw,
-                    reference: rf,
-                    firmware_bits: fw.to_bits(),
-                    reference_bits: rf.to_bits(),
-                    ulps: ulp_distance(fw, rf),
-                    inputs: EstInput::default(),
-                });
-            }
+            report.keep(Divergence::new(seq, t_ns, field, fw, rf, EstInput::default()));
         };
         for (k, (&fw, rf)) in r.sums.iter().zip(cal.sum.iter().flatten()).enumerate() {
             if fw != *rf {

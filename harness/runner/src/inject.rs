@@ -2,7 +2,7 @@
 //! sensors) from a vector, one Inject frame per tick, in lock-step with the
 //! tick frames it answers, and check every answer against the reference.
 
-use crate::live::{LiveError, LiveEvent, LiveOptions, LiveOutcome, LiveSession, RESET_AFTER};
+use crate::live::{send_reset, LiveError, LiveEvent, LiveOptions, LiveOutcome, LiveSession, RESET_AFTER};
 use crate::source::Tracks;
 use poda_proto::{dev, Frame, Inject};
 use std::io::{ErrorKind, Read, Write};
@@ -56,9 +56,9 @@ pub fn inject_loop(
         if session.hello().is_none() {
             if !reset_sent && elapsed >= RESET_AFTER {
                 reset_sent = true;
-                let cmd = Frame::Reset(poda_proto::Reset { magic: poda_proto::RESET_MAGIC });
-                let _ = output.write_all(&cmd.to_wire()).and_then(|_| output.flush());
-                notes.push(format!("{}: no hello: asked the board to reset", opts.name));
+                if send_reset(output) {
+                    notes.push(format!("{}: no hello: asked the board to reset", opts.name));
+                }
             }
             if elapsed >= opts.hello_timeout {
                 let s = session.stats();

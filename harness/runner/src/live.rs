@@ -360,6 +360,12 @@ pub enum LiveError {
     NoHello { name: String, secs: f64, bytes: u64, corrupt: u64, ticks: u64, hint: String },
 }
 
+/// Sends the reset command (true if it could be written).
+pub fn send_reset(out: &mut dyn std::io::Write) -> bool {
+    let cmd = Frame::Reset(poda_proto::Reset { magic: poda_proto::RESET_MAGIC });
+    out.write_all(&cmd.to_wire()).and_then(|_| out.flush()).is_ok()
+}
+
 /// When no hello has come this long after opening, the host asks the board
 /// to reset (a board already running when the port opened, a virtual board).
 pub const RESET_AFTER: std::time::Duration = std::time::Duration::from_millis(1500);
@@ -390,8 +396,7 @@ pub fn live_loop(
         if session.hello().is_none() && !reset_sent && elapsed >= RESET_AFTER {
             reset_sent = true;
             if let Some(out) = output.as_deref_mut() {
-                let cmd = Frame::Reset(poda_proto::Reset { magic: poda_proto::RESET_MAGIC });
-                if out.write_all(&cmd.to_wire()).and_then(|_| out.flush()).is_ok() {
+                if send_reset(out) {
                     notes.push(format!(
                         "{}: no hello after {:.1} s: asked the board to reset",
                         opts.name,

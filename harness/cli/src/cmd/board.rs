@@ -10,8 +10,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
+/// Where the board is and how long to listen (shared by `board` and `record`).
 #[derive(clap::Args)]
-pub struct Args {
+pub struct Conn {
     /// The serial port (e.g. /dev/ttyACM0, or the path `hil sim --pty` printed).
     #[arg(long, value_name = "DEVICE", conflicts_with = "tcp", required_unless_present = "tcp")]
     port: Option<String>,
@@ -27,12 +28,18 @@ pub struct Args {
     /// Give up when no hello frame has come after this many seconds.
     #[arg(long, default_value_t = 5.0, value_name = "S")]
     hello_timeout: f64,
-    /// Also record the stream to this MCAP (a vector `hil run` replays).
-    #[arg(long, value_name = "FILE")]
-    record: Option<PathBuf>,
     /// Print one JSON object at the end instead of the human summary.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    conn: Conn,
+    /// Also record the stream to this MCAP (a vector `hil run` replays).
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
     /// Drive an injection build (`make INJECT=1`, a bare Mega) from this
     /// vector: one Inject frame per tick, in lock-step with its answers.
     #[arg(long, value_name = "VECTOR")]
@@ -45,42 +52,22 @@ pub struct Args {
 /// `hil record`: the same, with the recording required.
 #[derive(clap::Args)]
 pub struct RecordArgs {
-    #[arg(long, value_name = "DEVICE", conflicts_with = "tcp", required_unless_present = "tcp")]
-    port: Option<String>,
-    #[arg(long, value_name = "HOST:PORT")]
-    tcp: Option<String>,
-    #[arg(long, default_value_t = 1_000_000)]
-    baud: u32,
+    #[command(flatten)]
+    conn: Conn,
     /// Where to write the recording.
     #[arg(short = 'o', long = "output", value_name = "FILE")]
     output: PathBuf,
-    #[arg(long, value_name = "S")]
-    duration: Option<f64>,
-    #[arg(long, default_value_t = 5.0, value_name = "S")]
-    hello_timeout: f64,
-    #[arg(long)]
-    json: bool,
 }
 
 impl From<RecordArgs> for Args {
     fn from(r: RecordArgs) -> Self {
-        Args {
-            port: r.port,
-            tcp: r.tcp,
-            baud: r.baud,
-            duration: r.duration,
-            hello_timeout: r.hello_timeout,
-            record: Some(r.output),
-            json: r.json,
-            inject: None,
-            inject_hz: 10,
-        }
+        Args { conn: r.conn, record: Some(r.output), inject: None, inject_hz: 10 }
     }
 }
 
 type Io = (Box<dyn std::io::Read + Send>, Box<dyn std::io::Write + Send>, String);
 
-fn open(args: &Args) -> Result<Io> {
+fn open(args: &Conn) -> Result<Io> {
     if let Some(addr) = &args.tcp {
         let stream = std::net::TcpStream::connect(addr).with_context(|| format!("connecting to {addr}"))?;
         stream.set_read_timeout(Some(Duration::from_millis(100)))?;
@@ -97,7 +84,7 @@ fn open(args: &Args) -> Result<Io> {
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
-    let (mut input, mut output, name) = open(&args)?;
+    let (mut input, mut output, name) = open(&args.conn)?;
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let s2 = stop.clone();
     let _ = ctrlc::set_handler(move || s2.store(true, std::sync::atomic::Ordering::Relaxed));
@@ -111,10 +98,10 @@ pub fn main(args: Args) -> Result<ExitCode> {
     }
     let opts = LiveOptions {
         name: name.clone(),
-        duration: args.duration.map(Duration::from_secs_f64),
-        hello_timeout: Duration::from_secs_f64(args.hello_timeout),
+        duration: args.conn.duration.map(Duration::from_secs_f64),
+        hello_timeout: Duration::from_secs_f64(args.conn.hello_timeout),
     };
-    let tty = std::io::stderr().is_terminal() && !args.json;
+    let tty = std::io::stderr().is_terminal() && !args.conn.json;
     let mut progress = |s: &LiveSession, t: f64| {
         if tty {
             eprint!("\r{}\x1b[K", s.status_line(t));
@@ -142,7 +129,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     if let Some(e) = &outcome.stream_error {
         eprintln!("error: {e}");
     }
-    if args.json {
+    if args.conn.json {
         let v = serde_json::json!({
             "port": name,
             "seconds": elapsed,
