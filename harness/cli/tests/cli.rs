@@ -103,3 +103,95 @@ fn flash_without_avrdude_says_how_to_get_it() {
     let cmd = String::from_utf8_lossy(&dry.stdout);
     assert!(cmd.contains("atmega2560") && cmd.contains("poda.hex") && cmd.contains("/dev/ttyACM0"), "{cmd}");
 }
+
+#[test]
+fn run_exits_1_and_names_the_field_when_the_firmware_diverges() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let elf = poda_runner::firmware::build_patched(
+        dir,
+        "cli-ulp-attitude",
+        10,
+        &[poda_runner::firmware::Patch {
+            file: "src/estimator/attitude.c",
+            from: "        s->att[i] = s->att[i] + rate * dt;",
+            to: "        s->att[i] = s->att[i] + rate * dt;\n        { union { float f; uint32_t u; } v_; v_.f = s->att[i]; v_.u += 1u; s->att[i] = v_.f; }",
+        }],
+    )
+    .unwrap();
+    let out = hil(&["run", "--elf", elf.to_str().unwrap(), "--duration", "8", "--json"]);
+    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["divergences"].as_u64().unwrap() > 0);
+    let field = v["first_divergences"][0]["field"].as_str().unwrap();
+    assert!(field.starts_with("att["), "{field}");
+}
+
+#[test]
+fn bad_vectors_and_scenarios_are_errors_naming_the_file() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let good = std::fs::read(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../vectors/takeoff-climb.mcap"))
+        .unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &good[..good.len() / 2]).unwrap();
+    let out = hil(&["run", cut.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("cut.mcap") && !err.contains("panicked"), "{err}");
+
+    let toml = dir.join("typo.toml");
+    std::fs::write(&toml, "name = \"x\"\nduraton_s = 5\n[mission.static]\n").unwrap();
+    let out = hil(&["gen", toml.to_str().unwrap(), "-o", dir.join("x.mcap").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("typo.toml") && err.contains("duraton_s"), "{err}");
+
+    let out = hil(&["gen", "no-such-mission"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("landing-2min"), "lists the built-ins");
+}
+
+#[test]
+fn gen_writes_a_vector_that_run_checks_clean() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let path = dir.join("landing.mcap");
+    let out = hil(&["gen", "landing-150cm", "--seed", "3", "-o", path.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let rec = dir.join("landing-run.mcap");
+    let out = hil(&["run", path.to_str().unwrap(), "--json", "--record", rec.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["divergences"], 0);
+    assert!(v["tick_frames"].as_u64().unwrap() >= 240);
+    // The recording holds the telemetry, the check and the truth.
+    let r = poda_vectors::mcap_format::read_file(&rec).unwrap();
+    assert!(!r.truth.is_empty());
+    assert!(r.other_channels["/telemetry/tick"] >= 240);
+}
+
+#[test]
+fn a_recording_interrupted_by_ctrl_c_is_a_valid_mcap() {
+    use std::io::BufRead;
+    let mut sim = Command::new(env!("CARGO_BIN_EXE_hil"))
+        .args(["sim", "--pty", "--duration", "60", "--speed", "2"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufReader::new(sim.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let rec = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("ctrl-c.mcap");
+    let mut record = Command::new(env!("CARGO_BIN_EXE_hil"))
+        .args(["record", "--port", line.trim(), "-o", rec.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_secs(4));
+    let _ = Command::new("kill").args(["-INT", &record.id().to_string()]).status();
+    let status = record.wait().unwrap();
+    let _ = sim.kill();
+    let _ = sim.wait();
+    assert!(status.code().is_some(), "ended by its own handler, not killed: {status:?}");
+    let v = poda_vectors::mcap_format::read_file(&rec).expect("a valid MCAP after Ctrl-C");
+    assert!(v.tracks.accel.len() >= 10, "{} samples", v.tracks.accel.len());
+}
