@@ -20,6 +20,13 @@ use std::time::{Duration, Instant};
 /// flag, the thread, and the pty's slave end (kept open so no byte is lost
 /// before the test opens the path).
 fn virtual_board(seconds: f64) -> (String, Arc<AtomicBool>, std::thread::JoinHandle<()>, serialport::TTYPort) {
+    virtual_board_with(firmware::default_elf(), seconds)
+}
+
+fn virtual_board_with(
+    elf: std::path::PathBuf,
+    seconds: f64,
+) -> (String, Arc<AtomicBool>, std::thread::JoinHandle<()>, serialport::TTYPort) {
     let (mut master, slave) = serialport::TTYPort::pair().expect("pty pair");
     let path = slave.name().expect("slave path");
     let stop = Arc::new(AtomicBool::new(false));
@@ -27,8 +34,7 @@ fn virtual_board(seconds: f64) -> (String, Arc<AtomicBool>, std::thread::JoinHan
     let handle = std::thread::spawn(move || {
         let mut input = master.try_clone_native().expect("clone");
         input.set_timeout(Duration::from_millis(0)).ok();
-        let config =
-            BridgeConfig { elf: firmware::default_elf(), duration_ns: Some((seconds * 1e9) as u64), speed: 0.0 };
+        let config = BridgeConfig { elf, duration_ns: Some((seconds * 1e9) as u64), speed: 0.0 };
         let source = Hover { duration_s: seconds, ..Hover::default() };
         let _ = serve(&config, &source, &mut master, Some(&mut input), &|| stop2.load(Ordering::Relaxed));
     });
@@ -81,6 +87,11 @@ fn live_check_record_and_replay_through_a_pseudo_terminal() {
     let replay = run(&config, &source).expect("replay");
     assert!(replay.check.clean(), "{:#?}", replay.check.first);
     assert!(replay.ticks.len() + 1 >= live_ticks.len(), "{} replayed, {} live", replay.ticks.len(), live_ticks.len());
+    // The recording carries the board's tick frames: the comparison `hil run rec.mcap` makes.
+    let recorded = source.recorded_ticks().unwrap();
+    assert_eq!(recorded, live_ticks);
+    let cmp = poda_runner::vector::compare_replay(&recorded, &replay.ticks);
+    assert_eq!((cmp.mismatch_count, cmp.missing), (0, 0), "{:?}", cmp.mismatches);
     for (k, (a, b)) in live_ticks.iter().zip(&replay.ticks).enumerate() {
         assert_eq!(
             poda_reference::estimator::Outputs::of_tick(a),
@@ -148,4 +159,39 @@ fn real_board_if_one_is_attached() {
     assert!(o.session.stats().tick_frames >= 50);
     let report = o.session.finish().unwrap();
     assert!(report.clean(), "{:#?}", report.first);
+}
+
+#[test]
+fn a_100_hz_recording_replays_bit_for_bit() {
+    let elf = firmware::prebuilt(100).unwrap();
+    let (path, stop, handle, _slave) = virtual_board_with(elf.clone(), 600.0);
+    let mut port = serialport::new(&path, 1_000_000).timeout(Duration::from_millis(200)).open().unwrap();
+    let rec = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("pty-100hz.mcap");
+    let mut live = LiveSession::new();
+    live.record_to(TickRecorder::create(&rec, "virtual board at 100 Hz").unwrap());
+    let opts = poda_runner::live::LiveOptions {
+        name: path.clone(),
+        duration: Some(Duration::from_secs(30)),
+        hello_timeout: Duration::from_secs(10),
+    };
+    let enough = Arc::new(AtomicBool::new(false));
+    let e2 = enough.clone();
+    let o =
+        poda_runner::live::live_loop(&mut port, None, live, &opts, &|| enough.load(Ordering::Relaxed), &mut |s, _| {
+            if s.stats().tick_frames >= 400 {
+                e2.store(true, Ordering::Relaxed);
+            }
+        })
+        .unwrap();
+    stop.store(true, Ordering::Relaxed);
+    drop(port);
+    handle.join().unwrap();
+    let report = o.session.finish().unwrap();
+    assert!(report.clean() && report.ticks_checked >= 300, "{report:?}");
+    let source = VectorSource::open(&rec).unwrap();
+    let recorded = source.recorded_ticks().unwrap();
+    let replay = run(&RunConfig::new(elf, source.vector.duration_ns() + 1_000_000_000), &source).unwrap();
+    let cmp = poda_runner::vector::compare_replay(&recorded, &replay.ticks);
+    assert_eq!((cmp.mismatch_count, cmp.missing), (0, 0), "{:?}", cmp.mismatches);
+    assert!(cmp.compared >= 300);
 }

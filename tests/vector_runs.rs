@@ -47,3 +47,17 @@ fn a_vector_file_runs_like_its_source_and_a_recording_replays_it_exactly() {
     let replay = run(&config, &recorded).unwrap();
     assert_eq!(replay.uart, from_file.uart, "the recording replays the run byte for byte");
 }
+
+#[test]
+fn compare_replay_flags_a_single_changed_estimate_and_missing_ticks() {
+    let config = RunConfig::new(firmware::default_elf(), 3_000_000_000);
+    let out = run(&config, &Hover { duration_s: 3.0, ..Hover::default() }).unwrap();
+    let mut recorded: Vec<_> = out.ticks.iter().map(|t| t.frame).collect();
+    assert_eq!(poda_runner::vector::compare_replay(&recorded, &out.ticks).mismatch_count, 0);
+    recorded[7].vel[1] = f32::from_bits(recorded[7].vel[1].to_bits() ^ 1);
+    let r = poda_runner::vector::compare_replay(&recorded, &out.ticks);
+    assert_eq!(r.mismatch_count, 1);
+    assert!(r.mismatches[0].starts_with("tick 7") && r.mismatches[0].contains("vel[1]"), "{:?}", r.mismatches);
+    let r = poda_runner::vector::compare_replay(&recorded, &out.ticks[..10]);
+    assert_eq!(r.missing as usize, recorded.len() - 10);
+}

@@ -166,6 +166,12 @@ fn gen_writes_a_vector_that_run_checks_clean() {
     let r = poda_vectors::mcap_format::read_file(&rec).unwrap();
     assert!(!r.truth.is_empty());
     assert!(r.other_channels["/telemetry/tick"] >= 240);
+    // Running the recording replays it and compares with what was recorded.
+    let out = hil(&["run", rec.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["replay"]["mismatch_count"], 0, "{v}");
+    assert!(v["replay"]["compared"].as_u64().unwrap() >= 240);
 }
 
 #[test]

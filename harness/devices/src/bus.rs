@@ -76,9 +76,6 @@ pub struct Bus {
     selected: Option<usize>,
     stats: BusStats,
     trace: Option<Vec<BusEvent>>,
-    /// Subtracted from the virtual time before the devices see it (faults
-    /// and the trace keep absolute time).
-    time_origin: Nanos,
 }
 
 impl std::fmt::Debug for Bus {
@@ -114,13 +111,6 @@ impl Bus {
             }
             None => false,
         }
-    }
-
-    /// Makes the devices' clock start at `t`: a device asked at virtual time
-    /// `now` serves its track at `now − t` (0 before `t`). Used to replay a
-    /// recording whose samples are timed from the board's hello frame.
-    pub fn set_time_origin(&mut self, t: Nanos) {
-        self.time_origin = t;
     }
 
     /// Starts recording every bus event (off by default: it grows with the run).
@@ -164,9 +154,8 @@ impl Bus {
         let address = sla >> 1;
         let read = sla & 1 == 1;
         self.selected = self.slots.iter().position(|s| s.device.address() == address && s.fault.answers(now));
-        let t = now.saturating_sub(self.time_origin);
         let acked = match self.selected {
-            Some(i) => self.slots[i].device.start(read, t),
+            Some(i) => self.slots[i].device.start(read, now),
             None => false,
         };
         if !acked {
@@ -182,9 +171,7 @@ impl Bus {
     /// A data byte from the master. NACKed when no device is selected.
     pub fn write(&mut self, byte: u8, now: Nanos) -> bool {
         let acked = match self.selected {
-            Some(i) if self.slots[i].fault.answers(now) => {
-                self.slots[i].device.write(byte, now.saturating_sub(self.time_origin))
-            }
+            Some(i) if self.slots[i].fault.answers(now) => self.slots[i].device.write(byte, now),
             _ => false,
         };
         self.stats.bytes_written += 1;
@@ -196,9 +183,7 @@ impl Bus {
     /// pull-ups make it read 0xFF.
     pub fn read(&mut self, master_ack: bool, now: Nanos) -> u8 {
         let byte = match self.selected {
-            Some(i) if self.slots[i].fault.answers(now) => {
-                self.slots[i].device.read(master_ack, now.saturating_sub(self.time_origin))
-            }
+            Some(i) if self.slots[i].fault.answers(now) => self.slots[i].device.read(master_ack, now),
             _ => 0xFF,
         };
         self.stats.bytes_read += 1;
@@ -209,7 +194,7 @@ impl Bus {
     /// STOP condition: ends the transaction.
     pub fn stop(&mut self, now: Nanos) {
         if let Some(i) = self.selected.take() {
-            self.slots[i].device.stop(now.saturating_sub(self.time_origin));
+            self.slots[i].device.stop(now);
         }
         self.record(BusEvent::Stop { t_ns: now });
     }

@@ -58,6 +58,11 @@ impl<T: Clone> Track<T> {
         self.next_time_after(after).is_some_and(|ts| ts <= until)
     }
 
+    /// The same track, every sample `offset` later.
+    pub fn shifted(&self, offset: Nanos) -> Self {
+        Self { samples: self.samples.iter().map(|(t, v)| (t.saturating_add(offset), v.clone())).collect() }
+    }
+
     /// All samples.
     pub fn samples(&self) -> &[(Nanos, T)] {
         &self.samples
@@ -124,4 +129,17 @@ pub struct Tracks {
     pub mag: Track<crate::MagSample>,
     pub baro: Track<crate::BaroSample>,
     pub lidar: Track<crate::LidarSample>,
+}
+
+impl Tracks {
+    /// Each track shifted later by its own offset (accel, gyro, mag, baro, lidar).
+    pub fn shifted(&self, offsets: [Nanos; 5]) -> Self {
+        Tracks {
+            accel: self.accel.shifted(offsets[0]),
+            gyro: self.gyro.shifted(offsets[1]),
+            mag: self.mag.shifted(offsets[2]),
+            baro: self.baro.shifted(offsets[3]),
+            lidar: self.lidar.shifted(offsets[4]),
+        }
+    }
 }

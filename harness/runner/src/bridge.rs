@@ -51,7 +51,7 @@ pub fn serve(
     mut input: Option<&mut dyn Read>,
     stop: &dyn Fn() -> bool,
 ) -> Result<BridgeEnd, BridgeError> {
-    let bus = platform_bus(source.tracks().map_err(RunError::from)?);
+    let bus = platform_bus(crate::run::aligned_tracks(&config.elf, source)?);
     let mut avr = Avr::load(MCU, F_CPU, &config.elf).map_err(RunError::from)?;
     avr.attach_bus(bus);
     let mut anchor = (Instant::now(), 0u64);

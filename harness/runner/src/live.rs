@@ -228,13 +228,6 @@ pub struct TickRecorder {
     frozen: bool,
 }
 
-/// Where, relative to tick k's nominal time after the hello (k + 1 periods),
-/// each recorded sample starts being valid, in periods. Tick k's I²C reads
-/// happen just after its tick; the LIDAR value it reads was measured from a
-/// trigger at the end of tick k − 1, a few ms later.
-const SENSOR_LEAD: f64 = 0.5;
-const LIDAR_LEAD: f64 = 1.2;
-
 impl TickRecorder {
     /// Starts a recording at `path`; `source` says what was recorded (the
     /// port and date, say).
@@ -297,26 +290,22 @@ impl TickRecorder {
         }
     }
 
+    /// Tick k's values, stamped k periods (the replay moves each track onto
+    /// the simulated firmware's own read times: `run::aligned_tracks`).
     fn sensors(&mut self, t: &Tick) -> Result<(), VectorError> {
-        let p = self.period_ns as f64;
-        let k = t.seq as f64 + 1.0;
-        let at = |lead: f64| ((k - lead) * p).max(0.0) as Nanos;
+        let stamp = u64::from(t.seq) * self.period_ns;
         let prev = self.last.unwrap_or(*t);
         let pick = |bit: u8| if t.health & bit != 0 { t } else { &prev };
         let a = pick(dev::ACCEL);
-        self.writer.write_json(SENSOR_TOPICS[0], at(SENSOR_LEAD), &AccelSample { raw: a.accel })?;
+        self.writer.write_json(SENSOR_TOPICS[0], stamp, &AccelSample { raw: a.accel })?;
         let g = pick(dev::GYRO);
-        self.writer.write_json(SENSOR_TOPICS[1], at(SENSOR_LEAD), &GyroSample { temp: g.gyro_temp, rate: g.gyro })?;
+        self.writer.write_json(SENSOR_TOPICS[1], stamp, &GyroSample { temp: g.gyro_temp, rate: g.gyro })?;
         let m = pick(dev::MAG);
-        self.writer.write_json(SENSOR_TOPICS[2], at(SENSOR_LEAD), &MagSample { raw: m.mag })?;
+        self.writer.write_json(SENSOR_TOPICS[2], stamp, &MagSample { raw: m.mag })?;
         let b = pick(dev::BARO);
-        self.writer.write_json(
-            SENSOR_TOPICS[3],
-            at(SENSOR_LEAD),
-            &BaroSample { adc_t: b.baro_adc_t, adc_p: b.baro_adc_p },
-        )?;
+        self.writer.write_json(SENSOR_TOPICS[3], stamp, &BaroSample { adc_t: b.baro_adc_t, adc_p: b.baro_adc_p })?;
         let l = pick(dev::LIDAR);
-        self.writer.write_json(SENSOR_TOPICS[4], at(LIDAR_LEAD), &LidarSample { distance_cm: l.lidar_cm })?;
+        self.writer.write_json(SENSOR_TOPICS[4], stamp, &LidarSample { distance_cm: l.lidar_cm })?;
         self.last = Some(*t);
         Ok(())
     }

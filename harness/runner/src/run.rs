@@ -120,8 +120,6 @@ struct Capture {
     checker: Checker,
     /// Commands (or raw bytes) not yet sent, in time order.
     commands: std::collections::VecDeque<(Nanos, HostTx)>,
-    /// Start the devices' clock at the hello frame (replaying a board recording).
-    origin_at_hello: bool,
 }
 
 /// Something for the firmware's serial input.
@@ -150,11 +148,6 @@ impl Capture {
                         self.fatal = Some(RunError::Reset { t_s: t_ns as f64 / 1e9 });
                     } else {
                         self.hello = Some(Received { t_ns, frame: h });
-                        if self.origin_at_hello {
-                            if let Some(bus) = avr.bus_mut() {
-                                bus.set_time_origin(t_ns);
-                            }
-                        }
                     }
                 }
                 Event::Frame(Frame::Tick(t)) => self.ticks.push(Received { t_ns, frame: t }),
@@ -178,9 +171,60 @@ impl Capture {
     }
 }
 
+/// The source's tracks, on the simulation's clock. A board recording
+/// (time origin "hello") holds tick k's values at k periods; here each
+/// device's track is moved onto the simulated firmware's read times, found
+/// by booting `elf` once to its first tick (boot and tick timing are
+/// deterministic to a few cycles):
+/// - ADXL345 and ITG-3205 latch their data at the read: sample k becomes
+///   valid half a period before tick k's read, far from any jitter;
+/// - HMC5883L, BMP280 and the LIDAR sample on their own schedule (output
+///   rate, conversion, measurement triggered in tick k − 1): sample k
+///   becomes valid 20 µs after that device's read in tick k − 1, so what it
+///   measures between the two reads is sample k, as on the board.
+pub fn aligned_tracks(elf: &std::path::Path, source: &dyn SampleSource) -> Result<Tracks, RunError> {
+    let tracks = source.tracks()?;
+    if source.time_origin() != TimeOrigin::Hello {
+        return Ok(tracks);
+    }
+    let mut avr = Avr::load(MCU, F_CPU, elf)?;
+    avr.attach_bus(platform_bus(tracks.clone()));
+    let mut decoder = Decoder::new();
+    let mut hello: Option<(Nanos, u16)> = None;
+    let mut ticked = false;
+    avr.run_until(3_000_000_000, "the first tick (to align a recording)", |a| {
+        let bytes = a.take_uart_output();
+        decoder.push(&bytes);
+        while let Some(e) = decoder.next_event() {
+            match e {
+                Event::Frame(Frame::Hello(h)) => hello = Some((a.time_ns(), h.tick_hz)),
+                Event::Frame(Frame::Tick(_)) if hello.is_some() => ticked = true,
+                _ => {}
+            }
+        }
+        ticked
+    })?;
+    let (hello_t, hz) = hello.unwrap_or((0, 10));
+    let period = 1_000_000_000 / u64::from(hz.max(1));
+    let Some(bus) = avr.bus() else { return Ok(tracks) };
+    let first = [
+        bus.device::<Adxl345>().and_then(|d| d.served().first().map(|s| s.t_ns)),
+        bus.device::<Itg3205>().and_then(|d| d.served().first().map(|s| s.t_ns)),
+        bus.device::<Hmc5883l>().and_then(|d| d.served().first().map(|s| s.t_ns)),
+        bus.device::<Bmp280>().and_then(|d| d.served().first().map(|s| s.t_ns)),
+        bus.device::<LidarLiteV3>().and_then(|d| d.served().first().map(|s| s.t_ns)),
+    ];
+    let after = [period / 2, period / 2, 20_000, 20_000, 20_000];
+    let mut offsets = [0; 5];
+    for i in 0..5 {
+        offsets[i] = first[i].unwrap_or(hello_t + period).saturating_sub(period) + after[i];
+    }
+    Ok(tracks.shifted(offsets))
+}
+
 /// Runs `config` with data from `source`.
 pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, RunError> {
-    let mut bus = platform_bus(source.tracks()?);
+    let mut bus = platform_bus(aligned_tracks(&config.elf, source)?);
     for (name, fault) in &config.faults {
         if !bus.set_fault(name, *fault) {
             return Err(RunError::UnknownDevice(name.clone()));
@@ -195,7 +239,7 @@ pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, R
     if let Some(ee) = &config.eeprom {
         avr.set_eeprom(ee)?;
     }
-    let mut cap = Capture { origin_at_hello: source.time_origin() == TimeOrigin::Hello, ..Capture::default() };
+    let mut cap = Capture::default();
     let mut commands: Vec<(Nanos, HostTx)> =
         config.commands.iter().map(|(t, f)| (*t, HostTx::Command(f.clone()))).collect();
     commands.extend(config.host_bytes.iter().map(|(t, b)| (*t, HostTx::Raw(b.clone()))));

@@ -41,6 +41,78 @@ impl SampleSource for VectorSource {
     }
 }
 
+/// How a replay compares with the run it was recorded from.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct ReplayReport {
+    /// Ticks compared (raw values, health, every estimate, flags).
+    pub compared: u64,
+    /// Recorded ticks the replay did not reach.
+    pub missing: u64,
+    /// The first differences, as sentences.
+    pub mismatches: Vec<String>,
+    pub mismatch_count: u64,
+}
+
+impl VectorSource {
+    /// The tick frames recorded with this vector (a recording), if any.
+    pub fn recorded_ticks(&self) -> Result<Vec<poda_proto::Tick>, VectorError> {
+        let Some(msgs) = self.vector.telemetry.get(TELEMETRY_TOPICS[2]) else { return Ok(Vec::new()) };
+        msgs.iter()
+            .enumerate()
+            .map(|(index, (_, v))| {
+                serde_json::from_value(v.clone()).map_err(|e| VectorError::BadMessage {
+                    path: self.path.clone(),
+                    topic: TELEMETRY_TOPICS[2].into(),
+                    index: index as u64,
+                    reason: format!("not a tick frame: {e}"),
+                })
+            })
+            .collect()
+    }
+}
+
+/// Compares a replay's ticks with the recorded ones, bit for bit: the raw
+/// values, health, every estimate and the flags (not the cycle counts,
+/// which a real board's I²C timing changes).
+pub fn compare_replay(recorded: &[poda_proto::Tick], replay: &[crate::Received<poda_proto::Tick>]) -> ReplayReport {
+    use poda_reference::estimator::Outputs;
+    let mut r = ReplayReport::default();
+    for (k, rec) in recorded.iter().enumerate() {
+        let Some(rep) = replay.get(k).map(|t| &t.frame) else {
+            r.missing = (recorded.len() - k) as u64;
+            break;
+        };
+        r.compared += 1;
+        let raw = |t: &poda_proto::Tick| {
+            (t.accel, t.gyro_temp, t.gyro, t.mag, t.baro_adc_t, t.baro_adc_p, t.lidar_cm, t.health)
+        };
+        let mut why = Vec::new();
+        if raw(rec) != raw(rep) {
+            why.push("raw values".to_string());
+        }
+        let (a, b) = (Outputs::of_tick(rec), Outputs::of_tick(rep));
+        for ((name, i, x), (_, _, y)) in a.floats().zip(b.floats()) {
+            if !crate::checker::same_bits(x, y) {
+                why.push(format!(
+                    "{name}[{i}] recorded {x:e} ({:#010x}) replayed {y:e} ({:#010x})",
+                    x.to_bits(),
+                    y.to_bits()
+                ));
+            }
+        }
+        if a.est_flags != b.est_flags {
+            why.push(format!("est_flags {:#04x} vs {:#04x}", a.est_flags, b.est_flags));
+        }
+        if !why.is_empty() {
+            r.mismatch_count += 1;
+            if r.mismatches.len() < 10 {
+                r.mismatches.push(format!("tick {} (seq {}): {}", k, rec.seq, why.join("; ")));
+            }
+        }
+    }
+    r
+}
+
 /// Topics a run recording adds to the vector channels.
 pub const TELEMETRY_TOPICS: [&str; 4] =
     ["/telemetry/hello", "/telemetry/config", "/telemetry/tick", "/telemetry/cal_result"];

@@ -74,6 +74,9 @@ pub struct Vector {
     /// Messages on channels this format does not define (kept as counts: a
     /// recording's telemetry channels, say).
     pub other_channels: BTreeMap<String, u64>,
+    /// The messages of a recording's `/telemetry/...` channels, as JSON with
+    /// their log times (the frames the board or the simulation sent).
+    pub telemetry: BTreeMap<String, Vec<(Nanos, serde_json::Value)>>,
 }
 
 impl Vector {
@@ -314,6 +317,7 @@ pub fn read_bytes(bytes: &[u8], path: &Path) -> Result<Vector, VectorError> {
     let mut c = Collect::default();
     let mut messages = 0u64;
     let mut other = BTreeMap::new();
+    let mut telemetry: BTreeMap<String, Vec<(Nanos, serde_json::Value)>> = BTreeMap::new();
     for record in records {
         let record =
             record.map_err(|e| VectorError::CorruptAt { path: p(), index: messages, reason: e.to_string() })?;
@@ -356,6 +360,10 @@ pub fn read_bytes(bytes: &[u8], path: &Path) -> Result<Vector, VectorError> {
                     }
                 }
                 ch.last_t = Some(header.log_time);
+                if ch.topic.starts_with("/telemetry/") {
+                    let v: serde_json::Value = parse_json(path, ch, index, &data)?;
+                    telemetry.entry(ch.topic.clone()).or_default().push((header.log_time, v));
+                }
                 decode_message(path, ch, index, header.log_time, &data, &mut c, &mut other)?;
             }
             _ => {}
@@ -387,7 +395,7 @@ pub fn read_bytes(bytes: &[u8], path: &Path) -> Result<Vector, VectorError> {
         baro: Track::new(c.baro).map_err(|e| mk(SENSOR_TOPICS[3], e))?,
         lidar: Track::new(c.lidar).map_err(|e| mk(SENSOR_TOPICS[4], e))?,
     };
-    Ok(Vector { meta, tracks, truth: c.truth, other_channels: other })
+    Ok(Vector { meta, tracks, truth: c.truth, other_channels: other, telemetry })
 }
 
 /// Checks the data section CRC in the DataEnd record (the 13 bytes before

@@ -4,7 +4,7 @@
 
 use anyhow::{bail, Context, Result};
 use poda_runner::synthetic::Hover;
-use poda_runner::vector::{record_run, VectorSource};
+use poda_runner::vector::{compare_replay, record_run, VectorSource};
 use poda_runner::{firmware, run, RunConfig, SampleSource, Summary};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -55,10 +55,12 @@ pub fn main(args: Args) -> Result<ExitCode> {
             format!("no prebuilt firmware at {} Hz (have 10 and 100); build one and pass --elf", args.tick_hz)
         })?,
     };
+    let mut recorded_ticks = Vec::new();
     let (source, truth): (Box<dyn SampleSource>, Vec<poda_vectors::TruthSample>) = match &args.vector {
         Some(path) => {
             let v = VectorSource::open(path)?;
             let truth = v.vector.truth.clone();
+            recorded_ticks = v.recorded_ticks()?;
             (Box::new(v), truth)
         }
         None => {
@@ -68,6 +70,8 @@ pub fn main(args: Args) -> Result<ExitCode> {
     };
     let duration_ns = match args.duration {
         Some(d) => (d * 1e9) as u64,
+        // A board recording is timed from its hello: allow for the boot.
+        None if source.time_origin() == poda_runner::source::TimeOrigin::Hello => source.duration_ns() + 1_000_000_000,
         None => source.duration_ns(),
     };
     let mut config = RunConfig::new(elf, duration_ns);
@@ -90,10 +94,33 @@ pub fn main(args: Args) -> Result<ExitCode> {
             eprintln!("recorded the run to {}", path.display());
         }
     }
+    // A recording: the replay must reproduce the recorded estimates bit for bit.
+    let replay = (!recorded_ticks.is_empty()).then(|| compare_replay(&recorded_ticks, &out.ticks));
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        let mut v = serde_json::to_value(&summary)?;
+        if let Some(r) = &replay {
+            v["replay"] = serde_json::to_value(r)?;
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!("{}", summary.human());
+        if let Some(r) = &replay {
+            if r.mismatch_count == 0 && r.missing == 0 {
+                println!("  replay: all {} recorded ticks reproduced bit for bit", r.compared);
+            } else {
+                println!(
+                    "  replay: {} of {} recorded ticks DIFFER, {} not reached",
+                    r.mismatch_count, r.compared, r.missing
+                );
+                for m in &r.mismatches {
+                    println!("    {m}");
+                }
+            }
+        }
+    }
+    if replay.as_ref().is_some_and(|r| r.mismatch_count > 0) {
+        eprintln!("error: the replay does not reproduce the recording");
+        return Ok(ExitCode::from(1));
     }
     let gaps = out.ticks.windows(2).filter(|w| w[1].frame.seq != w[0].frame.seq + 1).count();
     if summary.corrupt_frames > 0 || gaps > 0 || !out.check.clean() || summary.served_mismatches > 0 {
