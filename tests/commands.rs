@@ -73,3 +73,23 @@ fn damaged_commands_and_line_noise_are_rejected_and_flagged() {
     assert!(out.check.clean(), "{:#?}", out.check.first);
     assert_eq!(out.decoder.corrupt_frames, 0);
 }
+
+#[test]
+fn a_configuration_that_would_divide_by_zero_is_rejected() {
+    let mut bad = new_config();
+    bad.sigma2_lidar = 0.0;
+    bad.sigma2_acc = 0.0; // Eq. (13) would divide 0 by 0
+    let mut nan = new_config();
+    nan.kf_r = f32::NAN;
+    let out = hover(5.0, |c| {
+        c.commands.push((1_000_000_000, Frame::SetConfig(bad)));
+        c.commands.push((2_000_000_000, Frame::SetConfig(nan)));
+    });
+    let rejected = out.ticks.iter().filter(|t| t.frame.status & status::CMD_REJECTED != 0).count();
+    assert_eq!(rejected, 2, "both flagged");
+    let host =
+        out.frames.iter().filter(|f| matches!(&f.frame, Frame::Config(c) if c.source == config_source::HOST)).count();
+    assert_eq!(host, 0, "neither applied");
+    assert!(out.check.clean());
+    assert!(out.ticks.iter().all(|t| t.frame.fused_h.is_finite()));
+}

@@ -59,6 +59,28 @@ void config_from_wire(const poda_config_t *w, est_config_t *c)
     c->gyro_bias_n = w->gyro_bias_n;
 }
 
+static uint8_t is_finite(float v)
+{
+    return v == v && v < 3.0e38f && v > -3.0e38f;
+}
+
+static uint8_t positive(float v)
+{
+    return is_finite(v) && v > 0.0f;
+}
+
+uint8_t config_valid(const poda_config_t *w)
+{
+    for (uint8_t i = 0; i < 12; i++)
+        if (!is_finite(w->x[i]))
+            return 0;
+    return positive(w->g) && positive(w->dt) && is_finite(w->acc_q) && w->acc_q >= 0.0f && positive(w->acc_r) &&
+           is_finite(w->range_q) && w->range_q >= 0.0f && positive(w->range_r) && positive(w->kf_r) &&
+           positive(w->kf_p0_pos) && positive(w->kf_p0_vel) && positive(w->var_floor) &&
+           positive(w->sigma2_lidar) && positive(w->sigma2_acc) && is_finite(w->obstacle_m) && is_finite(w->landing_m) &&
+           is_finite(w->touchdown_m) && is_finite(w->hysteresis_m) && w->hysteresis_m >= 0.0f && w->gyro_bias_n > 0;
+}
+
 uint8_t config_load_x(float x[12])
 {
     ee_record_t r;

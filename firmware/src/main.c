@@ -83,6 +83,10 @@ static uint8_t handle_commands(uint32_t next_seq)
     uint16_t n;
     while (telemetry_poll_command(&type, cmd.bytes, &n, &rejected)) {
         if (type == PODA_CMD_SET_CONFIG) {
+            if (!config_valid(&cmd.config)) {
+                rejected = 1;
+                continue;
+            }
             config_from_wire(&cmd.config, &config);
             config_source = PODA_CONFIG_SOURCE_HOST;
             config_store_x(config.x);
