@@ -2,7 +2,7 @@
 //! sensors) from a vector, one Inject frame per tick, in lock-step with the
 //! tick frames it answers, and check every answer against the reference.
 
-use crate::live::{send_reset, LiveError, LiveEvent, LiveOptions, LiveOutcome, LiveSession, RESET_AFTER};
+use crate::live::{no_hello, send_reset, LiveError, LiveEvent, LiveOptions, LiveOutcome, LiveSession, RESET_AFTER};
 use crate::source::Tracks;
 use poda_proto::{dev, Frame, Inject};
 use std::io::{ErrorKind, Read, Write};
@@ -61,15 +61,7 @@ pub fn inject_loop(
                 }
             }
             if elapsed >= opts.hello_timeout {
-                let s = session.stats();
-                return Err(LiveError::NoHello {
-                    name: opts.name.clone(),
-                    secs: elapsed.as_secs_f64(),
-                    bytes: s.bytes,
-                    corrupt: s.corrupt_frames,
-                    ticks: s.tick_frames,
-                    hint: "; is it the injection build (make INJECT=1)?".into(),
-                });
+                return Err(no_hello(&session, opts, elapsed, "; is it the injection build (make INJECT=1)?"));
             }
         } else if session.hello().is_some_and(|h| h.mode != 1) {
             notes.push(format!(

@@ -349,6 +349,29 @@ pub enum LiveError {
     NoHello { name: String, secs: f64, bytes: u64, corrupt: u64, ticks: u64, hint: String },
 }
 
+/// The error for a stream that sent no hello in time, with the likeliest
+/// reason given what did arrive (`extra` adds a hint of the caller's).
+pub fn no_hello(session: &LiveSession, opts: &LiveOptions, elapsed: std::time::Duration, extra: &str) -> LiveError {
+    let s = session.stats();
+    let hint = if s.corrupt_frames > 0 && s.frames == 0 {
+        "; only garbage arrived: is the baud rate right? (the PODA firmware talks at 1000000 baud)"
+    } else if s.tick_frames > 0 {
+        "; the board is running but its hello was missed: reset it (opening the port usually does)"
+    } else if s.bytes == 0 {
+        "; nothing arrived: is the board powered, flashed and on this port?"
+    } else {
+        ""
+    };
+    LiveError::NoHello {
+        name: opts.name.clone(),
+        secs: elapsed.as_secs_f64(),
+        bytes: s.bytes,
+        corrupt: s.corrupt_frames,
+        ticks: s.tick_frames,
+        hint: format!("{hint}{extra}"),
+    }
+}
+
 /// Sends the reset command (true if it could be written).
 pub fn send_reset(out: &mut dyn std::io::Write) -> bool {
     let cmd = Frame::Reset(poda_proto::Reset { magic: poda_proto::RESET_MAGIC });
@@ -398,24 +421,7 @@ pub fn live_loop(
             break;
         }
         if session.hello().is_none() && elapsed >= opts.hello_timeout {
-            let s = session.stats();
-            let hint = if s.corrupt_frames > 0 && s.frames == 0 {
-                "; only garbage arrived: is the baud rate right? (the PODA firmware talks at 1000000 baud)".to_string()
-            } else if s.tick_frames > 0 {
-                "; the board is running but its hello was missed: reset it (opening the port usually does)".to_string()
-            } else if s.bytes == 0 {
-                "; nothing arrived: is the board powered, flashed and on this port?".to_string()
-            } else {
-                String::new()
-            };
-            return Err(LiveError::NoHello {
-                name: opts.name.clone(),
-                secs: elapsed.as_secs_f64(),
-                bytes: s.bytes,
-                corrupt: s.corrupt_frames,
-                ticks: s.tick_frames,
-                hint,
-            });
+            return Err(no_hello(&session, opts, elapsed, ""));
         }
         match input.read(&mut buf) {
             Ok(0) => {
