@@ -36,8 +36,9 @@
 //!   Not emulated: low-power mode noise, Sleep/AUTO_SLEEP rate changes, the
 //!   always-zero LSB at 3200/1600 Hz, self-test.
 
-use crate::regs::{DeviceStats, Protocol, RegFile, Written};
-use crate::{periods_elapsed, AccelSample, I2cDevice, Nanos, Served, Track};
+use crate::device::{Chip, Emulated, RegisterDevice};
+use crate::regs::{Protocol, RegFile};
+use crate::{periods_elapsed, AccelSample, Nanos, Track};
 
 /// 7-bit address with SDO/ALT ADDRESS low (the SEN0140 strapping).
 pub const DEFAULT_ADDRESS: u8 = 0x53;
@@ -101,17 +102,17 @@ pub fn format_axis(counts: i16, offset: i8, data_format: u8) -> i16 {
     value as i16
 }
 
-/// The emulated ADXL345.
-pub struct Adxl345 {
-    address: u8,
-    track: Track<AccelSample>,
-    regs: RegFile,
+/// The emulated ADXL345 (its register map and physics on the device base).
+pub type Adxl345 = Emulated<Adxl345Model>;
+
+/// The ADXL345's register map and physics.
+#[derive(Debug, Clone, Default)]
+pub struct Adxl345Model {
     /// Anchor of the ODR tick grid while measuring; `None` in standby.
     tick_anchor: Option<Nanos>,
     data_ready: bool,
     /// Sample events up to this time have been looked at.
     checked_until: Nanos,
-    served: Vec<Served<AccelSample>>,
 }
 
 impl Adxl345 {
@@ -121,84 +122,27 @@ impl Adxl345 {
         regs.set(reg::DEVID, DEVID_VALUE);
         regs.set(reg::BW_RATE, 0x0A);
         regs.set(reg::INT_SOURCE, INT_WATERMARK);
-        Self {
-            address: DEFAULT_ADDRESS,
-            track,
-            regs,
-            tick_anchor: None,
-            data_ready: false,
-            checked_until: 0,
-            served: Vec::new(),
-        }
+        Emulated::from_parts(DEFAULT_ADDRESS, regs, track, Adxl345Model::default())
     }
+}
 
-    /// The same device at another 7-bit address (0x1D with SDO high).
-    pub fn with_address(mut self, address: u8) -> Self {
-        self.address = address;
-        self
-    }
-
-    /// Every sample served: one entry per read transaction that started at DATAX0 (0x32).
-    pub fn served(&self) -> &[Served<AccelSample>] {
-        &self.served
-    }
-
-    /// The stored value of register `r`, as of the last bus activity (no side effects).
-    pub fn reg(&self, r: u8) -> u8 {
-        self.regs.get(r)
-    }
-
-    /// Transaction and byte counters.
-    pub fn stats(&self) -> DeviceStats {
-        self.regs.stats()
-    }
-
-    /// The track being served.
-    pub fn track(&self) -> &Track<AccelSample> {
-        &self.track
-    }
-
+impl Adxl345Model {
     fn measuring(&self) -> bool {
         self.tick_anchor.is_some()
     }
 
-    /// The sample the data registers hold, as the firmware decodes it.
-    fn output(&self) -> AccelSample {
-        let axis =
-            |i: u8| i16::from_le_bytes([self.regs.get(reg::DATAX0 + 2 * i), self.regs.get(reg::DATAX0 + 2 * i + 1)]);
-        AccelSample { raw: [axis(0), axis(1), axis(2)] }
-    }
-
-    fn update(&mut self, now: Nanos) {
-        if let Some(anchor) = self.tick_anchor {
-            let from = self.checked_until;
-            let period = odr_period_ns(self.regs.get(reg::BW_RATE));
-            if now > from
-                && (self.track.has_sample_in(from, now)
-                    || periods_elapsed(anchor, period, now) > periods_elapsed(anchor, period, from))
-            {
-                self.data_ready = true;
-            }
-        }
-        self.checked_until = self.checked_until.max(now);
-        if !self.regs.in_read_burst() {
-            self.publish(now);
-        }
-        self.set_int_source();
-    }
-
-    fn set_int_source(&mut self) {
+    fn set_int_source(&self, regs: &mut RegFile) {
         let dr = if self.data_ready { INT_DATA_READY } else { 0 };
-        self.regs.set(reg::INT_SOURCE, dr | INT_WATERMARK);
+        regs.set(reg::INT_SOURCE, dr | INT_WATERMARK);
     }
 
-    fn publish(&mut self, now: Nanos) {
+    fn publish(&self, chip: &mut Chip<AccelSample>, now: Nanos) {
         let raw = if self.measuring() {
-            let sample = self.track.at(now).raw;
-            let format = self.regs.get(reg::DATA_FORMAT);
+            let sample = chip.track.at(now).raw;
+            let format = chip.regs.get(reg::DATA_FORMAT);
             let mut raw = [0i16; 3];
             for (i, out) in raw.iter_mut().enumerate() {
-                let offset = self.regs.get(reg::OFSX + i as u8) as i8;
+                let offset = chip.regs.get(reg::OFSX + i as u8) as i8;
                 *out = format_axis(sample[i], offset, format);
             }
             raw
@@ -207,23 +151,53 @@ impl Adxl345 {
         };
         for (i, v) in raw.iter().enumerate() {
             let [lo, hi] = v.to_le_bytes();
-            self.regs.set(reg::DATAX0 + 2 * i as u8, lo);
-            self.regs.set(reg::DATAX0 + 2 * i as u8 + 1, hi);
+            chip.regs.set(reg::DATAX0 + 2 * i as u8, lo);
+            chip.regs.set(reg::DATAX0 + 2 * i as u8 + 1, hi);
         }
     }
+}
 
-    fn write_reg(&mut self, r: u8, value: u8, now: Nanos) {
+impl RegisterDevice for Adxl345Model {
+    type Sample = AccelSample;
+    const NAME: &'static str = "adxl345";
+    const DATA_START: u8 = reg::DATAX0;
+
+    fn output(regs: &RegFile) -> AccelSample {
+        let axis = |i: u8| i16::from_le_bytes([regs.get(reg::DATAX0 + 2 * i), regs.get(reg::DATAX0 + 2 * i + 1)]);
+        AccelSample { raw: [axis(0), axis(1), axis(2)] }
+    }
+
+    fn update(&mut self, chip: &mut Chip<AccelSample>, now: Nanos) {
+        if let Some(anchor) = self.tick_anchor {
+            let from = self.checked_until;
+            let period = odr_period_ns(chip.regs.get(reg::BW_RATE));
+            if now > from
+                && (chip.track.has_sample_in(from, now)
+                    || periods_elapsed(anchor, period, now) > periods_elapsed(anchor, period, from))
+            {
+                self.data_ready = true;
+            }
+        }
+        self.checked_until = self.checked_until.max(now);
+        if !chip.regs.in_read_burst() {
+            self.publish(chip, now);
+        }
+        self.set_int_source(&mut chip.regs);
+    }
+
+    fn write_reg(&mut self, chip: &mut Chip<AccelSample>, r: u8, value: u8, now: Nanos) {
+        let regs = &mut chip.regs;
         match r {
-            reg::THRESH_TAP..=reg::TAP_AXES | reg::INT_ENABLE | reg::INT_MAP | reg::FIFO_CTL => self.regs.set(r, value),
+            reg::THRESH_TAP..=reg::TAP_AXES | reg::INT_ENABLE | reg::INT_MAP | reg::FIFO_CTL => regs.set(r, value),
             reg::BW_RATE => {
-                self.regs.set(r, value & 0x1F);
+                regs.set(r, value & 0x1F);
                 if self.measuring() {
                     self.tick_anchor = Some(now);
                 }
             }
             reg::POWER_CTL => {
                 let value = value & 0x3F;
-                self.regs.set(r, value);
+                regs.set(r, value);
                 let measure = value & POWER_CTL_MEASURE != 0;
                 if measure && !self.measuring() {
                     self.tick_anchor = Some(now);
@@ -235,62 +209,17 @@ impl Adxl345 {
                 }
             }
             // Bit 4 always reads 0 (§3.3).
-            reg::DATA_FORMAT => self.regs.set(r, value & !0x10),
+            reg::DATA_FORMAT => regs.set(r, value & !0x10),
             _ => {}
         }
     }
-}
 
-impl I2cDevice for Adxl345 {
-    fn name(&self) -> &'static str {
-        "adxl345"
-    }
-
-    fn address(&self) -> u8 {
-        self.address
-    }
-
-    fn start(&mut self, read: bool, now: Nanos) -> bool {
-        self.regs.start(read);
-        self.update(now);
-        true
-    }
-
-    fn write(&mut self, byte: u8, now: Nanos) -> bool {
-        self.update(now);
-        if let Written::Data { reg, value } = self.regs.write_byte(byte) {
-            self.write_reg(reg, value, now);
-            self.update(now);
-        }
-        true
-    }
-
-    fn read(&mut self, _master_ack: bool, now: Nanos) -> u8 {
-        self.update(now);
-        let r = self.regs.pointer();
-        if self.regs.at_first_read() && r == reg::DATAX0 {
-            self.served.push(Served { t_ns: now, sample: self.output() });
-        }
-        let value = self.regs.get(r);
+    /// Reading any data register clears DATA_READY.
+    fn after_read(&mut self, chip: &mut Chip<AccelSample>, r: u8) {
         if (reg::DATAX0..=reg::DATAZ1).contains(&r) {
             self.data_ready = false;
-            self.set_int_source();
+            self.set_int_source(&mut chip.regs);
         }
-        self.regs.finish_read();
-        value
-    }
-
-    fn stop(&mut self, now: Nanos) {
-        self.regs.stop();
-        self.update(now);
-    }
-
-    fn as_any(&self) -> &dyn std::any::Any {
-        self
-    }
-
-    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
-        self
     }
 }
 
@@ -298,7 +227,7 @@ impl I2cDevice for Adxl345 {
 mod tests {
     use super::*;
     use crate::testutil::*;
-    use crate::{ms, Bus, Fault};
+    use crate::{ms, Bus, Fault, Served};
 
     const A: u8 = DEFAULT_ADDRESS;
 

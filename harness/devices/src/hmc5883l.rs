@@ -38,8 +38,9 @@
 //! * Not emulated: averaging (MA), bias self-test (MS), the high-speed
 //!   bit, noise.
 
-use crate::regs::{DeviceStats, Protocol, RegFile, WriteMode, Written};
-use crate::{ms, I2cDevice, MagSample, Nanos, Served, Track};
+use crate::device::{Chip, Emulated, RegisterDevice};
+use crate::regs::{Protocol, RegFile, WriteMode};
+use crate::{events_by, ms, MagSample, Nanos, Track};
 
 /// The HMC5883L's fixed 7-bit address.
 pub const DEFAULT_ADDRESS: u8 = 0x1E;
@@ -108,11 +109,14 @@ fn next_pointer(r: u8) -> u8 {
     }
 }
 
-/// The emulated HMC5883L.
-pub struct Hmc5883l {
-    address: u8,
-    track: Track<MagSample>,
-    regs: RegFile,
+/// The emulated HMC5883L (its register map and physics on the device base).
+/// [`Emulated::with_address`] moves it (the real part's address is fixed;
+/// for wiring experiments only).
+pub type Hmc5883l = Emulated<Hmc5883lModel>;
+
+/// The HMC5883L's register map and physics.
+#[derive(Debug, Clone)]
+pub struct Hmc5883lModel {
     /// Time of the write to MR/CRA that (re)started the continuous schedule.
     anchor: Nanos,
     /// Measurements up to this time have been looked at.
@@ -126,7 +130,6 @@ pub struct Hmc5883l {
     gain: u8,
     /// A gain written to CRB, effective from the second measurement after.
     gain_pending: Option<u8>,
-    served: Vec<Served<MagSample>>,
 }
 
 impl Hmc5883l {
@@ -140,10 +143,7 @@ impl Hmc5883l {
         regs.set(reg::IRA, b'H');
         regs.set(reg::IRB, b'4');
         regs.set(reg::IRC, b'3');
-        Self {
-            address: DEFAULT_ADDRESS,
-            track,
-            regs,
+        let model = Hmc5883lModel {
             anchor: 0,
             checked_until: 0,
             single_due: Some(POWER_ON_MEASUREMENT_NS),
@@ -151,50 +151,18 @@ impl Hmc5883l {
             ready: false,
             gain: TRACK_GAIN,
             gain_pending: None,
-            served: Vec::new(),
-        }
+        };
+        Emulated::from_parts(DEFAULT_ADDRESS, regs, track, model)
     }
+}
 
-    /// The same device at another 7-bit address (the real part's is fixed;
-    /// for wiring experiments only).
-    pub fn with_address(mut self, address: u8) -> Self {
-        self.address = address;
-        self
-    }
-
-    /// Every sample served: one entry per read transaction that started at
-    /// DATA X MSB (0x03), in x, y, z order.
-    pub fn served(&self) -> &[Served<MagSample>] {
-        &self.served
-    }
-
-    /// The stored value of register `r`, as of the last bus activity (no side effects).
-    pub fn reg(&self, r: u8) -> u8 {
-        self.regs.get(r)
-    }
-
-    /// Transaction and byte counters.
-    pub fn stats(&self) -> DeviceStats {
-        self.regs.stats()
-    }
-
-    /// The track being served.
-    pub fn track(&self) -> &Track<MagSample> {
-        &self.track
-    }
-
+impl Hmc5883lModel {
     fn locked(&self) -> bool {
         self.read_mask != 0
     }
 
-    /// The x, y, z counts the data registers hold.
-    fn output(&self) -> MagSample {
-        let word = |r: u8| self.regs.get_be16(r) as i16;
-        MagSample { raw: [word(reg::DATA_X_MSB), word(reg::DATA_Y_MSB), word(reg::DATA_Z_MSB)] }
-    }
-
     /// `count` measurements completed, the last one at `t`.
-    fn measured(&mut self, t: Nanos, count: u64) {
+    fn measured(&mut self, chip: &mut Chip<MagSample>, t: Nanos, count: u64) {
         let gain = match self.gain_pending.take() {
             Some(new) if count >= 2 => {
                 self.gain = new;
@@ -206,49 +174,17 @@ impl Hmc5883l {
         if self.locked() {
             return;
         }
-        let s = self.track.at(t).raw;
+        let s = chip.track.at(t).raw;
         for (r, v) in [(reg::DATA_X_MSB, s[0]), (reg::DATA_Z_MSB, s[2]), (reg::DATA_Y_MSB, s[1])] {
-            self.regs.set_be16(r, scale_axis(v, gain) as u16);
+            chip.regs.set_be16(r, scale_axis(v, gain) as u16);
         }
         self.ready = true;
     }
 
-    fn update(&mut self, now: Nanos) {
-        let mr = self.regs.get(reg::MR);
-        match mr & 0x03 {
-            0 => {
-                let first = self.anchor.saturating_add(MEASUREMENT_NS);
-                let period = period_ns(self.regs.get(reg::CRA));
-                let done = |t: Nanos| {
-                    if t < first {
-                        0
-                    } else {
-                        (t - first) / period + 1
-                    }
-                };
-                let (before, after) = (done(self.checked_until), done(now));
-                if after > before {
-                    let t = first.saturating_add((after - 1).saturating_mul(period));
-                    self.measured(t, after - before);
-                }
-            }
-            1 => {
-                if let Some(due) = self.single_due.filter(|&due| due <= now) {
-                    self.single_due = None;
-                    self.measured(due, 1);
-                    self.regs.set(reg::MR, mr | 0x03);
-                }
-            }
-            _ => {}
-        }
-        self.checked_until = self.checked_until.max(now);
-        self.set_sr();
-    }
-
-    fn set_sr(&mut self) {
+    fn set_sr(&self, regs: &mut RegFile) {
         let rdy = if self.ready { SR_RDY } else { 0 };
         let lock = if self.locked() { SR_LOCK } else { 0 };
-        self.regs.set(reg::SR, rdy | lock);
+        regs.set(reg::SR, rdy | lock);
     }
 
     /// A write to MR or CRA: unlock and restart the measurement schedule.
@@ -257,19 +193,57 @@ impl Hmc5883l {
         self.anchor = now;
         self.checked_until = now;
     }
+}
 
-    fn write_reg(&mut self, r: u8, value: u8, now: Nanos) {
+impl RegisterDevice for Hmc5883lModel {
+    type Sample = MagSample;
+    const NAME: &'static str = "hmc5883l";
+    const DATA_START: u8 = reg::DATA_X_MSB;
+
+    /// The x, y, z counts the data registers hold.
+    fn output(regs: &RegFile) -> MagSample {
+        let word = |r: u8| regs.get_be16(r) as i16;
+        MagSample { raw: [word(reg::DATA_X_MSB), word(reg::DATA_Y_MSB), word(reg::DATA_Z_MSB)] }
+    }
+
+    fn update(&mut self, chip: &mut Chip<MagSample>, now: Nanos) {
+        let mr = chip.regs.get(reg::MR);
+        match mr & 0x03 {
+            0 => {
+                let first = self.anchor.saturating_add(MEASUREMENT_NS);
+                let period = period_ns(chip.regs.get(reg::CRA));
+                let (before, after) = (events_by(first, period, self.checked_until), events_by(first, period, now));
+                if after > before {
+                    let t = first.saturating_add((after - 1).saturating_mul(period));
+                    self.measured(chip, t, after - before);
+                }
+            }
+            1 => {
+                if let Some(due) = self.single_due.filter(|&due| due <= now) {
+                    self.single_due = None;
+                    self.measured(chip, due, 1);
+                    chip.regs.set(reg::MR, mr | 0x03);
+                }
+            }
+            _ => {}
+        }
+        self.checked_until = self.checked_until.max(now);
+        self.set_sr(&mut chip.regs);
+    }
+
+    fn write_reg(&mut self, chip: &mut Chip<MagSample>, r: u8, value: u8, now: Nanos) {
+        let regs = &mut chip.regs;
         match r {
             reg::CRA => {
-                self.regs.set(r, value & 0x7F);
+                regs.set(r, value & 0x7F);
                 self.retime(now);
             }
             reg::CRB => {
-                self.regs.set(r, value & 0xE0);
+                regs.set(r, value & 0xE0);
                 self.gain_pending = Some(value >> 5);
             }
             reg::MR => {
-                self.regs.set(r, value & 0x83);
+                regs.set(r, value & 0x83);
                 self.retime(now);
                 if value & 0x03 == 0x01 {
                     self.single_due = Some(now.saturating_add(MEASUREMENT_NS));
@@ -281,62 +255,17 @@ impl Hmc5883l {
             _ => {}
         }
     }
-}
 
-impl I2cDevice for Hmc5883l {
-    fn name(&self) -> &'static str {
-        "hmc5883l"
-    }
-
-    fn address(&self) -> u8 {
-        self.address
-    }
-
-    fn start(&mut self, read: bool, now: Nanos) -> bool {
-        self.regs.start(read);
-        self.update(now);
-        true
-    }
-
-    fn write(&mut self, byte: u8, now: Nanos) -> bool {
-        self.update(now);
-        if let Written::Data { reg, value } = self.regs.write_byte(byte) {
-            self.write_reg(reg, value, now);
-            self.update(now);
-        }
-        true
-    }
-
-    fn read(&mut self, _master_ack: bool, now: Nanos) -> u8 {
-        self.update(now);
-        let r = self.regs.pointer();
-        if self.regs.at_first_read() && r == reg::DATA_X_MSB {
-            self.served.push(Served { t_ns: now, sample: self.output() });
-        }
-        let value = self.regs.get(r);
+    /// Reading a data register marks it read; once all six are, the output unlocks.
+    fn after_read(&mut self, chip: &mut Chip<MagSample>, r: u8) {
         if (reg::DATA_X_MSB..=reg::DATA_Y_LSB).contains(&r) {
             self.read_mask |= 1 << (r - reg::DATA_X_MSB);
             if self.read_mask == ALL_READ {
                 self.read_mask = 0;
                 self.ready = false;
             }
-            self.set_sr();
+            self.set_sr(&mut chip.regs);
         }
-        self.regs.finish_read();
-        value
-    }
-
-    fn stop(&mut self, now: Nanos) {
-        self.regs.stop();
-        self.update(now);
-    }
-
-    fn as_any(&self) -> &dyn std::any::Any {
-        self
-    }
-
-    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
-        self
     }
 }
 
@@ -344,7 +273,7 @@ impl I2cDevice for Hmc5883l {
 mod tests {
     use super::*;
     use crate::testutil::*;
-    use crate::{Bus, Fault};
+    use crate::{Bus, Fault, Served};
 
     const A: u8 = DEFAULT_ADDRESS;
 

@@ -34,8 +34,9 @@
 //!   not modelled); the data registers are held still from the first byte of
 //!   a read transaction to its end, so a burst is one coherent sample.
 
-use crate::regs::{DeviceStats, Protocol, RegFile, WriteMode, Written};
-use crate::{periods_elapsed, GyroSample, I2cDevice, Nanos, Served, Track};
+use crate::device::{Chip, Emulated, RegisterDevice};
+use crate::regs::{Protocol, RegFile, WriteMode};
+use crate::{periods_elapsed, GyroSample, Nanos, Track};
 
 /// 7-bit address with AD0 low (the SEN0140 strapping).
 pub const DEFAULT_ADDRESS: u8 = 0x68;
@@ -85,11 +86,12 @@ fn next_pointer(r: u8) -> u8 {
     }
 }
 
-/// The emulated ITG-3205.
-pub struct Itg3205 {
-    address: u8,
-    track: Track<GyroSample>,
-    regs: RegFile,
+/// The emulated ITG-3205 (its register map and physics on the device base).
+pub type Itg3205 = Emulated<Itg3205Model>;
+
+/// The ITG-3205's register map and physics.
+#[derive(Debug, Clone, Default)]
+pub struct Itg3205Model {
     /// A written DLPF_FS value and the time it takes effect.
     dlpf_pending: Option<(u8, Nanos)>,
     raw_ready: bool,
@@ -99,60 +101,26 @@ pub struct Itg3205 {
     tick_anchor: Nanos,
     /// The output held while SLEEP is set.
     frozen: Option<GyroSample>,
-    served: Vec<Served<GyroSample>>,
 }
 
 impl Itg3205 {
     /// An ITG-3205 at 0x68 serving `track`, in its power-on state.
     pub fn new(track: Track<GyroSample>) -> Self {
         let protocol = Protocol { write_mode: WriteMode::Sequential, pointer_mask: 0xFF, next: next_pointer };
-        let mut dev = Self {
-            address: DEFAULT_ADDRESS,
-            track,
-            regs: RegFile::new(protocol),
-            dlpf_pending: None,
-            raw_ready: false,
-            checked_until: 0,
-            tick_anchor: 0,
-            frozen: None,
-            served: Vec::new(),
-        };
-        dev.reset(0);
-        dev
+        let mut regs = RegFile::new(protocol);
+        let mut model = Itg3205Model::default();
+        model.reset(&mut regs, 0);
+        Emulated::from_parts(DEFAULT_ADDRESS, regs, track, model)
     }
+}
 
-    /// The same device at another 7-bit address (0x69 with AD0 high).
-    pub fn with_address(mut self, address: u8) -> Self {
-        self.address = address;
-        self
-    }
-
-    /// Every sample served: one entry per read transaction that started at TEMP_OUT_H (0x1B).
-    pub fn served(&self) -> &[Served<GyroSample>] {
-        &self.served
-    }
-
-    /// The stored value of register `r`, as of the last bus activity (no side effects).
-    pub fn reg(&self, r: u8) -> u8 {
-        self.regs.get(r)
-    }
-
-    /// Transaction and byte counters.
-    pub fn stats(&self) -> DeviceStats {
-        self.regs.stats()
-    }
-
-    /// The track being served.
-    pub fn track(&self) -> &Track<GyroSample> {
-        &self.track
-    }
-
+impl Itg3205Model {
     /// H_RESET / power-on: every register to its reset value.
-    fn reset(&mut self, now: Nanos) {
+    fn reset(&mut self, regs: &mut RegFile, now: Nanos) {
         for r in [reg::SMPLRT_DIV, reg::DLPF_FS, reg::INT_CFG, reg::INT_STATUS, reg::PWR_MGM] {
-            self.regs.set(r, 0);
+            regs.set(r, 0);
         }
-        self.regs.set(reg::WHO_AM_I, WHO_AM_I_VALUE);
+        regs.set(reg::WHO_AM_I, WHO_AM_I_VALUE);
         self.dlpf_pending = None;
         self.raw_ready = false;
         self.frozen = None;
@@ -160,25 +128,36 @@ impl Itg3205 {
         self.checked_until = now;
     }
 
-    fn period(&self) -> Nanos {
-        sample_period_ns(self.regs.get(reg::SMPLRT_DIV), self.regs.get(reg::DLPF_FS))
+    fn set_int_status(&self, regs: &mut RegFile) {
+        let rdy = if self.raw_ready { INT_RAW_DATA_RDY } else { 0 };
+        regs.set(reg::INT_STATUS, rdy | INT_ITG_RDY);
     }
+}
 
-    /// The sample the data registers hold, as the firmware decodes it.
-    fn output(&self) -> GyroSample {
-        let word = |r: u8| self.regs.get_be16(r) as i16;
+fn period(regs: &RegFile) -> Nanos {
+    sample_period_ns(regs.get(reg::SMPLRT_DIV), regs.get(reg::DLPF_FS))
+}
+
+impl RegisterDevice for Itg3205Model {
+    type Sample = GyroSample;
+    const NAME: &'static str = "itg3205";
+    const DATA_START: u8 = reg::TEMP_OUT_H;
+
+    fn output(regs: &RegFile) -> GyroSample {
+        let word = |r: u8| regs.get_be16(r) as i16;
         GyroSample {
             temp: word(reg::TEMP_OUT_H),
             rate: [word(reg::GYRO_XOUT_H), word(reg::GYRO_YOUT_H), word(reg::GYRO_ZOUT_H)],
         }
     }
 
-    fn update(&mut self, now: Nanos) {
+    fn update(&mut self, chip: &mut Chip<GyroSample>, now: Nanos) {
+        let regs = &mut chip.regs;
         if self.frozen.is_none() {
             let from = self.checked_until;
-            let period = self.period();
+            let period = period(regs);
             if now > from
-                && (self.track.has_sample_in(from, now)
+                && (chip.track.has_sample_in(from, now)
                     || periods_elapsed(self.tick_anchor, period, now) > periods_elapsed(self.tick_anchor, period, from))
             {
                 self.raw_ready = true;
@@ -187,48 +166,44 @@ impl Itg3205 {
         self.checked_until = self.checked_until.max(now);
         if let Some((value, due)) = self.dlpf_pending {
             if due <= now {
-                self.regs.set(reg::DLPF_FS, value);
+                regs.set(reg::DLPF_FS, value);
                 self.dlpf_pending = None;
                 self.tick_anchor = due;
             }
         }
-        if !self.regs.in_read_burst() {
-            let sample = self.frozen.unwrap_or(*self.track.at(now));
-            self.regs.set_be16(reg::TEMP_OUT_H, sample.temp as u16);
+        if !regs.in_read_burst() {
+            let sample = self.frozen.unwrap_or(*chip.track.at(now));
+            regs.set_be16(reg::TEMP_OUT_H, sample.temp as u16);
             for (i, rate) in sample.rate.iter().enumerate() {
-                self.regs.set_be16(reg::GYRO_XOUT_H + 2 * i as u8, *rate as u16);
+                regs.set_be16(reg::GYRO_XOUT_H + 2 * i as u8, *rate as u16);
             }
         }
-        self.set_int_status();
+        self.set_int_status(regs);
     }
 
-    fn set_int_status(&mut self) {
-        let rdy = if self.raw_ready { INT_RAW_DATA_RDY } else { 0 };
-        self.regs.set(reg::INT_STATUS, rdy | INT_ITG_RDY);
-    }
-
-    fn write_reg(&mut self, r: u8, value: u8, now: Nanos) {
+    fn write_reg(&mut self, chip: &mut Chip<GyroSample>, r: u8, value: u8, now: Nanos) {
+        let regs = &mut chip.regs;
         match r {
-            reg::WHO_AM_I => self.regs.set(r, value & 0x7E),
+            reg::WHO_AM_I => regs.set(r, value & 0x7E),
             reg::SMPLRT_DIV => {
-                self.regs.set(r, value);
+                regs.set(r, value);
                 self.tick_anchor = now;
             }
             reg::DLPF_FS => {
-                let boundary = now.saturating_add(self.period());
-                let due = self.track.next_time_after(now).map_or(boundary, |t| t.min(boundary));
+                let boundary = now.saturating_add(period(regs));
+                let due = chip.track.next_time_after(now).map_or(boundary, |t| t.min(boundary));
                 self.dlpf_pending = Some((value & 0x1F, due));
             }
             // Bits 3 and 1 are not defined.
-            reg::INT_CFG => self.regs.set(r, value & 0xF5),
+            reg::INT_CFG => regs.set(r, value & 0xF5),
             reg::PWR_MGM => {
                 if value & PWR_MGM_H_RESET != 0 {
-                    self.reset(now);
+                    self.reset(regs, now);
                 } else {
-                    self.regs.set(r, value);
+                    regs.set(r, value);
                     if value & PWR_MGM_SLEEP != 0 {
                         if self.frozen.is_none() {
-                            self.frozen = Some(self.output());
+                            self.frozen = Some(Self::output(regs));
                         }
                     } else if self.frozen.take().is_some() {
                         self.checked_until = now;
@@ -238,58 +213,13 @@ impl Itg3205 {
             _ => {}
         }
     }
-}
 
-impl I2cDevice for Itg3205 {
-    fn name(&self) -> &'static str {
-        "itg3205"
-    }
-
-    fn address(&self) -> u8 {
-        self.address
-    }
-
-    fn start(&mut self, read: bool, now: Nanos) -> bool {
-        self.regs.start(read);
-        self.update(now);
-        true
-    }
-
-    fn write(&mut self, byte: u8, now: Nanos) -> bool {
-        self.update(now);
-        if let Written::Data { reg, value } = self.regs.write_byte(byte) {
-            self.write_reg(reg, value, now);
-            self.update(now);
-        }
-        true
-    }
-
-    fn read(&mut self, _master_ack: bool, now: Nanos) -> u8 {
-        self.update(now);
-        let r = self.regs.pointer();
-        if self.regs.at_first_read() && r == reg::TEMP_OUT_H {
-            self.served.push(Served { t_ns: now, sample: self.output() });
-        }
-        let value = self.regs.get(r);
-        if r == reg::INT_STATUS || self.regs.get(reg::INT_CFG) & INT_CFG_ANYRD_2CLEAR != 0 {
+    /// Reading INT_STATUS (or any register with INT_ANYRD_2CLEAR) clears RAW_DATA_RDY.
+    fn after_read(&mut self, chip: &mut Chip<GyroSample>, r: u8) {
+        if r == reg::INT_STATUS || chip.regs.get(reg::INT_CFG) & INT_CFG_ANYRD_2CLEAR != 0 {
             self.raw_ready = false;
-            self.set_int_status();
+            self.set_int_status(&mut chip.regs);
         }
-        self.regs.finish_read();
-        value
-    }
-
-    fn stop(&mut self, now: Nanos) {
-        self.regs.stop();
-        self.update(now);
-    }
-
-    fn as_any(&self) -> &dyn std::any::Any {
-        self
-    }
-
-    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
-        self
     }
 }
 
@@ -297,7 +227,7 @@ impl I2cDevice for Itg3205 {
 mod tests {
     use super::*;
     use crate::testutil::*;
-    use crate::{ms, Bus, Fault};
+    use crate::{ms, Bus, Fault, Served};
 
     const A: u8 = DEFAULT_ADDRESS;
 
@@ -359,7 +289,7 @@ mod tests {
         let mut bus = bus_with(Track::constant(gyro(0x0102, 0x0304, 0x0506, 0x0708)));
         let b = read_regs(&mut bus, A, reg::GYRO_ZOUT_H, 5, 0);
         assert_eq!(b, vec![0x07, 0x08, 0, 0, 0]);
-        assert_eq!(dev(&bus).regs.pointer(), 0x23, "parked past 0x22");
+        assert_eq!(dev(&bus).pointer(), 0x23, "parked past 0x22");
         // A burst through INT_STATUS into the data.
         let b = read_regs(&mut bus, A, 0x19, 4, 0);
         assert_eq!(b[0], 0);

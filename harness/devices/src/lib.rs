@@ -13,10 +13,17 @@
 //! the firmware starts reading a device's data registers, the device logs
 //! the sample it served ([`Served`]), so end-to-end tests can check that the
 //! telemetry carries exactly what was served.
+//!
+//! Every device is one file holding only its register map and physics (a
+//! [`RegisterDevice`]); the device base ([`Emulated`], in `device.rs`) does
+//! the bus protocol, the register pointer, the track and the served log the
+//! same way for all of them. A new device is a new [`RegisterDevice`]
+//! (tests/toy_device.rs shows one in full).
 
 pub mod adxl345;
 pub mod bmp280;
 pub mod bus;
+pub mod device;
 pub mod hmc5883l;
 pub mod itg3205;
 pub mod lidar_lite_v3;
@@ -26,6 +33,7 @@ pub mod track;
 pub use adxl345::Adxl345;
 pub use bmp280::{Bmp280, Calibration};
 pub use bus::{Bus, BusEvent, Fault};
+pub use device::{Chip, Emulated, RegisterDevice};
 pub use hmc5883l::Hmc5883l;
 pub use itg3205::Itg3205;
 pub use lidar_lite_v3::LidarLiteV3;
@@ -90,7 +98,8 @@ pub trait I2cDevice: Send + 'static {
     fn read(&mut self, master_ack: bool, now: Nanos) -> u8;
     /// STOP condition.
     fn stop(&mut self, now: Nanos);
-    /// For [`Bus::device`]: lets the owner get the concrete device back.
+    /// For [`Bus::device`]: lets the owner get the concrete device back
+    /// (written once, for every [`Emulated`] device).
     fn as_any(&self) -> &dyn std::any::Any;
     /// Mutable form of [`I2cDevice::as_any`].
     fn as_any_mut(&mut self) -> &mut dyn std::any::Any;
@@ -106,6 +115,17 @@ pub(crate) const fn ms(ms: u64) -> Nanos {
 /// this grows from `a` to `b`.
 pub(crate) fn periods_elapsed(anchor: Nanos, period: Nanos, t: Nanos) -> u64 {
     t.saturating_sub(anchor) / period.max(1)
+}
+
+/// How many events of a schedule whose first event is at `first` and which
+/// repeats every `period` have happened by `t` (at or before it): a device
+/// that last looked at `a` has new events at `b` when this grows.
+pub(crate) fn events_by(first: Nanos, period: Nanos, t: Nanos) -> u64 {
+    if t < first {
+        0
+    } else {
+        (t - first) / period.max(1) + 1
+    }
 }
 
 /// Helpers the unit tests use to drive a device through [`Bus`] the way a

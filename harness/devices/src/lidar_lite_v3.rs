@@ -38,8 +38,9 @@
 //! * Not emulated: OUTER_LOOP_COUNT bursts and free-running mode,
 //!   MEASURE_DELAY, the correlation record, noise.
 
-use crate::regs::{DeviceStats, Protocol, RegFile, WriteMode, Written};
-use crate::{I2cDevice, LidarSample, Nanos, Served, Track};
+use crate::device::{Chip, Emulated, RegisterDevice};
+use crate::regs::{Protocol, RegFile, WriteMode};
+use crate::{LidarSample, Nanos, Track};
 
 /// The default 7-bit address.
 pub const DEFAULT_ADDRESS: u8 = 0x62;
@@ -128,16 +129,16 @@ fn next_pointer(r: u8) -> u8 {
     r.wrapping_add(1) & 0x7F
 }
 
-/// The emulated LIDAR-Lite v3.
-pub struct LidarLiteV3 {
-    address: u8,
-    track: Track<LidarSample>,
-    regs: RegFile,
+/// The emulated LIDAR-Lite v3 (its register map and physics on the device base).
+pub type LidarLiteV3 = Emulated<LidarLiteV3Model>;
+
+/// The LIDAR-Lite v3's register map and physics.
+#[derive(Debug, Clone)]
+pub struct LidarLiteV3Model {
     busy_ns: Nanos,
     bias_busy_ns: Nanos,
     /// Completion time of the running measurement.
     busy_until: Option<Nanos>,
-    served: Vec<Served<LidarSample>>,
 }
 
 impl LidarLiteV3 {
@@ -145,164 +146,96 @@ impl LidarLiteV3 {
     /// the default busy times.
     pub fn new(track: Track<LidarSample>) -> Self {
         let protocol = Protocol { write_mode: WriteMode::Sequential, pointer_mask: 0x7F, next: next_pointer };
-        let mut dev = Self {
-            address: DEFAULT_ADDRESS,
-            track,
-            regs: RegFile::new(protocol),
-            busy_ns: DEFAULT_BUSY_NS,
-            bias_busy_ns: DEFAULT_BIAS_BUSY_NS,
-            busy_until: None,
-            served: Vec::new(),
-        };
-        dev.regs.set(reg::HW_VERSION, HW_VERSION);
-        dev.regs.set(reg::SW_VERSION, SW_VERSION);
-        dev.regs.set_be16(reg::UNIT_ID_HIGH, DEFAULT_UNIT_ID);
-        dev.reset();
-        dev
-    }
-
-    /// The same device at another 7-bit address.
-    pub fn with_address(mut self, address: u8) -> Self {
-        self.address = address;
-        self
+        let mut regs = RegFile::new(protocol);
+        let mut model =
+            LidarLiteV3Model { busy_ns: DEFAULT_BUSY_NS, bias_busy_ns: DEFAULT_BIAS_BUSY_NS, busy_until: None };
+        regs.set(reg::HW_VERSION, HW_VERSION);
+        regs.set(reg::SW_VERSION, SW_VERSION);
+        regs.set_be16(reg::UNIT_ID_HIGH, DEFAULT_UNIT_ID);
+        model.reset(&mut regs);
+        Emulated::from_parts(DEFAULT_ADDRESS, regs, track, model)
     }
 
     /// The same device with other busy times: `plain_ns` for ACQ_COMMAND
     /// 0x03, `bias_corrected_ns` for 0x04 (and any other non-zero command).
     pub fn with_busy_ns(mut self, plain_ns: Nanos, bias_corrected_ns: Nanos) -> Self {
-        self.busy_ns = plain_ns;
-        self.bias_busy_ns = bias_corrected_ns;
+        let (model, _) = self.parts_mut();
+        model.busy_ns = plain_ns;
+        model.bias_busy_ns = bias_corrected_ns;
         self
     }
 
     /// The same device with another UNIT_ID (0x16/0x17).
     pub fn with_unit_id(mut self, unit_id: u16) -> Self {
-        self.regs.set_be16(reg::UNIT_ID_HIGH, unit_id);
+        let (_, chip) = self.parts_mut();
+        chip.regs.set_be16(reg::UNIT_ID_HIGH, unit_id);
         self
     }
+}
 
-    /// Every sample served: one entry per read transaction that started at
-    /// FULL_DELAY_HIGH (0x0F, or 0x8F with the auto-increment bit).
-    pub fn served(&self) -> &[Served<LidarSample>] {
-        &self.served
-    }
-
-    /// The stored value of register `r` (bit 7 ignored), as of the last bus
-    /// activity (no side effects).
-    pub fn reg(&self, r: u8) -> u8 {
-        self.regs.get(r & 0x7F)
-    }
-
-    /// Transaction and byte counters.
-    pub fn stats(&self) -> DeviceStats {
-        self.regs.stats()
-    }
-
-    /// The track being served.
-    pub fn track(&self) -> &Track<LidarSample> {
-        &self.track
-    }
-
+impl LidarLiteV3Model {
     /// ACQ_COMMAND = 0x00: defaults back, results cleared.
-    fn reset(&mut self) {
+    fn reset(&mut self, regs: &mut RegFile) {
         for (r, v) in WRITABLE_DEFAULTS {
-            self.regs.set(r, v);
+            regs.set(r, v);
         }
         for r in RESULTS {
-            self.regs.set(r, 0);
+            regs.set(r, 0);
         }
-        self.regs.set(reg::STATUS, STATUS_HEALTH);
+        regs.set(reg::STATUS, STATUS_HEALTH);
         self.busy_until = None;
     }
 
-    fn complete(&mut self, t: Nanos) {
-        let distance = self.track.at(t).distance_cm;
-        let previous = self.regs.get_be16(reg::FULL_DELAY_HIGH);
+    fn complete(chip: &mut Chip<LidarSample>, t: Nanos) {
+        let regs = &mut chip.regs;
+        let distance = chip.track.at(t).distance_cm;
+        let previous = regs.get_be16(reg::FULL_DELAY_HIGH);
         let velocity = (i32::from(distance) - i32::from(previous)).clamp(-128, 127) as i8;
         let valid = distance != INVALID_CM;
-        self.regs.set_be16(reg::LAST_DELAY_HIGH, previous);
-        self.regs.set_be16(reg::FULL_DELAY_HIGH, distance);
-        self.regs.set(reg::VELOCITY, velocity as u8);
-        self.regs.set(reg::SIGNAL_STRENGTH, if valid { 100 } else { 5 });
-        self.regs.set(reg::PEAK_CORR, if valid { 180 } else { 20 });
-        self.regs.set(reg::NOISE_PEAK, 40);
+        regs.set_be16(reg::LAST_DELAY_HIGH, previous);
+        regs.set_be16(reg::FULL_DELAY_HIGH, distance);
+        regs.set(reg::VELOCITY, velocity as u8);
+        regs.set(reg::SIGNAL_STRENGTH, if valid { 100 } else { 5 });
+        regs.set(reg::PEAK_CORR, if valid { 180 } else { 20 });
+        regs.set(reg::NOISE_PEAK, 40);
+    }
+}
+
+impl RegisterDevice for LidarLiteV3Model {
+    type Sample = LidarSample;
+    const NAME: &'static str = "lidar_lite_v3";
+    const DATA_START: u8 = reg::FULL_DELAY_HIGH;
+
+    fn output(regs: &RegFile) -> LidarSample {
+        LidarSample { distance_cm: regs.get_be16(reg::FULL_DELAY_HIGH) }
     }
 
-    fn update(&mut self, now: Nanos) {
-        if !self.regs.in_read_burst() {
+    fn update(&mut self, chip: &mut Chip<LidarSample>, now: Nanos) {
+        if !chip.regs.in_read_burst() {
             if let Some(end) = self.busy_until.filter(|&end| end <= now) {
                 self.busy_until = None;
-                self.complete(end);
+                Self::complete(chip, end);
             }
         }
+        let regs = &mut chip.regs;
         let busy = if self.busy_until.is_some() { STATUS_BUSY } else { 0 };
-        let invalid = if self.regs.get_be16(reg::FULL_DELAY_HIGH) == INVALID_CM { STATUS_INVALID } else { 0 };
-        self.regs.set(reg::STATUS, STATUS_HEALTH | busy | invalid);
+        let invalid = if regs.get_be16(reg::FULL_DELAY_HIGH) == INVALID_CM { STATUS_INVALID } else { 0 };
+        regs.set(reg::STATUS, STATUS_HEALTH | busy | invalid);
     }
 
-    fn write_reg(&mut self, r: u8, value: u8, now: Nanos) {
+    fn write_reg(&mut self, chip: &mut Chip<LidarSample>, r: u8, value: u8, now: Nanos) {
         match r {
             reg::ACQ_COMMAND => match value {
-                0x00 => self.reset(),
+                0x00 => self.reset(&mut chip.regs),
                 0x03 => self.busy_until = Some(now.saturating_add(self.busy_ns)),
                 _ => self.busy_until = Some(now.saturating_add(self.bias_busy_ns)),
             },
             _ => {
                 if WRITABLE_DEFAULTS.iter().any(|&(w, _)| w == r) {
-                    self.regs.set(r, value);
+                    chip.regs.set(r, value);
                 }
             }
         }
-    }
-}
-
-impl I2cDevice for LidarLiteV3 {
-    fn name(&self) -> &'static str {
-        "lidar_lite_v3"
-    }
-
-    fn address(&self) -> u8 {
-        self.address
-    }
-
-    fn start(&mut self, read: bool, now: Nanos) -> bool {
-        self.regs.start(read);
-        self.update(now);
-        true
-    }
-
-    fn write(&mut self, byte: u8, now: Nanos) -> bool {
-        self.update(now);
-        if let Written::Data { reg, value } = self.regs.write_byte(byte) {
-            self.write_reg(reg, value, now);
-            self.update(now);
-        }
-        true
-    }
-
-    fn read(&mut self, _master_ack: bool, now: Nanos) -> u8 {
-        self.update(now);
-        let r = self.regs.pointer();
-        if self.regs.at_first_read() && r == reg::FULL_DELAY_HIGH {
-            let sample = LidarSample { distance_cm: self.regs.get_be16(reg::FULL_DELAY_HIGH) };
-            self.served.push(Served { t_ns: now, sample });
-        }
-        let value = self.regs.get(r);
-        self.regs.finish_read();
-        value
-    }
-
-    fn stop(&mut self, now: Nanos) {
-        self.regs.stop();
-        self.update(now);
-    }
-
-    fn as_any(&self) -> &dyn std::any::Any {
-        self
-    }
-
-    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
-        self
     }
 }
 

@@ -126,6 +126,11 @@ impl RegFile {
         self.set(r.wrapping_add(1), lo);
     }
 
+    /// The bits of a pointer byte that form the register address.
+    pub fn pointer_mask(&self) -> u8 {
+        self.protocol.pointer_mask
+    }
+
     /// The register pointer.
     pub fn pointer(&self) -> u8 {
         self.pointer
