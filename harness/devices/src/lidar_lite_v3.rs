@@ -8,8 +8,12 @@
 //!   (over 0x00–0x7F, wrapping), so 0x8F and plain 0x0F both read the
 //!   distance as two bytes, and writes auto-increment too.
 //! * ACQ_COMMAND 0x00 (write-only, reads 0): 0x00 resets every register to
-//!   its default and clears the results (the ~22 ms re-initialisation is not
-//!   modelled: the device answers straight away, ❓ §7.5). Any non-zero
+//!   its default, clears the results and cancels a measurement; the device
+//!   then re-initialises for [`REINIT_NS`] = 22 ms ("re-initialization takes
+//!   approximately 22 ms", Garmin's v3 library, SENSORS.md §7.5), NACKing
+//!   its address, and any further byte of the reset's own transaction,
+//!   until then (❓ §7.5, §9.6: the NACK itself is an assumption, and what
+//!   §8 asks the core to allow for). Any non-zero
 //!   value starts a measurement (⚠️ §7.4): 0x03 without receiver-bias
 //!   correction, anything else (0x04, the v3HP's 0x01) with it. A command
 //!   during a measurement restarts it.
@@ -54,6 +58,8 @@ pub const HW_VERSION: u8 = 0x16;
 pub const SW_VERSION: u8 = 0x01;
 /// UNIT_ID value unless set with [`LidarLiteV3::with_unit_id`].
 pub const DEFAULT_UNIT_ID: u16 = 0xA53C;
+/// How long the device re-initialises (NACKing) after ACQ_COMMAND = 0x00.
+pub const REINIT_NS: Nanos = 22_000_000;
 /// The distance an invalid measurement reports.
 pub const INVALID_CM: u16 = 1;
 
@@ -139,6 +145,8 @@ pub struct LidarLiteV3Model {
     bias_busy_ns: Nanos,
     /// Completion time of the running measurement.
     busy_until: Option<Nanos>,
+    /// End of the re-initialisation after a reset command (0: none yet).
+    reinit_until: Nanos,
 }
 
 impl LidarLiteV3 {
@@ -147,8 +155,12 @@ impl LidarLiteV3 {
     pub fn new(track: Track<LidarSample>) -> Self {
         let protocol = Protocol { write_mode: WriteMode::Sequential, pointer_mask: 0x7F, next: next_pointer };
         let mut regs = RegFile::new(protocol);
-        let mut model =
-            LidarLiteV3Model { busy_ns: DEFAULT_BUSY_NS, bias_busy_ns: DEFAULT_BIAS_BUSY_NS, busy_until: None };
+        let mut model = LidarLiteV3Model {
+            busy_ns: DEFAULT_BUSY_NS,
+            bias_busy_ns: DEFAULT_BIAS_BUSY_NS,
+            busy_until: None,
+            reinit_until: 0,
+        };
         regs.set(reg::HW_VERSION, HW_VERSION);
         regs.set(reg::SW_VERSION, SW_VERSION);
         regs.set_be16(reg::UNIT_ID_HIGH, DEFAULT_UNIT_ID);
@@ -226,7 +238,10 @@ impl RegisterDevice for LidarLiteV3Model {
     fn write_reg(&mut self, chip: &mut Chip<LidarSample>, r: u8, value: u8, now: Nanos) {
         match r {
             reg::ACQ_COMMAND => match value {
-                0x00 => self.reset(&mut chip.regs),
+                0x00 => {
+                    self.reset(&mut chip.regs);
+                    self.reinit_until = now.saturating_add(REINIT_NS);
+                }
                 0x03 => self.busy_until = Some(now.saturating_add(self.busy_ns)),
                 _ => self.busy_until = Some(now.saturating_add(self.bias_busy_ns)),
             },
@@ -236,6 +251,11 @@ impl RegisterDevice for LidarLiteV3Model {
                 }
             }
         }
+    }
+
+    /// Not while re-initialising after a reset command.
+    fn answers(&self, now: Nanos) -> bool {
+        now >= self.reinit_until
     }
 }
 
@@ -358,13 +378,39 @@ mod tests {
         assert_eq!(distance(&mut bus, ms(5)), 300);
         write_regs(&mut bus, A, reg::HW_VERSION, &[0], ms(5));
         assert_eq!(dev(&bus).reg(reg::HW_VERSION), HW_VERSION);
-        // ACQ_COMMAND = 0: defaults back, results cleared, a measurement cancelled.
+        // ACQ_COMMAND = 0: defaults back, results cleared, a measurement
+        // cancelled, once the 22 ms re-initialisation is over.
         write_regs(&mut bus, A, reg::ACQ_COMMAND, &[0x04], ms(6));
         write_regs(&mut bus, A, reg::ACQ_COMMAND, &[0x00], ms(7));
-        assert_eq!(status(&mut bus, ms(20)), 0x20);
-        assert_eq!(read_regs(&mut bus, A, reg::SIG_COUNT_VAL, 3, ms(20)), vec![0x80, 0, 0x08]);
-        assert_eq!(distance(&mut bus, ms(20)), 0);
+        assert_eq!(status(&mut bus, ms(29)), 0x20);
+        assert_eq!(read_regs(&mut bus, A, reg::SIG_COUNT_VAL, 3, ms(29)), vec![0x80, 0, 0x08]);
+        assert_eq!(distance(&mut bus, ms(29)), 0);
         assert_eq!(dev(&bus).reg(reg::HW_VERSION), HW_VERSION);
+    }
+
+    #[test]
+    fn reset_nacks_for_22_ms_while_it_reinitialises() {
+        // Garmin's reset(): 0x00 <- 0x00, "re-initialization takes approximately 22 ms".
+        let mut bus = bus_with(LidarLiteV3::new(Track::constant(cm(300))));
+        write_regs(&mut bus, A, reg::SIG_COUNT_VAL, &[0x1D], ms(1));
+        write_regs(&mut bus, A, reg::ACQ_COMMAND, &[0x04], ms(2));
+        assert!(write_regs(&mut bus, A, reg::ACQ_COMMAND, &[0x00], ms(10)), "the reset itself is ACKed");
+        let acks_before = bus.stats().acked_starts;
+        assert!(!probe(&mut bus, A, ms(10)), "straight after the reset");
+        assert!(!write_regs(&mut bus, A, reg::ACQ_COMMAND, &[0x04], ms(20)), "a measurement command is NACKed");
+        assert_eq!(status(&mut bus, ms(31) + 999_999), 0xFF, "a busy poll reads the pull-ups");
+        assert_eq!(bus.stats().acked_starts, acks_before, "nothing was ACKed in the window");
+        assert!(probe(&mut bus, A, ms(32)), "answers again 22 ms after the reset");
+        assert_eq!(status(&mut bus, ms(32)), 0x20, "idle: the NACKed command started nothing");
+        assert_eq!(read_regs(&mut bus, A, reg::SIG_COUNT_VAL, 1, ms(32)), vec![0x80], "defaults back");
+        assert_eq!(distance(&mut bus, ms(32)), 0, "the measurement started before the reset was cancelled");
+        // Bytes after the reset in its own transaction are NACKed too.
+        assert!(!write_regs(&mut bus, A, reg::ACQ_COMMAND, &[0x00, 0x1D], ms(40)));
+        assert!(probe(&mut bus, A, ms(62)));
+        assert_eq!(read_regs(&mut bus, A, reg::SIG_COUNT_VAL, 1, ms(62)), vec![0x80]);
+        // A driver that waits as Garmin says, then measures.
+        write_regs(&mut bus, A, reg::ACQ_COMMAND, &[0x04], ms(62));
+        assert_eq!(distance(&mut bus, ms(67)), 300);
     }
 
     #[test]
