@@ -12,10 +12,16 @@
 //! * Burst reads and writes increment over 0x00–0x22; once the pointer is
 //!   past 0x22 it stops advancing and reads return 0 (⚠️ §4.4). PWR_MGM
 //!   (0x3E) is addressed directly; after it the pointer also parks at 0x3F.
-//! * **DLPF_FS changes take effect at the next sample boundary** (✅ §4.5,
-//!   observed on a real ITG-3205): a written value reads back (and sets the
-//!   sample clock) only once the earlier of the next track sample time and
-//!   one sample period (at the old settings) after the write has passed.
+//! * **DLPF_FS writes take effect at once** and read back straight away
+//!   (bits 4:0 stored), like every other register; the sample clock restarts
+//!   at the write, as for SMPLRT_DIV. SENSORS.md §4.5 reports one board on
+//!   which a read-back straight after the write returned the old value (the
+//!   CircuitPython SEN0140 port's README, one board, no datasheet text). That
+//!   is not solid enough to model: the datasheet (PS-ITG-3200A §8) says
+//!   nothing of a delay, and the widely used DFRobot and FreeIMU drivers set
+//!   FS_SEL and then DLPF_CFG by two read-modify-writes in a row, which would
+//!   lose FS_SEL on a chip that delayed the write, yet they work on the real
+//!   part. A delayed write also made those drivers lose FS_SEL here.
 //! * The sample period is (DLPF_CFG = 0 ? 125 µs : 1 ms) · (SMPLRT_DIV + 1)
 //!   (§4.2); DLPF_CFG 7 (reserved) is taken as 1 kHz.
 //! * INT_STATUS bit 0 RAW_DATA_RDY is set when a new sample is available: a
@@ -29,10 +35,18 @@
 //!   self-clears (❓ §4.2). Bit 6 SLEEP freezes the output at the sample it
 //!   held when SLEEP was set, and stops RAW_DATA_RDY. The STBY_xG bits and
 //!   CLK_SEL are stored only.
-//! * The output follows the track sample-and-hold at the time of the read
-//!   (temperature and rates as raw counts, 14.375 LSB per °/s; FS_SEL ≠ 3 is
-//!   not modelled); the data registers are held still from the first byte of
-//!   a read transaction to its end, so a burst is one coherent sample.
+//! * The output follows the track sample-and-hold at the time of the read;
+//!   the data registers are held still from the first byte of a read
+//!   transaction to its end, so a burst is one coherent sample. The track
+//!   holds temperature and rate counts at FS_SEL = 3 (±2000 °/s, 14.375 LSB
+//!   per °/s, §4.3, the only range the datasheet defines). **The rate scale
+//!   follows FS_SEL** (DLPF_FS bits 4:3): each step below 3 halves the range
+//!   and doubles the counts ([`scale_rate`]: ×2 at FS_SEL 2, ×4 at 1, ×8 at
+//!   0, saturating at ±32767/−32768), the pattern of InvenSense's ±250…±2000
+//!   °/s gyro ranges. FS_SEL 0–2 are reserved on this part ("without FS_SEL
+//!   = 3 every reading is wrong", §4.3; how they are wrong is ❓): the model
+//!   makes a driver that never sets FS_SEL = 3 read rates 8× too large,
+//!   starting from the power-on DLPF_FS = 0x00. Temperature is not scaled.
 
 use crate::device::{Chip, Emulated, RegisterDevice};
 use crate::regs::{Protocol, RegFile, WriteMode};
@@ -77,6 +91,19 @@ pub fn sample_period_ns(smplrt_div: u8, dlpf_fs: u8) -> Nanos {
     internal * (Nanos::from(smplrt_div) + 1)
 }
 
+/// The FS_SEL field of a DLPF_FS value (bits 4:3).
+pub fn fs_sel(dlpf_fs: u8) -> u8 {
+    (dlpf_fs >> 3) & 0x03
+}
+
+/// A rate as the data registers show it at `fs_sel`: `counts` at FS_SEL 3
+/// (the track's scale) times 2^(3 − fs_sel), saturated to 16 bits.
+pub fn scale_rate(counts: i16, fs_sel: u8) -> i16 {
+    let scaled = i32::from(counts) << (3 - (fs_sel & 0x03));
+    // In range after the clamp.
+    scaled.clamp(i32::from(i16::MIN), i32::from(i16::MAX)) as i16
+}
+
 /// The ITG's increment rule: +1 up to 0x22 (and from PWR_MGM), then park.
 fn next_pointer(r: u8) -> u8 {
     if r <= reg::GYRO_ZOUT_L || r == reg::PWR_MGM {
@@ -92,8 +119,6 @@ pub type Itg3205 = Emulated<Itg3205Model>;
 /// The ITG-3205's register map and physics.
 #[derive(Debug, Clone, Default)]
 pub struct Itg3205Model {
-    /// A written DLPF_FS value and the time it takes effect.
-    dlpf_pending: Option<(u8, Nanos)>,
     raw_ready: bool,
     /// Sample events up to this time have been looked at.
     checked_until: Nanos,
@@ -121,7 +146,6 @@ impl Itg3205Model {
             regs.set(r, 0);
         }
         regs.set(reg::WHO_AM_I, WHO_AM_I_VALUE);
-        self.dlpf_pending = None;
         self.raw_ready = false;
         self.frozen = None;
         self.tick_anchor = now;
@@ -164,15 +188,12 @@ impl RegisterDevice for Itg3205Model {
             }
         }
         self.checked_until = self.checked_until.max(now);
-        if let Some((value, due)) = self.dlpf_pending {
-            if due <= now {
-                regs.set(reg::DLPF_FS, value);
-                self.dlpf_pending = None;
-                self.tick_anchor = due;
-            }
-        }
         if !regs.in_read_burst() {
-            let sample = self.frozen.unwrap_or(*chip.track.at(now));
+            let sample = self.frozen.unwrap_or_else(|| {
+                let s = *chip.track.at(now);
+                let fs = fs_sel(regs.get(reg::DLPF_FS));
+                GyroSample { temp: s.temp, rate: s.rate.map(|r| scale_rate(r, fs)) }
+            });
             regs.set_be16(reg::TEMP_OUT_H, sample.temp as u16);
             for (i, rate) in sample.rate.iter().enumerate() {
                 regs.set_be16(reg::GYRO_XOUT_H + 2 * i as u8, *rate as u16);
@@ -185,14 +206,10 @@ impl RegisterDevice for Itg3205Model {
         let regs = &mut chip.regs;
         match r {
             reg::WHO_AM_I => regs.set(r, value & 0x7E),
-            reg::SMPLRT_DIV => {
-                regs.set(r, value);
+            // Bits 7:5 of DLPF_FS are not defined.
+            reg::SMPLRT_DIV | reg::DLPF_FS => {
+                regs.set(r, if r == reg::DLPF_FS { value & 0x1F } else { value });
                 self.tick_anchor = now;
-            }
-            reg::DLPF_FS => {
-                let boundary = now.saturating_add(period(regs));
-                let due = chip.track.next_time_after(now).map_or(boundary, |t| t.min(boundary));
-                self.dlpf_pending = Some((value & 0x1F, due));
             }
             // Bits 3 and 1 are not defined.
             reg::INT_CFG => regs.set(r, value & 0xF5),
@@ -287,6 +304,7 @@ mod tests {
     #[test]
     fn burst_stops_past_0x22() {
         let mut bus = bus_with(Track::constant(gyro(0x0102, 0x0304, 0x0506, 0x0708)));
+        write_regs(&mut bus, A, reg::DLPF_FS, &[0x18], 0); // FS_SEL 3: the track's scale
         let b = read_regs(&mut bus, A, reg::GYRO_ZOUT_H, 5, 0);
         assert_eq!(b, vec![0x07, 0x08, 0, 0, 0]);
         assert_eq!(dev(&bus).pointer(), 0x23, "parked past 0x22");
@@ -304,44 +322,75 @@ mod tests {
     }
 
     #[test]
-    fn dlpf_fs_applies_at_next_sample() {
-        // No track sample after the write: the boundary is one sample period later.
-        let mut bus = bus_with(Track::constant(gyro(0, 0, 0, 0)));
-        write_regs(&mut bus, A, reg::SMPLRT_DIV, &[9], 0); // 8 kHz / 10: 1.25 ms
-        write_regs(&mut bus, A, reg::DLPF_FS, &[0x1B], ms(10));
-        assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(10)), vec![0x00], "old value straight after");
-        assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(11)), vec![0x00]);
-        assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(10) + 1_250_000), vec![0x1B]);
-        // Now 1 kHz / 10 = 10 ms; a track sample 2 ms after the write comes first.
-        let track = Track::new(vec![(0, gyro(0, 0, 0, 0)), (ms(52), gyro(1, 1, 1, 1))]).expect("valid track");
-        let mut bus = bus_with(track);
-        write_regs(&mut bus, A, reg::SMPLRT_DIV, &[9], 0);
-        write_regs(&mut bus, A, reg::DLPF_FS, &[0x1B], ms(1));
-        write_regs(&mut bus, A, reg::DLPF_FS, &[0x18], ms(50));
-        assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(51)), vec![0x1B]);
-        assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(52)), vec![0x18]);
-        // The CircuitPython port's workaround: a 5 ms delay before verifying.
+    fn dlpf_fs_write_is_immediate_so_read_modify_writes_keep_fs_sel() {
+        let mut bus = bus_with(Track::constant(gyro(0, 100, 0, 0)));
+        // DFRobot / FreeIMU begin(): SMPLRT_DIV, then FS_SEL = 3 and DLPF_CFG = 0
+        // by two read-modify-writes of DLPF_FS in a row.
+        write_regs(&mut bus, A, reg::SMPLRT_DIV, &[0], ms(1));
+        let old = read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(1))[0];
+        write_regs(&mut bus, A, reg::DLPF_FS, &[(old & !0x18) | 3 << 3], ms(1));
+        let old = read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(1))[0];
+        assert_eq!(old, 0x18, "reads back at once");
+        write_regs(&mut bus, A, reg::DLPF_FS, &[old & !0x07], ms(1));
+        assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(1)), vec![0x18], "FS_SEL kept");
+        assert_eq!(read_regs(&mut bus, A, reg::GYRO_XOUT_H, 2, ms(2)), vec![0, 100], "FS_SEL 3 scale");
+        // The CircuitPython port's check after 5 ms still passes; bits 7:5 are not stored.
         let mut bus = bus_with(Track::constant(gyro(0, 0, 0, 0)));
         firmware_init(&mut bus, 0);
         assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(25)), vec![0x1B]);
+        write_regs(&mut bus, A, reg::DLPF_FS, &[0xFB], ms(26));
+        assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(26)), vec![0x1B]);
+    }
+
+    #[test]
+    fn rate_scale_follows_fs_sel() {
+        assert_eq!(scale_rate(1438, 3), 1438);
+        assert_eq!(scale_rate(1438, 2), 2876);
+        assert_eq!(scale_rate(-1438, 1), -5752);
+        assert_eq!(scale_rate(1438, 0), 11504);
+        assert_eq!(scale_rate(5000, 0), i16::MAX, "saturates");
+        assert_eq!(scale_rate(-5000, 0), i16::MIN);
+        assert_eq!(scale_rate(i16::MIN, 3), i16::MIN);
+        let mut bus = bus_with(Track::constant(gyro(-16000, 1438, -1438, 5000)));
+        firmware_init(&mut bus, 0); // DLPF_FS 0x1B: FS_SEL 3
+        let rates = |bus: &mut Bus, t: Nanos| {
+            let b = read_regs(bus, A, reg::TEMP_OUT_H, 8, t);
+            let w = |i: usize| i16::from_be_bytes([b[i], b[i + 1]]);
+            [w(0), w(2), w(4), w(6)]
+        };
+        assert_eq!(rates(&mut bus, ms(30)), [-16000, 1438, -1438, 5000]);
+        // FS_SEL 2, 1, 0 (DLPF_CFG 3 kept): the counts double at each step; temperature does not move.
+        write_regs(&mut bus, A, reg::DLPF_FS, &[0x13], ms(31));
+        assert_eq!(rates(&mut bus, ms(31)), [-16000, 2876, -2876, 10000]);
+        write_regs(&mut bus, A, reg::DLPF_FS, &[0x0B], ms(32));
+        assert_eq!(rates(&mut bus, ms(32)), [-16000, 5752, -5752, 20000]);
+        write_regs(&mut bus, A, reg::DLPF_FS, &[0x03], ms(33));
+        assert_eq!(rates(&mut bus, ms(33)), [-16000, 11504, -11504, i16::MAX]);
+        // H_RESET puts DLPF_FS back to 0x00: FS_SEL 0 until a driver sets 3.
+        write_regs(&mut bus, A, reg::DLPF_FS, &[0x18], ms(34));
+        write_regs(&mut bus, A, reg::PWR_MGM, &[0x80], ms(35));
+        assert_eq!(rates(&mut bus, ms(60)), [-16000, 11504, -11504, i16::MAX]);
+        let served: Vec<i16> = dev(&bus).served().iter().map(|s| s.sample.rate[0]).collect();
+        assert_eq!(served, vec![1438, 2876, 5752, 11504, 11504], "the log holds what the registers held");
     }
 
     #[test]
     fn raw_data_ready() {
         let track = Track::new(vec![(0, gyro(0, 1, 1, 1)), (ms(3), gyro(0, 2, 2, 2))]).expect("valid track");
         let mut bus = bus_with(track);
+        // The sample clock restarts at the DLPF_FS and SMPLRT_DIV writes, at 0.
         write_regs(&mut bus, A, reg::DLPF_FS, &[0x1B], 0);
         write_regs(&mut bus, A, reg::SMPLRT_DIV, &[99], 0); // 1 kHz / 100: 100 ms
         assert_eq!(read_regs(&mut bus, A, reg::INT_STATUS, 1, ms(1)), vec![0x04]);
         assert_eq!(read_regs(&mut bus, A, reg::DLPF_FS, 1, ms(2)), vec![0x1B]);
         assert_eq!(read_regs(&mut bus, A, reg::INT_STATUS, 1, ms(4)), vec![0x05], "new track sample");
         assert_eq!(read_regs(&mut bus, A, reg::INT_STATUS, 1, ms(5)), vec![0x04], "cleared by reading");
-        assert_eq!(read_regs(&mut bus, A, reg::INT_STATUS, 1, ms(100)), vec![0x04]);
+        assert_eq!(read_regs(&mut bus, A, reg::INT_STATUS, 1, ms(100) - 1), vec![0x04]);
         assert_eq!(read_regs(&mut bus, A, reg::INT_STATUS, 1, ms(101)), vec![0x05], "sample clock tick");
         // INT_ANYRD_2CLEAR: reading any register clears it.
         write_regs(&mut bus, A, reg::INT_CFG, &[0x11], ms(150));
         assert!(probe(&mut bus, A, ms(201)));
-        assert_eq!(dev(&bus).reg(reg::INT_STATUS), 0x04 | 0x01, "tick at 200.125 ms");
+        assert_eq!(dev(&bus).reg(reg::INT_STATUS), 0x04 | 0x01, "tick at 200 ms");
         read_regs(&mut bus, A, reg::TEMP_OUT_H, 2, ms(202));
         assert_eq!(dev(&bus).reg(reg::INT_STATUS), 0x04);
     }
