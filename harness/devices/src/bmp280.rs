@@ -29,13 +29,25 @@
 //!   (§6.5, typical figures), N = 0, 1, 2, 4, 8, 16 for osrs 000 … 101+.
 //! * The data registers 0xF7–0xFC (press msb lsb xlsb, temp msb lsb xlsb,
 //!   xlsb holding bits 3:0 in its bits 7:4, §6.4) hold the last completed
-//!   conversion: the track sample at that conversion's end time. A skipped
-//!   channel (osrs = 000) reads 0x80000 (§6.3). The registers are shadowed:
-//!   a conversion completing during a read burst is published when the
-//!   burst ends (§6.5).
-//! * Not emulated: the IIR filter, quantisation to the osrs resolution and
-//!   noise (§6.4, §6.9); the track's adc values are served as they are
-//!   (masked to 20 bits). Build tracks with [`Calibration::invert`].
+//!   conversion: the track sample at that conversion's end time, through the
+//!   IIR filter. A skipped channel (osrs = 000) reads 0x80000 (§6.3). The
+//!   registers are shadowed: a conversion completing during a read burst is
+//!   published when the burst ends (§6.5).
+//! * **IIR filter** (config bits 4:2, [`filter_coefficient`]: off, 2, 4, 8,
+//!   16 for 000 … 100 and above; BMP-DS §3.3.3, SENSORS.md §6.3): every
+//!   conversion of a measured channel updates the channel's filter memory by
+//!   the datasheet's recursion, filtered = (memory · (c − 1) + adc) / c, and
+//!   the output registers show the new memory, rounded to 20 bits
+//!   ([`iir_step`], [`iir_output`]; the memory keeps 16 fractional bits so a
+//!   step response settles exactly on its target). Filter off is c = 1, the
+//!   adc value itself. Writing config resets the filter, as does a reset:
+//!   the next value passes through unchanged and becomes the memory. A
+//!   skipped channel keeps its memory (BMP-DS p14). In normal mode every
+//!   conversion counts, read or not: they are replayed at their own end
+//!   times when the device is next addressed.
+//! * Not emulated: quantisation to the osrs resolution and noise (§6.4,
+//!   §6.9); the track's adc values are served as they are (masked to 20
+//!   bits). Build tracks with [`Calibration::invert`].
 
 mod compensation;
 
@@ -102,6 +114,39 @@ pub fn t_standby_ns(config: u8) -> Nanos {
     T_SB[usize::from(config >> 5)]
 }
 
+/// The IIR filter coefficient c for a config value (filter, bits 4:2):
+/// 1 (off), 2, 4, 8, 16; codes 101–111 act as 16, as in Bosch's API.
+pub fn filter_coefficient(config: u8) -> u64 {
+    match (config >> 2) & 0x07 {
+        0 => 1,
+        1 => 2,
+        2 => 4,
+        3 => 8,
+        _ => 16,
+    }
+}
+
+/// Fractional bits of the IIR filter memory.
+const IIR_FRACTION_BITS: u32 = 16;
+
+/// One step of the IIR filter (BMP-DS §3.3.3): the new filter memory, in
+/// 2^-16 LSB, from the old one (`None` just after a reset: the value then
+/// passes through unchanged) and a 20-bit `adc` value, with coefficient `c`.
+pub fn iir_step(memory: Option<u64>, adc: u32, c: u64) -> u64 {
+    let x = u64::from(adc & 0xF_FFFF) << IIR_FRACTION_BITS;
+    match memory {
+        None => x,
+        Some(m) => (m * (c - 1) + x) / c,
+    }
+}
+
+/// The 20-bit value the output registers show for a filter memory (rounded).
+pub fn iir_output(memory: u64) -> u32 {
+    let rounded = (memory + (1 << (IIR_FRACTION_BITS - 1))) >> IIR_FRACTION_BITS;
+    // At most 0xFFFFF: the memory is a weighted mean of 20-bit values.
+    rounded.min(0xF_FFFF) as u32
+}
+
 /// The three data-register bytes for a 20-bit adc value (msb, lsb, xlsb).
 pub fn encode_adc(adc: u32) -> [u8; 3] {
     [(adc >> 12) as u8, (adc >> 4) as u8, ((adc & 0x0F) << 4) as u8]
@@ -129,6 +174,8 @@ pub struct Bmp280Model {
     checked_until: Nanos,
     /// A completed conversion not yet in the data registers (shadowing).
     pending: Option<BaroSample>,
+    /// IIR filter memory of temperature and pressure (`None`: reset).
+    iir: [Option<u64>; 2],
 }
 
 impl Bmp280 {
@@ -144,6 +191,7 @@ impl Bmp280 {
             normal_anchor: None,
             checked_until: 0,
             pending: None,
+            iir: [None; 2],
         };
         regs.set(reg::ID, CHIP_ID);
         model.load_calibration(&mut regs);
@@ -171,19 +219,6 @@ fn set_data(regs: &mut RegFile, s: BaroSample) {
     }
 }
 
-/// The result of a conversion ending at `t` with settings `ctrl_meas`.
-fn convert(track: &Track<BaroSample>, t: Nanos, ctrl_meas: u8) -> BaroSample {
-    let s = track.at(t);
-    let channel = |osrs: u8, adc: u32| {
-        if osrs & 0x07 == 0 {
-            SKIPPED
-        } else {
-            adc & 0xF_FFFF
-        }
-    };
-    BaroSample { adc_t: channel(ctrl_meas >> 5, s.adc_t), adc_p: channel(ctrl_meas >> 2, s.adc_p) }
-}
-
 impl Bmp280Model {
     fn load_calibration(&self, regs: &mut RegFile) {
         for (i, b) in self.calibration.to_bytes().into_iter().enumerate() {
@@ -200,6 +235,60 @@ impl Bmp280Model {
         self.normal_anchor = None;
         self.pending = None;
         self.checked_until = now;
+        self.iir = [None; 2];
+    }
+
+    /// The result of a conversion ending at `t` with settings `ctrl_meas`
+    /// and filter coefficient `c`: a measured channel goes through its
+    /// filter, a skipped one reads 0x80000 and keeps its filter memory.
+    fn convert(&mut self, track: &Track<BaroSample>, t: Nanos, ctrl_meas: u8, c: u64) -> BaroSample {
+        let s = *track.at(t);
+        let mut channel = |i: usize, osrs: u8, adc: u32| {
+            if osrs & 0x07 == 0 {
+                SKIPPED
+            } else {
+                let m = iir_step(self.iir[i], adc, c);
+                self.iir[i] = Some(m);
+                iir_output(m)
+            }
+        };
+        BaroSample { adc_t: channel(0, ctrl_meas >> 5, s.adc_t), adc_p: channel(1, ctrl_meas >> 2, s.adc_p) }
+    }
+
+    /// Conversions `from + 1 ..= to` of the normal-mode schedule whose first
+    /// conversion ends at `first_end`, one every `period`, each through the
+    /// filter; returns the last one's result. With the filter off only the
+    /// last one matters. With it on, once the memory stops changing over a
+    /// stretch where the track holds one value, the rest of the stretch
+    /// changes nothing and is skipped.
+    fn normal_conversions(
+        &mut self,
+        track: &Track<BaroSample>,
+        ctrl: u8,
+        c: u64,
+        schedule: [Nanos; 2],
+        from: u64,
+        to: u64,
+    ) -> BaroSample {
+        let [first_end, period] = schedule;
+        let end = |k: u64| first_end.saturating_add((k - 1).saturating_mul(period));
+        let mut k = if c == 1 { to } else { from + 1 };
+        loop {
+            let before = self.iir;
+            let out = self.convert(track, end(k), ctrl, c);
+            if k >= to {
+                return out;
+            }
+            k = if self.iir != before {
+                k + 1
+            } else {
+                match track.next_time_after(end(k)) {
+                    // The first conversion ending at or after the next track sample.
+                    Some(next) => (next.saturating_sub(first_end).div_ceil(period.max(1)) + 1).clamp(k + 1, to),
+                    None => to,
+                }
+            };
+        }
     }
 }
 
@@ -218,7 +307,8 @@ impl RegisterDevice for Bmp280Model {
         let regs = &mut chip.regs;
         let ctrl = regs.get(reg::CTRL_MEAS);
         if let Some(end) = self.forced_end.filter(|&end| end <= now) {
-            self.pending = Some(convert(&chip.track, end, ctrl));
+            let c = filter_coefficient(regs.get(reg::CONFIG));
+            self.pending = Some(self.convert(&chip.track, end, ctrl, c));
             self.forced_end = None;
             regs.set(reg::CTRL_MEAS, ctrl & !0x03);
         }
@@ -230,8 +320,8 @@ impl RegisterDevice for Bmp280Model {
             let done = |t: Nanos| events_by(first_end, period, t);
             let (before, after) = (done(self.checked_until), done(now));
             if after > before {
-                let end = first_end.saturating_add((after - 1).saturating_mul(period));
-                self.pending = Some(convert(&chip.track, end, ctrl));
+                let c = filter_coefficient(regs.get(reg::CONFIG));
+                self.pending = Some(self.normal_conversions(&chip.track, ctrl, c, [first_end, period], before, after));
             }
             if now >= anchor && (now - anchor) % period < t_meas {
                 measuring = true;
@@ -266,8 +356,9 @@ impl RegisterDevice for Bmp280Model {
                 }
             }
             reg::CONFIG => {
-                // Bit 1 is reserved.
+                // Bit 1 is reserved. Writing the filter resets it.
                 regs.set(r, value & !0x02);
+                self.iir = [None; 2];
                 if self.normal_anchor.is_some() {
                     self.normal_anchor = Some(now);
                     self.checked_until = now;
@@ -458,5 +549,110 @@ mod tests {
         bus.set_fault("bmp280", Fault::Detached);
         assert!(!write_regs(&mut bus, A, reg::RESET, &[0xB6], 0));
         assert_eq!(read_regs(&mut bus, A, reg::ID, 1, 0), vec![0xFF]);
+    }
+
+    /// One forced conversion (×1 T, ×1 P unless `ctrl` says otherwise,
+    /// 5.5 ms) triggered at `t` and read 6 ms later.
+    fn forced(bus: &mut Bus, ctrl: u8, t: Nanos) -> BaroSample {
+        assert!(write_regs(bus, A, reg::CTRL_MEAS, &[ctrl], t));
+        read_data(bus, t + ms(6))
+    }
+
+    #[test]
+    fn iir_step_response_matches_the_datasheet_table() {
+        // BMP-DS Table 6: samples to reach >= 75 % of a step, for filter off, 2, 4, 8, 16.
+        let (a, b) = (baro(400_000, 300_000), baro(500_000, 420_000));
+        for (code, samples) in [(0u8, 1u64), (1, 2), (2, 5), (3, 11), (4, 22), (7, 22)] {
+            let track = Track::new(vec![(0, a), (ms(100), b)]).expect("valid track");
+            let mut bus = bus_with(track);
+            write_regs(&mut bus, A, reg::CONFIG, &[code << 2], 0);
+            assert_eq!(filter_coefficient(code << 2), [1, 2, 4, 8, 16, 16, 16, 16][usize::from(code)]);
+            assert_eq!(forced(&mut bus, 0x25, 0), a, "the first value after a reset passes through");
+            assert_eq!(forced(&mut bus, 0x25, ms(50)), a);
+            let reached = |s: BaroSample| {
+                4 * (s.adc_t - a.adc_t) >= 3 * (b.adc_t - a.adc_t) && 4 * (s.adc_p - a.adc_p) >= 3 * (b.adc_p - a.adc_p)
+            };
+            let n = (1..=40u64).find(|&n| reached(forced(&mut bus, 0x25, ms(100) + n * ms(10)))).expect("reaches 75 %");
+            assert_eq!(n, samples, "filter code {code}");
+        }
+    }
+
+    #[test]
+    fn iir_matches_the_datasheet_recursion_over_every_normal_mode_conversion() {
+        // Normal mode, x1/x1 (5.5 ms) + t_sb 0.5 ms: a conversion ends every 6 ms
+        // from 15.5 ms; the track changes every 7 ms; reads come at irregular
+        // times, so most conversions are never read and must still count.
+        let mut rng = Lcg(2024);
+        let track_samples: Vec<(Nanos, BaroSample)> = (0..150u64)
+            .map(|i| (i * ms(7), baro(300_000 + rng.below(400_000), 200_000 + rng.below(600_000))))
+            .collect();
+        let track = Track::new(track_samples).expect("valid track");
+        for code in [1u8, 2, 3, 4] {
+            let c = filter_coefficient(code << 2) as f64;
+            let mut bus = bus_with(track.clone());
+            assert!(write_raw(&mut bus, A, &[reg::CONFIG, code << 2, reg::CTRL_MEAS, 0x27], ms(10)));
+            let end = |k: u64| ms(10) + 5_500_000 + (k - 1) * ms(6);
+            // The datasheet's recursion in f64, one step per conversion.
+            let mut reference: Vec<[f64; 2]> = Vec::new();
+            let mut t = ms(10);
+            while t < ms(1200) {
+                t += Nanos::from(rng.below(40_000_000));
+                let got = read_data(&mut bus, t);
+                while end(reference.len() as u64 + 1) <= t {
+                    let x = track.at(end(reference.len() as u64 + 1));
+                    let x = [f64::from(x.adc_t), f64::from(x.adc_p)];
+                    let y = match reference.last() {
+                        None => x,
+                        Some(y) => [0, 1].map(|i| (y[i] * (c - 1.0) + x[i]) / c),
+                    };
+                    reference.push(y);
+                }
+                let Some(y) = reference.last() else {
+                    assert_eq!(got, baro(SKIPPED, SKIPPED), "nothing converted yet at {t}");
+                    continue;
+                };
+                for (got, want) in [(got.adc_t, y[0]), (got.adc_p, y[1])] {
+                    assert!((f64::from(got) - want).abs() <= 1.0, "filter {c}, {t} ns: {got} against {want}");
+                }
+            }
+            assert!(reference.len() > 190, "{} conversions", reference.len());
+            // Long after the track's last sample the filter has settled on it exactly.
+            let last = *track.at(u64::MAX);
+            assert_eq!(read_data(&mut bus, ms(60_000)), baro(last.adc_t, last.adc_p));
+        }
+    }
+
+    #[test]
+    fn writing_config_resets_the_filter_and_a_skipped_channel_keeps_its_memory() {
+        let track = Track::new(vec![
+            (0, baro(400_000, 300_000)),
+            (ms(1000), baro(480_000, 340_000)),
+            (ms(2000), baro(520_000, 360_000)),
+        ])
+        .expect("valid track");
+        let mut bus = bus_with(track);
+        write_regs(&mut bus, A, reg::CONFIG, &[0x08], 0); // filter 4
+        for i in 0..5 {
+            assert_eq!(forced(&mut bus, 0x25, i * ms(10)), baro(400_000, 300_000));
+        }
+        // The step: a quarter of the way per conversion.
+        assert_eq!(forced(&mut bus, 0x25, ms(1000)), baro(420_000, 310_000));
+        assert_eq!(forced(&mut bus, 0x25, ms(1010)), baro(435_000, 317_500));
+        // Writing config (even the same value) resets it: the next value passes through.
+        write_regs(&mut bus, A, reg::CONFIG, &[0x08], ms(1020));
+        assert_eq!(forced(&mut bus, 0x25, ms(1030)), baro(480_000, 340_000));
+        // Temperature skipped (osrs_t 000): it reads 0x80000 and its memory
+        // stays at 480 000 while the pressure filters on.
+        assert_eq!(forced(&mut bus, 0x05, ms(2000)), baro(SKIPPED, 345_000));
+        assert_eq!(forced(&mut bus, 0x05, ms(2010)), baro(SKIPPED, 348_750));
+        // Re-enabled: filtered from the memory of its last measurement.
+        assert_eq!(forced(&mut bus, 0x25, ms(2020)), baro(490_000, 351_563), "351 562.5, rounded");
+        // A soft reset resets the filter too.
+        write_regs(&mut bus, A, reg::RESET, &[RESET_MAGIC], ms(2030));
+        write_regs(&mut bus, A, reg::CONFIG, &[0x08], ms(2032));
+        assert_eq!(forced(&mut bus, 0x25, ms(2040)), baro(520_000, 360_000));
+        // Off again: the adc values themselves.
+        write_regs(&mut bus, A, reg::CONFIG, &[0x00], ms(2050));
+        assert_eq!(forced(&mut bus, 0x25, ms(2060)), baro(520_000, 360_000));
     }
 }
