@@ -20,8 +20,9 @@
 //!   is not solid enough to model: the datasheet (PS-ITG-3200A §8) says
 //!   nothing of a delay, and the widely used DFRobot and FreeIMU drivers set
 //!   FS_SEL and then DLPF_CFG by two read-modify-writes in a row, which would
-//!   lose FS_SEL on a chip that delayed the write, yet they work on the real
-//!   part. A delayed write also made those drivers lose FS_SEL here.
+//!   lose FS_SEL on a chip that delayed the write, and they are the vendor's
+//!   own drivers for this board's gyro. The delayed write that used to be
+//!   modelled here made exactly those drivers lose FS_SEL.
 //! * The sample period is (DLPF_CFG = 0 ? 125 µs : 1 ms) · (SMPLRT_DIV + 1)
 //!   (§4.2); DLPF_CFG 7 (reserved) is taken as 1 kHz.
 //! * INT_STATUS bit 0 RAW_DATA_RDY is set when a new sample is available: a
