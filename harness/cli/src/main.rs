@@ -29,6 +29,8 @@ enum Command {
     Record(cmd::board::RecordArgs),
     /// Write the firmware to an Arduino Mega 2560 with avrdude.
     Flash(cmd::flash::Args),
+    /// Performance figures (exact cycles and sizes, timed throughput) beside their targets.
+    Bench(cmd::bench::Args),
 }
 
 fn main() -> ExitCode {
@@ -40,6 +42,7 @@ fn main() -> ExitCode {
         Command::Board(args) => cmd::board::main(args),
         Command::Record(args) => cmd::board::main(args.into()),
         Command::Flash(args) => cmd::flash::main(args),
+        Command::Bench(args) => cmd::bench::main(args),
     };
     match result {
         Ok(code) => code,

@@ -73,6 +73,11 @@ pub struct RunOutput {
     pub virtual_ns: Nanos,
     pub wall: Duration,
     pub cycles: u64,
+    /// Cycles the CPU was awake (not in SLEEP), exact.
+    pub awake_cycles: u64,
+    /// The data space (registers, I/O, SRAM) at the end of the run: the
+    /// painted stack region tells the stack's high-water mark.
+    pub data_space: Vec<u8>,
     /// The bus after the run, devices and their served logs included.
     pub bus: Bus,
     /// EEPROM contents at the end of the run.
@@ -285,6 +290,8 @@ pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, R
         virtual_ns: avr.time_ns(),
         wall,
         cycles: avr.cycle(),
+        awake_cycles: avr.awake_cycles(),
+        data_space: avr.data_space(),
         eeprom: avr.eeprom(),
         bus: avr.detach_bus().unwrap_or_default(),
     })

@@ -79,8 +79,15 @@ fn install_logger() {
 }
 
 /// The sleep callback: return at once, so simavr jumps over sleeps instead
-/// of holding virtual time to wall time with usleep.
-unsafe extern "C" fn sleep_noop(_avr: *mut sys::avr_t, _how_long: sys::avr_cycle_count_t) {}
+/// of holding virtual time to wall time with usleep. It counts the cycles
+/// slept (simavr then advances the counter by `1 + how_long`), so the
+/// firmware's awake cycles are exact: total minus slept.
+unsafe extern "C" fn sleep_noop(avr: *mut sys::avr_t, how_long: sys::avr_cycle_count_t) {
+    let shared = unsafe { (*avr).custom.data } as *mut Shared;
+    if let Some(shared) = unsafe { shared.as_mut() } {
+        shared.slept_cycles += 1 + how_long;
+    }
+}
 
 /// Owns an `avr_t` and the heap-pinned [`Shared`] its callbacks use.
 pub(crate) struct RawAvr {
@@ -128,6 +135,9 @@ impl RawAvr {
 
             let mut shared = Box::new(Shared { frequency, ..Default::default() });
             let param: *mut Shared = &mut *shared;
+            // The sleep callback reaches the shared state through `custom.data`
+            // (simavr passes it only to custom init/deinit hooks, which are unset).
+            (*a).custom.data = param.cast();
 
             // USART0: no echo to stdout, no usleep on RX polling; capture bytes.
             let mut flags: u32 = 0;
@@ -210,6 +220,18 @@ impl RawAvr {
 
     pub(crate) fn pc(&self) -> u32 {
         unsafe { (*self.avr.as_ptr()).pc }
+    }
+
+    /// The data space (registers, I/O and SRAM, `ramend + 1` bytes).
+    pub(crate) fn data_space(&self) -> Vec<u8> {
+        unsafe {
+            let a = self.avr.as_ptr();
+            let len = (*a).ramend as usize + 1;
+            if (*a).data.is_null() {
+                return Vec::new();
+            }
+            std::slice::from_raw_parts((*a).data, len).to_vec()
+        }
     }
 
     /// One `avr_run`: one instruction, or one sleep jump to the next event.

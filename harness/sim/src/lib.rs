@@ -105,6 +105,22 @@ impl Avr {
         cycles_to_ns(self.cycle(), self.frequency())
     }
 
+    /// Cycles the CPU spent in SLEEP since reset (exact).
+    pub fn slept_cycles(&self) -> u64 {
+        self.raw.shared().slept_cycles
+    }
+
+    /// Cycles the CPU was awake since reset: executing, interrupts included.
+    pub fn awake_cycles(&self) -> u64 {
+        self.cycle().saturating_sub(self.slept_cycles())
+    }
+
+    /// The data space as the firmware sees it now: 32 registers, I/O, then
+    /// SRAM up to RAMEND (0x21FF on the ATmega2560), indexed by address.
+    pub fn data_space(&self) -> Vec<u8> {
+        self.raw.data_space()
+    }
+
     /// Program counter (byte address).
     pub fn pc(&self) -> u32 {
         self.raw.pc()
@@ -175,15 +191,7 @@ impl Avr {
         loop {
             let seen = self.raw.shared().uart_total;
             while self.cycle() < deadline && self.raw.shared().uart_total == seen {
-                match self.raw.step() {
-                    ffi::CpuState::Running | ffi::CpuState::Sleeping => {}
-                    ffi::CpuState::Crashed => {
-                        return Err(SimError::Crashed { pc: self.pc(), cycle: self.cycle(), t_ns: self.time_ns() })
-                    }
-                    ffi::CpuState::Done => {
-                        return Err(SimError::Halted { pc: self.pc(), cycle: self.cycle(), t_ns: self.time_ns() })
-                    }
-                }
+                self.step()?;
             }
             if self.raw.shared().uart_total != seen && stop(self) {
                 return Ok(Stop::Condition);
@@ -191,6 +199,29 @@ impl Avr {
             if self.cycle() >= deadline {
                 return Ok(Stop::Deadline);
             }
+        }
+    }
+
+    /// Runs `cycles` more cycles in the tightest loop simavr allows: no
+    /// per-byte condition, nothing but `avr_run` (the baseline `hil bench`
+    /// compares the harness with). A halt or crash is an error.
+    pub fn run_bare(&mut self, cycles: u64) -> Result<(), SimError> {
+        let deadline = self.cycle().saturating_add(cycles);
+        while self.cycle() < deadline {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    /// One instruction or one sleep jump; a halt or crash is an error.
+    #[inline]
+    fn step(&mut self) -> Result<(), SimError> {
+        match self.raw.step() {
+            ffi::CpuState::Running | ffi::CpuState::Sleeping => Ok(()),
+            ffi::CpuState::Crashed => {
+                Err(SimError::Crashed { pc: self.pc(), cycle: self.cycle(), t_ns: self.time_ns() })
+            }
+            ffi::CpuState::Done => Err(SimError::Halted { pc: self.pc(), cycle: self.cycle(), t_ns: self.time_ns() }),
         }
     }
 
@@ -246,6 +277,8 @@ pub(crate) struct Shared {
     pub(crate) uart_in: std::collections::VecDeque<u8>,
     pub(crate) uart_in_flight: usize,
     pub(crate) uart_input: *mut simavr_ffi::avr_irq_t,
+    /// Cycles the CPU spent asleep (counted by the sleep callback).
+    pub(crate) slept_cycles: u64,
 }
 
 impl Default for Shared {
@@ -261,6 +294,7 @@ impl Default for Shared {
             uart_in: Default::default(),
             uart_in_flight: 0,
             uart_input: std::ptr::null_mut(),
+            slept_cycles: 0,
         }
     }
 }

@@ -1,4 +1,5 @@
 //! One module per `hil` subcommand.
+pub mod bench;
 pub mod board;
 pub mod flash;
 pub mod gen;

@@ -1,0 +1,51 @@
+//! `hil bench`: every performance figure in one run, each beside its
+//! target (issue 11). Cycle counts and sizes are exact (simulated CPU, the
+//! ELF); wall-clock figures are medians of `--repeats` runs, so run it on
+//! an otherwise idle machine. Exit status 1 when a target is missed.
+
+use anyhow::{bail, Result};
+use poda_runner::bench::{run_bench, BenchOptions};
+use std::process::ExitCode;
+
+#[derive(clap::Args)]
+#[command(after_help = "Examples:\n  hil bench\n  hil bench --json --repeats 5")]
+pub struct Args {
+    /// Print one JSON object (the figures, then `targets`).
+    #[arg(long)]
+    json: bool,
+    /// Repetitions of each timed run; the median is reported.
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    repeats: usize,
+    /// Virtual seconds of the hover runs.
+    #[arg(long, default_value_t = 60.0, value_name = "S")]
+    hover_seconds: f64,
+    /// Independent runs in the campaign-throughput figure.
+    #[arg(long, default_value_t = 8, value_name = "N")]
+    campaign_runs: usize,
+}
+
+pub fn main(args: Args) -> Result<ExitCode> {
+    if args.repeats == 0 || args.campaign_runs == 0 {
+        bail!("--repeats and --campaign-runs must be at least 1");
+    }
+    if !(args.hover_seconds >= 1.0 && args.hover_seconds <= 3600.0) {
+        bail!("--hover-seconds must be between 1 and 3600, got {}", args.hover_seconds);
+    }
+    let opts = BenchOptions { repeats: args.repeats, hover_s: args.hover_seconds, campaign_runs: args.campaign_runs };
+    if !args.json {
+        eprintln!("hil bench: timing runs (about a minute on 2 cores) ...");
+    }
+    let report = run_bench(&opts)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        print!("{}", report.human());
+    }
+    if report.all_met() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        let missed: Vec<&str> = report.targets.iter().filter(|t| !t.met).map(|t| t.key).collect();
+        eprintln!("error: targets missed: {}", missed.join(", "));
+        Ok(ExitCode::from(1))
+    }
+}

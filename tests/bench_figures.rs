@@ -1,0 +1,36 @@
+//! The exact figures `hil bench` reports, on the real firmware under
+//! simavr (the built-in hover, 3 s): the stack is painted at boot
+//! (firmware/src/hal/stack.c) and its high-water mark read back from the
+//! simulated SRAM; awake cycles come from the sleep callback's count. These
+//! are cycle- and byte-exact, so they are tested here; wall-clock figures
+//! are only ever printed by `hil bench` / `cargo bench`.
+
+use poda_runner::bench::{elf_sizes, stack_high_water, RAMEND, STACK_PAINT};
+use poda_runner::firmware;
+
+#[test]
+fn the_stack_is_painted_and_its_high_water_mark_is_measured() {
+    let out = poda_hil::run_hover(10, 3.0, &[]);
+    let sizes = elf_sizes(&firmware::prebuilt(10).expect("10 Hz ELF")).expect("avr-size");
+    let end = sizes.end_of_static();
+    assert!(sizes.text > 4096 && sizes.sram_static() > 0, "{sizes:?}");
+    // Painted: right above the static data the SRAM still holds the paint.
+    assert!(out.data_space[end..end + 64].iter().all(|&b| b == STACK_PAINT), "no paint above _end = {end:#x}");
+    let used = stack_high_water(&out.data_space, end).expect("data space");
+    // The firmware calls several levels deep (main -> est_step -> kf6 ...)
+    // with float temporaries: tens to a few hundred bytes, never the whole SRAM.
+    assert!((64..2048).contains(&used), "stack high-water {used} B");
+    assert!(end + (used as usize) < RAMEND, "stack met the static data");
+}
+
+#[test]
+fn awake_cycles_are_counted_apart_from_sleep() {
+    let out = poda_hil::run_hover(10, 3.0, &[]);
+    assert!(out.awake_cycles > 0 && out.awake_cycles < out.cycles, "{} of {}", out.awake_cycles, out.cycles);
+    // Every tick's step (sensor reads + estimator) runs awake: the awake
+    // total cannot be less than the steps the ticks report.
+    let steps: u64 = out.ticks.iter().map(|t| t.frame.step_cycles as u64).sum();
+    assert!(out.awake_cycles >= steps, "awake {} < sum of steps {steps}", out.awake_cycles);
+    // At 10 Hz the CPU sleeps most of the time.
+    assert!(out.awake_cycles * 5 < out.cycles, "awake {} of {}", out.awake_cycles, out.cycles);
+}
