@@ -38,7 +38,7 @@ fn a_vector_injected_over_the_serial_line_is_computed_and_checked() {
     let opts = LiveOptions { name: path.clone(), duration: None, hello_timeout: Duration::from_secs(10) };
     let mut session = LiveSession::new();
     session.keep_ticks();
-    let o = inject_loop(&mut port, &mut out, session, &injects, &opts).unwrap();
+    let o = inject_loop(&mut port, &mut out, session, &injects, &opts, &|| false).unwrap();
     stop.store(true, Ordering::Relaxed);
     board.join().unwrap();
     assert!(o.stream_error.is_none(), "{:?} {:?}", o.stream_error, o.notes);

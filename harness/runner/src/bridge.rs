@@ -98,6 +98,10 @@ pub fn serve(
         if config.speed > 0.0 {
             // Paced from an anchor; after a stall (nobody reading the
             // pty), the pace starts again rather than racing to catch up.
+            if avr.time_ns() < anchor.1 {
+                // The MCU reset: its clock starts again from zero.
+                anchor = (Instant::now(), avr.time_ns());
+            }
             let due = Duration::from_secs_f64((avr.time_ns() - anchor.1) as f64 / 1e9 / config.speed);
             let since = anchor.0.elapsed();
             if let Some(wait) = due.checked_sub(since) {

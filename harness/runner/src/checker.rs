@@ -79,6 +79,8 @@ pub enum CheckError {
     NoConfig { seq: u32 },
     #[error("tick {seq} follows tick {prev}: {missing} frames are missing; the reference cannot follow the firmware's state, so checking stops until the board boots again")]
     Gap { seq: u32, prev: u32, missing: u32 },
+    #[error("tick {seq} follows tick {prev}: a repeated or out-of-order sequence number; checking stops until the board boots again")]
+    OutOfOrder { seq: u32, prev: u32 },
     #[error("a calibration result arrived but no calibration was started by this host")]
     UnexpectedCalResult,
 }
@@ -193,7 +195,12 @@ impl Checker {
             if t.seq != prev.wrapping_add(1) && self.est.is_some() {
                 // Lost frames: the reference cannot know what the firmware
                 // computed in them, so checking stops until the next boot.
-                self.report.errors.push(CheckError::Gap { seq: t.seq, prev, missing: t.seq.wrapping_sub(prev) - 1 });
+                let e = if t.seq > prev {
+                    CheckError::Gap { seq: t.seq, prev, missing: t.seq - prev - 1 }
+                } else {
+                    CheckError::OutOfOrder { seq: t.seq, prev }
+                };
+                self.report.errors.push(e);
                 self.est = None;
                 self.suspended = true;
             }
@@ -321,5 +328,20 @@ mod tests {
         assert_eq!(ulp_distance(0.0, -0.0), 0);
         assert_eq!(ulp_distance(f32::from_bits(1), -f32::from_bits(1)), 2);
         assert_eq!(ulp_distance(f32::NAN, 1.0), u64::MAX);
+    }
+
+    #[test]
+    fn a_repeated_sequence_number_is_reported_not_underflowed() {
+        let mut c = Checker::new();
+        c.frame(&Frame::Config(Config::default()), 0);
+        let t = Tick { seq: 7, ..Tick::default() };
+        c.frame(&Frame::Tick(t), 1);
+        c.frame(&Frame::Tick(t), 2);
+        assert_eq!(c.report().errors, [CheckError::OutOfOrder { seq: 7, prev: 7 }]);
+        let mut c = Checker::new();
+        c.frame(&Frame::Config(Config::default()), 0);
+        c.frame(&Frame::Tick(Tick { seq: u32::MAX, ..Tick::default() }), 1);
+        c.frame(&Frame::Tick(Tick { seq: 3, ..Tick::default() }), 2);
+        assert!(matches!(c.report().errors[..], [CheckError::OutOfOrder { seq: 3, .. }]), "{:?}", c.report().errors);
     }
 }

@@ -32,14 +32,17 @@ pub fn frames(tracks: &Tracks, tick_hz: u32, n: usize) -> Vec<Inject> {
 }
 
 /// Sends `injects` one at a time, each after the board's answer to the one
-/// before, feeding everything that comes back to `session`. Fails if the
-/// board does not say hello (after a reset request) or stops answering.
+/// before, feeding everything that comes back to `session`, until all are
+/// answered, `stop` says so or `opts.duration` is up. Fails if the board
+/// does not say hello (after a reset request) or is not the injection
+/// build; a board that stops answering ends the loop with a stream error.
 pub fn inject_loop(
     input: &mut dyn Read,
     output: &mut dyn Write,
     mut session: LiveSession,
     injects: &[Inject],
     opts: &LiveOptions,
+    stop: &dyn Fn() -> bool,
 ) -> Result<LiveOutcome, LiveError> {
     let started = Instant::now();
     let mut notes = Vec::new();
@@ -50,9 +53,13 @@ pub fn inject_loop(
     let mut waiting = false;
     let mut reset_sent = false;
     let mut stream_error = None;
+    let mut closed = false;
     let answer_timeout = Duration::from_secs(2);
     while answered < injects.len() as u64 {
         let elapsed = started.elapsed();
+        if stop() || opts.duration.is_some_and(|d| elapsed >= d) {
+            break;
+        }
         if session.hello().is_none() {
             if !reset_sent && elapsed >= RESET_AFTER {
                 reset_sent = true;
@@ -63,12 +70,8 @@ pub fn inject_loop(
             if elapsed >= opts.hello_timeout {
                 return Err(no_hello(&session, opts, elapsed, "; is it the injection build (make INJECT=1)?"));
             }
-        } else if session.hello().is_some_and(|h| h.mode != 1) {
-            notes.push(format!(
-                "{}: the board runs the sensor build (hello mode 0), not the injection build",
-                opts.name
-            ));
-            break;
+        } else if let Some(h) = session.hello().filter(|h| h.mode != 1) {
+            return Err(LiveError::NotInjectBuild { name: opts.name.clone(), mode: h.mode });
         } else if !waiting && next < injects.len() {
             let f = Frame::Inject(injects[next]);
             session.command_sent(&f);
@@ -85,7 +88,11 @@ pub fn inject_loop(
             break;
         }
         match input.read(&mut buf) {
-            Ok(0) => break,
+            Ok(0) => {
+                notes.push(format!("{}: the stream ended after {:.1} s", opts.name, started.elapsed().as_secs_f64()));
+                closed = true;
+                break;
+            }
             Ok(n) => {
                 let before = session.stats().tick_frames;
                 for e in session.push(&buf[..n], started.elapsed().as_nanos() as u64) {
@@ -110,5 +117,5 @@ pub fn inject_loop(
             }
         }
     }
-    Ok(LiveOutcome { session, elapsed: started.elapsed(), notes, stream_error })
+    Ok(LiveOutcome { session, elapsed: started.elapsed(), notes, stream_error, closed, name: opts.name.clone() })
 }

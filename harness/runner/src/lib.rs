@@ -19,6 +19,7 @@ pub mod source;
 pub mod summary;
 pub mod synthetic;
 pub mod vector;
+pub mod verdict;
 
 pub use run::{run, Received, RunConfig, RunError, RunOutput};
 pub use source::{SampleSource, SourceError, Tracks};

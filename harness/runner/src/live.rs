@@ -38,6 +38,18 @@ pub struct LiveStats {
     pub missing_ticks: u64,
     /// Frames received before the first hello (joined mid-stream; not checked).
     pub before_hello: u64,
+    /// Ticks whose sequence number repeated or went back (not a reset).
+    pub out_of_order_ticks: u64,
+    /// Ticks the firmware flagged late (a step overran its period).
+    pub late_ticks: u64,
+    /// Host time of the first hello, ns.
+    pub hello_ns: Option<Nanos>,
+    /// Host time of the last frame, ns.
+    pub last_frame_ns: Option<Nanos>,
+    /// The longest silence after the first hello so far: (start, length), ns.
+    pub longest_silence: (Nanos, u64),
+    /// Tick period the board announced, ns.
+    pub period_ns: u64,
 }
 
 /// The live session.
@@ -107,6 +119,14 @@ impl LiveSession {
             match e {
                 Event::Frame(f) => {
                     self.stats.frames += 1;
+                    if self.hello.is_some() || matches!(f, Frame::Hello(_)) {
+                        let prev = self.stats.last_frame_ns.or(self.stats.hello_ns).unwrap_or(t_ns);
+                        let gap = t_ns.saturating_sub(prev);
+                        if gap > self.stats.longest_silence.1 {
+                            self.stats.longest_silence = (prev, gap);
+                        }
+                        self.stats.last_frame_ns = Some(t_ns);
+                    }
                     match &f {
                         Frame::Hello(h) => {
                             let reset = self.hello.is_some();
@@ -114,6 +134,8 @@ impl LiveSession {
                                 self.stats.resets += 1;
                             }
                             self.hello = Some(*h);
+                            self.stats.hello_ns.get_or_insert(t_ns);
+                            self.stats.period_ns = 1_000_000_000 / u64::from(h.tick_hz.max(1));
                             self.last_seq = None;
                             events.push(LiveEvent::Hello { hello: *h, reset });
                         }
@@ -149,9 +171,14 @@ impl LiveSession {
             }
         }
         if let Some(prev) = self.last_seq {
-            if t.seq > prev + 1 {
-                self.stats.missing_ticks += (t.seq - prev - 1) as u64;
+            if t.seq > prev.saturating_add(1) {
+                self.stats.missing_ticks += u64::from(t.seq - prev - 1);
+            } else if t.seq <= prev {
+                self.stats.out_of_order_ticks += 1;
             }
+        }
+        if t.status & poda_proto::status::OVERRUN != 0 {
+            self.stats.late_ticks += 1;
         }
         self.last_seq = Some(t.seq);
         self.last_health = Some(t.health);
@@ -336,6 +363,10 @@ pub struct LiveOutcome {
     pub notes: Vec<String>,
     /// The stream failed (unplugged, connection lost), after this much.
     pub stream_error: Option<String>,
+    /// The stream ended (end of file, the TCP peer closed the connection).
+    pub closed: bool,
+    /// What the stream was (LiveOptions::name).
+    pub name: String,
 }
 
 /// Why a live loop could not go on at all.
@@ -347,6 +378,8 @@ pub enum LiveError {
         "{name}: no hello frame in {secs:.1} s ({bytes} bytes, {corrupt} corrupt blocks, {ticks} tick frames){hint}"
     )]
     NoHello { name: String, secs: f64, bytes: u64, corrupt: u64, ticks: u64, hint: String },
+    #[error("{name}: the board runs the sensor build (hello mode {mode}), not the injection build: flash it with `hil flash --inject`")]
+    NotInjectBuild { name: String, mode: u8 },
 }
 
 /// The error for a stream that sent no hello in time, with the likeliest
@@ -403,6 +436,7 @@ pub fn live_loop(
     let mut stream_error = None;
     let mut last_progress = 0.0f64;
     let mut reset_sent = false;
+    let mut closed = false;
     loop {
         let elapsed = started.elapsed();
         if session.hello().is_none() && !reset_sent && elapsed >= RESET_AFTER {
@@ -426,6 +460,7 @@ pub fn live_loop(
         match input.read(&mut buf) {
             Ok(0) => {
                 notes.push(format!("{}: the stream ended after {:.1} s", opts.name, elapsed.as_secs_f64()));
+                closed = true;
                 break;
             }
             Ok(n) => {
@@ -461,5 +496,5 @@ pub fn live_loop(
             progress(&session, t);
         }
     }
-    Ok(LiveOutcome { session, elapsed: started.elapsed(), notes, stream_error })
+    Ok(LiveOutcome { session, elapsed: started.elapsed(), notes, stream_error, closed, name: opts.name.clone() })
 }

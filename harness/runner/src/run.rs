@@ -71,12 +71,27 @@ pub struct RunOutput {
     /// Every byte the firmware sent, in order.
     pub uart: Vec<u8>,
     pub virtual_ns: Nanos,
+    /// The firmware stopped sending frames: the run was stopped there.
+    pub stall: Option<Stall>,
     pub wall: Duration,
     pub cycles: u64,
     /// The bus after the run, devices and their served logs included.
     pub bus: Bus,
     /// EEPROM contents at the end of the run.
     pub eeprom: Vec<u8>,
+}
+
+/// A firmware that sent no frame for [`crate::verdict::STALL_PERIODS`]
+/// tick periods (a hang, an endless loop): where it was and since when.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct Stall {
+    /// Program counter (byte address) when the run was stopped.
+    pub pc: u32,
+    /// Virtual time when the run was stopped.
+    pub t_ns: Nanos,
+    /// Virtual time of the last frame.
+    pub last_frame_ns: Nanos,
+    pub period_ns: Nanos,
 }
 
 /// Why a run failed.
@@ -263,13 +278,27 @@ pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, R
             corrupt: stats.corrupt_frames,
         });
     }
-    let remaining = config.duration_ns.saturating_sub(avr.time_ns());
-    avr.run_for(poda_sim::ns_to_cycles(remaining, F_CPU), |a| {
-        cap.take(a);
-        cap.fatal.is_some()
-    })?;
-    if let Some(e) = cap.fatal.take() {
-        return Err(e);
+    // Run one tick period at a time, watching for a firmware that stopped
+    // sending frames (a hang): it is stopped there and reported with its PC.
+    let hz = cap.hello.as_ref().map_or(10, |h| h.frame.tick_hz.max(1));
+    let period_ns = 1_000_000_000 / u64::from(hz);
+    let end_cycle = poda_sim::ns_to_cycles(config.duration_ns, F_CPU);
+    let chunk = poda_sim::ns_to_cycles(period_ns, F_CPU);
+    let mut stall = None;
+    while avr.cycle() < end_cycle {
+        avr.run_for(chunk.min(end_cycle - avr.cycle()), |a| {
+            cap.take(a);
+            cap.fatal.is_some()
+        })?;
+        if let Some(e) = cap.fatal.take() {
+            return Err(e);
+        }
+        let last = cap.frames.last().map_or(0, |f| f.t_ns);
+        let now = avr.time_ns();
+        if now.saturating_sub(last) > crate::verdict::STALL_PERIODS * period_ns {
+            stall = Some(Stall { pc: avr.pc(), t_ns: now, last_frame_ns: last, period_ns });
+            break;
+        }
     }
     let wall = started.elapsed();
     let Capture { decoder, uart, hello, ticks, frames, corrupt, checker, .. } = cap;
@@ -283,6 +312,7 @@ pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, R
         decoder: decoder.stats(),
         uart,
         virtual_ns: avr.time_ns(),
+        stall,
         wall,
         cycles: avr.cycle(),
         eeprom: avr.eeprom(),

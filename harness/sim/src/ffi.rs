@@ -106,6 +106,8 @@ impl RawAvr {
         if !elf.is_file() {
             return Err(elf_err("no such file"));
         }
+        let bytes = std::fs::read(elf).map_err(|e| elf_err(&e.to_string()))?;
+        crate::elf::check(&bytes).map_err(|reason| elf_err(&reason))?;
         let c_mcu = CString::new(mcu).map_err(|_| SimError::UnknownMcu(mcu.to_string()))?;
         let c_path = CString::new(elf.as_os_str().as_encoded_bytes()).map_err(|_| elf_err("path has a NUL byte"))?;
         install_logger();
@@ -210,6 +212,26 @@ impl RawAvr {
 
     pub(crate) fn pc(&self) -> u32 {
         unsafe { (*self.avr.as_ptr()).pc }
+    }
+
+    /// A byte of data space (registers, I/O, SRAM); None past RAMEND.
+    #[inline]
+    pub(crate) fn data_byte(&self, addr: u16) -> Option<u8> {
+        let a = self.avr.as_ptr();
+        unsafe {
+            if addr > (*a).ramend || (*a).data.is_null() {
+                return None;
+            }
+            Some(*(*a).data.add(usize::from(addr)))
+        }
+    }
+
+    /// The stack pointer (SPH:SPL at data addresses 0x5E:0x5D).
+    #[inline]
+    pub(crate) fn sp(&self) -> u16 {
+        let lo = self.data_byte(0x5D).unwrap_or(0);
+        let hi = self.data_byte(0x5E).unwrap_or(0);
+        u16::from_le_bytes([lo, hi])
     }
 
     /// One `avr_run`: one instruction, or one sleep jump to the next event.

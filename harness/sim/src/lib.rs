@@ -10,6 +10,7 @@
 //!
 //! All the unsafe code of the project is in this crate.
 
+mod elf;
 mod ffi;
 
 use poda_devices::{Bus, Nanos};
@@ -30,6 +31,8 @@ pub enum SimError {
     Halted { pc: u32, cycle: u64, t_ns: Nanos },
     #[error("EEPROM image of {len} bytes does not fit the MCU's {size} bytes")]
     Eeprom { len: usize, size: usize },
+    #[error("stack overflow: SP {sp:#06x} went below {limit:#06x} ({what}) at PC {pc:#07x} after {} (cycle {cycle})", fmt_time(*t_ns))]
+    StackOverflow { pc: u32, sp: u16, limit: u16, what: &'static str, cycle: u64, t_ns: Nanos },
     #[error("timed out after {} of virtual time waiting for {what} (PC {pc:#07x})", fmt_time(*t_ns))]
     TimedOut { what: String, pc: u32, cycle: u64, t_ns: Nanos },
 }
@@ -53,7 +56,14 @@ pub enum Stop {
 /// One simulated AVR with its peripherals wired to the harness.
 pub struct Avr {
     raw: ffi::RawAvr,
+    elf: elf::ElfInfo,
+    /// The stack check is armed once SP has been set above the limit
+    /// (the C runtime's start-up sets it).
+    stack_armed: bool,
 }
+
+/// First SRAM address of the ATmega2560 (below: registers and I/O).
+const SRAM_START: u16 = 0x200;
 
 impl std::fmt::Debug for Avr {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -65,8 +75,54 @@ impl Avr {
     /// A new MCU (for example "atmega2560") at `frequency` Hz, running
     /// `elf`. Sleep is fast-forwarded and USART0 is captured from reset.
     pub fn load(mcu: &str, frequency: u32, elf: &Path) -> Result<Self, SimError> {
+        let info = std::fs::read(elf).ok().and_then(|b| elf::check(&b).ok()).unwrap_or_default();
         let raw = ffi::RawAvr::new(mcu, frequency, elf)?;
-        Ok(Self { raw })
+        Ok(Self { raw, elf: info, stack_armed: false })
+    }
+
+    /// Stack pointer.
+    pub fn sp(&self) -> u16 {
+        self.raw.sp()
+    }
+
+    /// The lowest address the stack may reach, and what lies below it: the
+    /// heap's end (`__brkval`) once malloc has run, else the end of
+    /// .data/.bss (`__heap_start`), else the start of SRAM.
+    pub fn stack_limit(&self) -> (u16, &'static str) {
+        let brk = self
+            .elf
+            .brkval
+            .and_then(|a| Some(u16::from_le_bytes([self.raw.data_byte(a)?, self.raw.data_byte(a.checked_add(1)?)?])));
+        match (brk.filter(|&b| b != 0), self.elf.heap_start) {
+            (Some(b), _) => (b, "the heap"),
+            (None, Some(h)) => (h, "the end of .data/.bss"),
+            (None, None) => (SRAM_START, "the start of SRAM"),
+        }
+    }
+
+    #[inline]
+    fn check_stack(&mut self) -> Result<(), SimError> {
+        let sp = self.raw.sp();
+        // SP points at the next free byte: a push stored at `limit - 1` or below is in the data.
+        let (limit, what) = match self.elf.heap_start {
+            Some(h) if self.elf.brkval.is_none() => (h, "the end of .data/.bss"),
+            _ => self.stack_limit(),
+        };
+        if !self.stack_armed {
+            self.stack_armed = sp >= limit;
+            return Ok(());
+        }
+        if sp < limit {
+            return Err(SimError::StackOverflow {
+                pc: self.pc(),
+                sp,
+                limit,
+                what,
+                cycle: self.cycle(),
+                t_ns: self.time_ns(),
+            });
+        }
+        Ok(())
     }
 
     /// Puts a TWI bus on the MCU's TWI pins; the devices on it answer the
@@ -171,11 +227,22 @@ impl Avr {
     /// (checked after every USART byte the firmware sends). A halt or
     /// crash is an error.
     pub fn run_for(&mut self, cycles: u64, mut stop: impl FnMut(&mut Avr) -> bool) -> Result<Stop, SimError> {
-        let deadline = self.cycle().saturating_add(cycles);
+        let mut deadline = self.cycle().saturating_add(cycles);
+        let mut last = self.cycle();
         loop {
             let seen = self.raw.shared().uart_total;
             while self.cycle() < deadline && self.raw.shared().uart_total == seen {
-                match self.raw.step() {
+                let state = self.raw.step();
+                let now = self.cycle();
+                if now < last {
+                    // The MCU reset (watchdog, a reset command): simavr
+                    // restarts its cycle counter, so the budget left is
+                    // counted from the new zero, not the old deadline.
+                    deadline = now.saturating_add(deadline.saturating_sub(last));
+                }
+                last = now;
+                self.check_stack()?;
+                match state {
                     ffi::CpuState::Running | ffi::CpuState::Sleeping => {}
                     ffi::CpuState::Crashed => {
                         return Err(SimError::Crashed { pc: self.pc(), cycle: self.cycle(), t_ns: self.time_ns() })

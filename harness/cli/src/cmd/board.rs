@@ -4,7 +4,10 @@
 //! optionally record it as a vector.
 
 use anyhow::{bail, Context, Result};
-use poda_runner::live::{live_loop, LiveOptions, LiveSession, TickRecorder};
+use poda_runner::inject::{frames, inject_loop};
+use poda_runner::live::{live_loop, LiveError, LiveOptions, LiveSession, TickRecorder};
+use poda_runner::vector::VectorSource;
+use poda_runner::verdict::{self, rule, Verdict};
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -23,10 +26,10 @@ pub struct Conn {
     #[arg(long, default_value_t = 1_000_000)]
     baud: u32,
     /// Stop after this many seconds (default: until Ctrl-C or the port goes away).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", value_parser = crate::cmd::seconds, allow_hyphen_values = true)]
     duration: Option<f64>,
     /// Give up when no hello frame has come after this many seconds.
-    #[arg(long, default_value_t = 5.0, value_name = "S")]
+    #[arg(long, default_value_t = 5.0, value_name = "S", value_parser = crate::cmd::seconds, allow_hyphen_values = true)]
     hello_timeout: f64,
     /// Print one JSON object at the end instead of the human summary.
     #[arg(long)]
@@ -45,7 +48,7 @@ pub struct Args {
     #[arg(long, value_name = "VECTOR")]
     inject: Option<PathBuf>,
     /// Tick rate the injected samples are taken at.
-    #[arg(long, default_value_t = 10, value_name = "HZ")]
+    #[arg(long, default_value_t = 10, value_name = "HZ", value_parser = clap::value_parser!(u32).range(1..=1000))]
     inject_hz: u32,
 }
 
@@ -83,11 +86,35 @@ fn open(args: &Conn) -> Result<Io> {
     Ok((p, Box::new(out), port.clone()))
 }
 
+/// The vector's samples as Inject frames, one per tick at `hz`, for the
+/// vector's length (or `--duration`).
+fn injects(path: &std::path::Path, hz: u32, duration: Option<f64>) -> Result<Vec<poda_proto::Inject>> {
+    use poda_runner::SampleSource;
+    let v = VectorSource::open(path)?;
+    let tracks = v.tracks()?;
+    let len_s = v.duration_ns() as f64 / 1e9;
+    let secs = duration.map_or(len_s, |d| d.min(len_s));
+    let n = (secs * f64::from(hz)).floor() as usize;
+    if n == 0 {
+        bail!("{}: the vector is {len_s:.3} s long: not one tick at {hz} Hz to inject", path.display());
+    }
+    Ok(frames(&tracks, hz, n))
+}
+
 pub fn main(args: Args) -> Result<ExitCode> {
-    let (mut input, mut output, name) = open(&args.conn)?;
+    if let Some(path) = &args.record {
+        let inputs: Vec<&std::path::Path> = args.inject.iter().map(|p| p.as_path()).collect();
+        crate::cmd::check_output_path(path, &inputs)?;
+    }
+    let injects = match &args.inject {
+        Some(path) => Some(injects(path, args.inject_hz, args.conn.duration)?),
+        None => None,
+    };
+    // The handler first: a Ctrl-C while connecting ends the session with its verdict.
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let s2 = stop.clone();
     let _ = ctrlc::set_handler(move || s2.store(true, std::sync::atomic::Ordering::Relaxed));
+    let (mut input, mut output, name) = open(&args.conn)?;
     let mut session = LiveSession::new();
     if let Some(path) = &args.record {
         let when = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
@@ -107,28 +134,43 @@ pub fn main(args: Args) -> Result<ExitCode> {
             eprint!("\r{}\x1b[K", s.status_line(t));
         }
     };
-    let outcome = live_loop(
-        &mut input,
-        Some(&mut output),
-        session,
-        &opts,
-        &|| stop.load(std::sync::atomic::Ordering::Relaxed),
-        &mut progress,
-    );
+    let should_stop = || stop.load(std::sync::atomic::Ordering::Relaxed);
+    let outcome = match &injects {
+        Some(injects) => inject_loop(&mut input, &mut output, session, injects, &opts, &should_stop),
+        None => live_loop(&mut input, Some(&mut output), session, &opts, &should_stop, &mut progress),
+    };
     if tty {
         eprintln!();
     }
-    let outcome = outcome?;
+    let outcome = match outcome {
+        Ok(o) => o,
+        Err(e @ LiveError::NoHello { .. }) => return no_hello_verdict(&e, args.conn.json),
+        Err(e) => return Err(e.into()),
+    };
     for n in &outcome.notes {
         eprintln!("{n}");
+    }
+    let mut verdict = verdict::of_live(&outcome, injects.is_none());
+    if let Some(injects) = &injects {
+        let got = outcome.session.stats().tick_frames;
+        if outcome.stream_error.is_none() && !should_stop() && opts.duration.is_none() && got < injects.len() as u64 {
+            verdict.finding(
+                rule::FEW_TICKS,
+                format!("{name}: {got} ticks answered of {} injected", injects.len()),
+                serde_json::json!({"ticks": got, "injected": injects.len()}),
+            );
+        }
     }
     let stats = outcome.session.stats();
     let hello = outcome.session.hello().copied();
     let elapsed = outcome.elapsed.as_secs_f64();
-    let report = outcome.session.finish().context("finishing the recording")?;
-    if let Some(e) = &outcome.stream_error {
-        eprintln!("error: {e}");
-    }
+    let report = match outcome.session.finish() {
+        Ok(r) => r,
+        Err(e) => {
+            verdict.could_not_run(rule::RECORDING, format!("finishing the recording: {e}"), serde_json::json!({}));
+            poda_runner::checker::CheckReport::default()
+        }
+    };
     if args.conn.json {
         let v = serde_json::json!({
             "port": name,
@@ -153,6 +195,8 @@ pub fn main(args: Args) -> Result<ExitCode> {
             })).collect::<Vec<_>>(),
             "recording": args.record.as_ref().map(|p| p.display().to_string()),
             "stream_error": outcome.stream_error,
+            "injected": injects.as_ref().map(|i| i.len()),
+            "verdict": verdict.json(),
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
@@ -192,9 +236,41 @@ pub fn main(args: Args) -> Result<ExitCode> {
         if let Some(p) = &args.record {
             println!("  recorded to {}", p.display());
         }
+        print!("{}", verdict.human());
     }
-    if outcome.stream_error.is_some() {
-        return Ok(ExitCode::from(2));
+    if verdict.exit_code() != 0 {
+        eprintln!("error: {}", verdict.rules().join(", "));
+        for f in &verdict.findings {
+            eprintln!("  {f}");
+        }
     }
-    Ok(if report.clean() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(ExitCode::from(verdict.exit_code()))
+}
+
+/// No hello came in time: nothing was checked (exit 1), and the message
+/// says what did arrive and the likeliest reason.
+fn no_hello_verdict(e: &LiveError, json: bool) -> Result<ExitCode> {
+    let mut verdict = Verdict::new(0);
+    if let LiveError::NoHello { bytes, corrupt, ticks, .. } = e {
+        verdict.finding(
+            rule::NO_HELLO,
+            e.to_string(),
+            serde_json::json!({"bytes": bytes, "corrupt_frames": corrupt, "tick_frames": ticks}),
+        );
+        if *corrupt > 0 {
+            verdict.finding(
+                rule::CORRUPT_FRAMES,
+                format!("{corrupt} corrupt blocks on the line"),
+                serde_json::json!({"corrupt_frames": corrupt}),
+            );
+        }
+    }
+    verdict.close();
+    if json {
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "verdict": verdict.json() }))?);
+    } else {
+        print!("{}", verdict.human());
+    }
+    eprintln!("error: {e}");
+    Ok(ExitCode::from(verdict.exit_code()))
 }

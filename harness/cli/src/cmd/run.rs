@@ -5,6 +5,7 @@
 use anyhow::{bail, Context, Result};
 use poda_runner::synthetic::Hover;
 use poda_runner::vector::{compare_replay, record_run, VectorSource};
+use poda_runner::verdict::{self, rule};
 use poda_runner::{firmware, run, RunConfig, SampleSource, Summary};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -17,7 +18,7 @@ pub struct Args {
     #[arg(long)]
     json: bool,
     /// Virtual seconds to run (default: the vector's length, or 30 s for the hover).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", value_parser = crate::cmd::seconds, allow_hyphen_values = true)]
     duration: Option<f64>,
     /// Write the run to this MCAP: the input tracks (a replayable vector),
     /// every telemetry frame, the checker's results and the truth.
@@ -44,10 +45,9 @@ pub struct Args {
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
-    if let Some(d) = args.duration {
-        if !(d > 0.0 && d.is_finite()) {
-            bail!("--duration must be a positive number of seconds, got {d}");
-        }
+    if let Some(path) = &args.record {
+        let inputs: Vec<&std::path::Path> = args.vector.iter().map(|p| p.as_path()).collect();
+        crate::cmd::check_output_path(path, &inputs)?;
     }
     let elf = match &args.elf {
         Some(p) => p.clone(),
@@ -82,6 +82,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
         let (name, t) =
             spec.split_once('=').with_context(|| format!("--silent-from {spec:?}: expected DEVICE=SECONDS"))?;
         let t: f64 = t.parse().with_context(|| format!("--silent-from {spec:?}: {t:?} is not a number of seconds"))?;
+        if !(t.is_finite() && (0.0..=1e9).contains(&t)) {
+            bail!("--silent-from {spec:?}: the time must be 0 or more seconds (and finite)");
+        }
         config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
     }
     let out = run(&config, source.as_ref())
@@ -96,11 +99,35 @@ pub fn main(args: Args) -> Result<ExitCode> {
     }
     // A recording: the replay must reproduce the recorded estimates bit for bit.
     let replay = (!recorded_ticks.is_empty()).then(|| compare_replay(&recorded_ticks, &out.ticks));
+    let mut verdict = verdict::of_run(&out);
+    if let Some(r) = &replay {
+        if r.mismatch_count > 0 {
+            verdict.finding(
+                rule::REPLAY_MISMATCH,
+                format!(
+                    "the replay does not reproduce the recording: {} of {} recorded ticks differ; first: {}",
+                    r.mismatch_count,
+                    r.compared,
+                    r.mismatches.first().map(String::as_str).unwrap_or("")
+                ),
+                serde_json::json!({"mismatch_count": r.mismatch_count, "compared": r.compared}),
+            );
+        }
+        // Unless a shorter --duration was asked for, every recorded tick must be reached.
+        if r.missing > 0 && args.duration.is_none() {
+            verdict.finding(
+                rule::REPLAY_MISMATCH,
+                format!("the replay reached {} of {} recorded ticks", r.compared, r.compared + r.missing),
+                serde_json::json!({"missing": r.missing, "compared": r.compared}),
+            );
+        }
+    }
     if args.json {
         let mut v = serde_json::to_value(&summary)?;
         if let Some(r) = &replay {
             v["replay"] = serde_json::to_value(r)?;
         }
+        v["verdict"] = verdict.json();
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!("{}", summary.human());
@@ -117,18 +144,13 @@ pub fn main(args: Args) -> Result<ExitCode> {
                 }
             }
         }
+        print!("{}", verdict.human());
     }
-    if replay.as_ref().is_some_and(|r| r.mismatch_count > 0) {
-        eprintln!("error: the replay does not reproduce the recording");
-        return Ok(ExitCode::from(1));
+    if verdict.exit_code() != 0 {
+        eprintln!("error: {}", verdict.rules().join(", "));
+        for f in &verdict.findings {
+            eprintln!("  {f}");
+        }
     }
-    let gaps = out.ticks.windows(2).filter(|w| w[1].frame.seq != w[0].frame.seq + 1).count();
-    if summary.corrupt_frames > 0 || gaps > 0 || !out.check.clean() || summary.served_mismatches > 0 {
-        eprintln!(
-            "error: {} corrupt frames, {} gaps in the tick sequence, {} divergences from the reference, {} raw values unlike what the devices served",
-            summary.corrupt_frames, gaps, summary.divergences, summary.served_mismatches
-        );
-        return Ok(ExitCode::from(1));
-    }
-    Ok(ExitCode::SUCCESS)
+    Ok(ExitCode::from(verdict.exit_code()))
 }

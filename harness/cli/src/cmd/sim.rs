@@ -32,16 +32,18 @@ pub struct Args {
     #[arg(long, value_name = "FILE|-")]
     uart_out: Option<String>,
     /// Virtual seconds per wall second (1 = a real board; 0 = as fast as the reader takes it).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     speed: f64,
     /// Stop after this many virtual seconds (default: the vector's length, or 600 s of hover).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", value_parser = crate::cmd::seconds, allow_hyphen_values = true)]
     duration: Option<f64>,
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
-    if !(args.speed >= 0.0 && args.speed.is_finite()) {
-        bail!("--speed must be 0 or more, got {}", args.speed);
+    // 0 is "as fast as the reader takes it"; otherwise at least one
+    // thousandth of real time (slower would hold a tick for minutes).
+    if !(args.speed.is_finite() && (args.speed == 0.0 || (1e-3..=1e6).contains(&args.speed))) {
+        bail!("--speed must be 0 (as fast as possible) or between 0.001 and 1000000 virtual seconds per wall second, got {}", args.speed);
     }
     let elf = match &args.elf {
         Some(p) => p.clone(),
