@@ -323,3 +323,52 @@ fn board_inject_drives_the_injection_build_through_a_pty() {
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out).contains("/nonexistent/v.mcap"), "{}", text(&out));
 }
+
+/// The records of an MCAP file: (opcode, offset of the record, body length).
+fn records(bytes: &[u8]) -> Vec<(u8, usize, usize)> {
+    let mut out = Vec::new();
+    let mut at = 8;
+    while at + 9 <= bytes.len() {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        out.push((bytes[at], at, len));
+        if bytes[at] == 0x02 {
+            break; // footer
+        }
+        at += 9 + len;
+    }
+    out
+}
+
+#[test]
+fn a_chunk_claiming_gigabytes_is_refused_before_decompression() {
+    let mut bytes = std::fs::read(repo("vectors/takeoff-climb.mcap")).unwrap();
+    let (_, at, _) = *records(&bytes).iter().find(|r| r.0 == 0x06).expect("a chunk");
+    // Chunk body: start, end, uncompressed_size, ...: claim 3 GiB.
+    bytes[at + 9 + 16..at + 9 + 24].copy_from_slice(&(3u64 << 30).to_le_bytes());
+    // The data section CRC (DataEnd) off: legal MCAP, and the size check must not rely on it.
+    let (_, de, _) = *records(&bytes).iter().find(|r| r.0 == 0x0F).expect("data end");
+    bytes[de + 9..de + 13].copy_from_slice(&[0; 4]);
+    let p = tmp().join("bomb.mcap");
+    std::fs::write(&p, &bytes).unwrap();
+    let out = hil(&["run", p.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bomb.mcap") && err.contains("3221225472 bytes uncompressed"), "{err}");
+}
+
+#[test]
+fn a_timestamp_centuries_away_is_refused_not_run() {
+    use poda_vectors::mcap_format::{read_file, VectorWriter, SENSOR_TOPICS};
+    let v = read_file(&repo("vectors/takeoff-climb.mcap")).unwrap();
+    let p = tmp().join("far-future.mcap");
+    let mut w = VectorWriter::new(std::io::Cursor::new(Vec::new()), &p).unwrap();
+    w.write_meta(&v.meta).unwrap();
+    w.write_tracks(&v.tracks).unwrap();
+    let last = v.tracks.accel.samples().last().unwrap().1;
+    w.write_json(SENSOR_TOPICS[0], 1 << 63, &last).unwrap();
+    std::fs::write(&p, w.finish().unwrap().into_inner()).unwrap();
+    let out = hil(&["run", p.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("far-future.mcap") && err.contains("limited to 24 h"), "{err}");
+}

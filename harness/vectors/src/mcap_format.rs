@@ -309,6 +309,7 @@ pub fn read_bytes(bytes: &[u8], path: &Path) -> Result<Vector, VectorError> {
         Err(e) => return Err(VectorError::Corrupt { path: p(), reason: format!("{e} (truncated?)") }),
     };
     check_data_crc(bytes, footer.summary_start).map_err(|reason| VectorError::Corrupt { path: p(), reason })?;
+    check_chunks(bytes).map_err(|reason| VectorError::Corrupt { path: p(), reason })?;
     let records = mcap::read::ChunkFlattener::new_with_options(bytes, mcap::read::Options::ValidateChunkCrcs.into())
         .map_err(|e| VectorError::Corrupt { path: p(), reason: e.to_string() })?;
     let mut schemas: BTreeMap<u16, (String, String)> = BTreeMap::new();
@@ -359,6 +360,19 @@ pub fn read_bytes(bytes: &[u8], path: &Path) -> Result<Vector, VectorError> {
                         });
                     }
                 }
+                if header.log_time > MAX_TIME_NS {
+                    return Err(VectorError::CorruptAt {
+                        path: p(),
+                        index: messages - 1,
+                        reason: format!(
+                            "{} message {index} is stamped {} ns ({:.0} h): vectors are limited to {} h",
+                            ch.topic,
+                            header.log_time,
+                            header.log_time as f64 / 3.6e12,
+                            MAX_TIME_NS / 3_600_000_000_000
+                        ),
+                    });
+                }
                 ch.last_t = Some(header.log_time);
                 if ch.topic.starts_with("/telemetry/") {
                     let v: serde_json::Value = parse_json(path, ch, index, &data)?;
@@ -396,6 +410,37 @@ pub fn read_bytes(bytes: &[u8], path: &Path) -> Result<Vector, VectorError> {
         lidar: Track::new(c.lidar).map_err(|e| mk(SENSOR_TOPICS[4], e))?,
     };
     Ok(Vector { meta, tracks, truth: c.truth, other_channels: other, telemetry })
+}
+
+/// No message may be stamped later than this (24 h): a vector's length
+/// sets how long a run lasts.
+pub const MAX_TIME_NS: Nanos = 24 * 3_600_000_000_000;
+
+/// No chunk may decompress to more than this (64 MiB; this project's
+/// writer makes 256 KiB chunks), so a small file cannot claim gigabytes.
+pub const MAX_CHUNK_BYTES: u64 = 64 << 20;
+
+/// Checks every chunk's header before anything is decompressed: a known
+/// compression (lz4 is legal MCAP but not built in) and a bounded size.
+fn check_chunks(bytes: &[u8]) -> Result<(), String> {
+    let reader = mcap::read::LinearReader::new(bytes).map_err(|e| e.to_string())?;
+    for (k, record) in reader.enumerate() {
+        let Ok(mcap::records::Record::Chunk { header, .. }) = record else { continue };
+        match header.compression.as_str() {
+            "" | "zstd" => {}
+            "lz4" => return Err(format!("chunk {k} is lz4-compressed: this build reads zstd or uncompressed chunks (re-save the file with zstd)")),
+            other => return Err(format!("chunk {k} has an unknown compression {other:?}")),
+        }
+        if header.uncompressed_size > MAX_CHUNK_BYTES {
+            return Err(format!(
+                "chunk {k} claims {} bytes uncompressed ({} compressed): more than the {} MiB a chunk may hold",
+                header.uncompressed_size,
+                header.compressed_size,
+                MAX_CHUNK_BYTES >> 20
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Checks the data section CRC in the DataEnd record (the 13 bytes before
