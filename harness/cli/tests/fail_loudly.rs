@@ -372,3 +372,56 @@ fn a_timestamp_centuries_away_is_refused_not_run() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("far-future.mcap") && err.contains("limited to 24 h"), "{err}");
 }
+
+/// Tick messages a streaming reader gets from a (possibly unfinished) MCAP.
+fn streamed_ticks(path: &Path) -> usize {
+    let Ok(bytes) = std::fs::read(path) else { return 0 };
+    let Ok(stream) = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into()) else {
+        return 0;
+    };
+    stream.map_while(Result::ok).filter(|m| m.channel.topic == "/telemetry/tick").count()
+}
+
+/// `hil run --record` on a run far longer than the test: started, waited
+/// on until the recording holds 30 ticks, then signalled.
+fn recording_run(name: &str) -> (std::process::Child, PathBuf) {
+    let rec = tmp().join(name);
+    let _ = std::fs::remove_file(&rec);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hil"))
+        .args(["run", repo("vectors/takeoff-climb.mcap").to_str().unwrap(), "--duration", "100000", "--json"])
+        .arg("--record")
+        .arg(&rec)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Bounded by the run's 100000 virtual seconds; 30 ticks come after 3.
+    while streamed_ticks(&rec) < 30 {
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!("hil run ended ({status}) before recording 30 ticks");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    (child, rec)
+}
+
+#[test]
+fn run_record_streams_and_stays_valid_after_ctrl_c() {
+    let (child, rec) = recording_run("run-ctrl-c.mcap");
+    let _ = Command::new("kill").args(["-INT", &child.id().to_string()]).status();
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(out.status.code(), Some(2), "interrupted: could not run to the end; {}", text(&out));
+    assert!(rules(&json(&out)).contains(&"interrupted".into()));
+    let v = poda_vectors::mcap_format::read_file(&rec).expect("a valid MCAP after Ctrl-C");
+    assert!(v.other_channels["/telemetry/tick"] >= 30, "{:?}", v.other_channels);
+    assert!(!v.tracks.accel.is_empty());
+}
+
+#[test]
+fn run_record_is_readable_by_a_streaming_reader_after_sigkill() {
+    let (mut child, rec) = recording_run("run-kill.mcap");
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    assert!(status.code().is_none(), "killed: {status:?}");
+    assert!(streamed_ticks(&rec) >= 30);
+}

@@ -21,7 +21,7 @@ pub mod synthetic;
 pub mod vector;
 pub mod verdict;
 
-pub use run::{run, Received, RunConfig, RunError, RunOutput};
+pub use run::{run, run_observed, Received, RunConfig, RunError, RunOutput};
 pub use source::{SampleSource, SourceError, Tracks};
 pub use summary::Summary;
 

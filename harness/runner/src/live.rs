@@ -253,6 +253,8 @@ pub struct TickRecorder {
     /// The board reset: its tick times start again, so the sensor channels
     /// (a replayable vector of one boot) stop; telemetry goes on.
     frozen: bool,
+    /// The first write error (the live check goes on; finish reports it).
+    error: Option<VectorError>,
 }
 
 impl TickRecorder {
@@ -279,13 +281,15 @@ impl TickRecorder {
         {
             writer.add_channel(topic, &format!("poda.{}", layout.name), &json_schema(&layout))?;
         }
-        Ok(Self { writer, hello_t: None, period_ns: 100_000_000, last: None, ticks: 0, frozen: false })
+        Ok(Self { writer, hello_t: None, period_ns: 100_000_000, last: None, ticks: 0, frozen: false, error: None })
     }
 
     fn frame(&mut self, f: &Frame, t_ns: Nanos) {
         // Errors while recording are kept for finish(); a full disk must
         // not stop the live check.
-        let _ = self.try_frame(f, t_ns);
+        if let Err(e) = self.try_frame(f, t_ns) {
+            self.error.get_or_insert(e);
+        }
     }
 
     fn try_frame(&mut self, f: &Frame, t_ns: Nanos) -> Result<(), VectorError> {
@@ -339,7 +343,11 @@ impl TickRecorder {
 
     /// Finishes the file (summary and footer), valid up to the last frame.
     pub fn finish(self) -> Result<(), VectorError> {
-        self.writer.finish().map(|_| ())
+        let end = self.writer.finish().map(|_| ());
+        match self.error {
+            Some(e) => Err(e),
+            None => end,
+        }
     }
 }
 

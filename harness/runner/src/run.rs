@@ -239,6 +239,16 @@ pub fn aligned_tracks(elf: &std::path::Path, source: &dyn SampleSource) -> Resul
 
 /// Runs `config` with data from `source`.
 pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, RunError> {
+    run_observed(config, source, &mut |_| true)
+}
+
+/// [`run`], showing each frame to `observe` as it arrives (to record it as
+/// it goes); the run stops early when `observe` returns false.
+pub fn run_observed(
+    config: &RunConfig,
+    source: &dyn SampleSource,
+    observe: &mut dyn FnMut(&Received<Frame>) -> bool,
+) -> Result<RunOutput, RunError> {
     let mut bus = platform_bus(aligned_tracks(&config.elf, source)?);
     for (name, fault) in &config.faults {
         if !bus.set_fault(name, *fault) {
@@ -261,11 +271,22 @@ pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, R
     commands.sort_by_key(|(t, _)| *t);
     cap.commands = commands.into();
 
+    let mut shown = 0usize;
+    let mut stopped = false;
+    let mut show = |cap: &Capture| {
+        for f in &cap.frames[shown..] {
+            if !observe(f) {
+                stopped = true;
+            }
+        }
+        shown = cap.frames.len();
+        stopped
+    };
     // Boot: the hello frame must arrive within its budget.
     let budget = config.hello_budget_ns;
     avr.run_for(poda_sim::ns_to_cycles(budget, F_CPU), |a| {
         cap.take(a);
-        cap.hello.is_some() || cap.fatal.is_some()
+        show(&cap) || cap.hello.is_some() || cap.fatal.is_some()
     })?;
     if let Some(e) = cap.fatal.take() {
         return Err(e);
@@ -286,12 +307,17 @@ pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, R
     let chunk = poda_sim::ns_to_cycles(period_ns, F_CPU);
     let mut stall = None;
     while avr.cycle() < end_cycle {
+        let mut stop = false;
         avr.run_for(chunk.min(end_cycle - avr.cycle()), |a| {
             cap.take(a);
-            cap.fatal.is_some()
+            stop = show(&cap);
+            stop || cap.fatal.is_some()
         })?;
         if let Some(e) = cap.fatal.take() {
             return Err(e);
+        }
+        if stop {
+            break;
         }
         let last = cap.frames.last().map_or(0, |f| f.t_ns);
         let now = avr.time_ns();

@@ -132,46 +132,106 @@ pub fn record_run(
     truth: &[TruthSample],
     out: &RunOutput,
 ) -> Result<(), VectorError> {
-    let file = std::fs::File::create(path).map_err(|source| VectorError::Io { path: path.to_path_buf(), source })?;
-    let mut w = VectorWriter::new(std::io::BufWriter::new(file), path)?;
-    let mut extra = BTreeMap::new();
-    extra.insert("source".into(), format!("simulated run of {source_name}"));
-    extra.insert("firmware".into(), out.hello.frame.fw_version_string());
-    extra.insert("protocol".into(), out.hello.frame.proto_version.to_string());
-    extra.insert("tick_hz".into(), out.hello.frame.tick_hz.to_string());
-    w.write_meta(&VectorMeta {
-        format_version: mcap_format::FORMAT_VERSION.into(),
-        kind: Kind::Recorded,
-        name: format!("run of {source_name}"),
-        scenario: None,
-        seed: None,
-        generator: poda_vectors::GENERATOR_VERSION.into(),
-        extra,
-    })?;
-    w.write_tracks(tracks)?;
-    if !truth.is_empty() {
-        w.write_truth(truth)?;
-    }
-    use poda_proto::{json_schema, CalResult, Config, Hello, Tick};
-    for (topic, layout) in TELEMETRY_TOPICS.iter().zip([Hello::LAYOUT, Config::LAYOUT, Tick::LAYOUT, CalResult::LAYOUT])
-    {
-        w.add_channel(topic, &format!("poda.{}", layout.name), &json_schema(&layout))?;
-    }
+    let mut r = RunRecorder::create(path, source_name, tracks, truth)?;
     for f in &out.frames {
+        r.frame(f)?;
+    }
+    r.finish(out)
+}
+
+/// A run recording written as the run goes ([`record_run`]'s format): the
+/// tracks and truth first, then each frame as it arrives, flushed every
+/// ten ticks (a run killed mid-way leaves whole chunks a streaming reader
+/// reads), the metadata at the hello, the check at [`RunRecorder::finish`].
+pub struct RunRecorder {
+    w: VectorWriter<std::io::BufWriter<std::fs::File>>,
+    source_name: String,
+    meta_written: bool,
+    ticks: u64,
+}
+
+impl RunRecorder {
+    /// Creates the file and writes the tracks and truth.
+    pub fn create(path: &Path, source_name: &str, tracks: &Tracks, truth: &[TruthSample]) -> Result<Self, VectorError> {
+        let file =
+            std::fs::File::create(path).map_err(|source| VectorError::Io { path: path.to_path_buf(), source })?;
+        let mut w = VectorWriter::new(std::io::BufWriter::new(file), path)?;
+        w.write_tracks(tracks)?;
+        if !truth.is_empty() {
+            w.write_truth(truth)?;
+        }
+        use poda_proto::{json_schema, CalResult, Config, Hello, Tick};
+        for (topic, layout) in
+            TELEMETRY_TOPICS.iter().zip([Hello::LAYOUT, Config::LAYOUT, Tick::LAYOUT, CalResult::LAYOUT])
+        {
+            w.add_channel(topic, &format!("poda.{}", layout.name), &json_schema(&layout))?;
+        }
+        w.flush()?;
+        Ok(Self { w, source_name: source_name.to_string(), meta_written: false, ticks: 0 })
+    }
+
+    fn meta(&mut self, hello: Option<&poda_proto::Hello>) -> Result<(), VectorError> {
+        if self.meta_written {
+            return Ok(());
+        }
+        self.meta_written = true;
+        let mut extra = BTreeMap::new();
+        extra.insert("source".into(), format!("simulated run of {}", self.source_name));
+        if let Some(h) = hello {
+            extra.insert("firmware".into(), h.fw_version_string());
+            extra.insert("protocol".into(), h.proto_version.to_string());
+            extra.insert("tick_hz".into(), h.tick_hz.to_string());
+        }
+        self.w.write_meta(&VectorMeta {
+            format_version: mcap_format::FORMAT_VERSION.into(),
+            kind: Kind::Recorded,
+            name: format!("run of {}", self.source_name),
+            scenario: None,
+            seed: None,
+            generator: poda_vectors::GENERATOR_VERSION.into(),
+            extra,
+        })
+    }
+
+    /// Writes one frame.
+    pub fn frame(&mut self, f: &crate::Received<Frame>) -> Result<(), VectorError> {
         match &f.frame {
-            Frame::Hello(h) => w.write_json(TELEMETRY_TOPICS[0], f.t_ns, h)?,
-            Frame::Config(c) => w.write_json(TELEMETRY_TOPICS[1], f.t_ns, c)?,
-            Frame::Tick(t) => w.write_json(TELEMETRY_TOPICS[2], f.t_ns, t)?,
-            Frame::CalResult(r) => w.write_json(TELEMETRY_TOPICS[3], f.t_ns, r)?,
+            Frame::Hello(h) => {
+                self.meta(Some(h))?;
+                self.w.write_json(TELEMETRY_TOPICS[0], f.t_ns, h)?;
+                self.w.flush()?;
+            }
+            Frame::Config(c) => self.w.write_json(TELEMETRY_TOPICS[1], f.t_ns, c)?,
+            Frame::Tick(t) => {
+                self.w.write_json(TELEMETRY_TOPICS[2], f.t_ns, t)?;
+                self.ticks += 1;
+                if self.ticks.is_multiple_of(10) {
+                    self.w.flush()?;
+                }
+            }
+            Frame::CalResult(r) => self.w.write_json(TELEMETRY_TOPICS[3], f.t_ns, r)?,
             Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => {}
         }
+        Ok(())
     }
-    w.add_channel(DIVERGENCE_TOPIC, "poda.Divergence", DIVERGENCE_SCHEMA)?;
-    for d in &out.check.first {
-        w.write_json(DIVERGENCE_TOPIC, d.t_ns, d)?;
+
+    /// Writes the checker's results and ends the file (summary, footer).
+    pub fn finish(mut self, out: &RunOutput) -> Result<(), VectorError> {
+        self.meta(Some(&out.hello.frame))?;
+        let w = &mut self.w;
+        w.add_channel(DIVERGENCE_TOPIC, "poda.Divergence", DIVERGENCE_SCHEMA)?;
+        for d in &out.check.first {
+            w.write_json(DIVERGENCE_TOPIC, d.t_ns, d)?;
+        }
+        w.add_channel(CHECK_SUMMARY_TOPIC, "poda.CheckReport", CHECK_SCHEMA)?;
+        w.write_json(CHECK_SUMMARY_TOPIC, out.virtual_ns, &out.check)?;
+        self.w.finish()?;
+        Ok(())
     }
-    w.add_channel(CHECK_SUMMARY_TOPIC, "poda.CheckReport", CHECK_SCHEMA)?;
-    w.write_json(CHECK_SUMMARY_TOPIC, out.virtual_ns, &out.check)?;
-    w.finish()?;
-    Ok(())
+
+    /// Ends the file when the run failed (no output): valid up to the last frame.
+    pub fn abandon(mut self) -> Result<(), VectorError> {
+        self.meta(None)?;
+        self.w.finish().map(|_| ())
+    }
 }

@@ -46,6 +46,8 @@ pub mod rule {
     pub const FIRMWARE_FAULT: &str = "firmware_fault";
     /// A recording could not be written.
     pub const RECORDING: &str = "recording";
+    /// Stopped by the user (Ctrl-C) before the end of a run.
+    pub const INTERRUPTED: &str = "interrupted";
 }
 
 /// A firmware that sends no frame for this many tick periods has stalled.

@@ -4,9 +4,9 @@
 
 use anyhow::{bail, Context, Result};
 use poda_runner::synthetic::Hover;
-use poda_runner::vector::{compare_replay, record_run, VectorSource};
+use poda_runner::vector::{compare_replay, RunRecorder, VectorSource};
 use poda_runner::verdict::{self, rule};
-use poda_runner::{firmware, run, RunConfig, SampleSource, Summary};
+use poda_runner::{firmware, run_observed, RunConfig, SampleSource, Summary};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -87,14 +87,43 @@ pub fn main(args: Args) -> Result<ExitCode> {
         }
         config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
     }
-    let out = run(&config, source.as_ref())
-        .with_context(|| format!("running {} on {}", config.elf.display(), source.name()))?;
+    // Ctrl-C stops the run at the next frame; what ran is checked and recorded.
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let s2 = stop.clone();
+    let _ = ctrlc::set_handler(move || s2.store(true, std::sync::atomic::Ordering::Relaxed));
+    // The recording is written as the run goes: valid up to the last frame
+    // after Ctrl-C, whole chunks readable by a streaming reader after a kill.
+    let mut recorder = match &args.record {
+        Some(path) => Some(RunRecorder::create(path, &source.name(), &source.tracks()?, &truth)?),
+        None => None,
+    };
+    let mut record_error: Option<String> = None;
+    let result = run_observed(&config, source.as_ref(), &mut |f| {
+        if let Some(r) = recorder.as_mut() {
+            if let Err(e) = r.frame(f) {
+                record_error.get_or_insert(e.to_string());
+            }
+        }
+        !stop.load(std::sync::atomic::Ordering::Relaxed)
+    });
+    let out = match result {
+        Ok(out) => out,
+        Err(e) => {
+            if let Some(r) = recorder.take() {
+                let _ = r.abandon();
+            }
+            return Err(e).with_context(|| format!("running {} on {}", config.elf.display(), source.name()));
+        }
+    };
+    let interrupted = stop.load(std::sync::atomic::Ordering::Relaxed);
     let summary = Summary::of(&out, source.name());
-    if let Some(path) = &args.record {
-        let tracks = source.tracks()?;
-        record_run(path, &source.name(), &tracks, &truth, &out)?;
-        if !args.json {
-            eprintln!("recorded the run to {}", path.display());
+    if let (Some(r), Some(path)) = (recorder.take(), &args.record) {
+        match r.finish(&out) {
+            Ok(()) if !args.json => eprintln!("recorded the run to {}", path.display()),
+            Ok(()) => {}
+            Err(e) => {
+                record_error.get_or_insert(e.to_string());
+            }
         }
     }
     // A recording: the replay must reproduce the recorded estimates bit for bit.
@@ -121,6 +150,16 @@ pub fn main(args: Args) -> Result<ExitCode> {
                 serde_json::json!({"missing": r.missing, "compared": r.compared}),
             );
         }
+    }
+    if interrupted {
+        verdict.could_not_run(
+            rule::INTERRUPTED,
+            format!("stopped by Ctrl-C at {:.3} s of virtual time, before the end", out.virtual_ns as f64 / 1e9),
+            serde_json::json!({"virtual_ns": out.virtual_ns}),
+        );
+    }
+    if let Some(e) = record_error {
+        verdict.could_not_run(rule::RECORDING, format!("recording the run: {e}"), serde_json::json!({}));
     }
     if args.json {
         let mut v = serde_json::to_value(&summary)?;
