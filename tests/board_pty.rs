@@ -138,15 +138,13 @@ fn the_port_vanishing_mid_run_is_reported_and_the_recording_stays_valid() {
     assert!(v.vector.tracks.accel.len() as u64 + 1 >= ticks, "{} samples, {ticks} ticks", v.vector.tracks.accel.len());
 }
 
-/// Against a real board: runs only when PODA_BOARD_PORT names its port.
+/// Against a real board: ignored (not passed) unless asked for, with
+/// PODA_BOARD_PORT naming its port.
 #[test]
+#[ignore = "needs a real board: PODA_BOARD_PORT=/dev/ttyACM0 cargo test --test board_pty -- --ignored"]
 fn real_board_if_one_is_attached() {
-    let Ok(port) = std::env::var("PODA_BOARD_PORT") else {
-        eprintln!(
-            "skipped: set PODA_BOARD_PORT=/dev/ttyACM0 (a Mega flashed with `hil flash`) to run the real-board test"
-        );
-        return;
-    };
+    let port = std::env::var("PODA_BOARD_PORT")
+        .expect("set PODA_BOARD_PORT=/dev/ttyACM0 (a Mega flashed with `hil flash`) to run the real-board test");
     let mut p = serialport::new(&port, 1_000_000).timeout(Duration::from_millis(100)).open().expect("open the board");
     let mut out = p.try_clone().unwrap();
     let opts = poda_runner::live::LiveOptions {

@@ -425,3 +425,11 @@ fn run_record_is_readable_by_a_streaming_reader_after_sigkill() {
     assert!(status.code().is_none(), "killed: {status:?}");
     assert!(streamed_ticks(&rec) >= 30);
 }
+
+#[test]
+fn an_os_error_is_printed_once() {
+    let out = hil(&["run", "/nonexistent-vector.mcap"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+}

@@ -350,9 +350,12 @@ impl Frame {
                 // Check the version before the layout: an older or newer
                 // firmware's hello has another size, and the version is
                 // what the user needs to hear about.
+                // A block of another size whose "version" is not a plausible
+                // one (below 256) is noise that passed the CRC: corrupt.
                 if body.len() >= 2 {
                     let firmware = u16::from_le_bytes([body[0], body[1]]);
-                    if firmware != PROTO_VERSION {
+                    let plausible = firmware < 256 || body.len() == Hello::LAYOUT.size;
+                    if firmware != PROTO_VERSION && plausible {
                         return Err(FrameError::Version { firmware, supported: PROTO_VERSION });
                     }
                 }

@@ -220,3 +220,18 @@ fn unknown_type_and_bad_length_are_corrupt() {
         ]
     );
 }
+
+/// Noise that passes the CRC as a type-0x01 block of the wrong length is a
+/// corrupt block, not a hello of "protocol version 64284".
+#[test]
+fn a_wrong_length_hello_block_with_an_implausible_version_is_corrupt() {
+    let mut raw = vec![0x01u8, 0x1C, 0xFB, 9, 9, 9];
+    let crc = poda_proto::crc::crc16(&raw);
+    raw.extend_from_slice(&crc.to_le_bytes());
+    let mut wire = poda_proto::cobs::encode(&raw);
+    wire.push(0);
+    let mut dec = Decoder::new();
+    dec.push(&wire);
+    let (_, corrupt) = frames(&mut dec);
+    assert!(matches!(corrupt[..], [FrameError::BadLength { frame: "Hello", got: 5, .. }]), "{corrupt:?}");
+}

@@ -130,3 +130,64 @@ fn a_halted_cpu_is_an_error_with_pc_and_time() {
     assert!(pc > 0 && cycle > 0);
     assert!(err.to_string().contains("halted"), "{err}");
 }
+
+/// Says one byte per boot and lets the watchdog reset it (15 ms).
+const WATCHDOG: &str = r#"
+#include <avr/io.h>
+#include <avr/wdt.h>
+int main(void) {
+    MCUSR = 0;
+    UCSR0A = _BV(U2X0); UBRR0 = 1; UCSR0B = _BV(TXEN0); UCSR0C = 3 << UCSZ00;
+    UDR0 = 'b';
+    wdt_enable(WDTO_15MS);
+    for (;;) {}
+}"#;
+
+/// A reset restarts simavr's cycle counter; a run's budget must go on from
+/// there, not wait for the old deadline (a burst of the pre-reset uptime).
+#[test]
+fn a_watchdog_reset_does_not_stretch_the_budget() {
+    let elf = build("watchdog", WATCHDOG);
+    let mut avr = Avr::load("atmega2560", 16_000_000, &elf).unwrap();
+    // 200 ms of budget: about 12 boots of ~16 ms; stop if far more came.
+    let stop = avr.run_for(poda_sim::ns_to_cycles(200_000_000, 16_000_000), |a| a.uart_bytes_total() >= 40).unwrap();
+    let boots = avr.uart_bytes_total();
+    assert_eq!(stop, Stop::Deadline, "{boots} boots in a 200 ms budget");
+    assert!((5..=20).contains(&boots), "{boots} boots in 200 ms");
+}
+
+/// Endless recursion: the stack runs into .bss; caught there with PC, SP
+/// and time, not a SIGSEGV inside simavr.
+const RECURSE: &str = r#"
+#include <avr/io.h>
+volatile char sink[64];
+static int __attribute__((noinline)) deep(int n) {
+    volatile char pad[16];
+    pad[0] = (char)n;
+    sink[n & 63] = pad[0];
+    return deep(n + 1) + pad[0];
+}
+int main(void) { return deep(0); }
+"#;
+
+#[test]
+fn a_stack_overflow_is_an_error_with_pc_sp_and_time() {
+    let elf = build("recurse", RECURSE);
+    let mut avr = Avr::load("atmega2560", 16_000_000, &elf).unwrap();
+    let err = avr.run_for(16_000_000, |_| false).unwrap_err();
+    let SimError::StackOverflow { pc, sp, limit, t_ns, .. } = err else {
+        panic!("expected a stack overflow, got {err:?}")
+    };
+    assert!(sp < limit && limit > 0x200 && pc > 0 && t_ns > 0, "{err}");
+    assert!(err.to_string().contains("stack overflow"), "{err}");
+}
+
+#[test]
+fn a_truncated_elf_is_an_error_not_an_exit() {
+    let elf = build("hello-cut", HELLO);
+    let bytes = std::fs::read(&elf).unwrap();
+    let cut = elf.with_extension("cut.elf");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let err = Avr::load("atmega2560", 16_000_000, &cut).unwrap_err();
+    assert!(matches!(err, SimError::Elf { .. }) && err.to_string().contains("truncated"), "{err}");
+}
