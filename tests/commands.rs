@@ -93,3 +93,53 @@ fn a_configuration_that_would_divide_by_zero_is_rejected() {
     assert!(out.check.clean());
     assert!(out.ticks.iter().all(|t| t.frame.fused_h.is_finite()));
 }
+
+#[test]
+fn a_bad_lidar_table_profile_or_flight_parameter_is_rejected() {
+    let with_table = |at: &[f32], bias: &[f32]| {
+        let mut c = new_config();
+        c.lidar_bias_n = at.len() as u8;
+        c.lidar_bias_at_m[..at.len()].copy_from_slice(at);
+        c.lidar_bias_m[..bias.len()].copy_from_slice(bias);
+        c
+    };
+    let unsorted = with_table(&[0.3, 0.9, 0.6], &[0.085, 0.03, 0.04]);
+    let repeated = with_table(&[0.3, 0.3], &[0.085, 0.03]);
+    let nan_bias = with_table(&[0.3, 0.9], &[f32::NAN, 0.03]);
+    let mut too_long = with_table(&[0.3, 0.9], &[0.085, 0.03]);
+    too_long.lidar_bias_n = 17;
+    let mut profile = new_config();
+    profile.profile = 2;
+    let mut range_r = new_config();
+    range_r.fl_range_r = 0.0;
+    let mut tau = new_config();
+    tau.fl_vel_tau = 0.05; // shorter than dt: 1 - dt/tau < 0
+    let mut tilt = new_config();
+    tilt.fl_cos_tilt = 1.5;
+    let bad = [unsorted, repeated, nan_bias, too_long, profile, range_r, tau, tilt];
+    for (i, b) in bad.iter().enumerate() {
+        assert!(EstConfig::from_wire(b).validate().is_err(), "bad config {i} passes the reference's check");
+    }
+    let good = with_table(&[0.3, 0.9, 1.2], &[0.085, 0.032, 0.025]);
+    EstConfig::from_wire(&good).validate().expect("a good table");
+    let out = hover(7.0, |c| {
+        for (i, b) in bad.iter().enumerate() {
+            c.commands.push((500_000_000 * (i as u64 + 1), Frame::SetConfig(*b)));
+        }
+        c.commands.push((5_000_000_000, Frame::SetConfig(good)));
+    });
+    let rejected = out.ticks.iter().filter(|t| t.frame.status & status::CMD_REJECTED != 0).count();
+    assert_eq!(rejected, bad.len(), "every bad one flagged, each in its own tick");
+    let host: Vec<_> = out
+        .frames
+        .iter()
+        .filter_map(|f| match &f.frame {
+            Frame::Config(c) if c.source == config_source::HOST => Some(*c),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(host.len(), 1, "only the good one applied");
+    assert_eq!(host[0].lidar_bias_n, 3);
+    assert_eq!(&host[0].lidar_bias_at_m[..3], &[0.3, 0.9, 1.2]);
+    assert!(out.check.clean(), "{:#?}", out.check.first);
+}

@@ -6,7 +6,7 @@
 
 #include <stdint.h>
 
-#define PODA_PROTO_VERSION 2u
+#define PODA_PROTO_VERSION 3u
 #define PODA_MAX_BODY 512u
 
 #define PODA_DEV_ACCEL 0x01u /* adxl345 @ 0x53 */
@@ -37,6 +37,9 @@
 #define PODA_CONFIG_SOURCE_EEPROM 1u
 #define PODA_CONFIG_SOURCE_SIX_POSITION 2u
 #define PODA_CONFIG_SOURCE_HOST 3u
+#define PODA_PROFILE_PAPER 0u
+#define PODA_PROFILE_FLIGHT 1u
+#define PODA_LIDAR_BIAS_MAX 16u
 
 /* Sent once at boot: versions, configuration, which devices answered and their IDs. */
 #define PODA_FRAME_HELLO 0x01u
@@ -116,8 +119,22 @@ typedef struct __attribute__((packed)) {
     float touchdown_m; /* @109 Touchdown threshold on the fused height, m. */
     float hysteresis_m; /* @113 Hysteresis of every detection flag, m. */
     uint16_t gyro_bias_n; /* @117 Gyro samples averaged for the bias. */
+    uint8_t profile; /* @119 Estimator profile: profile:: values (0 = paper, 1 = flight). */
+    uint8_t lidar_bias_n; /* @120 Points used in the LiDAR bias table (0 = no correction, at most 16). */
+    float lidar_bias_at_m[16]; /* @121 LiDAR readings of the bias table, m, strictly increasing. */
+    float lidar_bias_m[16]; /* @185 Bias at each reading (reading − true range), m; the corrected range is reading − interp(bias), constant beyond the ends. */
+    float fl_acc_q; /* @249 Flight: variance of the vertical acceleration noise driving the height filter's process noise, m²/s⁴. */
+    float fl_hacc_q; /* @253 Flight: variance of the horizontal acceleration noise driving the x-y process noise, m²/s⁴. */
+    float fl_range_r; /* @257 Flight: variance of the tilt-compensated LiDAR height measurement, m². */
+    float fl_gate_k2; /* @261 Flight: innovation gate, squared normalised innovation (ν²/S) above which a range is rejected. */
+    uint16_t fl_reinit_n; /* @265 Flight: consecutive rejected ranges after which the height is re-initialised from the range. */
+    float fl_cos_tilt; /* @267 Flight: cosine of the largest tilt at which the range is used. */
+    float fl_vel_tau; /* @271 Flight: correlation time of the horizontal (Gauss–Markov) velocity, s. */
+    float fl_zupt_r; /* @275 Flight: variance of a zero-velocity update, m²/s². */
+    float fl_still_a2; /* @279 Flight: still when | |a|² − g² | is below this, m²/s⁴ ... */
+    uint16_t fl_still_n; /* @283 Flight: ... for this many consecutive ticks. */
 } poda_config_t;
-_Static_assert(sizeof(poda_config_t) == 119, "poda_config_t layout");
+_Static_assert(sizeof(poda_config_t) == 285, "poda_config_t layout");
 
 /* The result of a six-position calibration (Section 2.3, Eq. (3)). */
 #define PODA_FRAME_CALRESULT 0x04u

@@ -34,6 +34,22 @@ void config_to_wire(const est_config_t *c, uint32_t effective_seq, uint8_t sourc
     w->touchdown_m = c->touchdown_m;
     w->hysteresis_m = c->hysteresis_m;
     w->gyro_bias_n = c->gyro_bias_n;
+    w->profile = c->profile;
+    w->lidar_bias_n = c->lidar_bias_n;
+    for (uint8_t i = 0; i < EST_LIDAR_BIAS_MAX; i++) {
+        w->lidar_bias_at_m[i] = c->lidar_bias_at[i];
+        w->lidar_bias_m[i] = c->lidar_bias[i];
+    }
+    w->fl_acc_q = c->fl_acc_q;
+    w->fl_hacc_q = c->fl_hacc_q;
+    w->fl_range_r = c->fl_range_r;
+    w->fl_gate_k2 = c->fl_gate_k2;
+    w->fl_reinit_n = c->fl_reinit_n;
+    w->fl_cos_tilt = c->fl_cos_tilt;
+    w->fl_vel_tau = c->fl_vel_tau;
+    w->fl_zupt_r = c->fl_zupt_r;
+    w->fl_still_a2 = c->fl_still_a2;
+    w->fl_still_n = c->fl_still_n;
 }
 
 void config_from_wire(const poda_config_t *w, est_config_t *c)
@@ -57,6 +73,22 @@ void config_from_wire(const poda_config_t *w, est_config_t *c)
     c->touchdown_m = w->touchdown_m;
     c->hysteresis_m = w->hysteresis_m;
     c->gyro_bias_n = w->gyro_bias_n;
+    c->profile = w->profile;
+    c->lidar_bias_n = w->lidar_bias_n;
+    for (uint8_t i = 0; i < EST_LIDAR_BIAS_MAX; i++) {
+        c->lidar_bias_at[i] = w->lidar_bias_at_m[i];
+        c->lidar_bias[i] = w->lidar_bias_m[i];
+    }
+    c->fl_acc_q = w->fl_acc_q;
+    c->fl_hacc_q = w->fl_hacc_q;
+    c->fl_range_r = w->fl_range_r;
+    c->fl_gate_k2 = w->fl_gate_k2;
+    c->fl_reinit_n = w->fl_reinit_n;
+    c->fl_cos_tilt = w->fl_cos_tilt;
+    c->fl_vel_tau = w->fl_vel_tau;
+    c->fl_zupt_r = w->fl_zupt_r;
+    c->fl_still_a2 = w->fl_still_a2;
+    c->fl_still_n = w->fl_still_n;
 }
 
 static uint8_t is_finite(float v)
@@ -69,11 +101,41 @@ static uint8_t positive(float v)
     return is_finite(v) && v > 0.0f;
 }
 
+/* The LIDAR bias table: at most 16 points, finite, readings strictly
+ * increasing by at least 1 mm (every interpolation interval has a width
+ * that keeps the division normal) and biases within +-10 m. */
+static uint8_t lidar_table_valid(const poda_config_t *w)
+{
+    if (w->lidar_bias_n > PODA_LIDAR_BIAS_MAX)
+        return 0;
+    for (uint8_t i = 0; i < w->lidar_bias_n; i++) {
+        float at = w->lidar_bias_at_m[i], b = w->lidar_bias_m[i];
+        if (!is_finite(at) || !(at > -1.0e4f && at < 1.0e4f) || !(b > -10.0f && b < 10.0f))
+            return 0;
+        if (i > 0 && !(at - w->lidar_bias_at_m[i - 1] >= 1.0e-3f))
+            return 0;
+    }
+    return 1;
+}
+
+/* The flight profile's parameters: variances, gate and time constant
+ * positive, the Gauss-Markov factor 1 - dt/tau in [0, 1), cos(tilt) in
+ * (0, 1], counts at least 1, the stillness band not negative. */
+static uint8_t flight_valid(const poda_config_t *w)
+{
+    return positive(w->fl_acc_q) && positive(w->fl_hacc_q) && positive(w->fl_range_r) && positive(w->fl_gate_k2) &&
+           w->fl_reinit_n > 0 && positive(w->fl_cos_tilt) && w->fl_cos_tilt <= 1.0f && positive(w->fl_vel_tau) &&
+           positive(w->dt) && w->fl_vel_tau >= w->dt && positive(w->fl_zupt_r) && is_finite(w->fl_still_a2) &&
+           w->fl_still_a2 >= 0.0f && w->fl_still_n > 0;
+}
+
 uint8_t config_valid(const poda_config_t *w)
 {
     for (uint8_t i = 0; i < 12; i++)
         if (!is_finite(w->x[i]))
             return 0;
+    if (w->profile > PODA_PROFILE_FLIGHT || !lidar_table_valid(w) || !flight_valid(w))
+        return 0;
     return positive(w->g) && positive(w->dt) && is_finite(w->acc_q) && w->acc_q >= 0.0f && positive(w->acc_r) &&
            is_finite(w->range_q) && w->range_q >= 0.0f && positive(w->range_r) && positive(w->kf_r) &&
            positive(w->kf_p0_pos) && positive(w->kf_p0_vel) && positive(w->var_floor) &&

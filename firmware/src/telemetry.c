@@ -11,11 +11,12 @@ uint16_t crc16_ccitt(const uint8_t *data, uint16_t n, uint16_t crc)
     return crc;
 }
 
-/* Largest raw frame: type + body + crc; the tick frame is the largest. */
-#define RAW_MAX (1u + sizeof(poda_tick_t) + 2u)
-_Static_assert(sizeof(poda_hello_t) <= sizeof(poda_tick_t), "tick is the largest frame");
-_Static_assert(sizeof(poda_config_t) <= sizeof(poda_tick_t), "tick is the largest frame");
-_Static_assert(sizeof(poda_cal_result_t) <= sizeof(poda_tick_t), "tick is the largest frame");
+/* Largest raw frame: type + body + crc; the config frame (with its LIDAR
+ * bias table) is the largest, then the tick frame. */
+#define RAW_MAX (1u + sizeof(poda_config_t) + 2u)
+_Static_assert(sizeof(poda_hello_t) <= sizeof(poda_config_t), "config is the largest frame");
+_Static_assert(sizeof(poda_tick_t) <= sizeof(poda_config_t), "config is the largest frame");
+_Static_assert(sizeof(poda_cal_result_t) <= sizeof(poda_config_t), "config is the largest frame");
 _Static_assert(sizeof(poda_config_t) <= CMD_BODY_MAX, "commands fit the command buffer");
 
 uint8_t telemetry_send(uint8_t type, const void *body, uint16_t n)

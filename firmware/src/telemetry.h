@@ -13,5 +13,5 @@ uint8_t telemetry_send(uint8_t type, const void *body, uint16_t n);
  * valid command is ready in *type / body (n bytes); sets *rejected when a
  * damaged or unknown one was dropped. */
 uint8_t telemetry_poll_command(uint8_t *type, uint8_t *body, uint16_t *n, uint8_t *rejected);
-#define CMD_BODY_MAX 128u
+#define CMD_BODY_MAX 320u /* the Config body (SetConfig) is the largest command */
 #endif

@@ -23,6 +23,22 @@ void est_config_default(est_config_t *c, float dt)
     c->touchdown_m = 0.05f;
     c->hysteresis_m = 0.05f;
     c->gyro_bias_n = 50;
+    c->profile = EST_PROFILE_FLIGHT;
+    c->lidar_bias_n = 0;
+    for (uint8_t i = 0; i < EST_LIDAR_BIAS_MAX; i++) {
+        c->lidar_bias_at[i] = 0.0f;
+        c->lidar_bias[i] = 0.0f;
+    }
+    c->fl_acc_q = 0.8f;
+    c->fl_hacc_q = 0.8f;
+    c->fl_range_r = 4.0e-4f;
+    c->fl_gate_k2 = 25.0f;
+    c->fl_reinit_n = (uint16_t)(0.5f / dt + 0.5f);
+    c->fl_cos_tilt = 0.70710677f;
+    c->fl_vel_tau = 1.0f;
+    c->fl_zupt_r = 1.0e-4f;
+    c->fl_still_a2 = 2.5f;
+    c->fl_still_n = (uint16_t)(0.5f / dt + 0.5f);
 }
 
 void est_init(est_state_t *s, const est_config_t *c)

@@ -40,6 +40,8 @@ typedef struct {
     uint8_t init;
 } kf1d3_t;
 
+#define EST_LIDAR_BIAS_MAX 16
+
 /* Everything the estimator is configured with (sent in the config frame). */
 typedef struct {
     float x[12];          /* Eq. (2) matrix X, row-major 3x4: raw counts -> g */
@@ -58,7 +60,25 @@ typedef struct {
     float touchdown_m;    /* fused height below this: touchdown */
     float hysteresis_m;   /* a flag clears only above threshold + this */
     uint16_t gyro_bias_n; /* samples averaged for the gyro bias */
+    uint8_t profile;      /* EST_PROFILE_PAPER or EST_PROFILE_FLIGHT */
+    uint8_t lidar_bias_n; /* points in the LIDAR bias table (0: no correction) */
+    float lidar_bias_at[EST_LIDAR_BIAS_MAX]; /* readings, m, strictly increasing */
+    float lidar_bias[EST_LIDAR_BIAS_MAX];    /* reading - true range at each, m */
+    /* flight profile (flight.c) */
+    float fl_acc_q;       /* vertical acceleration noise variance, m^2/s^4 */
+    float fl_hacc_q;      /* horizontal acceleration noise variance, m^2/s^4 */
+    float fl_range_r;     /* tilt-compensated LIDAR height variance, m^2 */
+    float fl_gate_k2;     /* innovation gate on nu^2 / S */
+    uint16_t fl_reinit_n; /* consecutive rejections before the height re-initialises */
+    float fl_cos_tilt;    /* cos of the largest tilt at which the range is used */
+    float fl_vel_tau;     /* horizontal Gauss-Markov velocity correlation time, s */
+    float fl_zupt_r;      /* zero-velocity update variance, m^2/s^2 */
+    float fl_still_a2;    /* still: | |a|^2 - g^2 | below this, m^2/s^4 ... */
+    uint16_t fl_still_n;  /* ... for this many consecutive ticks */
 } est_config_t;
+
+#define EST_PROFILE_PAPER 0u
+#define EST_PROFILE_FLIGHT 1u
 
 /* Six-position accelerometer calibration (Section 2.3, Eq. (3)). */
 #define CAL6_POSITIONS 6

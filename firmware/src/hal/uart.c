@@ -2,6 +2,7 @@
 #include "hal/timer.h"
 #include <avr/interrupt.h>
 #include <avr/io.h>
+#include <util/atomic.h>
 
 #if (F_CPU % (8UL * BAUD)) != 0
 #error "BAUD is not exact at this F_CPU with U2X; pick one that divides F_CPU / 8"
@@ -11,9 +12,11 @@
 static uint8_t tx_buf[TX_SIZE];
 static volatile uint8_t tx_head, tx_tail;
 
-#define RX_SIZE 256u /* one whole host command fits */
+#define RX_SIZE 512u /* a power of two; one whole host command (SetConfig) fits */
 static uint8_t rx_buf[RX_SIZE];
-static volatile uint8_t rx_head, rx_tail;
+/* 16-bit indices: the main loop reads rx_head and writes rx_tail with
+ * interrupts off, so the RX interrupt never sees half of one. */
+static volatile uint16_t rx_head, rx_tail;
 volatile uint16_t uart_rx_overruns;
 
 void uart_init(void)
@@ -29,7 +32,7 @@ void uart_init(void)
 ISR(USART0_RX_vect)
 {
     uint8_t b = UDR0;
-    uint8_t next = (uint8_t)(rx_head + 1);
+    uint16_t next = (uint16_t)((rx_head + 1u) & (RX_SIZE - 1u));
     if (next == rx_tail) {
         uart_rx_overruns++;
         return;
@@ -40,10 +43,19 @@ ISR(USART0_RX_vect)
 
 uint8_t uart_read(uint8_t *byte)
 {
-    if (rx_head == rx_tail)
+    uint16_t head;
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        head = rx_head;
+    }
+    uint16_t tail = rx_tail; /* only this function writes it */
+    if (head == tail)
         return 0;
-    *byte = rx_buf[rx_tail];
-    rx_tail = (uint8_t)(rx_tail + 1);
+    *byte = rx_buf[tail];
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        rx_tail = (uint16_t)((tail + 1u) & (RX_SIZE - 1u));
+    }
     return 1;
 }
 

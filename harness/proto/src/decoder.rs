@@ -8,6 +8,10 @@ use crate::{cobs, Frame, FrameError, MAX_BODY};
 const MAX_ENCODED: usize = MAX_BODY + 3 + MAX_BODY / 254 + 2;
 
 /// Something the decoder found in the stream.
+// A frame (the Config frame, with its LIDAR bias table, is ~300 bytes) is
+// moved once from the decoder to its consumer; boxing it would allocate per
+// frame for no gain.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Event {
     /// A frame whose CRC and layout check out.

@@ -58,6 +58,10 @@ pub fn c_header() -> String {
     ] {
         let _ = writeln!(w, "#define PODA_CONFIG_SOURCE_{name} {v}u");
     }
+    for (name, v) in [("PAPER", crate::profile::PAPER), ("FLIGHT", crate::profile::FLIGHT)] {
+        let _ = writeln!(w, "#define PODA_PROFILE_{name} {v}u");
+    }
+    let _ = writeln!(w, "#define PODA_LIDAR_BIAS_MAX {}u", crate::LIDAR_BIAS_MAX);
     for layout in LAYOUTS {
         write_layout(w, layout);
     }

@@ -20,7 +20,7 @@ pub use decoder::{Decoder, DecoderStats, Event};
 pub use header::{c_header, json_schema, markdown_tables};
 
 /// Protocol version: bumped on any change to a layout or to the framing.
-pub const PROTO_VERSION: u16 = 2;
+pub const PROTO_VERSION: u16 = 3;
 
 /// Longest frame body any layout has; longer runs between zeros are garbage.
 pub const MAX_BODY: usize = 512;
@@ -193,6 +193,34 @@ frame! {
         hysteresis_m: f32,
         /// Gyro samples averaged for the bias.
         gyro_bias_n: u16,
+        /// Estimator profile: profile:: values (0 = paper, 1 = flight).
+        profile: u8,
+        /// Points used in the LiDAR bias table (0 = no correction, at most 16).
+        lidar_bias_n: u8,
+        /// LiDAR readings of the bias table, m, strictly increasing.
+        lidar_bias_at_m: [f32; 16],
+        /// Bias at each reading (reading − true range), m; the corrected range is reading − interp(bias), constant beyond the ends.
+        lidar_bias_m: [f32; 16],
+        /// Flight: variance of the vertical acceleration noise driving the height filter's process noise, m²/s⁴.
+        fl_acc_q: f32,
+        /// Flight: variance of the horizontal acceleration noise driving the x-y process noise, m²/s⁴.
+        fl_hacc_q: f32,
+        /// Flight: variance of the tilt-compensated LiDAR height measurement, m².
+        fl_range_r: f32,
+        /// Flight: innovation gate, squared normalised innovation (ν²/S) above which a range is rejected.
+        fl_gate_k2: f32,
+        /// Flight: consecutive rejected ranges after which the height is re-initialised from the range.
+        fl_reinit_n: u16,
+        /// Flight: cosine of the largest tilt at which the range is used.
+        fl_cos_tilt: f32,
+        /// Flight: correlation time of the horizontal (Gauss–Markov) velocity, s.
+        fl_vel_tau: f32,
+        /// Flight: variance of a zero-velocity update, m²/s².
+        fl_zupt_r: f32,
+        /// Flight: still when | |a|² − g² | is below this, m²/s⁴ ...
+        fl_still_a2: f32,
+        /// Flight: ... for this many consecutive ticks.
+        fl_still_n: u16,
     }
 }
 
@@ -236,6 +264,19 @@ pub mod config_source {
     /// Set by the host.
     pub const HOST: u8 = 3;
 }
+
+/// Values of [`Config::profile`].
+pub mod profile {
+    /// The paper's filter read literally, Eqs. (4)-(13).
+    pub const PAPER: u8 = 0;
+    /// The well-posed flight filter (the default).
+    pub const FLIGHT: u8 = 1;
+    /// Names, by value.
+    pub const NAMES: [&str; 2] = ["paper", "flight"];
+}
+
+/// Largest LiDAR bias table ([`Config::lidar_bias_n`]).
+pub const LIDAR_BIAS_MAX: usize = 16;
 
 /// Bits of [`Tick::est_flags`].
 pub mod est {

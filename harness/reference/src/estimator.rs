@@ -7,7 +7,7 @@ use crate::detect::detect_step;
 use crate::fusion::fusion_height;
 use crate::kf1d::{Kf1d, Kf1d3, Kf1dParams};
 use crate::kf6::{kf6_init, kf6_step};
-use poda_proto::{dev, est, Config};
+use poda_proto::{dev, est, profile, Config, LIDAR_BIAS_MAX};
 
 /// `est_config_t`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -28,6 +28,24 @@ pub struct EstConfig {
     pub touchdown_m: f32,
     pub hysteresis_m: f32,
     pub gyro_bias_n: u16,
+    /// `EST_PROFILE_PAPER` (0) or `EST_PROFILE_FLIGHT` (1): poda_proto::profile.
+    pub profile: u8,
+    /// Points used in the LIDAR bias table (0: no correction).
+    pub lidar_bias_n: u8,
+    /// LIDAR readings of the bias table, m, strictly increasing.
+    pub lidar_bias_at: [f32; LIDAR_BIAS_MAX],
+    /// Bias (reading − true range) at each reading, m.
+    pub lidar_bias: [f32; LIDAR_BIAS_MAX],
+    pub fl_acc_q: f32,
+    pub fl_hacc_q: f32,
+    pub fl_range_r: f32,
+    pub fl_gate_k2: f32,
+    pub fl_reinit_n: u16,
+    pub fl_cos_tilt: f32,
+    pub fl_vel_tau: f32,
+    pub fl_zupt_r: f32,
+    pub fl_still_a2: f32,
+    pub fl_still_n: u16,
 }
 
 impl EstConfig {
@@ -50,7 +68,53 @@ impl EstConfig {
             touchdown_m: 0.05,
             hysteresis_m: 0.05,
             gyro_bias_n: 50,
+            profile: profile::FLIGHT,
+            lidar_bias_n: 0,
+            lidar_bias_at: [0.0; LIDAR_BIAS_MAX],
+            lidar_bias: [0.0; LIDAR_BIAS_MAX],
+            fl_acc_q: 0.8,
+            fl_hacc_q: 0.8,
+            fl_range_r: 4.0e-4,
+            fl_gate_k2: 25.0,
+            fl_reinit_n: (0.5f32 / dt + 0.5f32) as u16,
+            fl_cos_tilt: 0.70710677,
+            fl_vel_tau: 1.0,
+            fl_zupt_r: 1.0e-4,
+            fl_still_a2: 2.5,
+            fl_still_n: (0.5f32 / dt + 0.5f32) as u16,
         }
+    }
+
+    /// The paper profile with the same defaults otherwise.
+    pub fn paper_for(dt: f32) -> Self {
+        Self { profile: profile::PAPER, ..Self::default_for(dt) }
+    }
+
+    /// Sets the LIDAR bias table from (reading m, bias m) points: at most
+    /// [`LIDAR_BIAS_MAX`], readings strictly increasing (checked by the
+    /// firmware's SetConfig validation as by [`EstConfig::validate`]).
+    pub fn set_lidar_bias(&mut self, points: &[(f32, f32)]) -> Result<(), ConfigError> {
+        if points.len() > LIDAR_BIAS_MAX {
+            return Err(ConfigError::LidarTableTooLong { n: points.len() });
+        }
+        let mut c = *self;
+        c.lidar_bias_n = points.len() as u8;
+        c.lidar_bias_at = [0.0; LIDAR_BIAS_MAX];
+        c.lidar_bias = [0.0; LIDAR_BIAS_MAX];
+        for (i, (at, b)) in points.iter().enumerate() {
+            c.lidar_bias_at[i] = *at;
+            c.lidar_bias[i] = *b;
+        }
+        c.validate()?;
+        *self = c;
+        Ok(())
+    }
+
+    /// What the firmware's `config_valid` (firmware/src/config_store.c)
+    /// accepts, with the reason when it would reject.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let w = self.to_wire(0, 0);
+        config_check(&w)
     }
 
     /// From a config frame (`config_from_wire` in firmware/src/config_store.c).
@@ -72,6 +136,20 @@ impl EstConfig {
             touchdown_m: w.touchdown_m,
             hysteresis_m: w.hysteresis_m,
             gyro_bias_n: w.gyro_bias_n,
+            profile: w.profile,
+            lidar_bias_n: w.lidar_bias_n,
+            lidar_bias_at: w.lidar_bias_at_m,
+            lidar_bias: w.lidar_bias_m,
+            fl_acc_q: w.fl_acc_q,
+            fl_hacc_q: w.fl_hacc_q,
+            fl_range_r: w.fl_range_r,
+            fl_gate_k2: w.fl_gate_k2,
+            fl_reinit_n: w.fl_reinit_n,
+            fl_cos_tilt: w.fl_cos_tilt,
+            fl_vel_tau: w.fl_vel_tau,
+            fl_zupt_r: w.fl_zupt_r,
+            fl_still_a2: w.fl_still_a2,
+            fl_still_n: w.fl_still_n,
         }
     }
 
@@ -98,8 +176,126 @@ impl EstConfig {
             touchdown_m: self.touchdown_m,
             hysteresis_m: self.hysteresis_m,
             gyro_bias_n: self.gyro_bias_n,
+            profile: self.profile,
+            lidar_bias_n: self.lidar_bias_n,
+            lidar_bias_at_m: self.lidar_bias_at,
+            lidar_bias_m: self.lidar_bias,
+            fl_acc_q: self.fl_acc_q,
+            fl_hacc_q: self.fl_hacc_q,
+            fl_range_r: self.fl_range_r,
+            fl_gate_k2: self.fl_gate_k2,
+            fl_reinit_n: self.fl_reinit_n,
+            fl_cos_tilt: self.fl_cos_tilt,
+            fl_vel_tau: self.fl_vel_tau,
+            fl_zupt_r: self.fl_zupt_r,
+            fl_still_a2: self.fl_still_a2,
+            fl_still_n: self.fl_still_n,
         }
     }
+}
+
+/// Why the firmware would reject a configuration (`config_valid`).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    #[error("config field {field} = {value} is out of range ({rule})")]
+    Field { field: &'static str, value: f32, rule: &'static str },
+    #[error("unknown estimator profile {0} (0 = paper, 1 = flight)")]
+    Profile(u8),
+    #[error("LIDAR bias table has {n} points, at most {LIDAR_BIAS_MAX} fit")]
+    LidarTableTooLong { n: usize },
+    #[error("LIDAR bias table point {i}: reading {at} m, bias {bias} m ({rule})")]
+    LidarPoint { i: usize, at: f32, bias: f32, rule: &'static str },
+}
+
+/// `is_finite` of config_store.c: not NaN, |v| < 3e38.
+fn finite(v: f32) -> bool {
+    !v.is_nan() && v < 3.0e38 && v > -3.0e38
+}
+
+/// Mirrors `config_valid` in firmware/src/config_store.c, naming the first
+/// field it would reject.
+pub fn config_check(w: &Config) -> Result<(), ConfigError> {
+    let bad = |field: &'static str, value: f32, rule: &'static str| Err(ConfigError::Field { field, value, rule });
+    for v in w.x {
+        if !finite(v) {
+            return bad("x", v, "finite");
+        }
+    }
+    if w.profile > profile::FLIGHT {
+        return Err(ConfigError::Profile(w.profile));
+    }
+    let n = w.lidar_bias_n as usize;
+    if n > LIDAR_BIAS_MAX {
+        return Err(ConfigError::LidarTableTooLong { n });
+    }
+    for i in 0..n {
+        let (at, bias) = (w.lidar_bias_at_m[i], w.lidar_bias_m[i]);
+        let point = |rule| Err(ConfigError::LidarPoint { i, at, bias, rule });
+        if !(finite(at) && at > -1.0e4 && at < 1.0e4) {
+            return point("the reading must be finite, within ±10 km");
+        }
+        if !(bias > -10.0 && bias < 10.0) {
+            return point("the bias must be finite, within ±10 m");
+        }
+        if i > 0 && !(at - w.lidar_bias_at_m[i - 1] >= 1.0e-3) {
+            return point("readings must increase by at least 1 mm");
+        }
+    }
+    let positive: [(&'static str, f32); 16] = [
+        ("fl_acc_q", w.fl_acc_q),
+        ("fl_hacc_q", w.fl_hacc_q),
+        ("fl_range_r", w.fl_range_r),
+        ("fl_gate_k2", w.fl_gate_k2),
+        ("fl_cos_tilt", w.fl_cos_tilt),
+        ("fl_vel_tau", w.fl_vel_tau),
+        ("fl_zupt_r", w.fl_zupt_r),
+        ("g", w.g),
+        ("dt", w.dt),
+        ("acc_r", w.acc_r),
+        ("range_r", w.range_r),
+        ("kf_r", w.kf_r),
+        ("kf_p0_pos", w.kf_p0_pos),
+        ("kf_p0_vel", w.kf_p0_vel),
+        ("var_floor", w.var_floor),
+        ("sigma2_lidar", w.sigma2_lidar),
+    ];
+    for (field, v) in positive {
+        if !(finite(v) && v > 0.0) {
+            return bad(field, v, "positive and finite");
+        }
+    }
+    if !(finite(w.sigma2_acc) && w.sigma2_acc > 0.0) {
+        return bad("sigma2_acc", w.sigma2_acc, "positive and finite");
+    }
+    if w.fl_reinit_n == 0 {
+        return bad("fl_reinit_n", 0.0, "at least 1");
+    }
+    if !(w.fl_cos_tilt <= 1.0) {
+        return bad("fl_cos_tilt", w.fl_cos_tilt, "at most 1");
+    }
+    if !(w.fl_vel_tau >= w.dt) {
+        return bad("fl_vel_tau", w.fl_vel_tau, "at least dt");
+    }
+    if !(finite(w.fl_still_a2) && w.fl_still_a2 >= 0.0) {
+        return bad("fl_still_a2", w.fl_still_a2, "finite, not negative");
+    }
+    if w.fl_still_n == 0 {
+        return bad("fl_still_n", 0.0, "at least 1");
+    }
+    for (field, v) in [("acc_q", w.acc_q), ("range_q", w.range_q), ("hysteresis_m", w.hysteresis_m)] {
+        if !(finite(v) && v >= 0.0) {
+            return bad(field, v, "finite, not negative");
+        }
+    }
+    for (field, v) in [("obstacle_m", w.obstacle_m), ("landing_m", w.landing_m), ("touchdown_m", w.touchdown_m)] {
+        if !finite(v) {
+            return bad(field, v, "finite");
+        }
+    }
+    if w.gyro_bias_n == 0 {
+        return bad("gyro_bias_n", 0.0, "at least 1");
+    }
+    Ok(())
 }
 
 /// `est_state_t`.

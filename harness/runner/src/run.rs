@@ -123,6 +123,7 @@ struct Capture {
 }
 
 /// Something for the firmware's serial input.
+#[allow(clippy::large_enum_variant)] // a handful per run
 #[derive(Debug, Clone)]
 enum HostTx {
     Command(Frame),
