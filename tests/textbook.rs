@@ -159,6 +159,8 @@ struct Textbook {
     /// The last KF input u (= measurement z), m/s².
     u: Vector3<f64>,
     z0: Option<f64>,
+    /// Eq. (13)'s z_L: the last valid reading (the Conclusions' raw LiDAR).
+    z_l: Option<f64>,
     fused_h: f64,
 }
 
@@ -207,6 +209,7 @@ impl Textbook {
             p: Matrix6::from_diagonal(&Vector6::new(pp, pp, pp, pv, pv, pv)),
             u: Vector3::zeros(),
             z0: None,
+            z_l: None,
             fused_h: 0.0,
         }
     }
@@ -227,6 +230,7 @@ impl Textbook {
             let z = f64::from(inp.lidar_cm) / 100.0;
             self.range_f.step(self.range_q, self.range_r, z);
             self.z0.get_or_insert(z);
+            self.z_l = Some(z);
         }
         if inp.health & dev::GYRO != 0 {
             let raw = Vector3::from(inp.gyro.map(f64::from));
@@ -246,10 +250,10 @@ impl Textbook {
         }
         // Eq. (13); before the first range the height is the integrated one.
         let z_acc = self.z0.unwrap_or(0.0) + self.x[2];
-        self.fused_h = if self.range_f.init {
+        self.fused_h = if let Some(z_l) = self.z_l {
             let (l, a) = (self.sigma2_lidar, self.sigma2_acc);
             let w = if self.variant == Variant::FusionWeightsSwapped { a / (a + l) } else { l / (a + l) };
-            self.range_f.x + w * (z_acc - self.range_f.x)
+            z_l + w * (z_acc - z_l)
         } else {
             z_acc
         };
@@ -332,6 +336,8 @@ struct Budget {
     pos: [f64; 3],
     vel: [f64; 3],
     z0: f64,
+    /// The bound of Eq. (13)'s z_L, the last reading.
+    z_l: f64,
     fused_h: f64,
 }
 
@@ -383,6 +389,7 @@ impl Budget {
             if before.z0.is_none() {
                 self.z0 = e_z;
             }
+            self.z_l = e_z;
         }
         if inp.health & dev::GYRO != 0 {
             match (before.bias, tb.bias) {
@@ -405,10 +412,10 @@ impl Budget {
         let z0 = tb.z0.unwrap_or(0.0);
         let z_acc = z0 + tb.x[2];
         let e_zacc = self.z0 + self.pos[2] + EPS * z_acc.abs();
-        self.fused_h = if tb.range_f.init {
+        self.fused_h = if let Some(z_l) = tb.z_l {
             let w = tb.sigma2_lidar / (tb.sigma2_acc + tb.sigma2_lidar);
-            let d = (z_acc - tb.range_f.x).abs();
-            (1.0 - w) * self.range_f.x + w * e_zacc + 3.0 * EPS * w * d + EPS * (d + tb.fused_h.abs())
+            let d = (z_acc - z_l).abs();
+            (1.0 - w) * self.z_l + w * e_zacc + 3.0 * EPS * w * d + EPS * (d + tb.fused_h.abs())
         } else {
             e_zacc
         };
@@ -665,13 +672,13 @@ const LEVEL: [f64; 3] = [5.0, -3.0, 256.0];
 
 #[test]
 fn random_inputs_dt_0_1_match_the_textbook() {
-    let cfg = EstConfig::default_for(0.1);
+    let cfg = EstConfig::paper_for(0.1);
     run(&cfg, &random_inputs(300, 1, LEVEL), Variant::Paper).assert_ok("300 random steps, dt = 0.1");
 }
 
 #[test]
 fn random_inputs_dt_0_01_match_the_textbook() {
-    let cfg = EstConfig::default_for(0.01);
+    let cfg = EstConfig::paper_for(0.01);
     run(&cfg, &random_inputs(300, 2, LEVEL), Variant::Paper).assert_ok("300 random steps, dt = 0.01");
 }
 
@@ -681,7 +688,7 @@ fn random_inputs_dt_0_01_match_the_textbook() {
 #[test]
 fn random_inputs_with_a_misaligned_calibration_match_the_textbook() {
     let known = Known::new();
-    let mut cfg = EstConfig::default_for(0.1);
+    let mut cfg = EstConfig::paper_for(0.1);
     cfg.x = matrix3x4_to_f32(&known.x());
     let mean = known.raw_for(&Vector3::new(0.0, 0.0, 1.0));
     run(&cfg, &random_inputs(300, 3, [mean[0], mean[1], mean[2]]), Variant::Paper)
@@ -848,7 +855,7 @@ fn six_position_calibration_matches_eq3_and_recovers_the_known_parameters() {
 
 #[test]
 fn health_gaps_hold_the_outputs_and_match_the_textbook() {
-    let cfg = EstConfig::default_for(0.1);
+    let cfg = EstConfig::paper_for(0.1);
     let mut inputs = random_inputs(300, 4, LEVEL);
     for (k, inp) in inputs.iter_mut().enumerate() {
         let mut bad = 0;
@@ -920,7 +927,7 @@ fn wrong_textbook_variants_fall_outside_the_tolerance() {
         Variant::FusionWeightsSwapped,
     ];
     for (dt, seed) in [(0.1f32, 1), (0.01, 2)] {
-        let cfg = EstConfig::default_for(dt);
+        let cfg = EstConfig::paper_for(dt);
         let inputs = random_inputs(300, seed, LEVEL);
         let joseph = run(&cfg, &inputs, Variant::Joseph);
         joseph.assert_ok(&format!("Joseph form, dt = {dt}"));

@@ -6,7 +6,7 @@
 
 #include <stdint.h>
 
-#define PODA_PROTO_VERSION 3u
+#define PODA_PROTO_VERSION 4u
 #define PODA_MAX_BODY 512u
 
 #define PODA_DEV_ACCEL 0x01u /* adxl345 @ 0x53 */
@@ -133,8 +133,10 @@ typedef struct __attribute__((packed)) {
     float fl_zupt_r; /* @275 Flight: variance of a zero-velocity update, m²/s². */
     float fl_still_a2; /* @279 Flight: still when | |a|² − g² | is below this, m²/s⁴ ... */
     uint16_t fl_still_n; /* @283 Flight: ... for this many consecutive ticks. */
+    uint16_t fl_still_counts; /* @285 Flight: ... each tick no raw accelerometer axis changing by more than this many counts (the motors' vibration always does). */
+    float fl_att_tau; /* @287 Flight: time constant of the roll/pitch correction towards the accelerometer's gravity direction, s (≥ dt). */
 } poda_config_t;
-_Static_assert(sizeof(poda_config_t) == 285, "poda_config_t layout");
+_Static_assert(sizeof(poda_config_t) == 291, "poda_config_t layout");
 
 /* The result of a six-position calibration (Section 2.3, Eq. (3)). */
 #define PODA_FRAME_CALRESULT 0x04u

@@ -228,9 +228,8 @@ static void estimate(void)
         tick.att[i] = est.att[i];
         tick.pos[i] = est.pos[i];
         tick.vel[i] = est.vel[i];
-        tick.p_diag[i] = est.p[0];
-        tick.p_diag[3 + i] = est.p[2];
     }
+    est_p_diag(&est, &config, tick.p_diag);
     tick.range_f = est.range_f.x;
     tick.fused_h = est.fused_h;
     tick.est_flags = (uint8_t)(est.flags | (calibrating ? PODA_EST_CALIBRATING : 0));

@@ -4,9 +4,6 @@
  * of the bias-corrected body rates (small-angle, one Euler step per tick). */
 #include "estimator/estimator.h"
 
-/* ITG-3205 at FS_SEL = 3: 14.375 counts per deg/s; in rad/s per count:
- * (pi / 180) / 14.375. */
-#define GYRO_RAD_PER_COUNT 1.2141421e-3f
 
 void gyro_bias_add(est_state_t *s, const int16_t raw[3], uint16_t n)
 {
@@ -20,10 +17,9 @@ void gyro_bias_add(est_state_t *s, const int16_t raw[3], uint16_t n)
     }
 }
 
-void attitude_step(est_state_t *s, const int16_t raw[3], float dt)
+/* k_dt = GYRO_RAD_PER_COUNT * dt (est_config_derive): the angle increment per count. */
+void attitude_step(est_state_t *s, const int16_t raw[3], float k_dt)
 {
-    for (uint8_t i = 0; i < 3; i++) {
-        float rate = ((float)raw[i] - s->gyro_bias[i]) * GYRO_RAD_PER_COUNT;
-        s->att[i] = s->att[i] + rate * dt;
-    }
+    for (uint8_t i = 0; i < 3; i++)
+        s->att[i] = s->att[i] + ((float)raw[i] - s->gyro_bias[i]) * k_dt;
 }

@@ -29,8 +29,8 @@ void est_config_default(est_config_t *c, float dt)
         c->lidar_bias_at[i] = 0.0f;
         c->lidar_bias[i] = 0.0f;
     }
-    c->fl_acc_q = 0.8f;
-    c->fl_hacc_q = 0.8f;
+    c->fl_acc_q = 0.32f;
+    c->fl_hacc_q = 0.32f;
     c->fl_range_r = 4.0e-4f;
     c->fl_gate_k2 = 25.0f;
     c->fl_reinit_n = (uint16_t)(0.5f / dt + 0.5f);
@@ -39,6 +39,24 @@ void est_config_default(est_config_t *c, float dt)
     c->fl_zupt_r = 1.0e-4f;
     c->fl_still_a2 = 2.5f;
     c->fl_still_n = (uint16_t)(0.5f / dt + 0.5f);
+    c->fl_still_counts = 6;
+    c->fl_att_tau = 5.0f;
+    est_config_derive(c);
+}
+
+/* The flight profile's constants, computed once per configuration. */
+void est_config_derive(est_config_t *c)
+{
+    float dt = c->dt;
+    c->fl_gm = 1.0f - dt / c->fl_vel_tau;
+    c->fl_dtgm = dt * c->fl_gm;
+    flight_q(c->fl_acc_q, dt, dt * dt, c->fl_qz);
+    flight_q(c->fl_hacc_q, dt, dt * dt, c->fl_qxy);
+    c->fl_g2 = c->g * c->g;
+    c->fl_att_k = dt / c->fl_att_tau;
+    c->fl_half_g = 0.5f * c->g;
+    c->gyro_k_dt = GYRO_RAD_PER_COUNT * dt;
+    lidar_slopes(c);
 }
 
 void est_init(est_state_t *s, const est_config_t *c)
@@ -47,6 +65,7 @@ void est_init(est_state_t *s, const est_config_t *c)
     for (uint16_t i = 0; i < sizeof *s; i++)
         b[i] = 0;
     kf6_init(s, c);
+    flight_init(s, c);
 }
 
 static uint32_t no_clock(void)
@@ -73,7 +92,8 @@ void est_step(est_state_t *s, const est_config_t *c, const est_input_t *in, est_
         kf1d3_step(&s->acc_f, &c->acc_f, c->var_floor, s->acc_cal);
     uint8_t range_ok = (in->health & PODA_DEV_LIDAR) && in->lidar_cm > 1;
     if (range_ok) {
-        float z = (float)in->lidar_cm * 0.01f;
+        float z = lidar_correct(c, (float)in->lidar_cm * 0.01f);
+        s->range_c = z;
         kf1d_step(&s->range_f, &c->range_f, c->var_floor, z);
         if (!s->z0_set) {
             s->z0 = z;
@@ -89,24 +109,33 @@ void est_step(est_state_t *s, const est_config_t *c, const est_input_t *in, est_
         if (s->gyro_n < c->gyro_bias_n)
             gyro_bias_add(s, in->gyro, c->gyro_bias_n);
         else
-            attitude_step(s, in->gyro, c->dt);
+            attitude_step(s, in->gyro, c->gyro_k_dt);
     }
     t1 = clock();
     stage_cycles[2] = (uint16_t)(t1 - t0);
     t0 = t1;
 
-    /* 4. position/velocity KF, Eqs. (7)-(11), on the pre-filtered accelerations */
-    if (in->health & PODA_DEV_ACCEL) {
-        kf6_step(s, c, s->acc_f.x);
+    /* 4. paper: position/velocity KF, Eqs. (7)-(11), on the pre-filtered
+     *    accelerations; flight: flight.c on the calibrated ones */
+    if (c->profile == EST_PROFILE_PAPER) {
+        if (in->health & PODA_DEV_ACCEL)
+            kf6_step(s, c, s->acc_f.x);
+    } else {
+        flight_step(s, c, in->accel, (in->health & PODA_DEV_ACCEL) != 0, range_ok, s->range_c);
     }
     t1 = clock();
     stage_cycles[3] = (uint16_t)(t1 - t0);
     t0 = t1;
 
-    /* 5. height fusion, Eq. (13): the double-integrated height starts at the
-     *    first valid range */
-    float z_acc = s->z0 + s->pos[2];
-    s->fused_h = s->range_f.init ? fusion_height(s->range_f.x, z_acc, c->sigma2_lidar, c->sigma2_acc) : z_acc;
+    /* 5. paper: height fusion, Eq. (13), z_L the bias-corrected reading, the
+     *    double-integrated height starting at the first valid range;
+     *    flight: the filter's height */
+    if (c->profile == EST_PROFILE_PAPER) {
+        float z_acc = s->z0 + s->pos[2];
+        s->fused_h = s->z0_set ? fusion_height(s->range_c, z_acc, c->sigma2_lidar, c->sigma2_acc) : z_acc;
+    } else {
+        s->fused_h = s->pos[2];
+    }
     t1 = clock();
     stage_cycles[4] = (uint16_t)(t1 - t0);
     t0 = t1;
@@ -121,4 +150,22 @@ void est_step(est_state_t *s, const est_config_t *c, const est_input_t *in, est_
     s->flags = flags;
     t1 = clock();
     stage_cycles[5] = (uint16_t)(t1 - t0);
+}
+
+/* The tick frame's p_diag: position variances x, y, z, then velocity. */
+void est_p_diag(const est_state_t *s, const est_config_t *c, float out[6])
+{
+    if (c->profile == EST_PROFILE_PAPER) {
+        for (uint8_t i = 0; i < 3; i++) {
+            out[i] = s->p[0];
+            out[3 + i] = s->p[2];
+        }
+    } else {
+        out[0] = s->fl_pxy[0];
+        out[1] = s->fl_pxy[0];
+        out[2] = s->fl_pz[0];
+        out[3] = s->fl_pxy[2];
+        out[4] = s->fl_pxy[2];
+        out[5] = s->fl_pz[2];
+    }
 }

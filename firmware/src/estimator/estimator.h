@@ -6,12 +6,16 @@
  *
  * Pipeline per tick (estimator.c):
  *   calib    Eq. (2): raw ADXL345 counts -> calibrated acceleration, m/s^2
- *   prefilt  1-D Kalman low-pass on each acceleration axis and the LIDAR range
+ *   prefilt  1-D Kalman low-pass on each acceleration axis and on the LIDAR
+ *            range, bias-corrected first (lidar.c)
  *   attitude gyro bias (mean of N samples at rest), then roll/pitch/yaw by
  *            integrating the bias-corrected rates
- *   kf6      the 6-state position/velocity Kalman filter, Eqs. (4)-(12),
- *            "paper" profile, per-axis 2x2 blocks
- *   fusion   Eq. (13): LIDAR range fused with the double-integrated height
+ *   kf6      paper profile: the 6-state position/velocity Kalman filter,
+ *            Eqs. (4)-(12), per-axis 2x2 blocks; flight profile (the
+ *            default): flight.c, height from the tilt-compensated range and
+ *            the world-frame acceleration, Gauss-Markov x-y velocity, ZUPTs
+ *   fusion   paper: Eq. (13), the bias-corrected LIDAR reading fused with the
+ *            double-integrated height; flight: the flight filter's height
  *   detect   obstacle / landing zone / touchdown flags with hysteresis
  */
 #ifndef ESTIMATOR_H
@@ -41,6 +45,10 @@ typedef struct {
 } kf1d3_t;
 
 #define EST_LIDAR_BIAS_MAX 16
+
+/* ITG-3205 at FS_SEL = 3: 14.375 counts per deg/s; in rad/s per count:
+ * (pi / 180) / 14.375. */
+#define GYRO_RAD_PER_COUNT 1.2141421e-3f
 
 /* Everything the estimator is configured with (sent in the config frame). */
 typedef struct {
@@ -74,7 +82,19 @@ typedef struct {
     float fl_vel_tau;     /* horizontal Gauss-Markov velocity correlation time, s */
     float fl_zupt_r;      /* zero-velocity update variance, m^2/s^2 */
     float fl_still_a2;    /* still: | |a|^2 - g^2 | below this, m^2/s^4 ... */
-    uint16_t fl_still_n;  /* ... for this many consecutive ticks */
+    uint16_t fl_still_n;  /* ... for this many consecutive ticks ... */
+    uint16_t fl_still_counts; /* ... no raw accelerometer axis changing by more than this */
+    float fl_att_tau;     /* roll/pitch correction towards gravity, time constant, s */
+    /* derived from the fields above by est_config_derive (not on the wire) */
+    float fl_gm;          /* 1 - dt / fl_vel_tau */
+    float fl_dtgm;        /* dt * fl_gm */
+    float fl_qz[3];       /* vertical Q = fl_acc_q G G^T, G = [dt^2; dt] */
+    float fl_qxy[3];      /* horizontal Q = fl_hacc_q G G^T, G = [dt^2; dt] */
+    float fl_g2;          /* g^2 */
+    float fl_att_k;       /* dt / fl_att_tau */
+    float fl_half_g;      /* g / 2: the correction needs an upright vehicle */
+    float gyro_k_dt;      /* rad per gyro count per tick (attitude.c) */
+    float lidar_slope[EST_LIDAR_BIAS_MAX]; /* bias slope into point i (lidar.c) */
 } est_config_t;
 
 #define EST_PROFILE_PAPER 0u
@@ -105,9 +125,18 @@ typedef struct {
     float vel[3];       /* m/s */
     float p[3];         /* the per-axis covariance [pp pv; pv vv], shared by the three axes */
     float z0;           /* first valid range: the height the integration starts from */
+    float range_c;      /* the last valid range, bias-corrected (Eq. 13's z_L), m */
     float fused_h;      /* m */
     uint8_t z0_set;
     uint8_t flags;
+    /* flight profile (flight.c); pos[2], vel[2] are its height and vertical velocity */
+    float fl_pz[3];      /* vertical covariance {hh, hv, vv} */
+    float fl_pxy[3];     /* horizontal covariance, shared by x and y */
+    uint16_t fl_rejects; /* ranges rejected in a row */
+    uint16_t fl_still;   /* still ticks in a row (saturates at fl_still_n) */
+    uint8_t fl_h_init;   /* the height has started from a range */
+    int16_t fl_prev_accel[3]; /* last tick's raw accelerometer counts */
+    uint8_t fl_prev_set;
 } est_state_t;
 
 /* flags */
@@ -143,12 +172,30 @@ void kf1d_step(kf1d_t *f, const kf1d_params_t *par, float floor, float z);
 void kf1d3_step(kf1d3_t *f, const kf1d_params_t *par, float floor, const float z[3]);
 /* attitude.c */
 void gyro_bias_add(est_state_t *s, const int16_t raw[3], uint16_t n);
-void attitude_step(est_state_t *s, const int16_t raw[3], float dt);
+void attitude_step(est_state_t *s, const int16_t raw[3], float k_dt);
 /* kf6.c */
 void kf6_init(est_state_t *s, const est_config_t *c);
 void kf6_cov_step(float p[3], float dt, float h, float r, float floor, float *k0, float *k1);
 void kf6_axis_update(float *pos, float *vel, float u, float z, float dt, float half_dt2, float h, float k0, float k1);
 void kf6_step(est_state_t *s, const est_config_t *c, const float acc[3]);
+/* lidar.c */
+float lidar_correct(const est_config_t *c, float reading);
+void lidar_slopes(est_config_t *c);
+/* trig.c */
+void trig_sincos(float x, float *s, float *c);
+/* flight.c */
+void flight_init(est_state_t *s, const est_config_t *c);
+void flight_rotate(const float sc[6], const float a[3], float w[3]);
+void flight_cov_predict(float p[3], float b, float a, const float q[3], float floor);
+void flight_cov_predict_cv(float p[3], float dt, const float q[3], float floor);
+void flight_q(float q, float dt, float g0, float out[3]);
+void flight_pos_update(float *pos, float *vel, float p[3], float nu, float inv_s, float floor);
+void flight_zupt(est_state_t *s, float r);
+void flight_range(est_state_t *s, const est_config_t *c, float range, float cos_tilt);
+void flight_tilt(est_state_t *s, const est_config_t *c);
+uint8_t flight_calm(est_state_t *s, const int16_t raw[3], uint16_t counts);
+void flight_step(est_state_t *s, const est_config_t *c, const int16_t raw[3], uint8_t accel_ok, uint8_t range_ok,
+                 float range);
 /* fusion.c */
 float fusion_height(float z_l, float z_acc, float sigma2_lidar, float sigma2_acc);
 /* detect.c */
@@ -156,7 +203,9 @@ uint8_t detect_flag(uint8_t on, float value, float threshold, float hysteresis);
 uint8_t detect_step(uint8_t flags, const est_config_t *c, float range, uint8_t range_valid, float height);
 /* estimator.c */
 void est_config_default(est_config_t *c, float dt);
+void est_config_derive(est_config_t *c);
 void est_init(est_state_t *s, const est_config_t *c);
 void est_step(est_state_t *s, const est_config_t *c, const est_input_t *in, est_clock_t clock,
               uint16_t stage_cycles[EST_STAGES]);
+void est_p_diag(const est_state_t *s, const est_config_t *c, float out[6]);
 #endif

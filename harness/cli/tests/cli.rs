@@ -113,8 +113,8 @@ fn run_exits_1_and_names_the_field_when_the_firmware_diverges() {
         10,
         &[poda_runner::firmware::Patch {
             file: "src/estimator/attitude.c",
-            from: "        s->att[i] = s->att[i] + rate * dt;",
-            to: "        s->att[i] = s->att[i] + rate * dt;\n        { union { float f; uint32_t u; } v_; v_.f = s->att[i]; v_.u += 1u; s->att[i] = v_.f; }",
+            from: "        s->att[i] = s->att[i] + ((float)raw[i] - s->gyro_bias[i]) * k_dt;",
+            to: "    {\n        s->att[i] = s->att[i] + ((float)raw[i] - s->gyro_bias[i]) * k_dt;\n        { union { float f; uint32_t u; } v_; v_.f = s->att[i]; v_.u += 1u; s->att[i] = v_.f; }\n    }",
         }],
     )
     .unwrap();

@@ -20,7 +20,7 @@ pub use decoder::{Decoder, DecoderStats, Event};
 pub use header::{c_header, json_schema, markdown_tables};
 
 /// Protocol version: bumped on any change to a layout or to the framing.
-pub const PROTO_VERSION: u16 = 3;
+pub const PROTO_VERSION: u16 = 4;
 
 /// Longest frame body any layout has; longer runs between zeros are garbage.
 pub const MAX_BODY: usize = 512;
@@ -221,6 +221,10 @@ frame! {
         fl_still_a2: f32,
         /// Flight: ... for this many consecutive ticks.
         fl_still_n: u16,
+        /// Flight: ... each tick no raw accelerometer axis changing by more than this many counts (the motors' vibration always does).
+        fl_still_counts: u16,
+        /// Flight: time constant of the roll/pitch correction towards the accelerometer's gravity direction, s (≥ dt).
+        fl_att_tau: f32,
     }
 }
 

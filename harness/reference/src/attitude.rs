@@ -21,9 +21,9 @@ pub fn gyro_bias_add(s: &mut EstState, raw: [i16; 3], n: u16) {
 }
 
 /// `attitude_step`.
-pub fn attitude_step(s: &mut EstState, raw: [i16; 3], dt: f32) {
+/// `k_dt` = GYRO_RAD_PER_COUNT·dt (`EstConfig::derive`).
+pub fn attitude_step(s: &mut EstState, raw: [i16; 3], k_dt: f32) {
     for i in 0..3 {
-        let rate = (raw[i] as f32 - s.gyro_bias[i]) * GYRO_RAD_PER_COUNT;
-        s.att[i] = s.att[i] + rate * dt;
+        s.att[i] = s.att[i] + (raw[i] as f32 - s.gyro_bias[i]) * k_dt;
     }
 }

@@ -1,12 +1,14 @@
 //! Mirrors `firmware/src/estimator/estimator.c` (the stage order) and the
 //! `est_config_t` / `est_state_t` / `est_input_t` types of estimator.h.
 
-use crate::attitude::{attitude_step, gyro_bias_add};
+use crate::attitude::{attitude_step, gyro_bias_add, GYRO_RAD_PER_COUNT};
 use crate::calib::{calib_apply, calib_default};
 use crate::detect::detect_step;
+use crate::flight::{flight_init, flight_q, flight_step};
 use crate::fusion::fusion_height;
 use crate::kf1d::{Kf1d, Kf1d3, Kf1dParams};
 use crate::kf6::{kf6_init, kf6_step};
+use crate::lidar::{lidar_correct, lidar_slopes};
 use poda_proto::{dev, est, profile, Config, LIDAR_BIAS_MAX};
 
 /// `est_config_t`.
@@ -46,12 +48,48 @@ pub struct EstConfig {
     pub fl_zupt_r: f32,
     pub fl_still_a2: f32,
     pub fl_still_n: u16,
+    pub fl_still_counts: u16,
+    pub fl_att_tau: f32,
+    /// Derived by [`EstConfig::derive`] (`est_config_derive`), not on the wire: 1 − dt/fl_vel_tau.
+    pub fl_gm: f32,
+    /// dt·fl_gm.
+    pub fl_dtgm: f32,
+    /// Vertical Q = fl_acc_q·G·Gᵀ as [pp, pv, vv], G = [dt², dt].
+    pub fl_qz: [f32; 3],
+    /// Horizontal Q = fl_hacc_q·G·Gᵀ.
+    pub fl_qxy: [f32; 3],
+    /// g².
+    pub fl_g2: f32,
+    /// dt/fl_att_tau.
+    pub fl_att_k: f32,
+    /// g/2.
+    pub fl_half_g: f32,
+    /// GYRO_RAD_PER_COUNT·dt.
+    pub gyro_k_dt: f32,
+    /// Bias slope into each table point (`lidar_slopes`).
+    pub lidar_slope: [f32; LIDAR_BIAS_MAX],
 }
 
 impl EstConfig {
+    /// `est_config_derive`: the flight profile's constants from the fields
+    /// (the firmware derives them whenever it takes a configuration;
+    /// [`Estimator::new`] and [`EstConfig::from_wire`] do it here).
+    pub fn derive(&mut self) {
+        let dt = self.dt;
+        self.fl_gm = 1.0f32 - dt / self.fl_vel_tau;
+        self.fl_dtgm = dt * self.fl_gm;
+        self.fl_qz = flight_q(self.fl_acc_q, dt, dt * dt);
+        self.fl_qxy = flight_q(self.fl_hacc_q, dt, dt * dt);
+        self.fl_g2 = self.g * self.g;
+        self.fl_att_k = dt / self.fl_att_tau;
+        self.fl_half_g = 0.5f32 * self.g;
+        self.gyro_k_dt = GYRO_RAD_PER_COUNT * dt;
+        lidar_slopes(self);
+    }
+
     /// `est_config_default`.
     pub fn default_for(dt: f32) -> Self {
-        Self {
+        let mut c = Self {
             x: calib_default(),
             g: 9.8066,
             dt,
@@ -72,8 +110,8 @@ impl EstConfig {
             lidar_bias_n: 0,
             lidar_bias_at: [0.0; LIDAR_BIAS_MAX],
             lidar_bias: [0.0; LIDAR_BIAS_MAX],
-            fl_acc_q: 0.8,
-            fl_hacc_q: 0.8,
+            fl_acc_q: 0.32,
+            fl_hacc_q: 0.32,
             fl_range_r: 4.0e-4,
             fl_gate_k2: 25.0,
             fl_reinit_n: (0.5f32 / dt + 0.5f32) as u16,
@@ -82,7 +120,20 @@ impl EstConfig {
             fl_zupt_r: 1.0e-4,
             fl_still_a2: 2.5,
             fl_still_n: (0.5f32 / dt + 0.5f32) as u16,
-        }
+            fl_still_counts: 6,
+            fl_att_tau: 5.0,
+            fl_gm: 0.0,
+            fl_dtgm: 0.0,
+            fl_qz: [0.0; 3],
+            fl_qxy: [0.0; 3],
+            fl_g2: 0.0,
+            gyro_k_dt: 0.0,
+            fl_att_k: 0.0,
+            fl_half_g: 0.0,
+            lidar_slope: [0.0; LIDAR_BIAS_MAX],
+        };
+        c.derive();
+        c
     }
 
     /// The paper profile with the same defaults otherwise.
@@ -119,7 +170,7 @@ impl EstConfig {
 
     /// From a config frame (`config_from_wire` in firmware/src/config_store.c).
     pub fn from_wire(w: &Config) -> Self {
-        Self {
+        let mut c = Self {
             x: w.x,
             g: w.g,
             dt: w.dt,
@@ -150,7 +201,20 @@ impl EstConfig {
             fl_zupt_r: w.fl_zupt_r,
             fl_still_a2: w.fl_still_a2,
             fl_still_n: w.fl_still_n,
-        }
+            fl_still_counts: w.fl_still_counts,
+            fl_att_tau: w.fl_att_tau,
+            fl_gm: 0.0,
+            fl_dtgm: 0.0,
+            fl_qz: [0.0; 3],
+            fl_qxy: [0.0; 3],
+            fl_g2: 0.0,
+            gyro_k_dt: 0.0,
+            fl_att_k: 0.0,
+            fl_half_g: 0.0,
+            lidar_slope: [0.0; LIDAR_BIAS_MAX],
+        };
+        c.derive();
+        c
     }
 
     /// To a config frame body (`config_to_wire`).
@@ -190,6 +254,8 @@ impl EstConfig {
             fl_zupt_r: self.fl_zupt_r,
             fl_still_a2: self.fl_still_a2,
             fl_still_n: self.fl_still_n,
+            fl_still_counts: self.fl_still_counts,
+            fl_att_tau: self.fl_att_tau,
         }
     }
 }
@@ -282,6 +348,9 @@ pub fn config_check(w: &Config) -> Result<(), ConfigError> {
     if w.fl_still_n == 0 {
         return bad("fl_still_n", 0.0, "at least 1");
     }
+    if !(finite(w.fl_att_tau) && w.fl_att_tau > 0.0 && w.fl_att_tau >= w.dt) {
+        return bad("fl_att_tau", w.fl_att_tau, "positive, at least dt");
+    }
     for (field, v) in [("acc_q", w.acc_q), ("range_q", w.range_q), ("hysteresis_m", w.hysteresis_m)] {
         if !(finite(v) && v >= 0.0) {
             return bad(field, v, "finite, not negative");
@@ -313,9 +382,20 @@ pub struct EstState {
     /// The shared per-axis covariance block [pp, pv, vv].
     pub p: [f32; 3],
     pub z0: f32,
+    /// The last valid range, bias-corrected (Eq. 13's z_L), m.
+    pub range_c: f32,
     pub fused_h: f32,
     pub z0_set: bool,
     pub flags: u8,
+    /// Flight: vertical covariance [hh, hv, vv].
+    pub fl_pz: [f32; 3],
+    /// Flight: horizontal covariance, shared by x and y.
+    pub fl_pxy: [f32; 3],
+    pub fl_rejects: u16,
+    pub fl_still: u16,
+    pub fl_h_init: bool,
+    pub fl_prev_accel: [i16; 3],
+    pub fl_prev_set: bool,
 }
 
 /// `est_input_t`: one tick's raw inputs.
@@ -343,9 +423,11 @@ pub struct Estimator {
 
 impl Estimator {
     /// `est_init`.
-    pub fn new(config: EstConfig) -> Self {
+    pub fn new(mut config: EstConfig) -> Self {
+        config.derive();
         let mut state = EstState::default();
         kf6_init(&mut state, &config);
+        flight_init(&mut state, &config);
         Self { config, state }
     }
 
@@ -364,7 +446,8 @@ impl Estimator {
         }
         let range_ok = input.health & dev::LIDAR != 0 && input.lidar_cm > 1;
         if range_ok {
-            let z = input.lidar_cm as f32 * 0.01f32;
+            let z = lidar_correct(c, input.lidar_cm as f32 * 0.01f32);
+            s.range_c = z;
             s.range_f.step(&c.range_f, c.var_floor, z);
             if !s.z0_set {
                 s.z0 = z;
@@ -376,18 +459,27 @@ impl Estimator {
             if s.gyro_n < c.gyro_bias_n {
                 gyro_bias_add(s, input.gyro, c.gyro_bias_n);
             } else {
-                attitude_step(s, input.gyro, c.dt);
+                attitude_step(s, input.gyro, c.gyro_k_dt);
             }
         }
-        // 4. position/velocity KF, Eqs. (7)-(11)
-        if accel_ok {
-            let acc = s.acc_f.x;
-            kf6_step(s, c, acc);
+        // 4. paper: position/velocity KF, Eqs. (7)-(11); flight: flight.c
+        if c.profile == profile::PAPER {
+            if accel_ok {
+                let acc = s.acc_f.x;
+                kf6_step(s, c, acc);
+            }
+        } else {
+            let range = s.range_c;
+            flight_step(s, c, input.accel, accel_ok, range_ok, range);
         }
-        // 5. height fusion, Eq. (13)
-        let z_acc = s.z0 + s.pos[2];
-        s.fused_h =
-            if s.range_f.init { fusion_height(s.range_f.x, z_acc, c.sigma2_lidar, c.sigma2_acc) } else { z_acc };
+        // 5. paper: height fusion, Eq. (13), z_L the bias-corrected reading;
+        //    flight: the filter's height
+        if c.profile == profile::PAPER {
+            let z_acc = s.z0 + s.pos[2];
+            s.fused_h = if s.z0_set { fusion_height(s.range_c, z_acc, c.sigma2_lidar, c.sigma2_acc) } else { z_acc };
+        } else {
+            s.fused_h = s.pos[2];
+        }
         // 6. detection
         let mut flags = detect_step(s.flags, c, s.range_f.x, s.range_f.init, s.fused_h);
         flags &= !(est::GYRO_BIAS_READY | est::RANGE_VALID);
@@ -412,9 +504,18 @@ impl Estimator {
             pos: s.pos,
             vel: s.vel,
             fused_h: s.fused_h,
-            p_diag: [s.p[0], s.p[0], s.p[0], s.p[2], s.p[2], s.p[2]],
+            p_diag: est_p_diag(s, &self.config),
             est_flags: s.flags,
         }
+    }
+}
+
+/// `est_p_diag`: the tick frame's p_diag (position variances x, y, z, then velocity).
+pub fn est_p_diag(s: &EstState, c: &EstConfig) -> [f32; 6] {
+    if c.profile == profile::PAPER {
+        [s.p[0], s.p[0], s.p[0], s.p[2], s.p[2], s.p[2]]
+    } else {
+        [s.fl_pxy[0], s.fl_pxy[0], s.fl_pz[0], s.fl_pxy[2], s.fl_pxy[2], s.fl_pz[2]]
     }
 }
 

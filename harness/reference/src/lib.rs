@@ -13,6 +13,9 @@
 //! | estimator/kf1d.c        | [`kf1d`]                    |
 //! | estimator/attitude.c    | [`attitude`]                |
 //! | estimator/kf6.c         | [`kf6`]                     |
+//! | estimator/lidar.c       | [`lidar`]                   |
+//! | estimator/trig.c        | [`trig`]                    |
+//! | estimator/flight.c      | [`flight`]                  |
 //! | estimator/fusion.c      | [`fusion`]                  |
 //! | estimator/detect.c      | [`detect`]                  |
 //! | estimator/estimator.c   | [`estimator`]               |
@@ -26,8 +29,11 @@ pub mod attitude;
 pub mod calib;
 pub mod detect;
 pub mod estimator;
+pub mod flight;
 pub mod fusion;
 pub mod kf1d;
 pub mod kf6;
+pub mod lidar;
+pub mod trig;
 
 pub use estimator::{EstConfig, EstInput, EstState, Estimator};

@@ -41,6 +41,33 @@ pub struct Args {
     /// Make a device stop answering from a virtual time on, e.g. `bmp280=5.0`. Repeatable.
     #[arg(long, value_name = "DEVICE=S")]
     silent_from: Vec<String>,
+    /// Estimator profile: a SetConfig with that profile's defaults (at --tick-hz)
+    /// is sent at the start; the firmware applies it from its first tick on and
+    /// the checker's reference follows. Without it the firmware's own
+    /// configuration (flight, the default) runs.
+    #[arg(long, value_enum, value_name = "PROFILE")]
+    profile: Option<Profile>,
+}
+
+/// `--profile`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Profile {
+    /// The paper's filter read literally, Eqs. (4)-(13).
+    Paper,
+    /// The well-posed flight filter (the firmware's default).
+    Flight,
+}
+
+impl Profile {
+    /// The SetConfig body: the defaults at this tick rate, with this profile.
+    pub fn config(self, tick_hz: u32) -> poda_proto::Config {
+        let mut c = poda_reference::EstConfig::default_for(1.0f32 / tick_hz as f32);
+        c.profile = match self {
+            Profile::Paper => poda_proto::profile::PAPER,
+            Profile::Flight => poda_proto::profile::FLIGHT,
+        };
+        c.to_wire(0, poda_proto::config_source::HOST)
+    }
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
@@ -83,6 +110,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
             spec.split_once('=').with_context(|| format!("--silent-from {spec:?}: expected DEVICE=SECONDS"))?;
         let t: f64 = t.parse().with_context(|| format!("--silent-from {spec:?}: {t:?} is not a number of seconds"))?;
         config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
+    }
+    if let Some(p) = args.profile {
+        config.commands.push((1, poda_proto::Frame::SetConfig(p.config(args.tick_hz))));
     }
     let out = run(&config, source.as_ref())
         .with_context(|| format!("running {} on {}", config.elf.display(), source.name()))?;

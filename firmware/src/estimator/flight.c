@@ -1,0 +1,238 @@
+/* The flight profile (docs/estimator.md, "flight profile"): a well-posed
+ * filter for what a PODA user flies with, built from the paper's own future
+ * work (Conclusions): gravity removed in the world frame, process noise, the
+ * LIDAR range as the height measurement, zero-velocity updates.
+ *
+ * Vertical: x = [h, v_z], h the height of the LIDAR above the surface below
+ *   (the same state as Eq. 4's z, measured from the surface, not from z0).
+ *   Predict with the world-frame vertical acceleration u = (R a)_z - g as
+ *   the input, semi-implicit Euler v += dt u, h += dt v (Eq. 7 with Q > 0:
+ *   the accelerometer noise enters as white acceleration noise of variance
+ *   fl_acc_q, Q = q G G^T, G = [dt^2, dt]; A = [1 dt; 0 1]).
+ *   Measure z = range * cos(roll) cos(pitch) (the bias-corrected range,
+ *   tilt-compensated; unused beyond the tilt limit), H = [1 0], R = fl_range_r;
+ *   a range whose innovation nu has nu^2 > fl_gate_k2 S is rejected, and
+ *   after fl_reinit_n rejections in a row (a real step in the surface, such
+ *   as the GVI plate) the height restarts from the range.
+ * Horizontal: x = [p, v] per axis (x forward, y left, world frame), driven
+ *   by the world-frame acceleration, with a first-order Gauss-Markov
+ *   velocity v_k = gm v_{k-1} + dt u, gm = 1 - dt/tau, p_k = p_{k-1} + dt v_k
+ *   (semi-implicit Euler: A = [1 dt gm; 0 gm], G = [dt^2; dt]): nothing in
+ *   this sensor set observes horizontal velocity, so its error is bounded
+ *   by the model. The covariance recursion does not depend on the data and
+ *   is the same for x and y, so one 2x2 block serves both (as in kf6.c).
+ * At rest (for fl_still_n ticks in a row: no raw accelerometer axis changed
+ *   by more than fl_still_counts since the tick before, which the motors'
+ *   vibration never allows in flight, and | |a|^2 - g^2 | < fl_still_a2,
+ *   which a smooth acceleration does not pass): a zero-velocity update of
+ *   all three velocities, nothing integrated (flight_zupt).
+ * Attitude: the gyro integration (attitude.c) with roll and pitch pulled
+ *   towards the accelerometer's gravity direction (flight_tilt).
+ * Each 2x2 covariance is kept as {pp, pv, vv}. */
+#include "estimator/estimator.h"
+
+void flight_init(est_state_t *s, const est_config_t *c)
+{
+    s->fl_pz[0] = c->fl_range_r;
+    s->fl_pz[1] = 0.0f;
+    s->fl_pz[2] = c->kf_p0_vel;
+    s->fl_pxy[0] = c->var_floor; /* the displacement starts at exactly 0 */
+    s->fl_pxy[1] = 0.0f;
+    s->fl_pxy[2] = c->kf_p0_vel;
+    s->fl_h_init = 0;
+    s->fl_rejects = 0;
+    s->fl_still = 0;
+}
+
+/* w = Rz(yaw) Ry(pitch) Rx(roll) a: body to world (Z-Y-X Euler angles),
+ * sc = {sin roll, cos roll, sin pitch, cos pitch, sin yaw, cos yaw}. */
+void flight_rotate(const float sc[6], const float a[3], float w[3])
+{
+    float y1 = sc[1] * a[1] - sc[0] * a[2];
+    float z1 = sc[0] * a[1] + sc[1] * a[2];
+    float x2 = sc[3] * a[0] + sc[2] * z1;
+    w[2] = sc[3] * z1 - sc[2] * a[0];
+    w[0] = sc[5] * x2 - sc[4] * y1;
+    w[1] = sc[4] * x2 + sc[5] * y1;
+}
+
+/* P = A P A^T + Q for A = [1 b; 0 a], Q = {qpp, qpv, qvv}. */
+void flight_cov_predict(float p[3], float b, float a, const float q[3], float floor)
+{
+    float pv = p[1] + b * p[2];
+    float pp = p[0] + b * p[1] + b * pv + q[0];
+    float vv = a * (a * p[2]) + q[2];
+    pv = a * pv + q[1];
+    p[0] = pp < floor ? floor : pp;
+    p[1] = pv;
+    p[2] = vv < floor ? floor : vv;
+}
+
+/* The same for A = [1 dt; 0 1] (the vertical filter). */
+void flight_cov_predict_cv(float p[3], float dt, const float q[3], float floor)
+{
+    float pv = p[1] + dt * p[2];
+    float pp = p[0] + dt * p[1] + dt * pv + q[0];
+    float vv = p[2] + q[2];
+    pv = pv + q[1];
+    p[0] = pp < floor ? floor : pp;
+    p[1] = pv;
+    p[2] = vv < floor ? floor : vv;
+}
+
+/* Q = q G G^T, G = [g0; dt] (est_config_derive: g0 = dt^2 for the
+ * semi-implicit Euler steps of both filters). */
+void flight_q(float q, float dt, float g0, float out[3])
+{
+    float qg = g0 * q;
+    out[0] = g0 * qg;
+    out[1] = dt * qg;
+    out[2] = dt * (dt * q);
+}
+
+/* Update with a measurement of the position component: z, variance r. */
+void flight_pos_update(float *pos, float *vel, float p[3], float nu, float inv_s, float floor)
+{
+    float k0 = p[0] * inv_s;
+    float k1 = p[1] * inv_s;
+    *pos = *pos + k0 * nu;
+    *vel = *vel + k1 * nu;
+    float pp = p[0] - k0 * p[0];
+    float pv = p[1] - k0 * p[1];
+    float vv = p[2] - k1 * p[1];
+    p[0] = pp < floor ? floor : pp;
+    p[1] = pv;
+    p[2] = vv < floor ? floor : vv;
+}
+
+/* At rest (the zero-velocity condition): every velocity is zero, known to
+ * fl_zupt_r, uncorrelated with the position, and nothing is integrated:
+ * the limit of a zero-velocity Kalman update whose variance r is far below
+ * the velocity's (the vibration-free accelerometer says the vehicle is on
+ * the ground or on the bench). The displacement holds. */
+void flight_zupt(est_state_t *s, float r)
+{
+    for (uint8_t i = 0; i < 3; i++)
+        s->vel[i] = 0.0f;
+    s->fl_pxy[1] = 0.0f;
+    s->fl_pxy[2] = r;
+    s->fl_pz[1] = 0.0f;
+    s->fl_pz[2] = r;
+}
+
+/* The range as a height measurement: tilt limit, gate, re-initialisation. */
+void flight_range(est_state_t *s, const est_config_t *c, float range, float cos_tilt)
+{
+    if (cos_tilt < c->fl_cos_tilt)
+        return;
+    float z = range * cos_tilt;
+    float *p = s->fl_pz;
+    if (!s->fl_h_init) {
+        s->pos[2] = z;
+        s->vel[2] = 0.0f;
+        p[0] = c->fl_range_r;
+        p[1] = 0.0f;
+        p[2] = c->kf_p0_vel;
+        s->fl_h_init = 1;
+        return;
+    }
+    float nu = z - s->pos[2];
+    float sv = p[0] + c->fl_range_r;
+    if (nu * nu > c->fl_gate_k2 * sv) {
+        s->fl_rejects++;
+        if (s->fl_rejects >= c->fl_reinit_n) {
+            s->pos[2] = z;
+            p[0] = c->fl_range_r;
+            p[1] = 0.0f;
+            s->fl_rejects = 0;
+        }
+        return;
+    }
+    s->fl_rejects = 0;
+    flight_pos_update(&s->pos[2], &s->vel[2], p, nu, 1.0f / sv, c->var_floor);
+}
+
+/* Roll and pitch corrected towards the accelerometer's gravity direction
+ * (a complementary filter, gain dt/fl_att_tau): small angles, roll_g =
+ * a_y/a_z, pitch_g = -a_x/a_z (tan^-1 of either to 3e-4 rad below 0.1 rad),
+ * only while upright (a_z > g/2). The gyro integration's drift is slow, the
+ * vibration's gravity-direction noise fast: a time constant of seconds keeps
+ * the first bounded and averages the second. */
+void flight_tilt(est_state_t *s, const est_config_t *c)
+{
+    const float *a = s->acc_cal;
+    if (!(a[2] > c->fl_half_g))
+        return;
+    float inv = 1.0f / a[2];
+    float roll_g = a[1] * inv;
+    float pitch_g = -a[0] * inv;
+    s->att[0] = s->att[0] + c->fl_att_k * (roll_g - s->att[0]);
+    s->att[1] = s->att[1] + c->fl_att_k * (pitch_g - s->att[1]);
+}
+
+/* 1 if no raw axis changed by more than `counts` since the last tick
+ * (integer arithmetic: the cheap test that fails on every vibrating tick). */
+uint8_t flight_calm(est_state_t *s, const int16_t raw[3], uint16_t counts)
+{
+    uint8_t calm = s->fl_prev_set;
+    for (uint8_t i = 0; i < 3; i++) {
+        int32_t d = (int32_t)raw[i] - (int32_t)s->fl_prev_accel[i];
+        if (d < 0)
+            d = -d;
+        if (d > (int32_t)counts)
+            calm = 0;
+        s->fl_prev_accel[i] = raw[i];
+    }
+    s->fl_prev_set = 1;
+    return calm;
+}
+
+void flight_step(est_state_t *s, const est_config_t *c, const int16_t raw[3], uint8_t accel_ok, uint8_t range_ok,
+                 float range)
+{
+    float sc[6];
+    if (accel_ok && s->gyro_n >= c->gyro_bias_n)
+        flight_tilt(s, c);
+    trig_sincos(s->att[0], &sc[0], &sc[1]);
+    trig_sincos(s->att[1], &sc[2], &sc[3]);
+    if (accel_ok) {
+        const float *a = s->acc_cal;
+        /* stillness: calm raw counts and | |a|^2 - g^2 | small, fl_still_n
+         * ticks in a row */
+        uint8_t still = 0;
+        if (flight_calm(s, raw, c->fl_still_counts)) {
+            float a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
+            float d = a2 - c->fl_g2;
+            still = d < c->fl_still_a2 && d > -c->fl_still_a2;
+        }
+        if (still) {
+            if (s->fl_still < c->fl_still_n)
+                s->fl_still++;
+        } else {
+            s->fl_still = 0;
+        }
+        if (s->fl_still >= c->fl_still_n) {
+            flight_zupt(s, c->fl_zupt_r);
+        } else {
+            float dt = c->dt;
+            float w[3];
+            trig_sincos(s->att[2], &sc[4], &sc[5]);
+            flight_rotate(sc, s->acc_f.x, w);
+            /* vertical: starts at the first usable range */
+            if (s->fl_h_init) {
+                float u = w[2] - c->g;
+                s->vel[2] = s->vel[2] + dt * u;
+                s->pos[2] = s->pos[2] + dt * s->vel[2];
+                flight_cov_predict_cv(s->fl_pz, dt, c->fl_qz, c->var_floor);
+            }
+            /* horizontal, Gauss-Markov velocity, semi-implicit Euler */
+            for (uint8_t i = 0; i < 2; i++) {
+                s->vel[i] = c->fl_gm * s->vel[i] + dt * w[i];
+                s->pos[i] = s->pos[i] + dt * s->vel[i];
+            }
+            flight_cov_predict(s->fl_pxy, c->fl_dtgm, c->fl_gm, c->fl_qxy, c->var_floor);
+        }
+    }
+    if (range_ok)
+        flight_range(s, c, range, sc[1] * sc[3]);
+}

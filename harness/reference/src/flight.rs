@@ -1,0 +1,190 @@
+//! Mirrors `firmware/src/estimator/flight.c`: the flight profile. Vertical
+//! [h, v_z] driven by the world-frame vertical acceleration with process
+//! noise, measured by the bias-corrected, tilt-compensated range (tilt
+//! limit, innovation gate, re-initialisation after a run of rejections);
+//! horizontal [p, v] per axis with a Gauss–Markov velocity (semi-implicit
+//! Euler); at rest a zero-velocity update and no integration
+//! (docs/estimator.md, "flight profile").
+
+use crate::estimator::{EstConfig, EstState};
+use crate::trig::trig_sincos;
+
+/// `flight_init`.
+pub fn flight_init(s: &mut EstState, c: &EstConfig) {
+    s.fl_pz = [c.fl_range_r, 0.0, c.kf_p0_vel];
+    s.fl_pxy = [c.var_floor, 0.0, c.kf_p0_vel];
+    s.fl_h_init = false;
+    s.fl_rejects = 0;
+    s.fl_still = 0;
+}
+
+/// `flight_rotate`: w = Rz(yaw) Ry(pitch) Rx(roll) a, sc = [sφ, cφ, sθ, cθ, sψ, cψ].
+pub fn flight_rotate(sc: &[f32; 6], a: &[f32; 3]) -> [f32; 3] {
+    let y1 = sc[1] * a[1] - sc[0] * a[2];
+    let z1 = sc[0] * a[1] + sc[1] * a[2];
+    let x2 = sc[3] * a[0] + sc[2] * z1;
+    let w2 = sc[3] * z1 - sc[2] * a[0];
+    let w0 = sc[5] * x2 - sc[4] * y1;
+    let w1 = sc[4] * x2 + sc[5] * y1;
+    [w0, w1, w2]
+}
+
+/// `flight_cov_predict`: P = A P Aᵀ + Q, A = [1 b; 0 a].
+pub fn flight_cov_predict(p: &mut [f32; 3], b: f32, a: f32, q: &[f32; 3], floor: f32) {
+    let pv = p[1] + b * p[2];
+    let pp = p[0] + b * p[1] + b * pv + q[0];
+    let vv = a * (a * p[2]) + q[2];
+    let pv = a * pv + q[1];
+    p[0] = if pp < floor { floor } else { pp };
+    p[1] = pv;
+    p[2] = if vv < floor { floor } else { vv };
+}
+
+/// `flight_cov_predict_cv`: the same for A = [1 dt; 0 1].
+pub fn flight_cov_predict_cv(p: &mut [f32; 3], dt: f32, q: &[f32; 3], floor: f32) {
+    let pv = p[1] + dt * p[2];
+    let pp = p[0] + dt * p[1] + dt * pv + q[0];
+    let vv = p[2] + q[2];
+    let pv = pv + q[1];
+    p[0] = if pp < floor { floor } else { pp };
+    p[1] = pv;
+    p[2] = if vv < floor { floor } else { vv };
+}
+
+/// `flight_q`: Q = q G Gᵀ, G = [g0, dt].
+pub fn flight_q(q: f32, dt: f32, g0: f32) -> [f32; 3] {
+    let qg = g0 * q;
+    [g0 * qg, dt * qg, dt * (dt * q)]
+}
+
+/// `flight_pos_update`: measurement of the position component, innovation
+/// `nu`, 1/S = `inv_s`.
+pub fn flight_pos_update(pos: &mut f32, vel: &mut f32, p: &mut [f32; 3], nu: f32, inv_s: f32, floor: f32) {
+    let k0 = p[0] * inv_s;
+    let k1 = p[1] * inv_s;
+    *pos = *pos + k0 * nu;
+    *vel = *vel + k1 * nu;
+    let pp = p[0] - k0 * p[0];
+    let pv = p[1] - k0 * p[1];
+    let vv = p[2] - k1 * p[1];
+    p[0] = if pp < floor { floor } else { pp };
+    p[1] = pv;
+    p[2] = if vv < floor { floor } else { vv };
+}
+
+/// `flight_zupt`: at rest, every velocity zero (known to `r`), nothing integrated.
+pub fn flight_zupt(s: &mut EstState, r: f32) {
+    s.vel = [0.0; 3];
+    s.fl_pxy[1] = 0.0;
+    s.fl_pxy[2] = r;
+    s.fl_pz[1] = 0.0;
+    s.fl_pz[2] = r;
+}
+
+/// `flight_range`: the range as a height measurement.
+pub fn flight_range(s: &mut EstState, c: &EstConfig, range: f32, cos_tilt: f32) {
+    if cos_tilt < c.fl_cos_tilt {
+        return;
+    }
+    let z = range * cos_tilt;
+    if !s.fl_h_init {
+        s.pos[2] = z;
+        s.vel[2] = 0.0;
+        s.fl_pz = [c.fl_range_r, 0.0, c.kf_p0_vel];
+        s.fl_h_init = true;
+        return;
+    }
+    let nu = z - s.pos[2];
+    let sv = s.fl_pz[0] + c.fl_range_r;
+    if nu * nu > c.fl_gate_k2 * sv {
+        s.fl_rejects += 1;
+        if s.fl_rejects >= c.fl_reinit_n {
+            s.pos[2] = z;
+            s.fl_pz[0] = c.fl_range_r;
+            s.fl_pz[1] = 0.0;
+            s.fl_rejects = 0;
+        }
+        return;
+    }
+    s.fl_rejects = 0;
+    let (mut h, mut v) = (s.pos[2], s.vel[2]);
+    flight_pos_update(&mut h, &mut v, &mut s.fl_pz, nu, 1.0f32 / sv, c.var_floor);
+    s.pos[2] = h;
+    s.vel[2] = v;
+}
+
+/// `flight_tilt`: roll and pitch towards the accelerometer's gravity direction.
+pub fn flight_tilt(s: &mut EstState, c: &EstConfig) {
+    let a = s.acc_cal;
+    if !(a[2] > c.fl_half_g) {
+        return;
+    }
+    let inv = 1.0f32 / a[2];
+    let roll_g = a[1] * inv;
+    let pitch_g = -a[0] * inv;
+    s.att[0] = s.att[0] + c.fl_att_k * (roll_g - s.att[0]);
+    s.att[1] = s.att[1] + c.fl_att_k * (pitch_g - s.att[1]);
+}
+
+/// `flight_calm`: no raw axis changed by more than `counts` since the last tick.
+pub fn flight_calm(s: &mut EstState, raw: [i16; 3], counts: u16) -> bool {
+    let mut calm = s.fl_prev_set;
+    for i in 0..3 {
+        let d = (raw[i] as i32 - s.fl_prev_accel[i] as i32).abs();
+        if d > counts as i32 {
+            calm = false;
+        }
+        s.fl_prev_accel[i] = raw[i];
+    }
+    s.fl_prev_set = true;
+    calm
+}
+
+/// `flight_step`.
+pub fn flight_step(s: &mut EstState, c: &EstConfig, raw: [i16; 3], accel_ok: bool, range_ok: bool, range: f32) {
+    if accel_ok && s.gyro_n >= c.gyro_bias_n {
+        flight_tilt(s, c);
+    }
+    let (s0, c0) = trig_sincos(s.att[0]);
+    let (s1, c1) = trig_sincos(s.att[1]);
+    let mut sc = [s0, c0, s1, c1, 0.0, 0.0];
+    if accel_ok {
+        let a = s.acc_cal;
+        let mut still = false;
+        if flight_calm(s, raw, c.fl_still_counts) {
+            let a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
+            let d = a2 - c.fl_g2;
+            still = d < c.fl_still_a2 && d > -c.fl_still_a2;
+        }
+        if still {
+            if s.fl_still < c.fl_still_n {
+                s.fl_still += 1;
+            }
+        } else {
+            s.fl_still = 0;
+        }
+        if s.fl_still >= c.fl_still_n {
+            flight_zupt(s, c.fl_zupt_r);
+        } else {
+            let dt = c.dt;
+            let (s2, c2) = trig_sincos(s.att[2]);
+            sc[4] = s2;
+            sc[5] = c2;
+            let w = flight_rotate(&sc, &s.acc_f.x);
+            if s.fl_h_init {
+                let u = w[2] - c.g;
+                s.vel[2] = s.vel[2] + dt * u;
+                s.pos[2] = s.pos[2] + dt * s.vel[2];
+                flight_cov_predict_cv(&mut s.fl_pz, dt, &c.fl_qz, c.var_floor);
+            }
+            for i in 0..2 {
+                s.vel[i] = c.fl_gm * s.vel[i] + dt * w[i];
+                s.pos[i] = s.pos[i] + dt * s.vel[i];
+            }
+            flight_cov_predict(&mut s.fl_pxy, c.fl_dtgm, c.fl_gm, &c.fl_qxy, c.var_floor);
+        }
+    }
+    if range_ok {
+        flight_range(s, c, range, sc[1] * sc[3]);
+    }
+}
