@@ -943,3 +943,328 @@ fn wrong_textbook_variants_fall_outside_the_tolerance() {
         }
     }
 }
+
+// ---------------------------------------------------------------------------
+// 4. The flight profile (docs/estimator.md, "flight profile"), independently
+//
+// A plain f64 implementation written from the profile's description, not from
+// flight.c: full 2×2 matrices (A, B, Q, H) for the vertical and for each
+// horizontal axis separately, nalgebra's Z-Y-X rotation and the library's
+// sin/cos, the Kalman update in the Joseph form, the LIDAR table interpolated
+// by a linear scan with a division per tick. The reference keeps one
+// covariance for x and y, precomputed Q, its own sin/cos polynomials, a
+// bisection and precomputed slopes. The two must agree within stated
+// tolerances (f32 rounding over a few hundred steps, the polynomials'
+// 3.7e-5 / 3.3e-4 bounds at |r| ≤ π/4, far less at the few degrees here);
+// wrong variants (gravity left in, no tilt compensation, no Gauss–Markov
+// decay, no bias table) fall far outside.
+
+use nalgebra::{Matrix2, Vector2};
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum FlightVariant {
+    Right,
+    GravityNotRemoved,
+    NoTiltCompensation,
+    NoVelocityDecay,
+    NoBiasTable,
+}
+
+struct Flight {
+    variant: FlightVariant,
+    dt: f64,
+    g: f64,
+    xcal: Matrix3x4<f64>,
+    acc_q: f64,
+    acc_r: f64,
+    table: Vec<(f64, f64)>,
+    gyro_bias_n: u32,
+    fl_q: f64,
+    fl_hq: f64,
+    fl_r: f64,
+    gate_k2: f64,
+    reinit_n: u32,
+    cos_tilt: f64,
+    tau: f64,
+    zupt_r: f64,
+    still_a2: f64,
+    still_n: u32,
+    still_counts: i32,
+    att_tau: f64,
+    p0_vel: f64,
+    // state
+    acc_cal: Vector3<f64>,
+    acc_f: [LowPass; 3],
+    gyro_sum: Vector3<f64>,
+    gyro_n: u32,
+    bias: Option<Vector3<f64>>,
+    att: Vector3<f64>,
+    /// [h, v_z] and its covariance.
+    z: Vector2<f64>,
+    pz: Matrix2<f64>,
+    /// [p, v] and covariance of x and of y.
+    xy: [Vector2<f64>; 2],
+    pxy: [Matrix2<f64>; 2],
+    h_init: bool,
+    rejects: u32,
+    still: u32,
+    prev: Option<[i16; 3]>,
+}
+
+impl Flight {
+    fn new(c: &EstConfig, variant: FlightVariant) -> Self {
+        let f = f64::from;
+        let n = c.lidar_bias_n as usize;
+        let table = (0..n).map(|i| (f(c.lidar_bias_at[i]), f(c.lidar_bias[i]))).collect();
+        Flight {
+            variant,
+            dt: f(c.dt),
+            g: G45,
+            xcal: Matrix3x4::from_row_slice(&c.x.map(f)),
+            acc_q: f(c.acc_f.q),
+            acc_r: f(c.acc_f.r),
+            table,
+            gyro_bias_n: u32::from(c.gyro_bias_n),
+            fl_q: f(c.fl_acc_q),
+            fl_hq: f(c.fl_hacc_q),
+            fl_r: f(c.fl_range_r),
+            gate_k2: f(c.fl_gate_k2),
+            reinit_n: u32::from(c.fl_reinit_n),
+            cos_tilt: f(c.fl_cos_tilt),
+            tau: f(c.fl_vel_tau),
+            zupt_r: f(c.fl_zupt_r),
+            still_a2: f(c.fl_still_a2),
+            still_n: u32::from(c.fl_still_n),
+            still_counts: i32::from(c.fl_still_counts),
+            att_tau: f(c.fl_att_tau),
+            p0_vel: f(c.kf_p0_vel),
+            acc_cal: Vector3::zeros(),
+            acc_f: [LowPass::default(); 3],
+            gyro_sum: Vector3::zeros(),
+            gyro_n: 0,
+            bias: None,
+            att: Vector3::zeros(),
+            z: Vector2::zeros(),
+            pz: Matrix2::new(f(c.fl_range_r), 0.0, 0.0, f(c.kf_p0_vel)),
+            xy: [Vector2::zeros(); 2],
+            pxy: [Matrix2::new(0.0, 0.0, 0.0, f(c.kf_p0_vel)); 2],
+            h_init: false,
+            rejects: 0,
+            still: 0,
+            prev: None,
+        }
+    }
+
+    /// reading − bias(reading), linear between the points, constant beyond.
+    fn corrected(&self, reading: f64) -> f64 {
+        if self.variant == FlightVariant::NoBiasTable || self.table.is_empty() {
+            return reading;
+        }
+        let t = &self.table;
+        let bias = if reading <= t[0].0 {
+            t[0].1
+        } else if reading >= t[t.len() - 1].0 {
+            t[t.len() - 1].1
+        } else {
+            let i = t.iter().position(|p| reading < p.0).unwrap();
+            let (a, b) = (t[i - 1], t[i]);
+            a.1 + (reading - a.0) * (b.1 - a.1) / (b.0 - a.0)
+        };
+        reading - bias
+    }
+
+    /// The Kalman update with a scalar measurement y = H x + v (var r), Joseph form.
+    fn update(x: &mut Vector2<f64>, p: &mut Matrix2<f64>, h: Vector2<f64>, y: f64, r: f64) {
+        let s = (h.transpose() * *p * h)[(0, 0)] + r;
+        let k = *p * h / s;
+        *x += k * (y - (h.transpose() * *x)[(0, 0)]);
+        let i_kh = Matrix2::identity() - k * h.transpose();
+        *p = i_kh * *p * i_kh.transpose() + k * r * k.transpose();
+    }
+
+    fn step(&mut self, inp: &EstInput) {
+        let accel_ok = inp.health & dev::ACCEL != 0;
+        let (dt, g) = (self.dt, self.g);
+        if accel_ok {
+            let [ax, ay, az] = inp.accel.map(f64::from);
+            self.acc_cal = self.xcal * Vector4::new(ax, ay, az, 1.0) * g;
+            for i in 0..3 {
+                self.acc_f[i].step(self.acc_q, self.acc_r, self.acc_cal[i]);
+            }
+        }
+        let range_ok = inp.health & dev::LIDAR != 0 && inp.lidar_cm > 1;
+        let range = self.corrected(f64::from(inp.lidar_cm) / 100.0);
+        if inp.health & dev::GYRO != 0 {
+            let raw = Vector3::from(inp.gyro.map(f64::from));
+            match self.bias {
+                None => {
+                    self.gyro_sum += raw;
+                    self.gyro_n += 1;
+                    if self.gyro_n == self.gyro_bias_n {
+                        self.bias = Some(self.gyro_sum / f64::from(self.gyro_n));
+                    }
+                }
+                Some(bias) => self.att += (raw - bias) * GYRO_RAD_PER_COUNT * dt,
+            }
+        }
+        if accel_ok && self.bias.is_some() && self.acc_cal[2] > g / 2.0 {
+            let k = dt / self.att_tau;
+            let a = self.acc_cal;
+            self.att[0] += k * (a[1] / a[2] - self.att[0]);
+            self.att[1] += k * (-a[0] / a[2] - self.att[1]);
+        }
+        if accel_ok {
+            let calm = self.prev.is_some_and(|p| {
+                (0..3).all(|i| (i32::from(inp.accel[i]) - i32::from(p[i])).abs() <= self.still_counts)
+            });
+            self.prev = Some(inp.accel);
+            let still = calm && (self.acc_cal.norm_squared() - g * g).abs() < self.still_a2;
+            self.still = if still { (self.still + 1).min(self.still_n) } else { 0 };
+            if self.still >= self.still_n {
+                // At rest: the velocities are zero, known to zupt_r.
+                for (x, p) in
+                    [(&mut self.z, &mut self.pz)].into_iter().chain(self.xy.iter_mut().zip(self.pxy.iter_mut()))
+                {
+                    x[1] = 0.0;
+                    p[(0, 1)] = 0.0;
+                    p[(1, 0)] = 0.0;
+                    p[(1, 1)] = self.zupt_r;
+                }
+            } else {
+                let rot = Rotation3::from_euler_angles(self.att[0], self.att[1], self.att[2]);
+                let af = Vector3::new(self.acc_f[0].x, self.acc_f[1].x, self.acc_f[2].x);
+                let w = rot * af;
+                let gm = if self.variant == FlightVariant::NoVelocityDecay { 1.0 } else { 1.0 - dt / self.tau };
+                let b = Vector2::new(dt * dt, dt);
+                if self.h_init {
+                    let u = if self.variant == FlightVariant::GravityNotRemoved { w[2] } else { w[2] - g };
+                    let a = Matrix2::new(1.0, dt, 0.0, 1.0);
+                    self.z = a * self.z + b * u;
+                    self.pz = a * self.pz * a.transpose() + b * self.fl_q * b.transpose();
+                }
+                let a = Matrix2::new(1.0, dt * gm, 0.0, gm);
+                for i in 0..2 {
+                    self.xy[i] = a * self.xy[i] + b * w[i];
+                    self.pxy[i] = a * self.pxy[i] * a.transpose() + b * self.fl_hq * b.transpose();
+                }
+            }
+        }
+        if range_ok {
+            let ct = if self.variant == FlightVariant::NoTiltCompensation {
+                1.0
+            } else {
+                self.att[0].cos() * self.att[1].cos()
+            };
+            if self.att[0].cos() * self.att[1].cos() >= self.cos_tilt {
+                let y = range * ct;
+                if !self.h_init {
+                    self.z = Vector2::new(y, 0.0);
+                    self.pz = Matrix2::new(self.fl_r, 0.0, 0.0, self.p0_vel);
+                    self.h_init = true;
+                } else {
+                    let nu = y - self.z[0];
+                    let s = self.pz[(0, 0)] + self.fl_r;
+                    if nu * nu > self.gate_k2 * s {
+                        self.rejects += 1;
+                        if self.rejects >= self.reinit_n {
+                            self.z[0] = y;
+                            self.pz[(0, 0)] = self.fl_r;
+                            self.pz[(0, 1)] = 0.0;
+                            self.pz[(1, 0)] = 0.0;
+                            self.rejects = 0;
+                        }
+                    } else {
+                        self.rejects = 0;
+                        Self::update(&mut self.z, &mut self.pz, Vector2::new(1.0, 0.0), y, self.fl_r);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A flight-like input: at rest for `still` ticks (accelerometer counts
+/// steady within ±1), then vibrating (±24 counts), a 2 °/s roll between
+/// ticks 100 and 200, the range 120 ± 3 cm with a 40 cm step from tick 250
+/// to 300 (the GVI plate) and an invalid reading every 37th tick.
+fn flight_inputs(n: usize, seed: u64, still: usize) -> Vec<EstInput> {
+    let mut r = Lcg(seed);
+    (0..n)
+        .map(|k| {
+            let shake = if k < still { 1 } else { 24 };
+            let roll = if (100..200).contains(&k) { 29 } else { 0 };
+            let accel =
+                [5 + r.int(-shake, shake), -3 + r.int(-shake, shake), 256 + r.int(-shake, shake)].map(|v| v as i16);
+            let gyro = [4 + roll + r.int(-20, 20), -6 + r.int(-20, 20), 2 + r.int(-20, 20)].map(|v| v as i16);
+            let plate = if (250..300).contains(&k) { 40 } else { 0 };
+            let lidar_cm = if k % 37 == 36 { 1 } else { (120 - plate + r.int(-3, 3)) as u16 };
+            EstInput { accel, gyro, lidar_cm, health: HEALTHY }
+        })
+        .collect()
+}
+
+/// Stated tolerances: height and position 2 mm, velocity 1 cm/s, attitude
+/// 1e-5 rad, variances 1 % (relative) + 1e-9.
+fn flight_worst(cfg: &EstConfig, inputs: &[EstInput], variant: FlightVariant) -> (f64, String) {
+    let mut est = Estimator::new(*cfg);
+    let mut tb = Flight::new(cfg, variant);
+    let mut worst = (0.0f64, String::new());
+    let mut note = |what: &str, k: usize, a: f32, b: f64, tol: f64| {
+        let e = (f64::from(a) - b).abs() / tol;
+        if e > worst.0 {
+            worst = (e, format!("{what} at step {k}: reference {a}, textbook {b} ({e:.2} × tolerance)"));
+        }
+    };
+    for (k, inp) in inputs.iter().enumerate() {
+        est.step(inp);
+        tb.step(inp);
+        let o = est.outputs();
+        for i in 0..3 {
+            note("att", k, o.att[i], tb.att[i], 1e-5);
+        }
+        note("fused_h", k, o.fused_h, tb.z[0], 2e-3);
+        note("vel_z", k, o.vel[2], tb.z[1], 1e-2);
+        for i in 0..2 {
+            note("pos_xy", k, o.pos[i], tb.xy[i][0], 2e-3);
+            note("vel_xy", k, o.vel[i], tb.xy[i][1], 1e-2);
+        }
+        let var = |t: f64| 1e-2 * t.abs() + 1e-9;
+        note("p_h", k, o.p_diag[2], tb.pz[(0, 0)], var(tb.pz[(0, 0)]));
+        note("p_vz", k, o.p_diag[5], tb.pz[(1, 1)], var(tb.pz[(1, 1)]));
+        note("p_x", k, o.p_diag[0], tb.pxy[0][(0, 0)], var(tb.pxy[0][(0, 0)]));
+        note("p_vy", k, o.p_diag[4], tb.pxy[1][(1, 1)], var(tb.pxy[1][(1, 1)]));
+    }
+    worst
+}
+
+fn flight_config(dt: f32) -> EstConfig {
+    let mut c = EstConfig::default_for(dt);
+    c.set_lidar_bias(&[(0.385, 0.085), (0.64, 0.045), (1.03, 0.03), (1.225, 0.025), (1.815, 0.015)]).unwrap();
+    c
+}
+
+#[test]
+fn flight_profile_matches_its_f64_textbook() {
+    for (dt, seed) in [(0.1f32, 11), (0.01, 12)] {
+        let cfg = flight_config(dt);
+        let (w, at) = flight_worst(&cfg, &flight_inputs(400, seed, 60), FlightVariant::Right);
+        println!("dt {dt}: worst {at}");
+        assert!(w <= 1.0, "dt {dt}: {at}");
+    }
+}
+
+#[test]
+fn wrong_flight_variants_fall_outside_the_tolerance() {
+    let cfg = flight_config(0.1);
+    let inputs = flight_inputs(400, 13, 60);
+    for v in [
+        FlightVariant::GravityNotRemoved,
+        FlightVariant::NoTiltCompensation,
+        FlightVariant::NoVelocityDecay,
+        FlightVariant::NoBiasTable,
+    ] {
+        let (w, at) = flight_worst(&cfg, &inputs, v);
+        println!("{v:?}: worst {at}");
+        assert!(w > 2.0, "{v:?} is within 2 × tolerance: {at}");
+    }
+}
