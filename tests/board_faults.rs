@@ -27,7 +27,8 @@ fn live_check_over_tcp_on_loopback() {
         let (mut sock, _) = listener.accept().unwrap();
         let mut input = sock.try_clone().unwrap();
         input.set_nonblocking(true).unwrap();
-        let config = BridgeConfig { elf: firmware::default_elf(), duration_ns: Some(8_000_000_000), speed: 0.0 };
+        let config =
+            BridgeConfig { elf: firmware::default_elf(), duration_ns: Some(8_000_000_000), speed: 0.0, eeprom: None };
         let _ = serve(&config, &Hover { duration_s: 8.0, ..Hover::default() }, &mut sock, Some(&mut input), &|| false);
     });
     let mut stream = std::net::TcpStream::connect(addr).unwrap();

@@ -34,7 +34,7 @@ fn virtual_board_with(
     let handle = std::thread::spawn(move || {
         let mut input = master.try_clone_native().expect("clone");
         input.set_timeout(Duration::from_millis(0)).ok();
-        let config = BridgeConfig { elf, duration_ns: Some((seconds * 1e9) as u64), speed: 0.0 };
+        let config = BridgeConfig { elf, duration_ns: Some((seconds * 1e9) as u64), speed: 0.0, eeprom: None };
         let source = Hover { duration_s: seconds, ..Hover::default() };
         let _ = serve(&config, &source, &mut master, Some(&mut input), &|| stop2.load(Ordering::Relaxed));
     });

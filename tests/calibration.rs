@@ -127,4 +127,15 @@ fn six_positions_recover_the_model_bit_exact_and_persist_in_eeprom() {
     assert_eq!(again.hello.frame.calib_x.map(f32::to_bits), r.x.map(f32::to_bits));
     assert_eq!(out.hello.frame.calib_source, config_source::DEFAULT);
     assert!(again.check.clean());
+
+    // The host reads the firmware's EEPROM record (poda_runner::eeprom, the
+    // same layout) and writes one the firmware boots from.
+    let stored = poda_runner::eeprom::decode(&out.eeprom);
+    assert_eq!(stored.x.map(|x| x.map(f32::to_bits)), Some(r.x.map(f32::to_bits)));
+    let mut x = r.x;
+    x[3] = 0.001;
+    let image = poda_runner::eeprom::image(&poda_runner::eeprom::Stored { x: Some(x), lidar_bias: None });
+    let host = calibrate(Some(image));
+    assert_eq!(host.hello.frame.calib_source, config_source::EEPROM);
+    assert_eq!(host.hello.frame.calib_x.map(f32::to_bits), x.map(f32::to_bits));
 }

@@ -25,7 +25,8 @@ fn a_vector_injected_over_the_serial_line_is_computed_and_checked() {
         let mut input = master.try_clone_native().unwrap();
         input.set_timeout(Duration::from_millis(0)).ok();
         master.set_timeout(Duration::from_millis(100)).ok();
-        let config = BridgeConfig { elf: firmware::inject_elf(), duration_ns: Some(600_000_000_000), speed: 0.0 };
+        let config =
+            BridgeConfig { elf: firmware::inject_elf(), duration_ns: Some(600_000_000_000), speed: 0.0, eeprom: None };
         // The bridge's own sensors are unused by the injection build.
         let _ = serve(&config, &Hover { duration_s: 1.0, ..Hover::default() }, &mut master, Some(&mut input), &|| {
             stop2.load(Ordering::Relaxed)

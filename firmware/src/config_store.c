@@ -2,6 +2,9 @@
 #include "telemetry.h"
 #include <avr/eeprom.h>
 
+/* EEPROM layout (fixed addresses, so a host can write and read an image:
+ * harness/runner/src/eeprom.rs): the X record at 0x000, the LiDAR bias
+ * record at 0x040. Each is a magic, the data and a CRC-16 of the data. */
 #define EE_MAGIC 0x5850u /* "PX" */
 typedef struct __attribute__((packed)) {
     uint16_t magic;
@@ -9,7 +12,7 @@ typedef struct __attribute__((packed)) {
     uint16_t crc;
 } ee_record_t;
 
-static ee_record_t EEMEM ee_record;
+#define EE_X_ADDR ((ee_record_t *)0x000)
 
 void config_to_wire(const est_config_t *c, uint32_t effective_seq, uint8_t source, poda_config_t *w)
 {
@@ -84,7 +87,7 @@ uint8_t config_valid(const poda_config_t *w)
 uint8_t config_load_x(float x[12])
 {
     ee_record_t r;
-    eeprom_read_block(&r, &ee_record, sizeof r);
+    eeprom_read_block(&r, EE_X_ADDR, sizeof r);
     if (r.magic != EE_MAGIC || crc16_ccitt((const uint8_t *)r.x, sizeof r.x, 0xFFFFu) != r.crc)
         return 0;
     for (uint8_t i = 0; i < 12; i++)
@@ -99,5 +102,5 @@ void config_store_x(const float x[12])
     for (uint8_t i = 0; i < 12; i++)
         r.x[i] = x[i];
     r.crc = crc16_ccitt((const uint8_t *)r.x, sizeof r.x, 0xFFFFu);
-    eeprom_update_block(&r, &ee_record, sizeof r);
+    eeprom_update_block(&r, EE_X_ADDR, sizeof r);
 }

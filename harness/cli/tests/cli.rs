@@ -201,3 +201,40 @@ fn a_recording_interrupted_by_ctrl_c_is_a_valid_mcap() {
     let v = poda_vectors::mcap_format::read_file(&rec).expect("a valid MCAP after Ctrl-C");
     assert!(v.tracks.accel.len() >= 10, "{} samples", v.tracks.accel.len());
 }
+
+/// `--eeprom FILE`: a new board's file is created at the end of the run and
+/// loaded by the next one; a wrong-size or unreadable file is a clear error.
+#[test]
+fn eeprom_file_is_kept_across_runs_and_bad_files_are_errors() {
+    let dir = std::env::temp_dir().join(format!("poda-cli-eeprom-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ee = dir.join("board.eep");
+    let _ = std::fs::remove_file(&ee);
+    let out = hil(&["run", "--duration", "1", "--eeprom", ee.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("saved the board's EEPROM"));
+    let image = std::fs::read(&ee).unwrap();
+    assert_eq!(image.len(), 4096);
+    // A board whose EEPROM holds an X record boots with it.
+    let mut x = poda_reference::calib::calib_default();
+    x[3] = 0.002;
+    let stored = poda_runner::eeprom::Stored { x: Some(x), lidar_bias: None };
+    poda_runner::eeprom::write_file(&ee, &poda_runner::eeprom::image(&stored)).unwrap();
+    let out = hil(&["run", "--duration", "1", "--json", "--eeprom", ee.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(poda_runner::eeprom::decode(&std::fs::read(&ee).unwrap()).x, Some(x));
+
+    std::fs::write(&ee, [0u8; 1000]).unwrap();
+    for cmd in [&["run", "--duration", "1"][..], &["sim", "--uart-out", "-", "--duration", "1"][..]] {
+        let mut args = cmd.to_vec();
+        args.extend(["--eeprom", ee.to_str().unwrap()]);
+        let out = hil(&args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("board.eep") && err.contains("1000 bytes") && err.contains("4096"), "{err}");
+    }
+    let out = hil(&["run", "--duration", "1", "--eeprom", dir.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read"));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -20,6 +20,8 @@ pub struct BridgeConfig {
     /// Virtual seconds per wall second: 1.0 is a real board's pace; 0 runs
     /// as fast as the reader takes the bytes.
     pub speed: f64,
+    /// EEPROM contents at power-up (None: erased, a new board).
+    pub eeprom: Option<Vec<u8>>,
 }
 
 /// How the bridge ended.
@@ -30,6 +32,8 @@ pub struct BridgeEnd {
     pub bytes_in: u64,
     /// The output side went away (the terminal was closed).
     pub output_closed: bool,
+    /// EEPROM contents when it stopped (what the board keeps).
+    pub eeprom: Vec<u8>,
 }
 
 /// Why the bridge stopped with an error.
@@ -54,6 +58,9 @@ pub fn serve(
     let bus = platform_bus(crate::run::aligned_tracks(&config.elf, source)?);
     let mut avr = Avr::load(MCU, F_CPU, &config.elf).map_err(RunError::from)?;
     avr.attach_bus(bus);
+    if let Some(ee) = &config.eeprom {
+        avr.set_eeprom(ee).map_err(RunError::from)?;
+    }
     let mut anchor = (Instant::now(), 0u64);
     let slice = poda_sim::ns_to_cycles(2_000_000, F_CPU); // 2 ms of virtual time
     let (mut bytes_out, mut bytes_in) = (0u64, 0u64);
@@ -77,7 +84,13 @@ pub fn serve(
                     std::thread::sleep(Duration::from_millis(1));
                 }
                 Err(e) if matches!(e.kind(), ErrorKind::BrokenPipe) => {
-                    return Ok(BridgeEnd { virtual_ns: avr.time_ns(), bytes_out, bytes_in, output_closed: true });
+                    return Ok(BridgeEnd {
+                        virtual_ns: avr.time_ns(),
+                        bytes_out,
+                        bytes_in,
+                        output_closed: true,
+                        eeprom: avr.eeprom(),
+                    });
                 }
                 Err(e) => return Err(BridgeError::Output(e)),
             }
@@ -107,5 +120,5 @@ pub fn serve(
             }
         }
     }
-    Ok(BridgeEnd { virtual_ns: avr.time_ns(), bytes_out, bytes_in, output_closed: false })
+    Ok(BridgeEnd { virtual_ns: avr.time_ns(), bytes_out, bytes_in, output_closed: false, eeprom: avr.eeprom() })
 }

@@ -10,6 +10,7 @@
 pub mod bridge;
 pub mod checker;
 pub mod conformance;
+pub mod eeprom;
 pub mod firmware;
 pub mod inject;
 pub mod live;

@@ -31,6 +31,8 @@ pub enum GenerateError {
         #[source]
         source: TrackError,
     },
+    #[error("calibrating the board of the sensor models: {0}")]
+    Calibration(String),
 }
 
 /// Random stream numbers, one per sensor.
@@ -69,8 +71,16 @@ fn seconds(t: Nanos) -> f64 {
 
 /// Generates the vector of `scenario` with noise from `seed`. The
 /// scenario is validated first; the returned [`Generated`] holds it with
-/// `duration_s` filled in.
+/// `duration_s` filled in, and the calibration of the board its sensor
+/// models describe ([`crate::calibration::of_models`]).
 pub fn generate(scenario: &Scenario, seed: u64) -> Result<Generated, GenerateError> {
+    let mut g = generate_tracks(scenario, seed)?;
+    g.calibration = Some(crate::calibration::of_models(&g.scenario.sensors, seed)?);
+    Ok(g)
+}
+
+/// [`generate`] without the calibration (`calibration` is None).
+pub fn generate_tracks(scenario: &Scenario, seed: u64) -> Result<Generated, GenerateError> {
     scenario.validate()?;
     let mut scenario = scenario.clone();
     let length_s = scenario.length_s();
@@ -145,7 +155,7 @@ pub fn generate(scenario: &Scenario, seed: u64) -> Result<Generated, GenerateErr
         baro: Track::new(baro).map_err(track_err("baro"))?,
         lidar: Track::new(lidar).map_err(track_err("lidar"))?,
     };
-    Ok(Generated { scenario, seed, tracks, truth })
+    Ok(Generated { scenario, seed, tracks, truth, calibration: None })
 }
 
 #[cfg(test)]

@@ -9,9 +9,12 @@
 //!   emulated devices will serve them) and the truth.
 //! - [`mcap_format`]: one MCAP file per vector, JSON messages with JSON
 //!   schemas (Foxglove opens it), written and read back with clear errors.
+//! - [`calibration`]: the six-position and LiDAR bias procedures, and the
+//!   calibration every synthetic vector carries (from its sensor models).
 //! - [`noise`]: deterministic random numbers from + − × ÷ and sqrt only, so
 //!   the same command and seed give the same bytes on every machine.
 
+pub mod calibration;
 pub mod fmath;
 pub mod generate;
 pub mod mcap_format;
@@ -52,4 +55,7 @@ pub struct Generated {
     pub seed: u64,
     pub tracks: Tracks,
     pub truth: Vec<TruthSample>,
+    /// The calibration of the board the sensor models describe (metadata
+    /// key `calibration`); None only from [`generate::generate_tracks`].
+    pub calibration: Option<calibration::Calibration>,
 }

@@ -28,6 +28,9 @@ pub const FORMAT_VERSION: &str = "1";
 /// Name of the metadata record.
 pub const METADATA_NAME: &str = "poda.vector";
 
+/// Metadata key of the calibration a vector carries (JSON, [`crate::calibration::Calibration`]).
+pub const CALIBRATION_KEY: &str = "calibration";
+
 /// The five sensor channels: topic, schema name, JSON schema.
 pub const SENSOR_TOPICS: [&str; 5] =
     ["/sensor/adxl345", "/sensor/itg3205", "/sensor/hmc5883l", "/sensor/bmp280", "/sensor/lidar_lite_v3"];
@@ -261,7 +264,12 @@ pub fn synthetic_bytes(generated: &crate::Generated) -> Result<Vec<u8>, VectorEr
         scenario: Some(serde_json::to_value(&generated.scenario).map_err(|e| werr(path, e))?),
         seed: Some(generated.seed),
         generator: GENERATOR_VERSION.into(),
-        extra: BTreeMap::new(),
+        extra: match &generated.calibration {
+            Some(c) => {
+                BTreeMap::from([(CALIBRATION_KEY.to_string(), serde_json::to_string(c).map_err(|e| werr(path, e))?)])
+            }
+            None => BTreeMap::new(),
+        },
     })?;
     w.write_tracks(&generated.tracks)?;
     w.write_truth(&generated.truth)?;
@@ -506,6 +514,39 @@ fn decode_message(
     Ok(())
 }
 
+/// Parses and checks a `calibration` metadata value.
+fn parse_calibration(text: &str) -> Result<crate::calibration::Calibration, String> {
+    let c: crate::calibration::Calibration =
+        serde_json::from_str(text).map_err(|e| format!("{CALIBRATION_KEY}: {e}"))?;
+    if let Some(v) = c.x.iter().find(|v| !v.is_finite()) {
+        return Err(format!("{CALIBRATION_KEY}: x holds {v}"));
+    }
+    if c.lidar_bias.len() > crate::calibration::MAX_POINTS {
+        return Err(format!(
+            "{CALIBRATION_KEY}: lidar_bias has {} points; the firmware's table holds {}",
+            c.lidar_bias.len(),
+            crate::calibration::MAX_POINTS
+        ));
+    }
+    if let Some(p) = c.lidar_bias.iter().find(|p| !(p[0].is_finite() && p[1].is_finite())) {
+        return Err(format!("{CALIBRATION_KEY}: lidar_bias point {p:?} is not finite"));
+    }
+    if let Some(w) = c.lidar_bias.windows(2).find(|w| w[1][0] <= w[0][0]) {
+        return Err(format!(
+            "{CALIBRATION_KEY}: lidar_bias readings must increase strictly ({} m then {} m)",
+            w[0][0], w[1][0]
+        ));
+    }
+    Ok(c)
+}
+
+impl VectorMeta {
+    /// The calibration the vector carries (checked when it was read), if any.
+    pub fn calibration(&self) -> Option<crate::calibration::Calibration> {
+        self.extra.get(CALIBRATION_KEY).and_then(|c| parse_calibration(c).ok())
+    }
+}
+
 fn parse_meta(path: &Path, mut m: BTreeMap<String, String>) -> Result<VectorMeta, VectorError> {
     let bad = |reason: String| VectorError::BadMetadata { path: path.to_path_buf(), reason };
     let format_version = m.remove("format_version").ok_or_else(|| bad("no format_version".into()))?;
@@ -526,6 +567,9 @@ fn parse_meta(path: &Path, mut m: BTreeMap<String, String>) -> Result<VectorMeta
         None => None,
     };
     m.remove("units");
+    if let Some(c) = m.get(CALIBRATION_KEY) {
+        parse_calibration(c).map_err(bad)?;
+    }
     Ok(VectorMeta {
         format_version,
         kind,

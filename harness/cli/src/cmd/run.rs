@@ -41,6 +41,11 @@ pub struct Args {
     /// Make a device stop answering from a virtual time on, e.g. `bmp280=5.0`. Repeatable.
     #[arg(long, value_name = "DEVICE=S")]
     silent_from: Vec<String>,
+    /// The board's EEPROM image (4096 bytes): loaded at power-up (a new,
+    /// erased board if the file does not exist yet) and saved at the end,
+    /// as a real board keeps its EEPROM (calibration included).
+    #[arg(long, value_name = "FILE")]
+    eeprom: Option<PathBuf>,
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
@@ -84,8 +89,17 @@ pub fn main(args: Args) -> Result<ExitCode> {
         let t: f64 = t.parse().with_context(|| format!("--silent-from {spec:?}: {t:?} is not a number of seconds"))?;
         config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
     }
+    if let Some(p) = &args.eeprom {
+        config.eeprom = poda_runner::eeprom::read_file(p)?;
+    }
     let out = run(&config, source.as_ref())
         .with_context(|| format!("running {} on {}", config.elf.display(), source.name()))?;
+    if let Some(p) = &args.eeprom {
+        poda_runner::eeprom::write_file(p, &out.eeprom)?;
+        if !args.json {
+            eprintln!("saved the board's EEPROM to {}", p.display());
+        }
+    }
     let summary = Summary::of(&out, source.name());
     if let Some(path) = &args.record {
         let tracks = source.tracks()?;

@@ -37,6 +37,11 @@ pub struct Args {
     /// Stop after this many virtual seconds (default: the vector's length, or 600 s of hover).
     #[arg(long, value_name = "S")]
     duration: Option<f64>,
+    /// The board's EEPROM image (4096 bytes): loaded at power-up (a new,
+    /// erased board if the file does not exist yet) and saved when the
+    /// virtual board stops, as a real board keeps its EEPROM.
+    #[arg(long, value_name = "FILE")]
+    eeprom: Option<PathBuf>,
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
@@ -60,8 +65,16 @@ pub fn main(args: Args) -> Result<ExitCode> {
             (Box::new(Hover { duration_s: d, ..Hover::default() }), Some((d * 1e9) as u64))
         }
     };
-    let config =
-        BridgeConfig { elf, duration_ns: args.duration.map(|d| (d * 1e9) as u64).or(default_len), speed: args.speed };
+    let eeprom = match &args.eeprom {
+        Some(p) => poda_runner::eeprom::read_file(p)?,
+        None => None,
+    };
+    let config = BridgeConfig {
+        elf,
+        duration_ns: args.duration.map(|d| (d * 1e9) as u64).or(default_len),
+        speed: args.speed,
+        eeprom,
+    };
     let stop = Arc::new(AtomicBool::new(false));
     let s2 = stop.clone();
     let _ = ctrlc::set_handler(move || s2.store(true, Ordering::Relaxed));
@@ -87,6 +100,10 @@ pub fn main(args: Args) -> Result<ExitCode> {
             }
         }
     };
+    if let Some(p) = &args.eeprom {
+        poda_runner::eeprom::write_file(p, &end.eeprom)?;
+        eprintln!("saved the board's EEPROM to {}", p.display());
+    }
     eprintln!(
         "virtual board stopped after {:.1} s of virtual time ({} bytes out, {} in){}",
         end.virtual_ns as f64 / 1e9,
