@@ -25,7 +25,9 @@ fn every_vector() {
     assert!(paths.len() >= 10);
     for path in paths {
         let source = VectorSource::open(&path).unwrap();
-        let config = RunConfig::new(firmware::default_elf(), source.duration_ns());
+        // As `hil run` does: the board calibrated as the vector says.
+        let mut config = RunConfig::new(firmware::default_elf(), source.duration_ns());
+        config.eeprom = source.calibration().map(|c| poda_runner::eeprom::calibration_image(&c));
         let out = run(&config, &source).unwrap();
         let name = path.file_stem().unwrap().to_string_lossy().to_string();
         assert!(out.check.clean(), "{name}: {:#?}", out.check.first);

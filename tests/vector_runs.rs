@@ -39,7 +39,7 @@ fn a_vector_file_runs_like_its_source_and_a_recording_replays_it_exactly() {
     assert!(from_file.check.clean());
 
     let rec = dir.join("hover-run.mcap");
-    record_run(&rec, "hover", &tracks, &[], &from_file).unwrap();
+    record_run(&rec, "hover", &tracks, &[], &from_file, None).unwrap();
     let recorded = VectorSource::open(&rec).unwrap();
     assert_eq!(recorded.vector.meta.kind, Kind::Recorded);
     assert_eq!(recorded.vector.other_channels["/telemetry/tick"], from_file.ticks.len() as u64);

@@ -164,6 +164,28 @@ pub fn image(stored: &Stored) -> Vec<u8> {
     e
 }
 
+/// A new board's EEPROM holding a vector's calibration (X and the LiDAR
+/// table), as `hil calibrate` would have left it: what `hil run` boots a
+/// vector's board with.
+pub fn calibration_image(c: &poda_vectors::calibration::Calibration) -> Vec<u8> {
+    let points: Vec<(f32, f32)> = c.lidar_bias.iter().map(|p| (p[0], p[1])).collect();
+    image(&Stored { x: Some(c.x), lidar_bias: LidarBias::from_points(&points) })
+}
+
+/// The calibration an EEPROM image holds (None if it holds neither record;
+/// a missing X is the default one), e.g. to record with a run.
+pub fn calibration_of_image(image: &[u8], how: &str) -> Option<poda_vectors::calibration::Calibration> {
+    let s = decode(image);
+    if s.x.is_none() && s.lidar_bias.is_none() {
+        return None;
+    }
+    Some(poda_vectors::calibration::Calibration {
+        x: s.x.unwrap_or_else(poda_reference::calib::calib_default),
+        lidar_bias: s.lidar_bias.map(|t| t.points().into_iter().map(|(a, b)| [a, b]).collect()).unwrap_or_default(),
+        how: how.into(),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

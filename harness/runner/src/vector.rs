@@ -23,6 +23,13 @@ impl VectorSource {
     }
 }
 
+impl VectorSource {
+    /// The calibration the vector carries (metadata key `calibration`), if any.
+    pub fn calibration(&self) -> Option<poda_vectors::calibration::Calibration> {
+        self.vector.meta.calibration()
+    }
+}
+
 impl SampleSource for VectorSource {
     fn time_origin(&self) -> crate::source::TimeOrigin {
         match self.vector.meta.extra.get("time_origin").map(String::as_str) {
@@ -124,13 +131,15 @@ const CHECK_SCHEMA: &str = r#"{"title":"poda.CheckReport","description":"The che
 
 /// Writes a run as one MCAP: the input tracks (so the file is itself a
 /// vector that replays the run), the truth when there is one, every
-/// decoded frame on a telemetry channel, and the checker's results.
+/// decoded frame on a telemetry channel, and the checker's results; with
+/// the calibration the board booted with (so the replay boots the same).
 pub fn record_run(
     path: &Path,
     source_name: &str,
     tracks: &Tracks,
     truth: &[TruthSample],
     out: &RunOutput,
+    calibration: Option<&poda_vectors::calibration::Calibration>,
 ) -> Result<(), VectorError> {
     let file = std::fs::File::create(path).map_err(|source| VectorError::Io { path: path.to_path_buf(), source })?;
     let mut w = VectorWriter::new(std::io::BufWriter::new(file), path)?;
@@ -139,6 +148,10 @@ pub fn record_run(
     extra.insert("firmware".into(), out.hello.frame.fw_version_string());
     extra.insert("protocol".into(), out.hello.frame.proto_version.to_string());
     extra.insert("tick_hz".into(), out.hello.frame.tick_hz.to_string());
+    if let Some(c) = calibration {
+        let json = serde_json::to_string(c).map_err(|e| VectorError::Write { path: path.to_path_buf(), reason: e.to_string() })?;
+        extra.insert(mcap_format::CALIBRATION_KEY.into(), json);
+    }
     w.write_meta(&VectorMeta {
         format_version: mcap_format::FORMAT_VERSION.into(),
         kind: Kind::Recorded,

@@ -46,6 +46,11 @@ pub struct Args {
     /// as a real board keeps its EEPROM (calibration included).
     #[arg(long, value_name = "FILE")]
     eeprom: Option<PathBuf>,
+    /// Do not calibrate the board as the vector says (default X, no LiDAR
+    /// bias table): a fresh board. Without --eeprom, a vector's board boots
+    /// with the vector's calibration in its EEPROM.
+    #[arg(long)]
+    uncalibrated: bool,
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
@@ -61,11 +66,13 @@ pub fn main(args: Args) -> Result<ExitCode> {
         })?,
     };
     let mut recorded_ticks = Vec::new();
+    let mut vector_calibration = None;
     let (source, truth): (Box<dyn SampleSource>, Vec<poda_vectors::TruthSample>) = match &args.vector {
         Some(path) => {
             let v = VectorSource::open(path)?;
             let truth = v.vector.truth.clone();
             recorded_ticks = v.recorded_ticks()?;
+            vector_calibration = v.calibration();
             (Box::new(v), truth)
         }
         None => {
@@ -89,9 +96,19 @@ pub fn main(args: Args) -> Result<ExitCode> {
         let t: f64 = t.parse().with_context(|| format!("--silent-from {spec:?}: {t:?} is not a number of seconds"))?;
         config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
     }
-    if let Some(p) = &args.eeprom {
-        config.eeprom = poda_runner::eeprom::read_file(p)?;
-    }
+    let calibration = match (&args.eeprom, &vector_calibration) {
+        (Some(p), _) => {
+            config.eeprom = poda_runner::eeprom::read_file(p)?;
+            format!("the board's EEPROM ({})", p.display())
+        }
+        (None, Some(c)) if !args.uncalibrated => {
+            config.eeprom = Some(poda_runner::eeprom::calibration_image(c));
+            format!("the vector's (X and a {}-point LiDAR bias table, in EEPROM at power-up)", c.lidar_bias.len())
+        }
+        (None, Some(_)) => "none (--uncalibrated: default X, no LiDAR bias table)".to_string(),
+        (None, None) => "none (default X, no LiDAR bias table)".to_string(),
+    };
+    let power_up_eeprom = config.eeprom.clone();
     let out = run(&config, source.as_ref())
         .with_context(|| format!("running {} on {}", config.elf.display(), source.name()))?;
     if let Some(p) = &args.eeprom {
@@ -103,7 +120,10 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let summary = Summary::of(&out, source.name());
     if let Some(path) = &args.record {
         let tracks = source.tracks()?;
-        record_run(path, &source.name(), &tracks, &truth, &out)?;
+        let cal = power_up_eeprom
+            .as_deref()
+            .and_then(|ee| poda_runner::eeprom::calibration_of_image(ee, &format!("the run's EEPROM at power-up: {calibration}")));
+        record_run(path, &source.name(), &tracks, &truth, &out, cal.as_ref())?;
         if !args.json {
             eprintln!("recorded the run to {}", path.display());
         }
@@ -112,12 +132,14 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let replay = (!recorded_ticks.is_empty()).then(|| compare_replay(&recorded_ticks, &out.ticks));
     if args.json {
         let mut v = serde_json::to_value(&summary)?;
+        v["calibration"] = serde_json::Value::String(calibration.clone());
         if let Some(r) = &replay {
             v["replay"] = serde_json::to_value(r)?;
         }
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!("{}", summary.human());
+        println!("  calibration: {calibration}");
         if let Some(r) = &replay {
             if r.mismatch_count == 0 && r.missing == 0 {
                 println!("  replay: all {} recorded ticks reproduced bit for bit", r.compared);

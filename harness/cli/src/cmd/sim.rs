@@ -42,6 +42,10 @@ pub struct Args {
     /// virtual board stops, as a real board keeps its EEPROM.
     #[arg(long, value_name = "FILE")]
     eeprom: Option<PathBuf>,
+    /// Without --eeprom, a vector's board boots with the vector's
+    /// calibration in its EEPROM; this boots a fresh board instead.
+    #[arg(long)]
+    uncalibrated: bool,
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
@@ -53,9 +57,11 @@ pub fn main(args: Args) -> Result<ExitCode> {
         None => firmware::prebuilt(args.tick_hz)
             .with_context(|| format!("no prebuilt firmware at {} Hz (have 10 and 100)", args.tick_hz))?,
     };
+    let mut calibration = None;
     let (source, default_len): (Box<dyn SampleSource>, Option<u64>) = match &args.vector {
         Some(p) => {
             let v = VectorSource::open(p)?;
+            calibration = v.calibration().filter(|_| !args.uncalibrated);
             let d = v.duration_ns();
             (Box::new(v), Some(d))
         }
@@ -67,7 +73,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     };
     let eeprom = match &args.eeprom {
         Some(p) => poda_runner::eeprom::read_file(p)?,
-        None => None,
+        None => calibration.as_ref().map(poda_runner::eeprom::calibration_image),
     };
     let config = BridgeConfig {
         elf,
