@@ -61,8 +61,9 @@ typedef struct __attribute__((packed)) {
     float calib_x[12]; /* @50 The accelerometer calibration matrix X in use at boot (Eq. 2, row-major 3×4). */
     uint8_t calib_source; /* @98 Where it came from (config_source:: values). */
     uint8_t mode; /* @99 0: sensors on the I²C bus; 1: injection build (sensor values come from the host's Inject frames). */
+    uint8_t lidar_bias_source; /* @100 Where the LiDAR bias table in use at boot came from (config_source:: values; DEFAULT = none). */
 } poda_hello_t;
-_Static_assert(sizeof(poda_hello_t) == 100, "poda_hello_t layout");
+_Static_assert(sizeof(poda_hello_t) == 101, "poda_hello_t layout");
 
 /* One per tick: the raw values the step read, health and timing. */
 #define PODA_FRAME_TICK 0x02u
@@ -123,18 +124,19 @@ typedef struct __attribute__((packed)) {
     uint8_t lidar_bias_n; /* @120 Points used in the LiDAR bias table (0 = no correction, at most 16). */
     float lidar_bias_at_m[16]; /* @121 LiDAR readings of the bias table, m, strictly increasing. */
     float lidar_bias_m[16]; /* @185 Bias at each reading (reading − true range), m; the corrected range is reading − interp(bias), constant beyond the ends. */
-    float fl_acc_q; /* @249 Flight: variance of the vertical acceleration noise driving the height filter's process noise, m²/s⁴. */
-    float fl_hacc_q; /* @253 Flight: variance of the horizontal acceleration noise driving the x-y process noise, m²/s⁴. */
-    float fl_range_r; /* @257 Flight: variance of the tilt-compensated LiDAR height measurement, m². */
-    float fl_gate_k2; /* @261 Flight: innovation gate, squared normalised innovation (ν²/S) above which a range is rejected. */
-    uint16_t fl_reinit_n; /* @265 Flight: consecutive rejected ranges after which the height is re-initialised from the range. */
-    float fl_cos_tilt; /* @267 Flight: cosine of the largest tilt at which the range is used. */
-    float fl_vel_tau; /* @271 Flight: correlation time of the horizontal (Gauss–Markov) velocity, s. */
-    float fl_zupt_r; /* @275 Flight: variance of a zero-velocity update, m²/s². */
-    float fl_still_a2; /* @279 Flight: still when | |a|² − g² | is below this, m²/s⁴ ... */
-    uint16_t fl_still_n; /* @283 Flight: ... for this many consecutive ticks. */
+    uint8_t lidar_bias_source; /* @249 Where the LiDAR bias table came from (config_source:: values: DEFAULT = none, EEPROM, HOST). */
+    float fl_acc_q; /* @250 Flight: variance of the vertical acceleration noise driving the height filter's process noise, m²/s⁴. */
+    float fl_hacc_q; /* @254 Flight: variance of the horizontal acceleration noise driving the x-y process noise, m²/s⁴. */
+    float fl_range_r; /* @258 Flight: variance of the tilt-compensated LiDAR height measurement, m². */
+    float fl_gate_k2; /* @262 Flight: innovation gate, squared normalised innovation (ν²/S) above which a range is rejected. */
+    uint16_t fl_reinit_n; /* @266 Flight: consecutive rejected ranges after which the height is re-initialised from the range. */
+    float fl_cos_tilt; /* @268 Flight: cosine of the largest tilt at which the range is used. */
+    float fl_vel_tau; /* @272 Flight: correlation time of the horizontal (Gauss–Markov) velocity, s. */
+    float fl_zupt_r; /* @276 Flight: variance of a zero-velocity update, m²/s². */
+    float fl_still_a2; /* @280 Flight: still when | |a|² − g² | is below this, m²/s⁴ ... */
+    uint16_t fl_still_n; /* @284 Flight: ... for this many consecutive ticks. */
 } poda_config_t;
-_Static_assert(sizeof(poda_config_t) == 285, "poda_config_t layout");
+_Static_assert(sizeof(poda_config_t) == 286, "poda_config_t layout");
 
 /* The result of a six-position calibration (Section 2.3, Eq. (3)). */
 #define PODA_FRAME_CALRESULT 0x04u

@@ -14,6 +14,19 @@ typedef struct __attribute__((packed)) {
 
 #define EE_X_ADDR ((ee_record_t *)0x000)
 
+#define EE_LIDAR_MAGIC 0x424Cu /* "LB" */
+typedef struct __attribute__((packed)) {
+    uint16_t magic;
+    uint8_t n;
+    float at[EST_LIDAR_BIAS_MAX];
+    float bias[EST_LIDAR_BIAS_MAX];
+    uint16_t crc;
+} ee_lidar_t;
+
+#define EE_LIDAR_ADDR ((ee_lidar_t *)0x040)
+_Static_assert(sizeof(ee_record_t) <= 0x040, "the X record ends before the LIDAR record");
+_Static_assert(sizeof(ee_lidar_t) == 2 + 1 + 2 * 4 * 16 + 2, "LIDAR record layout (harness/runner/src/eeprom.rs)");
+
 void config_to_wire(const est_config_t *c, uint32_t effective_seq, uint8_t source, poda_config_t *w)
 {
     w->effective_seq = effective_seq;
@@ -165,4 +178,46 @@ void config_store_x(const float x[12])
         r.x[i] = x[i];
     r.crc = crc16_ccitt((const uint8_t *)r.x, sizeof r.x, 0xFFFFu);
     eeprom_update_block(&r, EE_X_ADDR, sizeof r);
+}
+
+/* The CRC of a LIDAR record covers n and both arrays (the bytes between
+ * the magic and the CRC). */
+static uint16_t lidar_crc(const ee_lidar_t *r)
+{
+    return crc16_ccitt(&r->n, (uint16_t)(sizeof *r - 4), 0xFFFFu);
+}
+
+uint8_t config_load_lidar_bias(est_config_t *c)
+{
+    ee_lidar_t r;
+    eeprom_read_block(&r, EE_LIDAR_ADDR, sizeof r);
+    if (r.magic != EE_LIDAR_MAGIC || lidar_crc(&r) != r.crc || r.n > EST_LIDAR_BIAS_MAX)
+        return 0;
+    /* Checked as a host's table is: a record that would not pass
+     * config_valid is not used. */
+    for (uint8_t i = 0; i < r.n; i++) {
+        if (!is_finite(r.at[i]) || !(r.at[i] > -1.0e4f && r.at[i] < 1.0e4f) || !(r.bias[i] > -10.0f && r.bias[i] < 10.0f))
+            return 0;
+        if (i > 0 && !(r.at[i] - r.at[i - 1] >= 1.0e-3f))
+            return 0;
+    }
+    c->lidar_bias_n = r.n;
+    for (uint8_t i = 0; i < EST_LIDAR_BIAS_MAX; i++) {
+        c->lidar_bias_at[i] = r.at[i];
+        c->lidar_bias[i] = r.bias[i];
+    }
+    return 1;
+}
+
+void config_store_lidar_bias(const est_config_t *c)
+{
+    ee_lidar_t r;
+    r.magic = EE_LIDAR_MAGIC;
+    r.n = c->lidar_bias_n;
+    for (uint8_t i = 0; i < EST_LIDAR_BIAS_MAX; i++) {
+        r.at[i] = c->lidar_bias_at[i];
+        r.bias[i] = c->lidar_bias[i];
+    }
+    r.crc = lidar_crc(&r);
+    eeprom_update_block(&r, EE_LIDAR_ADDR, sizeof r);
 }

@@ -16,4 +16,9 @@ uint8_t config_valid(const poda_config_t *w);
 uint8_t config_load_x(float x[12]);
 /* Stores X in EEPROM (magic, the 12 floats, CRC-16). */
 void config_store_x(const float x[12]);
+/* Loads the LIDAR bias table from EEPROM into c if a valid record is
+ * there (magic, CRC, a table config_valid would accept); returns 1 if so. */
+uint8_t config_load_lidar_bias(est_config_t *c);
+/* Stores c's LIDAR bias table in EEPROM (magic, n, the 2 x 16 floats, CRC-16). */
+void config_store_lidar_bias(const est_config_t *c);
 #endif

@@ -1,7 +1,7 @@
 /* PODA firmware, main loop.
  *
  * Boot: probe and initialise the five sensors, load the calibration matrix
- * X from EEPROM, send the hello frame and the estimator configuration.
+ * X and the LIDAR bias table from EEPROM (config_store.c), send the hello frame and the estimator configuration.
  * Then once per tick (Timer1 at TICK_HZ): read every present sensor, run
  * the estimator (src/estimator/), send a tick frame with the raw values,
  * the estimates, per-sensor health and the cycles each part took, handle
@@ -28,6 +28,7 @@ static poda_hello_t hello;
 static poda_tick_t tick;
 static est_config_t config;
 static uint8_t config_source;
+static uint8_t lidar_bias_source;
 static est_state_t est;
 static calib6_t cal;
 
@@ -41,6 +42,7 @@ static void send_config(uint32_t effective_seq)
 {
     poda_config_t w;
     config_to_wire(&config, effective_seq, config_source, &w);
+    w.lidar_bias_source = lidar_bias_source;
     telemetry_send(PODA_FRAME_CONFIG, &w, sizeof w);
 }
 
@@ -89,7 +91,9 @@ static uint8_t handle_commands(uint32_t next_seq)
             }
             config_from_wire(&cmd.config, &config);
             config_source = PODA_CONFIG_SOURCE_HOST;
+            lidar_bias_source = config.lidar_bias_n ? PODA_CONFIG_SOURCE_HOST : PODA_CONFIG_SOURCE_DEFAULT;
             config_store_x(config.x);
+            config_store_lidar_bias(&config);
             send_config(next_seq);
         } else if (type == PODA_FRAME_STARTCALIBRATION) {
             calib6_start(&cal, cmd.cal.n, cmd.cal.settle);
@@ -148,10 +152,13 @@ static void boot(uint8_t reset_cause)
 
     est_config_default(&config, 1.0f / (float)TICK_HZ);
     config_source = config_load_x(config.x) ? PODA_CONFIG_SOURCE_EEPROM : PODA_CONFIG_SOURCE_DEFAULT;
+    lidar_bias_source = config_load_lidar_bias(&config) && config.lidar_bias_n ? PODA_CONFIG_SOURCE_EEPROM
+                                                                               : PODA_CONFIG_SOURCE_DEFAULT;
     est_init(&est, &config);
     for (uint8_t i = 0; i < 12; i++)
         hello.calib_x[i] = config.x[i];
     hello.calib_source = config_source;
+    hello.lidar_bias_source = lidar_bias_source;
     /* A delimiter first: a host that opened the port while the board ran
      * (or saw noise at power-up) is in sync before the hello frame. */
     const uint8_t sync = 0;

@@ -27,6 +27,8 @@ enum Command {
     Board(cmd::board::Args),
     /// Record a board's stream as a vector (MCAP) while checking it.
     Record(cmd::board::RecordArgs),
+    /// Calibrate a board (simulated on a vector, or real over --port): `hil calibrate accel|lidar`.
+    Calibrate(cmd::calibrate::Args),
     /// Write the firmware to an Arduino Mega 2560 with avrdude.
     Flash(cmd::flash::Args),
 }
@@ -39,6 +41,7 @@ fn main() -> ExitCode {
         Command::Sim(args) => cmd::sim::main(args),
         Command::Board(args) => cmd::board::main(args),
         Command::Record(args) => cmd::board::main(args.into()),
+        Command::Calibrate(args) => cmd::calibrate::main(args),
         Command::Flash(args) => cmd::flash::main(args),
     };
     match result {

@@ -89,6 +89,8 @@ frame! {
         calib_source: u8,
         /// 0: sensors on the I²C bus; 1: injection build (sensor values come from the host's Inject frames).
         mode: u8,
+        /// Where the LiDAR bias table in use at boot came from (config_source:: values; DEFAULT = none).
+        lidar_bias_source: u8,
     }
 }
 
@@ -201,6 +203,8 @@ frame! {
         lidar_bias_at_m: [f32; 16],
         /// Bias at each reading (reading − true range), m; the corrected range is reading − interp(bias), constant beyond the ends.
         lidar_bias_m: [f32; 16],
+        /// Where the LiDAR bias table came from (config_source:: values: DEFAULT = none, EEPROM, HOST).
+        lidar_bias_source: u8,
         /// Flight: variance of the vertical acceleration noise driving the height filter's process noise, m²/s⁴.
         fl_acc_q: f32,
         /// Flight: variance of the horizontal acceleration noise driving the x-y process noise, m²/s⁴.
@@ -253,7 +257,8 @@ frame! {
 /// `effective_seq` and `source` the firmware ignores).
 pub const SET_CONFIG: u8 = 0x81;
 
-/// Values of [`Config::source`]: where the calibration matrix X came from.
+/// Values of [`Config::source`] (where the calibration matrix X came from)
+/// and of [`Config::lidar_bias_source`] (where the LiDAR bias table did; DEFAULT: no table).
 pub mod config_source {
     /// The nominal 3.9 mg/LSB, no offsets.
     pub const DEFAULT: u8 = 0;

@@ -180,6 +180,8 @@ impl EstConfig {
             lidar_bias_n: self.lidar_bias_n,
             lidar_bias_at_m: self.lidar_bias_at,
             lidar_bias_m: self.lidar_bias,
+            // The firmware's send_config fills this in after config_to_wire.
+            lidar_bias_source: 0,
             fl_acc_q: self.fl_acc_q,
             fl_hacc_q: self.fl_hacc_q,
             fl_range_r: self.fl_range_r,

@@ -149,7 +149,8 @@ pub fn record_run(
     extra.insert("protocol".into(), out.hello.frame.proto_version.to_string());
     extra.insert("tick_hz".into(), out.hello.frame.tick_hz.to_string());
     if let Some(c) = calibration {
-        let json = serde_json::to_string(c).map_err(|e| VectorError::Write { path: path.to_path_buf(), reason: e.to_string() })?;
+        let json = serde_json::to_string(c)
+            .map_err(|e| VectorError::Write { path: path.to_path_buf(), reason: e.to_string() })?;
         extra.insert(mcap_format::CALIBRATION_KEY.into(), json);
     }
     w.write_meta(&VectorMeta {

@@ -1,5 +1,7 @@
 //! One module per `hil` subcommand.
 pub mod board;
+pub mod calibrate;
+pub mod calibrate_port;
 pub mod flash;
 pub mod gen;
 pub mod run;

@@ -120,9 +120,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let summary = Summary::of(&out, source.name());
     if let Some(path) = &args.record {
         let tracks = source.tracks()?;
-        let cal = power_up_eeprom
-            .as_deref()
-            .and_then(|ee| poda_runner::eeprom::calibration_of_image(ee, &format!("the run's EEPROM at power-up: {calibration}")));
+        let cal = power_up_eeprom.as_deref().and_then(|ee| {
+            poda_runner::eeprom::calibration_of_image(ee, &format!("the run's EEPROM at power-up: {calibration}"))
+        });
         record_run(path, &source.name(), &tracks, &truth, &out, cal.as_ref())?;
         if !args.json {
             eprintln!("recorded the run to {}", path.display());
@@ -132,14 +132,23 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let replay = (!recorded_ticks.is_empty()).then(|| compare_replay(&recorded_ticks, &out.ticks));
     if args.json {
         let mut v = serde_json::to_value(&summary)?;
-        v["calibration"] = serde_json::Value::String(calibration.clone());
+        v["calibration"] = serde_json::json!({
+            "loaded": calibration,
+            "x_source": source_name(out.hello.frame.calib_source),
+            "lidar_bias_source": source_name(out.hello.frame.lidar_bias_source),
+        });
         if let Some(r) = &replay {
             v["replay"] = serde_json::to_value(r)?;
         }
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!("{}", summary.human());
-        println!("  calibration: {calibration}");
+        let h = &out.hello.frame;
+        println!(
+            "  calibration: {calibration}; the firmware says X from {}, LiDAR bias table from {}",
+            source_name(h.calib_source),
+            source_name(h.lidar_bias_source)
+        );
         if let Some(r) = &replay {
             if r.mismatch_count == 0 && r.missing == 0 {
                 println!("  replay: all {} recorded ticks reproduced bit for bit", r.compared);
@@ -167,4 +176,16 @@ pub fn main(args: Args) -> Result<ExitCode> {
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// A config_source:: value as a word.
+fn source_name(s: u8) -> &'static str {
+    use poda_proto::config_source as cs;
+    match s {
+        cs::DEFAULT => "default (none)",
+        cs::EEPROM => "EEPROM",
+        cs::SIX_POSITION => "six-position calibration",
+        cs::HOST => "host",
+        _ => "unknown",
+    }
 }

@@ -1,0 +1,149 @@
+//! Calibrate, then fly, on one board (paper Sections 2.2–2.3): `hil
+//! calibrate accel` on the six-position vector and `hil calibrate lidar` on
+//! the lidar-static vector, with one EEPROM file, then the same board on
+//! other vectors against a fresh one (default X, no LiDAR table,
+//! `--uncalibrated`). The calibrated board's level acceleration offsets
+//! must be clearly smaller.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use poda_proto::config_source;
+use poda_runner::vector::VectorSource;
+use poda_runner::{eeprom, firmware, run, RunConfig, RunOutput, SampleSource};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn hil(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_hil")).args(args).output().expect("run hil")
+}
+
+fn vector(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../vectors").join(format!("{name}.mcap"))
+}
+
+fn fly(name: &str, ee: Option<Vec<u8>>) -> (VectorSource, RunOutput) {
+    let source = VectorSource::open(&vector(name)).unwrap();
+    let mut config = RunConfig::new(firmware::default_elf(), source.duration_ns());
+    config.eeprom = ee;
+    let out = run(&config, &source).unwrap();
+    assert!(out.check.clean(), "{name}: {:#?}", out.check.first);
+    (source, out)
+}
+
+/// Mean calibrated acceleration minus what a level, still board reads
+/// ([0, 0, g] in m/s²), per axis, over a still vector.
+fn level_offsets(out: &RunOutput) -> [f64; 3] {
+    let g = 9.80665;
+    let ticks: Vec<_> = out.ticks.iter().skip(10).collect();
+    let mut m = [0.0; 3];
+    for t in &ticks {
+        for (i, v) in m.iter_mut().enumerate() {
+            *v += f64::from(t.frame.acc_cal[i]);
+        }
+    }
+    [0, 1, 2].map(|i| m[i] / ticks.len() as f64 - if i == 2 { g } else { 0.0 })
+}
+
+#[test]
+fn a_board_calibrated_on_the_bench_flies_closer_to_the_truth_than_a_fresh_one() {
+    let dir = std::env::temp_dir().join(format!("poda-calibrate-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ee = dir.join("board.eep");
+    let ee_s = ee.to_str().unwrap();
+
+    let out = hil(&["calibrate", "accel", vector("six-position").to_str().unwrap(), "--eeprom", ee_s, "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let accel: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let x: Vec<f32> = serde_json::from_value(accel["x"].clone()).unwrap();
+    assert_eq!(accel["checked_bit_exact"], 1);
+    let out = hil(&["calibrate", "lidar", vector("lidar-static").to_str().unwrap(), "--eeprom", ee_s, "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let lidar: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let table: Vec<[f32; 2]> = serde_json::from_value(lidar["lidar_bias"].clone()).unwrap();
+    assert_eq!(table.len(), 16);
+    assert_eq!(lidar["stations"].as_array().unwrap().len(), 31);
+
+    // One EEPROM holds both, and the board boots from it saying so.
+    let image = std::fs::read(&ee).unwrap();
+    let stored = eeprom::decode(&image);
+    assert_eq!(stored.x.unwrap().map(f32::to_bits).to_vec(), x.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+    let stored_table: Vec<[f32; 2]> = stored.lidar_bias.unwrap().points().into_iter().map(|(a, b)| [a, b]).collect();
+    assert_eq!(stored_table, table);
+
+    let (_, fresh_imu) = fly("static-imu", None);
+    let (_, cal_imu) = fly("static-imu", Some(image.clone()));
+    assert_eq!(fresh_imu.hello.frame.calib_source, config_source::DEFAULT);
+    assert_eq!(fresh_imu.hello.frame.lidar_bias_source, config_source::DEFAULT);
+    assert_eq!(cal_imu.hello.frame.calib_source, config_source::EEPROM);
+    assert_eq!(cal_imu.hello.frame.lidar_bias_source, config_source::EEPROM);
+    let (fresh, cal) = (level_offsets(&fresh_imu), level_offsets(&cal_imu));
+    println!("level acceleration offsets, m/s^2 (x, y, z): fresh {fresh:+.4?}, calibrated {cal:+.4?}");
+    let norm = |v: [f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    println!("  |offset|: fresh {:.4}, calibrated {:.4}", norm(fresh), norm(cal));
+    assert!(norm(fresh) > 0.1, "the generator's accelerometer has offsets: {fresh:?}");
+    assert!(norm(cal) < norm(fresh) / 4.0, "fresh {fresh:?}, calibrated {cal:?}");
+
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The same procedure through `hil run`: a vector's board runs with the
+/// vector's calibration unless `--uncalibrated`, and `--eeprom` is the board's own.
+#[test]
+fn hil_run_boots_a_vectors_board_calibrated_unless_told_otherwise() {
+    let v = vector("landing-150cm");
+    let json = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec!["run", v.to_str().unwrap(), "--json"];
+        args.extend(extra);
+        let out = hil(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let cal = json(&[]);
+    assert_eq!(cal["calibration"]["x_source"], "EEPROM");
+    assert_eq!(cal["calibration"]["lidar_bias_source"], "EEPROM");
+    let fresh = json(&["--uncalibrated"]);
+    assert_eq!(fresh["calibration"]["x_source"], "default (none)");
+    assert_eq!(fresh["calibration"]["lidar_bias_source"], "default (none)");
+    // The calibration is the vector's own metadata, computed from its models.
+    let c = VectorSource::open(&v).unwrap().calibration().unwrap();
+    assert_eq!(c.lidar_bias.len(), 16);
+    assert!(c.how.contains("six-position") && c.how.contains("lidar-static"), "{}", c.how);
+    assert!(VectorSource::open(&v).unwrap().duration_ns() > 0);
+}
+
+/// What cannot calibrate says why, naming the file: a vector without the
+/// six orientations, a station file that does not fit, a bad station file.
+#[test]
+fn calibration_errors_name_what_and_where() {
+    let out = hil(&["calibrate", "accel", vector("static-imu").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("static-imu.mcap") && err.contains("incomplete") && err.contains("50 needed"), "{err}");
+
+    let dir = std::env::temp_dir().join(format!("poda-calibrate-err-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let st = dir.join("stations.toml");
+    std::fs::write(&st, "[[station]]\ndistance_cm = 30\n[[station]]\ndistance_cm = 60\n").unwrap();
+    let out =
+        hil(&["calibrate", "lidar", vector("lidar-static").to_str().unwrap(), "--stations", st.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("31 static stations") && err.contains("the station file 2"), "{err}");
+
+    std::fs::write(&st, "[[station]]\ndistance_m = -1\n").unwrap();
+    let out =
+        hil(&["calibrate", "lidar", vector("lidar-static").to_str().unwrap(), "--stations", st.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("stations.toml: station 1") && err.contains("-1"), "{err}");
+
+    std::fs::write(&st, "[[station]]\ndistance = 1\n").unwrap();
+    let out = hil(&["calibrate", "lidar", "--port", "/dev/null", "--stations", st.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a station file"));
+
+    let out = hil(&["calibrate", "lidar", "--port", "/nonexistent-port"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--stations"));
+    std::fs::remove_dir_all(&dir).ok();
+}
