@@ -147,3 +147,97 @@ fn calibration_errors_name_what_and_where() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--stations"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A virtual board on a pty (`hil sim --pty --eeprom`), started and stopped
+/// with Ctrl-C (which saves its EEPROM).
+struct VirtualBoard {
+    child: std::process::Child,
+    path: String,
+}
+
+impl VirtualBoard {
+    fn start(args: &[&str]) -> Self {
+        use std::io::BufRead;
+        let mut child = Command::new(env!("CARGO_BIN_EXE_hil"))
+            .arg("sim")
+            .args(args)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("hil sim");
+        let mut line = String::new();
+        std::io::BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+        let path = line.trim().to_string();
+        assert!(path.starts_with("/dev/"), "hil sim printed {line:?}");
+        Self { child, path }
+    }
+
+    fn stop(mut self) {
+        let _ = Command::new("kill").args(["-INT", &self.child.id().to_string()]).status();
+        let status = self.child.wait().unwrap();
+        assert!(status.success(), "hil sim ended with {status}");
+    }
+}
+
+/// `--port`: the same procedures over a serial line, here to a virtual
+/// board whose EEPROM `hil sim --eeprom` keeps: X and the table end up in it.
+#[test]
+fn calibrate_over_a_serial_port_stores_in_the_boards_eeprom() {
+    let dir = std::env::temp_dir().join(format!("poda-calibrate-port-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ee = dir.join("board.eep");
+    let ee_s = ee.to_str().unwrap();
+
+    let six = vector("six-position");
+    let board =
+        VirtualBoard::start(&[six.to_str().unwrap(), "--pty", "--speed", "0", "--eeprom", ee_s, "--uncalibrated"]);
+    let out = hil(&["calibrate", "accel", "--port", &board.path, "--json"]);
+    board.stop();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let x: Vec<f32> = serde_json::from_value(v["x"].clone()).unwrap();
+    let res: Vec<f64> = serde_json::from_value(v["residual_mg"].clone()).unwrap();
+    println!("over the port: X {x:?}, |X u| - 1 g {res:?} mg");
+    assert!(res.iter().all(|r| r.abs() < 2.0), "{res:?}");
+    let stored = eeprom::decode(&std::fs::read(&ee).unwrap());
+    assert_eq!(stored.x.unwrap().to_vec(), x);
+    assert_eq!(stored.lidar_bias, None);
+
+    // One station by tape, on the hover at 1.2 m at a real board's pace.
+    let st = dir.join("stations.toml");
+    std::fs::write(&st, "[[station]]\ndistance_cm = 120.0\n").unwrap();
+    let board = VirtualBoard::start(&["--pty", "--speed", "1", "--duration", "120", "--eeprom", ee_s]);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hil"))
+        .args([
+            "calibrate",
+            "lidar",
+            "--port",
+            &board.path,
+            "--stations",
+            st.to_str().unwrap(),
+            "--dwell",
+            "2",
+            "--json",
+        ])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    {
+        use std::io::Write;
+        child.stdin.take().unwrap().write_all(b"\n").unwrap();
+    }
+    let out = child.wait_with_output().unwrap();
+    board.stop();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let table: Vec<[f32; 2]> = serde_json::from_value(v["lidar_bias"].clone()).unwrap();
+    assert_eq!(table.len(), 1);
+    let n = v["stations"][0]["readings"].as_u64().unwrap();
+    assert!((10..=25).contains(&n), "{n} readings in 2 s at 10 Hz");
+    let stored = eeprom::decode(&std::fs::read(&ee).unwrap());
+    assert_eq!(stored.x.unwrap().to_vec(), x, "X kept");
+    assert_eq!(stored.lidar_bias.unwrap().points(), vec![(table[0][0], table[0][1])]);
+    std::fs::remove_dir_all(&dir).ok();
+}
