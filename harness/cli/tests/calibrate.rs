@@ -241,3 +241,34 @@ fn calibrate_over_a_serial_port_stores_in_the_boards_eeprom() {
     assert_eq!(stored.lidar_bias.unwrap().points(), vec![(table[0][0], table[0][1])]);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A recording of a calibrated board replays bit for bit: the replay boots
+/// with what the board's first configuration frame says it had.
+#[test]
+fn a_calibrated_boards_recording_replays_with_its_calibration() {
+    let dir = std::env::temp_dir().join(format!("poda-calibrate-rec-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let ee = dir.join("board.eep");
+    let landing = vector("landing-150cm");
+    let c = VectorSource::open(&landing).unwrap().calibration().unwrap();
+    eeprom::write_file(&ee, &eeprom::calibration_image(&c)).unwrap();
+    let board =
+        VirtualBoard::start(&[landing.to_str().unwrap(), "--pty", "--speed", "4", "--eeprom", ee.to_str().unwrap()]);
+    let rec = dir.join("rec.mcap");
+    let out = hil(&["record", "--port", &board.path, "-o", rec.to_str().unwrap(), "--duration", "4"]);
+    board.stop();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r = VectorSource::open(&rec).unwrap().calibration().expect("the recording says the board was calibrated");
+    assert_eq!(r.x, c.x);
+    assert_eq!(r.lidar_bias, c.lidar_bias);
+    let out = hil(&["run", rec.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["replay"]["mismatch_count"], 0, "{v}");
+    assert!(v["replay"]["compared"].as_u64().unwrap() >= 30, "{v}");
+    assert_eq!(v["calibration"]["lidar_bias_source"], "EEPROM");
+    // Replayed as a fresh board, it differs: the calibration matters.
+    let out = hil(&["run", rec.to_str().unwrap(), "--json", "--uncalibrated"]);
+    assert_eq!(out.status.code(), Some(1));
+    std::fs::remove_dir_all(&dir).ok();
+}

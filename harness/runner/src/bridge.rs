@@ -55,7 +55,7 @@ pub fn serve(
     mut input: Option<&mut dyn Read>,
     stop: &dyn Fn() -> bool,
 ) -> Result<BridgeEnd, BridgeError> {
-    let bus = platform_bus(crate::run::aligned_tracks(&config.elf, source)?);
+    let bus = platform_bus(crate::run::aligned_tracks(&config.elf, source, config.eeprom.as_deref())?);
     let mut avr = Avr::load(MCU, F_CPU, &config.elf).map_err(RunError::from)?;
     avr.attach_bus(bus);
     if let Some(ee) = &config.eeprom {

@@ -176,20 +176,29 @@ impl Capture {
 /// (time origin "hello") holds tick k's values at k periods; here each
 /// device's track is moved onto the simulated firmware's read times, found
 /// by booting `elf` once to its first tick (boot and tick timing are
-/// deterministic to a few cycles):
+/// deterministic to a few cycles, given the same EEPROM):
 /// - ADXL345 and ITG-3205 latch their data at the read: sample k becomes
 ///   valid half a period before tick k's read, far from any jitter;
 /// - HMC5883L, BMP280 and the LIDAR sample on their own schedule (output
 ///   rate, conversion, measurement triggered in tick k − 1): sample k
 ///   becomes valid 20 µs after that device's read in tick k − 1, so what it
 ///   measures between the two reads is sample k, as on the board.
-pub fn aligned_tracks(elf: &std::path::Path, source: &dyn SampleSource) -> Result<Tracks, RunError> {
+pub fn aligned_tracks(
+    elf: &std::path::Path,
+    source: &dyn SampleSource,
+    eeprom: Option<&[u8]>,
+) -> Result<Tracks, RunError> {
     let tracks = source.tracks()?;
     if source.time_origin() != TimeOrigin::Hello {
         return Ok(tracks);
     }
     let mut avr = Avr::load(MCU, F_CPU, elf)?;
     avr.attach_bus(platform_bus(tracks.clone()));
+    // The same EEPROM as the run: loading a calibration takes boot time,
+    // which moves every tick.
+    if let Some(ee) = eeprom {
+        avr.set_eeprom(ee)?;
+    }
     let mut decoder = Decoder::new();
     let mut hello: Option<(Nanos, u16)> = None;
     let mut ticked = false;
@@ -225,7 +234,7 @@ pub fn aligned_tracks(elf: &std::path::Path, source: &dyn SampleSource) -> Resul
 
 /// Runs `config` with data from `source`.
 pub fn run(config: &RunConfig, source: &dyn SampleSource) -> Result<RunOutput, RunError> {
-    let mut bus = platform_bus(aligned_tracks(&config.elf, source)?);
+    let mut bus = platform_bus(aligned_tracks(&config.elf, source, config.eeprom.as_deref())?);
     for (name, fault) in &config.faults {
         if !bus.set_fault(name, *fault) {
             return Err(RunError::UnknownDevice(name.clone()));

@@ -24,9 +24,25 @@ impl VectorSource {
 }
 
 impl VectorSource {
-    /// The calibration the vector carries (metadata key `calibration`), if any.
+    /// The calibration the vector carries (metadata key `calibration`), if
+    /// any; for a board recording without one, what the board's first
+    /// configuration frame says it booted with (X and the LiDAR table), so
+    /// its replay boots the same (None if that was the default: a fresh board).
     pub fn calibration(&self) -> Option<poda_vectors::calibration::Calibration> {
-        self.vector.meta.calibration()
+        if let Some(c) = self.vector.meta.calibration() {
+            return Some(c);
+        }
+        let (_, first) = self.vector.telemetry.get(TELEMETRY_TOPICS[1])?.first()?;
+        let c: poda_proto::Config = serde_json::from_value(first.clone()).ok()?;
+        let n = usize::from(c.lidar_bias_n).min(poda_proto::LIDAR_BIAS_MAX);
+        if c.source == poda_proto::config_source::DEFAULT && n == 0 {
+            return None;
+        }
+        Some(poda_vectors::calibration::Calibration {
+            x: c.x,
+            lidar_bias: (0..n).map(|i| [c.lidar_bias_at_m[i], c.lidar_bias_m[i]]).collect(),
+            how: "the recorded board's configuration at boot".into(),
+        })
     }
 }
 
