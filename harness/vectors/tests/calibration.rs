@@ -4,7 +4,7 @@
 //! models and for a user's own — and it is computed from generated
 //! readings, so other models give another calibration.
 
-#![allow(clippy::unwrap_used, clippy::expect_used)]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::needless_range_loop)]
 
 mod common;
 
