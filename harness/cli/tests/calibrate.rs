@@ -2,8 +2,8 @@
 //! calibrate accel` on the six-position vector and `hil calibrate lidar` on
 //! the lidar-static vector, with one EEPROM file, then the same board on
 //! other vectors against a fresh one (default X, no LiDAR table,
-//! `--uncalibrated`). The calibrated board's level acceleration offsets
-//! must be clearly smaller.
+//! `--uncalibrated`). The calibrated board's level acceleration offsets and
+//! its range_f error at the hovering stations must be clearly smaller.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -44,6 +44,27 @@ fn level_offsets(out: &RunOutput) -> [f64; 3] {
     [0, 1, 2].map(|i| m[i] / ticks.len() as f64 - if i == 2 { g } else { 0.0 })
 }
 
+/// range_f − true range at each hovering station of the vector's truth
+/// (mean over the station after 5 s of settling), m.
+fn station_errors(source: &VectorSource, out: &RunOutput) -> Vec<(f64, f64)> {
+    let stations = poda_vectors::calibration::stations_from_truth(&source.vector.truth);
+    assert!(stations.len() >= 4, "{} stations", stations.len());
+    stations
+        .iter()
+        .filter(|s| s.distance_m > 0.2)
+        .map(|s| {
+            let e: Vec<f64> = out
+                .ticks
+                .iter()
+                .filter(|t| t.t_ns >= s.t0_ns + 5_000_000_000 && t.t_ns <= s.t1_ns)
+                .map(|t| f64::from(t.frame.range_f) - s.distance_m)
+                .collect();
+            assert!(e.len() > 50);
+            (s.distance_m, e.iter().sum::<f64>() / e.len() as f64)
+        })
+        .collect()
+}
+
 #[test]
 fn a_board_calibrated_on_the_bench_flies_closer_to_the_truth_than_a_fresh_one() {
     let dir = std::env::temp_dir().join(format!("poda-calibrate-{}", std::process::id()));
@@ -82,6 +103,17 @@ fn a_board_calibrated_on_the_bench_flies_closer_to_the_truth_than_a_fresh_one() 
     println!("  |offset|: fresh {:.4}, calibrated {:.4}", norm(fresh), norm(cal));
     assert!(norm(fresh) > 0.1, "the generator's accelerometer has offsets: {fresh:?}");
     assert!(norm(cal) < norm(fresh) / 4.0, "fresh {fresh:?}, calibrated {cal:?}");
+
+    let (src, fresh_land) = fly("landing-2min", None);
+    let (_, cal_land) = fly("landing-2min", Some(image));
+    let (fresh, cal) = (station_errors(&src, &fresh_land), station_errors(&src, &cal_land));
+    println!("range_f - true range at the landing-2min stations (cm):");
+    for ((d, f), (_, c)) in fresh.iter().zip(&cal) {
+        println!("  {:>5.1} cm: fresh {:+6.2}, calibrated {:+6.2}", d * 100.0, f * 100.0, c * 100.0);
+    }
+    let worst = |v: &[(f64, f64)]| v.iter().map(|(_, e)| e.abs()).fold(0.0, f64::max);
+    assert!(worst(&fresh) > 0.02, "the generator's LiDAR has a bias: {fresh:?}");
+    assert!(worst(&cal) < worst(&fresh) / 3.0, "fresh {fresh:?}, calibrated {cal:?}");
 
     std::fs::remove_dir_all(&dir).ok();
 }

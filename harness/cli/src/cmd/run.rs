@@ -51,6 +51,33 @@ pub struct Args {
     /// with the vector's calibration in its EEPROM.
     #[arg(long)]
     uncalibrated: bool,
+    /// Estimator profile: a SetConfig with that profile's defaults (at --tick-hz)
+    /// is sent at the start; the firmware applies it from its first tick on and
+    /// the checker's reference follows. Without it the firmware's own
+    /// configuration (flight, the default) runs.
+    #[arg(long, value_enum, value_name = "PROFILE")]
+    profile: Option<Profile>,
+}
+
+/// `--profile`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Profile {
+    /// The paper's filter read literally, Eqs. (4)-(13).
+    Paper,
+    /// The well-posed flight filter (the firmware's default).
+    Flight,
+}
+
+impl Profile {
+    /// The SetConfig body: the defaults at this tick rate, with this profile.
+    pub fn config(self, tick_hz: u32) -> poda_proto::Config {
+        let mut c = poda_reference::EstConfig::default_for(1.0f32 / tick_hz as f32);
+        c.profile = match self {
+            Profile::Paper => poda_proto::profile::PAPER,
+            Profile::Flight => poda_proto::profile::FLIGHT,
+        };
+        c.to_wire(0, poda_proto::config_source::HOST)
+    }
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
@@ -109,6 +136,21 @@ pub fn main(args: Args) -> Result<ExitCode> {
         (None, None) => "none (default X, no LiDAR bias table)".to_string(),
     };
     let power_up_eeprom = config.eeprom.clone();
+    if let Some(p) = args.profile {
+        // The profile's defaults with the board's own calibration (what its
+        // EEPROM holds), so choosing a profile does not uncalibrate it.
+        let mut c = p.config(args.tick_hz);
+        let stored = power_up_eeprom.as_deref().map(poda_runner::eeprom::decode).unwrap_or_default();
+        if let Some(x) = stored.x {
+            c.x = x;
+        }
+        if let Some(t) = stored.lidar_bias {
+            c.lidar_bias_n = t.n;
+            c.lidar_bias_at_m = t.at_m;
+            c.lidar_bias_m = t.bias_m;
+        }
+        config.commands.push((1, poda_proto::Frame::SetConfig(c)));
+    }
     let out = run(&config, source.as_ref())
         .with_context(|| format!("running {} on {}", config.elf.display(), source.name()))?;
     if let Some(p) = &args.eeprom {
