@@ -132,6 +132,9 @@ fn flight_profile_meets_the_landing_envelope() {
         let (out, truth) = run_vector(name, profile::FLIGHT);
         let m = metrics(&out, &truth);
         let est_max = out.ticks.iter().map(|t| t.frame.est_cycles).max().unwrap();
+        let stages: Vec<u16> =
+            (0..6).map(|i| out.ticks.iter().map(|t| t.frame.stage_cycles[i]).max().unwrap()).collect();
+        println!("{name}: stage maxima (calib, prefilter, attitude, kf6/flight, fusion, detect) {stages:?}");
         println!(
             "{name}: |vel| max {:.3} m/s, landing-zone latency {:?} s, touchdown latency {:?} s, false alarms {:?}, estimator max {est_max} cycles",
             m.vel_max, m.latency[0], m.latency[1], m.false_alarms

@@ -157,6 +157,7 @@ impl EstConfig {
             c.lidar_bias[i] = *b;
         }
         c.validate()?;
+        c.derive();
         *self = c;
         Ok(())
     }
