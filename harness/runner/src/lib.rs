@@ -11,6 +11,7 @@ pub mod bench;
 pub mod bridge;
 pub mod checker;
 pub mod conformance;
+pub mod eeprom;
 pub mod firmware;
 pub mod inject;
 pub mod live;

@@ -23,6 +23,29 @@ impl VectorSource {
     }
 }
 
+impl VectorSource {
+    /// The calibration the vector carries (metadata key `calibration`), if
+    /// any; for a board recording without one, what the board's first
+    /// configuration frame says it booted with (X and the LiDAR table), so
+    /// its replay boots the same (None if that was the default: a fresh board).
+    pub fn calibration(&self) -> Option<poda_vectors::calibration::Calibration> {
+        if let Some(c) = self.vector.meta.calibration() {
+            return Some(c);
+        }
+        let (_, first) = self.vector.telemetry.get(TELEMETRY_TOPICS[1])?.first()?;
+        let c: poda_proto::Config = serde_json::from_value(first.clone()).ok()?;
+        let n = usize::from(c.lidar_bias_n).min(poda_proto::LIDAR_BIAS_MAX);
+        if c.source == poda_proto::config_source::DEFAULT && n == 0 {
+            return None;
+        }
+        Some(poda_vectors::calibration::Calibration {
+            x: c.x,
+            lidar_bias: (0..n).map(|i| [c.lidar_bias_at_m[i], c.lidar_bias_m[i]]).collect(),
+            how: "the recorded board's configuration at boot".into(),
+        })
+    }
+}
+
 impl SampleSource for VectorSource {
     fn time_origin(&self) -> crate::source::TimeOrigin {
         match self.vector.meta.extra.get("time_origin").map(String::as_str) {
@@ -124,15 +147,17 @@ const CHECK_SCHEMA: &str = r#"{"title":"poda.CheckReport","description":"The che
 
 /// Writes a run as one MCAP: the input tracks (so the file is itself a
 /// vector that replays the run), the truth when there is one, every
-/// decoded frame on a telemetry channel, and the checker's results.
+/// decoded frame on a telemetry channel, and the checker's results; with
+/// the calibration the board booted with (so the replay boots the same).
 pub fn record_run(
     path: &Path,
     source_name: &str,
     tracks: &Tracks,
     truth: &[TruthSample],
     out: &RunOutput,
+    calibration: Option<&poda_vectors::calibration::Calibration>,
 ) -> Result<(), VectorError> {
-    let mut r = RunRecorder::create(path, source_name, tracks, truth)?;
+    let mut r = RunRecorder::create(path, source_name, tracks, truth, calibration)?;
     for f in &out.frames {
         r.frame(f)?;
     }
@@ -146,13 +171,28 @@ pub fn record_run(
 pub struct RunRecorder {
     w: VectorWriter<std::io::BufWriter<std::fs::File>>,
     source_name: String,
+    /// The calibration the run's board booted with (kept in the metadata,
+    /// so a replay of the recording boots the same board).
+    calibration: Option<String>,
     meta_written: bool,
     ticks: u64,
 }
 
 impl RunRecorder {
     /// Creates the file and writes the tracks and truth.
-    pub fn create(path: &Path, source_name: &str, tracks: &Tracks, truth: &[TruthSample]) -> Result<Self, VectorError> {
+    pub fn create(
+        path: &Path,
+        source_name: &str,
+        tracks: &Tracks,
+        truth: &[TruthSample],
+        calibration: Option<&poda_vectors::calibration::Calibration>,
+    ) -> Result<Self, VectorError> {
+        let calibration = calibration
+            .map(|c| {
+                serde_json::to_string(c)
+                    .map_err(|e| VectorError::Write { path: path.to_path_buf(), reason: e.to_string() })
+            })
+            .transpose()?;
         let file =
             std::fs::File::create(path).map_err(|source| VectorError::Io { path: path.to_path_buf(), source })?;
         let mut w = VectorWriter::new(std::io::BufWriter::new(file), path)?;
@@ -167,7 +207,7 @@ impl RunRecorder {
             w.add_channel(topic, &format!("poda.{}", layout.name), &json_schema(&layout))?;
         }
         w.flush()?;
-        Ok(Self { w, source_name: source_name.to_string(), meta_written: false, ticks: 0 })
+        Ok(Self { w, source_name: source_name.to_string(), calibration, meta_written: false, ticks: 0 })
     }
 
     fn meta(&mut self, hello: Option<&poda_proto::Hello>) -> Result<(), VectorError> {
@@ -181,6 +221,9 @@ impl RunRecorder {
             extra.insert("firmware".into(), h.fw_version_string());
             extra.insert("protocol".into(), h.proto_version.to_string());
             extra.insert("tick_hz".into(), h.tick_hz.to_string());
+        }
+        if let Some(c) = &self.calibration {
+            extra.insert(mcap_format::CALIBRATION_KEY.into(), c.clone());
         }
         self.w.write_meta(&VectorMeta {
             format_version: mcap_format::FORMAT_VERSION.into(),

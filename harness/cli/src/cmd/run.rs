@@ -42,6 +42,16 @@ pub struct Args {
     /// Make a device stop answering from a virtual time on, e.g. `bmp280=5.0`. Repeatable.
     #[arg(long, value_name = "DEVICE=S")]
     silent_from: Vec<String>,
+    /// The board's EEPROM image (4096 bytes): loaded at power-up (a new,
+    /// erased board if the file does not exist yet) and saved at the end,
+    /// as a real board keeps its EEPROM (calibration included).
+    #[arg(long, value_name = "FILE")]
+    eeprom: Option<PathBuf>,
+    /// Do not calibrate the board as the vector says (default X, no LiDAR
+    /// bias table): a fresh board. Without --eeprom, a vector's board boots
+    /// with the vector's calibration in its EEPROM.
+    #[arg(long)]
+    uncalibrated: bool,
     /// Estimator profile: a SetConfig with that profile's defaults (at --tick-hz)
     /// is sent at the start; the firmware applies it from its first tick on and
     /// the checker's reference follows. Without it the firmware's own
@@ -83,11 +93,13 @@ pub fn main(args: Args) -> Result<ExitCode> {
         })?,
     };
     let mut recorded_ticks = Vec::new();
+    let mut vector_calibration = None;
     let (source, truth): (Box<dyn SampleSource>, Vec<poda_vectors::TruthSample>) = match &args.vector {
         Some(path) => {
             let v = VectorSource::open(path)?;
             let truth = v.vector.truth.clone();
             recorded_ticks = v.recorded_ticks()?;
+            vector_calibration = v.calibration();
             (Box::new(v), truth)
         }
         None => {
@@ -114,8 +126,33 @@ pub fn main(args: Args) -> Result<ExitCode> {
         }
         config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
     }
+    let calibration = match (&args.eeprom, &vector_calibration) {
+        (Some(p), _) => {
+            config.eeprom = poda_runner::eeprom::read_file(p)?;
+            format!("the board's EEPROM ({})", p.display())
+        }
+        (None, Some(c)) if !args.uncalibrated => {
+            config.eeprom = Some(poda_runner::eeprom::calibration_image(c));
+            format!("the vector's (X and a {}-point LiDAR bias table, in EEPROM at power-up)", c.lidar_bias.len())
+        }
+        (None, Some(_)) => "none (--uncalibrated: default X, no LiDAR bias table)".to_string(),
+        (None, None) => "none (default X, no LiDAR bias table)".to_string(),
+    };
+    let power_up_eeprom = config.eeprom.clone();
     if let Some(p) = args.profile {
-        config.commands.push((1, poda_proto::Frame::SetConfig(p.config(args.tick_hz))));
+        // The profile's defaults with the board's own calibration (what its
+        // EEPROM holds), so choosing a profile does not uncalibrate it.
+        let mut c = p.config(args.tick_hz);
+        let stored = power_up_eeprom.as_deref().map(poda_runner::eeprom::decode).unwrap_or_default();
+        if let Some(x) = stored.x {
+            c.x = x;
+        }
+        if let Some(t) = stored.lidar_bias {
+            c.lidar_bias_n = t.n;
+            c.lidar_bias_at_m = t.at_m;
+            c.lidar_bias_m = t.bias_m;
+        }
+        config.commands.push((1, poda_proto::Frame::SetConfig(c)));
     }
     // Ctrl-C stops the run at the next frame; what ran is checked and recorded.
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -123,8 +160,17 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let _ = ctrlc::set_handler(move || s2.store(true, std::sync::atomic::Ordering::Relaxed));
     // The recording is written as the run goes: valid up to the last frame
     // after Ctrl-C, whole chunks readable by a streaming reader after a kill.
+    let power_up_calibration = power_up_eeprom.as_deref().and_then(|ee| {
+        poda_runner::eeprom::calibration_of_image(ee, &format!("the run's EEPROM at power-up: {calibration}"))
+    });
     let mut recorder = match &args.record {
-        Some(path) => Some(RunRecorder::create(path, &source.name(), &source.tracks()?, &truth)?),
+        Some(path) => Some(RunRecorder::create(
+            path,
+            &source.name(),
+            &source.tracks()?,
+            &truth,
+            power_up_calibration.as_ref(),
+        )?),
         None => None,
     };
     let mut record_error: Option<String> = None;
@@ -146,6 +192,12 @@ pub fn main(args: Args) -> Result<ExitCode> {
         }
     };
     let interrupted = stop.load(std::sync::atomic::Ordering::Relaxed);
+    if let Some(p) = &args.eeprom {
+        poda_runner::eeprom::write_file(p, &out.eeprom)?;
+        if !args.json {
+            eprintln!("saved the board's EEPROM to {}", p.display());
+        }
+    }
     let summary = Summary::of(&out, source.name());
     if let (Some(r), Some(path)) = (recorder.take(), &args.record) {
         match r.finish(&out) {
@@ -193,6 +245,11 @@ pub fn main(args: Args) -> Result<ExitCode> {
     }
     if args.json {
         let mut v = serde_json::to_value(&summary)?;
+        v["calibration"] = serde_json::json!({
+            "loaded": calibration,
+            "x_source": source_name(out.hello.frame.calib_source),
+            "lidar_bias_source": source_name(out.hello.frame.lidar_bias_source),
+        });
         if let Some(r) = &replay {
             v["replay"] = serde_json::to_value(r)?;
         }
@@ -200,6 +257,12 @@ pub fn main(args: Args) -> Result<ExitCode> {
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!("{}", summary.human());
+        let h = &out.hello.frame;
+        println!(
+            "  calibration: {calibration}; the firmware says X from {}, LiDAR bias table from {}",
+            source_name(h.calib_source),
+            source_name(h.lidar_bias_source)
+        );
         if let Some(r) = &replay {
             if r.mismatch_count == 0 && r.missing == 0 {
                 println!("  replay: all {} recorded ticks reproduced bit for bit", r.compared);
@@ -222,4 +285,16 @@ pub fn main(args: Args) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::from(verdict.exit_code()))
+}
+
+/// A config_source:: value as a word.
+fn source_name(s: u8) -> &'static str {
+    use poda_proto::config_source as cs;
+    match s {
+        cs::DEFAULT => "default (none)",
+        cs::EEPROM => "EEPROM",
+        cs::SIX_POSITION => "six-position calibration",
+        cs::HOST => "host",
+        _ => "unknown",
+    }
 }

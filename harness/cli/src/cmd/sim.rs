@@ -37,6 +37,15 @@ pub struct Args {
     /// Stop after this many virtual seconds (default: the vector's length, or 600 s of hover).
     #[arg(long, value_name = "S", value_parser = crate::cmd::seconds, allow_hyphen_values = true)]
     duration: Option<f64>,
+    /// The board's EEPROM image (4096 bytes): loaded at power-up (a new,
+    /// erased board if the file does not exist yet) and saved when the
+    /// virtual board stops, as a real board keeps its EEPROM.
+    #[arg(long, value_name = "FILE")]
+    eeprom: Option<PathBuf>,
+    /// Without --eeprom, a vector's board boots with the vector's
+    /// calibration in its EEPROM; this boots a fresh board instead.
+    #[arg(long)]
+    uncalibrated: bool,
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
@@ -50,9 +59,11 @@ pub fn main(args: Args) -> Result<ExitCode> {
         None => firmware::prebuilt(args.tick_hz)
             .with_context(|| format!("no prebuilt firmware at {} Hz (have 10 and 100)", args.tick_hz))?,
     };
+    let mut calibration = None;
     let (source, default_len): (Box<dyn SampleSource>, Option<u64>) = match &args.vector {
         Some(p) => {
             let v = VectorSource::open(p)?;
+            calibration = v.calibration().filter(|_| !args.uncalibrated);
             let d = v.duration_ns();
             (Box::new(v), Some(d))
         }
@@ -62,8 +73,16 @@ pub fn main(args: Args) -> Result<ExitCode> {
             (Box::new(Hover { duration_s: d, ..Hover::default() }), Some((d * 1e9) as u64))
         }
     };
-    let config =
-        BridgeConfig { elf, duration_ns: args.duration.map(|d| (d * 1e9) as u64).or(default_len), speed: args.speed };
+    let eeprom = match &args.eeprom {
+        Some(p) => poda_runner::eeprom::read_file(p)?,
+        None => calibration.as_ref().map(poda_runner::eeprom::calibration_image),
+    };
+    let config = BridgeConfig {
+        elf,
+        duration_ns: args.duration.map(|d| (d * 1e9) as u64).or(default_len),
+        speed: args.speed,
+        eeprom,
+    };
     let stop = Arc::new(AtomicBool::new(false));
     let s2 = stop.clone();
     let _ = ctrlc::set_handler(move || s2.store(true, Ordering::Relaxed));
@@ -89,6 +108,10 @@ pub fn main(args: Args) -> Result<ExitCode> {
             }
         }
     };
+    if let Some(p) = &args.eeprom {
+        poda_runner::eeprom::write_file(p, &end.eeprom)?;
+        eprintln!("saved the board's EEPROM to {}", p.display());
+    }
     eprintln!(
         "virtual board stopped after {:.1} s of virtual time ({} bytes out, {} in){}",
         end.virtual_ns as f64 / 1e9,
