@@ -425,7 +425,10 @@ pub const MAX_CHUNK_BYTES: u64 = 64 << 20;
 fn check_chunks(bytes: &[u8]) -> Result<(), String> {
     let reader = mcap::read::LinearReader::new(bytes).map_err(|e| e.to_string())?;
     for (k, record) in reader.enumerate() {
-        let Ok(mcap::records::Record::Chunk { header, .. }) = record else { continue };
+        // A damaged record ends the scan (the reader would yield its error
+        // again and again); the full read below reports it.
+        let Ok(record) = record else { break };
+        let mcap::records::Record::Chunk { header, .. } = record else { continue };
         match header.compression.as_str() {
             "" | "zstd" => {}
             "lz4" => return Err(format!("chunk {k} is lz4-compressed: this build reads zstd or uncompressed chunks (re-save the file with zstd)")),
