@@ -433,3 +433,33 @@ fn an_os_error_is_printed_once() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
 }
+
+#[test]
+fn a_crc_less_vector_gets_a_warning() {
+    let mut bytes = std::fs::read(repo("vectors/takeoff-climb.mcap")).unwrap();
+    for (op, at, _) in records(&bytes) {
+        match op {
+            0x06 => bytes[at + 9 + 24..at + 9 + 28].copy_from_slice(&[0; 4]), // chunk: uncompressed_crc
+            0x0F => bytes[at + 9..at + 13].copy_from_slice(&[0; 4]),          // data end: data_section_crc
+            _ => {}
+        }
+    }
+    let p = tmp().join("crc-less.mcap");
+    std::fs::write(&p, &bytes).unwrap();
+    let out = hil(&["run", p.to_str().unwrap(), "--duration", "1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("warning") && err.contains("crc-less.mcap") && err.contains("no CRCs"), "{err}");
+    // The shipped file, with its CRCs, gets none.
+    let out = hil(&["run", repo("vectors/takeoff-climb.mcap").to_str().unwrap(), "--duration", "1"]);
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("no CRCs"));
+}
+
+#[test]
+fn a_scenario_attitude_of_1e30_degrees_is_refused() {
+    let toml = tmp().join("tilted.toml");
+    std::fs::write(&toml, "name = \"tilted\"\n[mission.static]\natt_deg = [1e30, 0.0, 0.0]\nhold_s = 2.0\n").unwrap();
+    let out = hil(&["gen", toml.to_str().unwrap(), "-o", tmp().join("tilted.mcap").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("tilted.toml") && err.contains("att_deg[0]"), "{err}");
+}

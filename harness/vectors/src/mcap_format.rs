@@ -77,6 +77,9 @@ pub struct Vector {
     /// The messages of a recording's `/telemetry/...` channels, as JSON with
     /// their log times (the frames the board or the simulation sent).
     pub telemetry: BTreeMap<String, Vec<(Nanos, serde_json::Value)>>,
+    /// The file has no data-section CRC and some chunk has none either
+    /// (legal MCAP): damage to it cannot be detected; tools warn.
+    pub unchecked: bool,
 }
 
 impl Vector {
@@ -308,8 +311,10 @@ pub fn read_bytes(bytes: &[u8], path: &Path) -> Result<Vector, VectorError> {
         Ok(f) => f,
         Err(e) => return Err(VectorError::Corrupt { path: p(), reason: format!("{e} (truncated?)") }),
     };
-    check_data_crc(bytes, footer.summary_start).map_err(|reason| VectorError::Corrupt { path: p(), reason })?;
-    check_chunks(bytes).map_err(|reason| VectorError::Corrupt { path: p(), reason })?;
+    let data_crc =
+        check_data_crc(bytes, footer.summary_start).map_err(|reason| VectorError::Corrupt { path: p(), reason })?;
+    let chunks_crc = check_chunks(bytes).map_err(|reason| VectorError::Corrupt { path: p(), reason })?;
+    let unchecked = !data_crc && !chunks_crc;
     let records = mcap::read::ChunkFlattener::new_with_options(bytes, mcap::read::Options::ValidateChunkCrcs.into())
         .map_err(|e| VectorError::Corrupt { path: p(), reason: e.to_string() })?;
     let mut schemas: BTreeMap<u16, (String, String)> = BTreeMap::new();
@@ -409,7 +414,7 @@ pub fn read_bytes(bytes: &[u8], path: &Path) -> Result<Vector, VectorError> {
         baro: Track::new(c.baro).map_err(|e| mk(SENSOR_TOPICS[3], e))?,
         lidar: Track::new(c.lidar).map_err(|e| mk(SENSOR_TOPICS[4], e))?,
     };
-    Ok(Vector { meta, tracks, truth: c.truth, other_channels: other, telemetry })
+    Ok(Vector { meta, tracks, truth: c.truth, other_channels: other, telemetry, unchecked })
 }
 
 /// No message may be stamped later than this (24 h): a vector's length
@@ -422,13 +427,16 @@ pub const MAX_CHUNK_BYTES: u64 = 64 << 20;
 
 /// Checks every chunk's header before anything is decompressed: a known
 /// compression (lz4 is legal MCAP but not built in) and a bounded size.
-fn check_chunks(bytes: &[u8]) -> Result<(), String> {
+/// Returns whether every chunk carries a CRC.
+fn check_chunks(bytes: &[u8]) -> Result<bool, String> {
+    let mut all_crc = true;
     let reader = mcap::read::LinearReader::new(bytes).map_err(|e| e.to_string())?;
     for (k, record) in reader.enumerate() {
         // A damaged record ends the scan (the reader would yield its error
         // again and again); the full read below reports it.
         let Ok(record) = record else { break };
         let mcap::records::Record::Chunk { header, .. } = record else { continue };
+        all_crc &= header.uncompressed_crc != 0;
         match header.compression.as_str() {
             "" | "zstd" => {}
             "lz4" => return Err(format!("chunk {k} is lz4-compressed: this build reads zstd or uncompressed chunks (re-save the file with zstd)")),
@@ -443,13 +451,13 @@ fn check_chunks(bytes: &[u8]) -> Result<(), String> {
             ));
         }
     }
-    Ok(())
+    Ok(all_crc)
 }
 
 /// Checks the data section CRC in the DataEnd record (the 13 bytes before
 /// the summary section), so damage anywhere in the data section is caught,
 /// message indexes included.
-fn check_data_crc(bytes: &[u8], summary_start: u64) -> Result<(), String> {
+fn check_data_crc(bytes: &[u8], summary_start: u64) -> Result<bool, String> {
     const MAGIC_AND_FOOTER: usize = 8 + 1 + 8 + 20;
     let end = if summary_start == 0 { bytes.len().saturating_sub(MAGIC_AND_FOOTER) } else { summary_start as usize };
     if end < 13 + 8 || end > bytes.len() {
@@ -466,7 +474,7 @@ fn check_data_crc(bytes: &[u8], summary_start: u64) -> Result<(), String> {
             return Err(format!("data section CRC mismatch (file says {saved:08X}, bytes give {calculated:08X})"));
         }
     }
-    Ok(())
+    Ok(saved != 0)
 }
 
 fn parse_json<T: DeserializeOwned>(path: &Path, ch: &ChannelInfo, index: u64, data: &[u8]) -> Result<T, VectorError> {

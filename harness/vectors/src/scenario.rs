@@ -580,6 +580,11 @@ impl Checker {
         self.range(field, v, 0.0, hi)
     }
 
+    /// An angle in degrees: within ±360 (1e30° would saturate every sensor).
+    fn angle(&self, field: &str, deg: f64) -> Check {
+        self.range(field, deg, -360.0, 360.0)
+    }
+
     fn all_finite(&self, field: &str, v: &[f64]) -> Check {
         for (i, x) in v.iter().enumerate() {
             self.finite(&format!("{field}[{i}]"), *x)?;
@@ -737,7 +742,9 @@ impl Scenario {
         match &self.mission {
             Mission::Static(m) => {
                 c.position("mission.static.pos_m", &m.pos_m)?;
-                c.all_finite("mission.static.att_deg", &m.att_deg)?;
+                for (i, a) in m.att_deg.iter().enumerate() {
+                    c.angle(&format!("mission.static.att_deg[{i}]"), *a)?;
+                }
                 c.positive("mission.static.hold_s", m.hold_s, D)
             }
             Mission::StaticLidar(m) => {
@@ -754,14 +761,14 @@ impl Scenario {
             }
             Mission::SixPosition(m) => {
                 c.position("mission.six_position.pos_m", &m.pos_m)?;
-                c.finite("mission.six_position.yaw_deg", m.yaw_deg)?;
+                c.angle("mission.six_position.yaw_deg", m.yaw_deg)?;
                 c.positive("mission.six_position.hold_s", m.hold_s, D)?;
                 c.positive("mission.six_position.move_s", m.move_s, D)
             }
             Mission::Waypoints(m) => {
                 let f = "mission.waypoints";
                 c.position(&format!("{f}.start_m"), &m.start_m)?;
-                c.finite(&format!("{f}.start_yaw_deg"), m.start_yaw_deg)?;
+                c.angle(&format!("{f}.start_yaw_deg"), m.start_yaw_deg)?;
                 c.non_negative(&format!("{f}.start_hold_s"), m.start_hold_s, D)?;
                 if m.points.len() > 100_000 {
                     return Err(c.fail(&format!("{f}.points"), "at most 100000 points"));
@@ -769,7 +776,7 @@ impl Scenario {
                 for (i, w) in m.points.iter().enumerate() {
                     let p = format!("{f}.points[{i}]");
                     c.position(&format!("{p}.pos_m"), &w.pos_m)?;
-                    c.finite(&format!("{p}.yaw_deg"), w.yaw_deg)?;
+                    c.angle(&format!("{p}.yaw_deg"), w.yaw_deg)?;
                     c.positive(&format!("{p}.move_s"), w.move_s, D)?;
                     c.non_negative(&format!("{p}.hold_s"), w.hold_s, D)?;
                 }
@@ -803,7 +810,7 @@ impl Scenario {
             Mission::RandomFlight(m) => {
                 let f = "mission.random_flight";
                 c.position(&format!("{f}.start_m"), &m.start_m)?;
-                c.finite(&format!("{f}.start_yaw_deg"), m.start_yaw_deg)?;
+                c.angle(&format!("{f}.start_yaw_deg"), m.start_yaw_deg)?;
                 c.non_negative(&format!("{f}.start_hold_s"), m.start_hold_s, D)?;
                 c.positive(&format!("{f}.flight_s"), m.flight_s, D)?;
                 c.non_negative(&format!("{f}.end_hold_s"), m.end_hold_s, D)?;

@@ -59,6 +59,12 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let (source, truth): (Box<dyn SampleSource>, Vec<poda_vectors::TruthSample>) = match &args.vector {
         Some(path) => {
             let v = VectorSource::open(path)?;
+            if v.vector.unchecked {
+                eprintln!(
+                    "warning: {}: the file carries no CRCs (legal MCAP): damage to it cannot be detected",
+                    path.display()
+                );
+            }
             let truth = v.vector.truth.clone();
             recorded_ticks = v.recorded_ticks()?;
             (Box::new(v), truth)
