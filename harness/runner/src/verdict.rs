@@ -237,39 +237,6 @@ pub fn expected_ticks(span_ns: u64, period_ns: u64) -> u64 {
     span_ns / period_ns.max(1)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn exit_codes_follow_the_worst_finding_and_nothing_checked_is_never_clean() {
-        let mut v = Verdict::new(10);
-        assert_eq!(v.exit_code(), 0);
-        v.finding(rule::CORRUPT_FRAMES, "3 corrupt", serde_json::json!({"corrupt_frames": 3}));
-        assert_eq!(v.exit_code(), 1);
-        v.could_not_run(rule::STREAM_LOST, "gone", serde_json::json!({}));
-        assert_eq!(v.exit_code(), 2);
-        assert_eq!(v.rules(), ["corrupt_frames", "stream_lost"]);
-
-        let mut empty = Verdict::new(0);
-        assert_eq!(empty.exit_code(), 1);
-        empty.close().close();
-        assert_eq!(empty.rules(), [rule::NOTHING_CHECKED]);
-        assert!(empty.human().contains("nothing_checked"), "{}", empty.human());
-        assert_eq!(empty.json()["exit_code"], 1);
-    }
-
-    #[test]
-    fn the_longest_silence_counts_the_start_and_the_end() {
-        // Hello at 0, ticks at 100..=500 every 100, end at 2000: the tail.
-        let ticks = (1..=5).map(|k| k * 100);
-        assert_eq!(longest_silence(0, ticks, 2000), (500, 1500));
-        // No tick at all: the whole span from the hello.
-        assert_eq!(longest_silence(50, std::iter::empty(), 1050), (50, 1000));
-        assert_eq!(expected_ticks(1_000_000_000, 100_000_000), 10);
-    }
-}
-
 /// The verdict of a simulated run: the checker's findings, the decoder's,
 /// the served values, and the tick stream's timing (missing, late, stalled,
 /// too few for the time run).
@@ -465,4 +432,37 @@ pub fn of_live(o: &crate::live::LiveOutcome, paced: bool) -> Verdict {
     }
     v.close();
     v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exit_codes_follow_the_worst_finding_and_nothing_checked_is_never_clean() {
+        let mut v = Verdict::new(10);
+        assert_eq!(v.exit_code(), 0);
+        v.finding(rule::CORRUPT_FRAMES, "3 corrupt", serde_json::json!({"corrupt_frames": 3}));
+        assert_eq!(v.exit_code(), 1);
+        v.could_not_run(rule::STREAM_LOST, "gone", serde_json::json!({}));
+        assert_eq!(v.exit_code(), 2);
+        assert_eq!(v.rules(), ["corrupt_frames", "stream_lost"]);
+
+        let mut empty = Verdict::new(0);
+        assert_eq!(empty.exit_code(), 1);
+        empty.close().close();
+        assert_eq!(empty.rules(), [rule::NOTHING_CHECKED]);
+        assert!(empty.human().contains("nothing_checked"), "{}", empty.human());
+        assert_eq!(empty.json()["exit_code"], 1);
+    }
+
+    #[test]
+    fn the_longest_silence_counts_the_start_and_the_end() {
+        // Hello at 0, ticks at 100..=500 every 100, end at 2000: the tail.
+        let ticks = (1..=5).map(|k| k * 100);
+        assert_eq!(longest_silence(0, ticks, 2000), (500, 1500));
+        // No tick at all: the whole span from the hello.
+        assert_eq!(longest_silence(50, std::iter::empty(), 1050), (50, 1000));
+        assert_eq!(expected_ticks(1_000_000_000, 100_000_000), 10);
+    }
 }
