@@ -50,6 +50,10 @@ pub struct LiveStats {
     pub longest_silence: (Nanos, u64),
     /// Tick period the board announced, ns.
     pub period_ns: u64,
+    /// Host time of the latest hello (the current boot), ns.
+    pub boot_ns: Option<Nanos>,
+    /// Tick frames since the latest hello.
+    pub boot_ticks: u64,
 }
 
 /// The live session.
@@ -135,6 +139,8 @@ impl LiveSession {
                             }
                             self.hello = Some(*h);
                             self.stats.hello_ns.get_or_insert(t_ns);
+                            self.stats.boot_ns = Some(t_ns);
+                            self.stats.boot_ticks = 0;
                             self.stats.period_ns = 1_000_000_000 / u64::from(h.tick_hz.max(1));
                             self.last_seq = None;
                             events.push(LiveEvent::Hello { hello: *h, reset });
@@ -165,6 +171,7 @@ impl LiveSession {
 
     fn tick(&mut self, t: &Tick) {
         self.stats.tick_frames += 1;
+        self.stats.boot_ticks += 1;
         for (i, n) in self.stats.healthy_ticks.iter_mut().enumerate() {
             if t.health & (1 << i) != 0 {
                 *n += 1;

@@ -391,14 +391,16 @@ pub fn of_live(o: &crate::live::LiveOutcome, paced: bool) -> Verdict {
                     json!({"silence_ns": gap, "from_ns": start, "tick_hz": h.tick_hz}),
                 );
             } else {
-                let expected = expected_ticks(end_ns.saturating_sub(hello_ns), period);
-                let got = s.tick_frames.saturating_sub(s.before_hello);
+                // Since the latest boot (a reset loses the ticks of its boot).
+                let boot = s.boot_ns.unwrap_or(hello_ns);
+                let expected = expected_ticks(end_ns.saturating_sub(boot), period);
+                let got = s.boot_ticks;
                 if got + 5 + expected / 10 < expected {
                     v.finding(
                         rule::FEW_TICKS,
                         format!(
                             "{name}: {got} tick frames in {:.1} s after the hello, where {expected} were due at {} Hz",
-                            end_ns.saturating_sub(hello_ns) as f64 / 1e9,
+                            end_ns.saturating_sub(boot) as f64 / 1e9,
                             h.tick_hz
                         ),
                         json!({"ticks": got, "expected": expected}),
