@@ -463,3 +463,21 @@ fn a_scenario_attitude_of_1e30_degrees_is_refused() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("tilted.toml") && err.contains("att_deg[0]"), "{err}");
 }
+
+/// A recording replayed on a firmware that hangs after 20 ticks: the stall
+/// and the recorded ticks not reached are both findings (was: exit 0).
+#[test]
+fn replaying_a_recording_on_a_hanging_firmware_is_not_a_pass() {
+    let rec = tmp().join("replay-source.mcap");
+    let out = hil(&["run", "--duration", "5", "--record", rec.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out));
+    let elf = patched(
+        "hang-after-20-replay",
+        "        seq++;\n",
+        "        seq++;\n        if (seq == 20)\n            for (;;)\n                __asm__ volatile(\"\");\n",
+    );
+    let out = hil(&["run", rec.to_str().unwrap(), "--elf", elf.to_str().unwrap(), "--json"]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out));
+    let r = rules(&json(&out));
+    assert!(r.contains(&"stall".into()) && r.contains(&"replay_mismatch".into()), "{r:?}");
+}

@@ -191,3 +191,31 @@ fn a_truncated_elf_is_an_error_not_an_exit() {
     let err = Avr::load("atmega2560", 16_000_000, &cut).unwrap_err();
     assert!(matches!(err, SimError::Elf { .. }) && err.to_string().contains("truncated"), "{err}");
 }
+
+/// The stack may not grow into the heap either (avr-libc's __brkval).
+const INTO_HEAP: &str = r#"
+#include <avr/io.h>
+#include <stdlib.h>
+volatile char *block;
+static int __attribute__((noinline)) deep(int n) {
+    volatile char pad[16];
+    pad[0] = (char)n;
+    return deep(n + 1) + pad[0];
+}
+int main(void) {
+    block = malloc(6000);
+    block[0] = 1;
+    return deep(0);
+}
+"#;
+
+#[test]
+fn a_stack_running_into_the_heap_is_caught_there() {
+    let elf = build("into-heap", INTO_HEAP);
+    let mut avr = Avr::load("atmega2560", 16_000_000, &elf).unwrap();
+    let err = avr.run_for(16_000_000, |_| false).unwrap_err();
+    let SimError::StackOverflow { sp, limit, what, .. } = err else { panic!("expected a stack overflow, got {err:?}") };
+    assert_eq!(what, "the heap", "{err}");
+    // The heap's end: above .bss by the 6000-byte block.
+    assert!(limit > 0x200 + 6000 && sp < limit, "{err}");
+}
