@@ -433,3 +433,51 @@ fn an_os_error_is_printed_once() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
 }
+
+#[test]
+fn a_crc_less_vector_gets_a_warning() {
+    let mut bytes = std::fs::read(repo("vectors/takeoff-climb.mcap")).unwrap();
+    for (op, at, _) in records(&bytes) {
+        match op {
+            0x06 => bytes[at + 9 + 24..at + 9 + 28].copy_from_slice(&[0; 4]), // chunk: uncompressed_crc
+            0x0F => bytes[at + 9..at + 13].copy_from_slice(&[0; 4]),          // data end: data_section_crc
+            _ => {}
+        }
+    }
+    let p = tmp().join("crc-less.mcap");
+    std::fs::write(&p, &bytes).unwrap();
+    let out = hil(&["run", p.to_str().unwrap(), "--duration", "1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("warning") && err.contains("crc-less.mcap") && err.contains("no CRCs"), "{err}");
+    // The shipped file, with its CRCs, gets none.
+    let out = hil(&["run", repo("vectors/takeoff-climb.mcap").to_str().unwrap(), "--duration", "1"]);
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("no CRCs"));
+}
+
+#[test]
+fn a_scenario_attitude_of_1e30_degrees_is_refused() {
+    let toml = tmp().join("tilted.toml");
+    std::fs::write(&toml, "name = \"tilted\"\n[mission.static]\natt_deg = [1e30, 0.0, 0.0]\nhold_s = 2.0\n").unwrap();
+    let out = hil(&["gen", toml.to_str().unwrap(), "-o", tmp().join("tilted.mcap").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("tilted.toml") && err.contains("att_deg[0]"), "{err}");
+}
+
+/// A recording replayed on a firmware that hangs after 20 ticks: the stall
+/// and the recorded ticks not reached are both findings (was: exit 0).
+#[test]
+fn replaying_a_recording_on_a_hanging_firmware_is_not_a_pass() {
+    let rec = tmp().join("replay-source.mcap");
+    let out = hil(&["run", "--duration", "5", "--record", rec.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out));
+    let elf = patched(
+        "hang-after-20-replay",
+        "        seq++;\n",
+        "        seq++;\n        if (seq == 20)\n            for (;;)\n                __asm__ volatile(\"\");\n",
+    );
+    let out = hil(&["run", rec.to_str().unwrap(), "--elf", elf.to_str().unwrap(), "--json"]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out));
+    let r = rules(&json(&out));
+    assert!(r.contains(&"stall".into()) && r.contains(&"replay_mismatch".into()), "{r:?}");
+}
