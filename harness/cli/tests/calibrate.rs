@@ -304,3 +304,29 @@ fn a_calibrated_boards_recording_replays_with_its_calibration() {
     assert_eq!(out.status.code(), Some(1));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `--profile` sends the profile's defaults with the board's own
+/// calibration: choosing a profile does not uncalibrate the board.
+#[test]
+fn choosing_a_profile_keeps_the_boards_calibration() {
+    let dir = std::env::temp_dir().join(format!("poda-calibrate-profile-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let v = vector("landing-150cm");
+    let rec = dir.join("paper.mcap");
+    let out =
+        hil(&["run", v.to_str().unwrap(), "--profile", "paper", "--duration", "3", "--record", rec.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let c = VectorSource::open(&v).unwrap().calibration().unwrap();
+    let r = VectorSource::open(&rec).unwrap();
+    let configs = &r.vector.telemetry["/telemetry/config"];
+    assert_eq!(configs.len(), 2, "boot config and the profile's");
+    let set: poda_proto::Config = serde_json::from_value(configs[1].1.clone()).unwrap();
+    assert_eq!(set.profile, poda_proto::profile::PAPER);
+    assert_eq!(set.x, c.x);
+    assert_eq!(usize::from(set.lidar_bias_n), c.lidar_bias.len());
+    assert_eq!(set.lidar_bias_source, config_source::HOST);
+    for (i, p) in c.lidar_bias.iter().enumerate() {
+        assert_eq!([set.lidar_bias_at_m[i], set.lidar_bias_m[i]], *p);
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
