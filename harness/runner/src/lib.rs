@@ -7,6 +7,7 @@
 //! time it arrived, corruption reports, what each device served, and the
 //! summary `hil run` prints.
 
+pub mod accuracy;
 pub mod bridge;
 pub mod checker;
 pub mod conformance;

@@ -9,9 +9,11 @@
 //!   emulated devices will serve them) and the truth.
 //! - [`mcap_format`]: one MCAP file per vector, JSON messages with JSON
 //!   schemas (Foxglove opens it), written and read back with clear errors.
+//! - [`expect`]: a scenario's accuracy envelope (its `[expect]` table).
 //! - [`noise`]: deterministic random numbers from + − × ÷ and sqrt only, so
 //!   the same command and seed give the same bytes on every machine.
 
+pub mod expect;
 pub mod fmath;
 pub mod generate;
 pub mod mcap_format;

@@ -25,6 +25,7 @@
 //! `_deg` degrees, `_ms2` m/s², `_dps` °/s, `_ga` gauss, `_pa` pascals,
 //! `_cm`/`_cm2` centimetres / cm², `_counts` raw device counts.
 
+use crate::expect::Expect;
 use crate::models::{invert3, AccelModel, BaroModel, GyroModel, LidarModel, MagModel};
 use crate::trajectory::Trajectory;
 use crate::world::{Aabb, World};
@@ -62,6 +63,10 @@ pub struct Scenario {
     /// The sensor error models.
     #[serde(default)]
     pub sensors: Sensors,
+    /// The accuracy envelope `hil run` checks (docs/accuracy.md); omitted:
+    /// no bounds.
+    #[serde(default, skip_serializing_if = "Expect::is_empty")]
+    pub expect: Expect,
 }
 
 /// Sample rate of each track. Defaults: those of the built-in hover
@@ -515,6 +520,31 @@ pub fn builtin() -> &'static [(&'static str, &'static str)] {
     &BUILTIN
 }
 
+/// The built-in hover of `hil run` without a vector: level and still at
+/// `height_m` above the floor for `duration_s`, motors running (the
+/// accelerometer vibrates), every sensor at its default rate and model: a
+/// scenario like any other, so it has the truth and the generator's world.
+/// It sets no accuracy envelope. Errors name the value that is out of range.
+pub fn hover(height_m: f64, duration_s: f64) -> Result<Scenario, ScenarioError> {
+    let s = Scenario {
+        name: "hover".into(),
+        description: format!("built-in hover: level and still at {height_m} m for {duration_s} s, motors on"),
+        duration_s: Some(duration_s),
+        rates: Rates::default(),
+        mission: Mission::Waypoints(Waypoints {
+            start_m: [0.0, 0.0, height_m],
+            start_yaw_deg: 0.0,
+            start_hold_s: duration_s,
+            points: Vec::new(),
+        }),
+        world: World::default(),
+        sensors: Sensors::default(),
+        expect: Expect::default(),
+    };
+    s.validate_as("built-in hover")?;
+    Ok(s)
+}
+
 /// The names of the shipped scenarios.
 pub fn builtin_names() -> Vec<&'static str> {
     builtin().iter().map(|(n, _)| *n).collect()
@@ -692,6 +722,9 @@ impl Scenario {
         self.validate_rates(&c, length)?;
         self.validate_world(&c)?;
         self.validate_sensors(&c)?;
+        if let Some((field, message)) = self.expect.invalid() {
+            return Err(c.fail(&field, message));
+        }
         self.validate_path(&c)
     }
 

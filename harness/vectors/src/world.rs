@@ -110,6 +110,16 @@ impl World {
         self.ray_distance(origin, axis).filter(|&d| d <= max_range_m)
     }
 
+    /// The true height of the LIDAR: the vertical distance from the sensor
+    /// (at `pos` + R·`mount_offset`) down to the first surface below it (the
+    /// floor, or a box's top), whatever the attitude; None if nothing is
+    /// below.
+    pub fn height_below(&self, pos: [f64; 3], att: [f64; 3], mount_offset: [f64; 3]) -> Option<f64> {
+        let off = rotate(&rotation_matrix(att), mount_offset);
+        let origin = [pos[0] + off[0], pos[1] + off[1], pos[2] + off[2]];
+        self.ray_distance(origin, [0.0, 0.0, -1.0])
+    }
+
     /// Whether `p` is below the floor or inside a box: a trajectory must
     /// never be there.
     pub fn is_solid(&self, p: [f64; 3]) -> bool {
@@ -148,6 +158,11 @@ mod tests {
         // A mount offset 5 cm below the reference point.
         let d = w.lidar_range([0.0, 0.0, 1.0], [0.0; 3], [0.0, 0.0, -0.05], 40.0).expect("hit");
         assert!((d - 0.95).abs() < 1e-12);
+        // The height is vertical whatever the tilt, and the plate's top counts.
+        let tilted = [std::f64::consts::FRAC_PI_3, 0.0, 0.0];
+        assert_eq!(w.height_below([0.0, 0.0, 1.0], tilted, [0.0; 3]), Some(1.0));
+        let h = w.height_below([1.5, 0.0, 1.2], [0.0; 3], [0.0, 0.0, -0.05]).expect("hit");
+        assert!((h - 0.75).abs() < 1e-12, "{h}");
     }
 
     #[test]

@@ -1,0 +1,119 @@
+//! The human form of an [`Accuracy`] and an [`EnvelopeVerdict`], for the
+//! `hil run` summary.
+
+use super::{Accuracy, EnvelopeVerdict, ErrorStats, PosZ};
+use std::fmt::Write;
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "-".to_string(), |x| format!("{x:.digits$}"))
+}
+
+fn line(s: &mut String, name: &str, e: Option<ErrorStats>, scale: f64, unit: &str) {
+    let _ = match e {
+        Some(e) => writeln!(
+            s,
+            "    {name:<12} rms {:>8.3} {unit:<4} bias {:>+9.3} {unit:<4} max {:>8.3} {unit:<4} (at {:.1} s)",
+            e.rms * scale,
+            e.bias * scale,
+            e.max_abs * scale,
+            e.max_at_s
+        ),
+        None => writeln!(s, "    {name:<12} -"),
+    };
+}
+
+impl Accuracy {
+    /// Lines for the run summary.
+    pub fn human(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "  accuracy against the truth ({} of {} ticks compared; error = estimate - truth):",
+            self.ticks_compared, self.ticks_total
+        );
+        line(&mut s, "fused_h", self.fused_h, 100.0, "cm");
+        line(&mut s, "range_f", self.range_f, 100.0, "cm");
+        line(&mut s, "pos.x", self.pos.x, 1.0, "m");
+        line(&mut s, "pos.y", self.pos.y, 1.0, "m");
+        let z = match self.pos_z {
+            PosZ::Displacement => "pos.z (disp)",
+            PosZ::Height => "pos.z (h)",
+        };
+        line(&mut s, z, self.pos.z, 1.0, "m");
+        line(&mut s, "vel.x", self.vel.x, 1.0, "m/s");
+        line(&mut s, "vel.y", self.vel.y, 1.0, "m/s");
+        line(&mut s, "vel.z", self.vel.z, 1.0, "m/s");
+        let deg = 180.0 / std::f64::consts::PI;
+        line(&mut s, "roll", self.att.roll, deg, "deg");
+        line(&mut s, "pitch", self.att.pitch, deg, "deg");
+        line(&mut s, "yaw", self.att.yaw, deg, "deg");
+        let _ = writeln!(
+            s,
+            "    |vel| max {:.3} m/s (true speed max {:.3} m/s); horizontal error max {:.3} m",
+            self.vel_abs_max_ms, self.truth_speed_max_ms, self.pos_xy_abs_max_m
+        );
+        if !self.stations.is_empty() {
+            let _ = writeln!(
+                s,
+                "    stations (Table 1; variances in cm^2 and m^2/s^4; errors in cm):\n      {:>13} {:>7} {:>5} {:>8} {:>8} {:>8} {:>13} {:>13} {:>8} {:>8}",
+                "window s", "h m", "ticks", "L,raw", "L,f", "fused", "a,raw x/y", "a,f x/y", "h rms", "h bias"
+            );
+            for st in &self.stations {
+                let _ = writeln!(
+                    s,
+                    "      {:>6.1}-{:<6.1} {:>7} {:>5} {:>8} {:>8} {:>8} {:>6}/{:<6} {:>6}/{:<6} {:>8} {:>8}",
+                    st.from_s,
+                    st.to_s,
+                    opt(st.height_m, 3),
+                    st.ticks,
+                    opt(st.lidar_raw_var_cm2, 3),
+                    opt(st.range_f_var_cm2, 3),
+                    opt(st.fused_h_var_cm2, 3),
+                    opt(st.acc_raw_var_ms4[0], 3),
+                    opt(st.acc_raw_var_ms4[1], 3),
+                    opt(st.acc_f_var_ms4[0], 3),
+                    opt(st.acc_f_var_ms4[1], 3),
+                    opt(st.fused_h_rms_cm, 2),
+                    opt(st.fused_h_bias_cm, 2),
+                );
+            }
+        }
+        for f in &self.flags {
+            let _ = writeln!(
+                s,
+                "    {:<12} ({} < {:.2} m): {} crossings, latency max {} s, {} missed, {} false-alarm ticks, on in {} ticks",
+                f.flag,
+                f.truth,
+                f.threshold_m,
+                f.crossings,
+                opt(f.latency_max_s, 2),
+                f.misses,
+                f.false_alarm_ticks,
+                f.on_ticks
+            );
+        }
+        s
+    }
+}
+
+impl EnvelopeVerdict {
+    /// Lines for the run summary.
+    pub fn human(&self) -> String {
+        let mut s = String::new();
+        let n = self.bounds.bounds().len();
+        if self.met() {
+            let _ = write!(s, "  envelope: all {} bounds met", n - self.not_measured.len());
+        } else {
+            let _ = write!(s, "  envelope: {} of {} bounds EXCEEDED", self.exceeded.len(), n);
+        }
+        if !self.not_measured.is_empty() {
+            let _ =
+                write!(s, " ({} not measured in this run: {})", self.not_measured.len(), self.not_measured.join(", "));
+        }
+        s.push('\n');
+        for e in &self.exceeded {
+            let _ = writeln!(s, "    {e}");
+        }
+        s
+    }
+}

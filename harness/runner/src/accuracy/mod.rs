@@ -1,0 +1,394 @@
+//! The estimates against the truth (docs/accuracy.md).
+//!
+//! [`compute`] takes a run's tick frames, the virtual time of each tick
+//! ([`tick_times_ns`]), the truth ([`Truth`]) and the configurations the
+//! firmware reported, and returns an [`Accuracy`]:
+//! - per estimate (pos, vel, att, range_f, fused_h): RMS, bias (mean error)
+//!   and the largest |error|, over every tick the truth covers;
+//! - per hovering station found in the truth ([`stations`]): the rows of
+//!   the paper's Table 1 (variances of raw LiDAR, range_f, fused_h, raw and
+//!   filtered a_x, a_y) and the station's fused-height error;
+//! - per detection flag ([`flags`]): latency after the truth crosses the
+//!   flag's threshold, false-alarm ticks, misses.
+//!
+//! [`envelope`] checks an [`Accuracy`] against a scenario's `[expect]`
+//! bounds. Errors are estimate minus truth. A tick's time is the virtual
+//! time of its sensor reads (when its inputs were sampled); the truth is
+//! linearly interpolated to it.
+
+pub mod envelope;
+pub mod flags;
+mod human;
+pub mod stations;
+
+pub use envelope::{Envelope, EnvelopeVerdict, Exceeded};
+pub use flags::FlagReport;
+pub use stations::Station;
+
+use crate::run::RunOutput;
+use poda_devices::{Adxl345, Bmp280, Hmc5883l, Itg3205, LidarLiteV3, Nanos};
+use poda_proto::{dev, est, Config, Frame, Tick};
+use poda_vectors::scenario::Scenario;
+use poda_vectors::TruthSample;
+use serde::Serialize;
+
+/// How stations are found and what counts as a false alarm.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Options {
+    /// The truth is still while |velocity| is below this, m/s.
+    pub still_vel_ms: f64,
+    /// … and every attitude angle changes slower than this, rad/s.
+    pub still_rate_rads: f64,
+    /// Time skipped after arriving at a station (the filters settle), s.
+    pub settle_s: f64,
+    /// Shortest station window kept after the settling, s.
+    pub min_window_s: f64,
+    /// A flag on while the truth is this far or more above its threshold
+    /// is a false alarm, m (issue 8: 10 cm).
+    pub false_alarm_margin_m: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self { still_vel_ms: 0.01, still_rate_rads: 0.01, settle_s: 5.0, min_window_s: 3.0, false_alarm_margin_m: 0.10 }
+    }
+}
+
+/// The truth of a run: the samples, and the true height of the LiDAR
+/// above the surface below it at each (from the scenario's world and the
+/// LiDAR's mount offset; unknown without a scenario).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Truth {
+    pub samples: Vec<TruthSample>,
+    /// Per sample; None: nothing below, or no scenario to say.
+    pub height_m: Vec<Option<f64>>,
+    /// Whether the heights are known (a scenario was given).
+    pub has_height: bool,
+}
+
+impl Truth {
+    /// The truth of a vector generated from `scenario` (None: heights unknown).
+    pub fn new(samples: Vec<TruthSample>, scenario: Option<&Scenario>) -> Self {
+        let height_m = match scenario {
+            Some(s) => {
+                let world = s.world_with_objects();
+                let offset = s.sensors.lidar.mount_offset_m;
+                samples.iter().map(|t| world.height_below(t.pos, t.att, offset)).collect()
+            }
+            None => vec![None; samples.len()],
+        };
+        Self { samples, height_m, has_height: scenario.is_some() }
+    }
+
+    /// The truth at `t_ns`, linearly interpolated (angles the short way
+    /// round); None outside the samples.
+    pub fn at(&self, t_ns: Nanos) -> Option<TruthAt> {
+        let s = &self.samples;
+        let j = s.partition_point(|x| x.t_ns <= t_ns);
+        if j == 0 {
+            return None;
+        }
+        let i = j - 1;
+        if s[i].t_ns == t_ns || j == s.len() {
+            return (s[i].t_ns == t_ns).then(|| self.sample(i));
+        }
+        let (a, b) = (&s[i], &s[j]);
+        let f = (t_ns - a.t_ns) as f64 / (b.t_ns - a.t_ns) as f64;
+        let lerp = |x: f64, y: f64| x + (y - x) * f;
+        let opt = |x: Option<f64>, y: Option<f64>| match (x, y) {
+            (Some(x), Some(y)) => Some(lerp(x, y)),
+            _ => {
+                if f < 0.5 {
+                    x
+                } else {
+                    y
+                }
+            }
+        };
+        Some(TruthAt {
+            pos: [0, 1, 2].map(|k| lerp(a.pos[k], b.pos[k])),
+            vel: [0, 1, 2].map(|k| lerp(a.vel[k], b.vel[k])),
+            att: [0, 1, 2].map(|k| a.att[k] + wrap(b.att[k] - a.att[k]) * f),
+            range_m: opt(a.range_m, b.range_m),
+            height_m: opt(self.height_m[i], self.height_m[j]),
+        })
+    }
+
+    fn sample(&self, i: usize) -> TruthAt {
+        let s = &self.samples[i];
+        TruthAt { pos: s.pos, vel: s.vel, att: s.att, range_m: s.range_m, height_m: self.height_m[i] }
+    }
+}
+
+/// The truth at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TruthAt {
+    pub pos: [f64; 3],
+    pub vel: [f64; 3],
+    pub att: [f64; 3],
+    pub range_m: Option<f64>,
+    pub height_m: Option<f64>,
+}
+
+/// An angle wrapped into (−π, π].
+pub fn wrap(a: f64) -> f64 {
+    use std::f64::consts::PI;
+    let w = a.rem_euclid(2.0 * PI);
+    if w > PI {
+        w - 2.0 * PI
+    } else {
+        w
+    }
+}
+
+/// RMS, bias (mean) and largest |error| of one estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ErrorStats {
+    /// Ticks compared.
+    pub n: u64,
+    pub rms: f64,
+    pub bias: f64,
+    pub max_abs: f64,
+    /// Virtual time of the largest |error|, s.
+    pub max_at_s: f64,
+}
+
+/// Accumulates errors into [`ErrorStats`].
+#[derive(Debug, Clone, Copy, Default)]
+struct Errors {
+    n: u64,
+    sum: f64,
+    sum2: f64,
+    max_abs: f64,
+    max_at_ns: Nanos,
+}
+
+impl Errors {
+    fn add(&mut self, e: f64, t_ns: Nanos) {
+        self.n += 1;
+        self.sum += e;
+        self.sum2 += e * e;
+        if e.abs() > self.max_abs || self.n == 1 {
+            self.max_abs = e.abs();
+            self.max_at_ns = t_ns;
+        }
+    }
+
+    fn stats(&self) -> Option<ErrorStats> {
+        (self.n > 0).then(|| {
+            let n = self.n as f64;
+            ErrorStats {
+                n: self.n,
+                rms: (self.sum2 / n).sqrt(),
+                bias: self.sum / n,
+                max_abs: self.max_abs,
+                max_at_s: self.max_at_ns as f64 / 1e9,
+            }
+        })
+    }
+}
+
+/// Three axes of one estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Xyz {
+    pub x: Option<ErrorStats>,
+    pub y: Option<ErrorStats>,
+    pub z: Option<ErrorStats>,
+}
+
+/// Roll, pitch and yaw errors, rad.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Rpy {
+    pub roll: Option<ErrorStats>,
+    pub pitch: Option<ErrorStats>,
+    pub yaw: Option<ErrorStats>,
+}
+
+/// What pos[2] is compared with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PosZ {
+    /// The KF's vertical displacement since the first tick (the paper profile).
+    Displacement,
+    /// The height above the surface below (the flight profile).
+    Height,
+}
+
+/// What pos[2] means under a configuration. Protocol 2 has one estimator,
+/// the paper's, whose pos[2] is the KF's z displacement (Eq. 13's
+/// z_acc = z0 + pos[2]).
+pub fn pos_z_meaning(_config: &Config) -> PosZ {
+    PosZ::Displacement
+}
+
+/// The estimates against the truth. Lengths in m, angles in rad, unless a
+/// field name says otherwise.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Accuracy {
+    /// Ticks the truth covers (the others are not compared).
+    pub ticks_compared: u64,
+    pub ticks_total: u64,
+    /// pos[0], pos[1]: displacement since the first compared tick; pos[2]: see `pos_z`.
+    pub pos: Xyz,
+    pub pos_z: PosZ,
+    /// Largest horizontal position error (length of the x-y error).
+    pub pos_xy_abs_max_m: f64,
+    pub vel: Xyz,
+    /// Largest |estimated velocity| (its length), m/s.
+    pub vel_abs_max_ms: f64,
+    /// RMS of the length of the velocity error, m/s.
+    pub vel_err_rms_ms: f64,
+    /// Largest true speed, m/s (for scale).
+    pub truth_speed_max_ms: f64,
+    /// Roll, pitch; yaw relative to the first compared tick.
+    pub att: Rpy,
+    /// Along the LiDAR axis, once the range filter has a first reading.
+    pub range_f: Option<ErrorStats>,
+    /// Against the true height (None without a scenario).
+    pub fused_h: Option<ErrorStats>,
+    /// The hovering stations, in time order (the rows of Table 1).
+    pub stations: Vec<Station>,
+    /// OBSTACLE, LANDING_ZONE, TOUCHDOWN (the last two need the true height).
+    pub flags: Vec<FlagReport>,
+    pub options: Options,
+}
+
+/// One compared tick: its index, time and the truth there.
+#[derive(Debug, Clone, Copy)]
+pub struct Aligned<'a> {
+    /// Index in the run's ticks.
+    pub index: usize,
+    pub tick: &'a Tick,
+    pub config: &'a Config,
+    pub t_ns: Nanos,
+    pub truth: TruthAt,
+}
+
+/// The virtual time of each tick's sensor reads. The firmware stamps each
+/// tick with `t_us` from its first tick (exact, from its tick counter);
+/// the emulated devices log the virtual time of every read they serve, so
+/// the first served accelerometer read (else gyro, magnetometer,
+/// barometer, LiDAR) anchors that count to the simulation's clock. With no
+/// device read at all, the first tick frame's arrival is the anchor.
+pub fn tick_times_ns(out: &RunOutput) -> Vec<Nanos> {
+    let bus = &out.bus;
+    let first = [
+        (dev::ACCEL, bus.device::<Adxl345>().and_then(|d| d.served().first().map(|s| s.t_ns))),
+        (dev::GYRO, bus.device::<Itg3205>().and_then(|d| d.served().first().map(|s| s.t_ns))),
+        (dev::MAG, bus.device::<Hmc5883l>().and_then(|d| d.served().first().map(|s| s.t_ns))),
+        (dev::BARO, bus.device::<Bmp280>().and_then(|d| d.served().first().map(|s| s.t_ns))),
+        (dev::LIDAR, bus.device::<LidarLiteV3>().and_then(|d| d.served().first().map(|s| s.t_ns))),
+    ];
+    let anchor = first.iter().find_map(|(bit, t)| {
+        let t = (*t)?;
+        let k = out.ticks.iter().find(|r| r.frame.health & bit != 0)?;
+        Some((k.frame.t_us, t))
+    });
+    let (t_us0, t0) = anchor.or_else(|| out.ticks.first().map(|r| (r.frame.t_us, r.t_ns))).unwrap_or((0, 0));
+    out.ticks
+        .iter()
+        .map(|r| {
+            let dt_ns = (i128::from(r.frame.t_us) - i128::from(t_us0)) * 1000;
+            (i128::from(t0) + dt_ns).max(0) as Nanos
+        })
+        .collect()
+}
+
+/// The configurations a run reported (its Config frames, in order).
+pub fn configs_of(out: &RunOutput) -> Vec<Config> {
+    out.frames.iter().filter_map(|f| if let Frame::Config(c) = &f.frame { Some(*c) } else { None }).collect()
+}
+
+/// [`compute`] on a whole run.
+pub fn of_run(out: &RunOutput, truth: &Truth, options: &Options) -> Accuracy {
+    let ticks: Vec<Tick> = out.ticks.iter().map(|t| t.frame).collect();
+    compute(&ticks, &tick_times_ns(out), truth, &configs_of(out), options)
+}
+
+/// The configuration in effect at tick `seq`: the last one whose
+/// effective_seq is ≤ seq (the first one before any takes effect).
+fn config_at<'a>(configs: &'a [Config], fallback: &'a Config, seq: u32) -> &'a Config {
+    configs.iter().rev().find(|c| c.effective_seq <= seq).or(configs.first()).unwrap_or(fallback)
+}
+
+/// The estimates of `ticks` (at `times_ns`, one per tick) against `truth`,
+/// under `configs` (the Config frames the firmware sent; with none, the
+/// firmware's defaults).
+pub fn compute(ticks: &[Tick], times_ns: &[Nanos], truth: &Truth, configs: &[Config], options: &Options) -> Accuracy {
+    let fallback = poda_reference::EstConfig::default_for(0.1).to_wire(0, 0);
+    let aligned: Vec<Aligned> = ticks
+        .iter()
+        .zip(times_ns)
+        .enumerate()
+        .filter_map(|(index, (tick, &t_ns))| {
+            let config = config_at(configs, &fallback, tick.seq);
+            truth.at(t_ns).map(|truth| Aligned { index, tick, config, t_ns, truth })
+        })
+        .collect();
+    let pos_z = aligned.first().map_or(PosZ::Displacement, |a| pos_z_meaning(a.config));
+    let (mut pos, mut vel, mut att) = ([Errors::default(); 3], [Errors::default(); 3], [Errors::default(); 3]);
+    let (mut range_f, mut fused_h) = (Errors::default(), Errors::default());
+    let (mut xy_max, mut v_max, mut v_err2, mut speed_max) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let origin = aligned.first().map(|a| a.truth);
+    // RANGE_VALID on any tick up to this one (compared or not): range_f has a value.
+    let range_seen: Vec<bool> = ticks
+        .iter()
+        .scan(false, |seen, t| {
+            *seen |= t.est_flags & est::RANGE_VALID != 0;
+            Some(*seen)
+        })
+        .collect();
+    for a in &aligned {
+        let (t, tr, o) = (a.tick, &a.truth, origin.unwrap_or(a.truth));
+        let e = |est: f32, truth: f64| f64::from(est) - truth;
+        let ex = e(t.pos[0], tr.pos[0] - o.pos[0]);
+        let ey = e(t.pos[1], tr.pos[1] - o.pos[1]);
+        pos[0].add(ex, a.t_ns);
+        pos[1].add(ey, a.t_ns);
+        xy_max = xy_max.max(ex.hypot(ey));
+        let z_truth = match pos_z {
+            PosZ::Displacement => Some(tr.pos[2] - o.pos[2]),
+            PosZ::Height => tr.height_m,
+        };
+        if let Some(z) = z_truth {
+            pos[2].add(e(t.pos[2], z), a.t_ns);
+        }
+        let ev = [0, 1, 2].map(|k| e(t.vel[k], tr.vel[k]));
+        for k in 0..3 {
+            vel[k].add(ev[k], a.t_ns);
+        }
+        v_err2 += ev.iter().map(|x| x * x).sum::<f64>();
+        v_max = v_max.max(t.vel.iter().map(|&v| f64::from(v) * f64::from(v)).sum::<f64>().sqrt());
+        speed_max = speed_max.max(tr.vel.iter().map(|v| v * v).sum::<f64>().sqrt());
+        att[0].add(wrap(e(t.att[0], tr.att[0])), a.t_ns);
+        att[1].add(wrap(e(t.att[1], tr.att[1])), a.t_ns);
+        att[2].add(wrap(f64::from(t.att[2]) - wrap(tr.att[2] - o.att[2])), a.t_ns);
+        if let (true, Some(r)) = (range_seen[a.index], tr.range_m) {
+            range_f.add(e(t.range_f, r), a.t_ns);
+        }
+        if let Some(h) = tr.height_m {
+            fused_h.add(e(t.fused_h, h), a.t_ns);
+        }
+    }
+    let n = aligned.len() as u64;
+    Accuracy {
+        ticks_compared: n,
+        ticks_total: ticks.len() as u64,
+        pos: Xyz { x: pos[0].stats(), y: pos[1].stats(), z: pos[2].stats() },
+        pos_z,
+        pos_xy_abs_max_m: xy_max,
+        vel: Xyz { x: vel[0].stats(), y: vel[1].stats(), z: vel[2].stats() },
+        vel_abs_max_ms: v_max,
+        vel_err_rms_ms: if n > 0 { (v_err2 / n as f64).sqrt() } else { 0.0 },
+        truth_speed_max_ms: speed_max,
+        att: Rpy { roll: att[0].stats(), pitch: att[1].stats(), yaw: att[2].stats() },
+        range_f: range_f.stats(),
+        fused_h: fused_h.stats(),
+        stations: stations::find(truth, options).into_iter().filter_map(|w| stations::row(w, &aligned)).collect(),
+        flags: flags::reports(&aligned, truth.has_height, options),
+        options: *options,
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests;
