@@ -1,5 +1,6 @@
 //! Vectors as sample sources, and runs recorded as MCAP.
 
+use crate::accuracy::AccuracyReport;
 use crate::run::RunOutput;
 use crate::source::{SampleSource, SourceError, Tracks};
 use poda_devices::Nanos;
@@ -118,9 +119,13 @@ pub const TELEMETRY_TOPICS: [&str; 4] =
     ["/telemetry/hello", "/telemetry/config", "/telemetry/tick", "/telemetry/cal_result"];
 pub const DIVERGENCE_TOPIC: &str = "/check/divergence";
 pub const CHECK_SUMMARY_TOPIC: &str = "/check/summary";
+/// The estimates against the truth and the envelope's verdict (docs/accuracy.md).
+pub const ACCURACY_TOPIC: &str = "/check/accuracy";
 
 const DIVERGENCE_SCHEMA: &str = r#"{"title":"poda.Divergence","description":"An estimate field where firmware and reference differ","type":"object","properties":{"seq":{"type":"integer"},"t_ns":{"type":"integer"},"field":{"type":"string"},"firmware":{"type":"number"},"reference":{"type":"number"},"firmware_bits":{"type":"integer"},"reference_bits":{"type":"integer"},"ulps":{"type":"integer"}}}"#;
 const CHECK_SCHEMA: &str = r#"{"title":"poda.CheckReport","description":"The checker's counters at the end of the run","type":"object","properties":{"ticks_checked":{"type":"integer"},"divergent_ticks":{"type":"integer"},"divergences":{"type":"integer"}}}"#;
+
+const ACCURACY_SCHEMA: &str = r#"{"title":"poda.AccuracyReport","description":"The estimates against the truth at the end of the run (docs/accuracy.md): per-estimate RMS/bias/max error, hovering stations (Table 1 rows), detection flags; and the [expect] envelope's verdict","type":"object","properties":{"accuracy":{"type":"object","properties":{"ticks_compared":{"type":"integer"},"pos":{"type":"object"},"vel":{"type":"object"},"att":{"type":"object"},"range_f":{"type":["object","null"]},"fused_h":{"type":["object","null"]},"stations":{"type":"array"},"flags":{"type":"array"}}},"envelope":{"type":["object","null"],"properties":{"bounds":{"type":"object"},"exceeded":{"type":"array"},"not_measured":{"type":"array"}}}},"required":["accuracy"]}"#;
 
 /// Writes a run as one MCAP: the input tracks (so the file is itself a
 /// vector that replays the run), the truth when there is one, every
@@ -131,6 +136,29 @@ pub fn record_run(
     tracks: &Tracks,
     truth: &[TruthSample],
     out: &RunOutput,
+) -> Result<(), VectorError> {
+    record_run_with(path, source_name, tracks, truth, out, &RecordExtra::default())
+}
+
+/// What a recording carries beyond the run itself.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RecordExtra<'a> {
+    /// The source vector's scenario (metadata `scenario`), so a replay of
+    /// the recording has its world and envelope.
+    pub scenario: Option<&'a serde_json::Value>,
+    /// The accuracy against the truth and the envelope's verdict, on
+    /// [`ACCURACY_TOPIC`].
+    pub accuracy: Option<&'a AccuracyReport>,
+}
+
+/// [`record_run`], with a scenario and the accuracy.
+pub fn record_run_with(
+    path: &Path,
+    source_name: &str,
+    tracks: &Tracks,
+    truth: &[TruthSample],
+    out: &RunOutput,
+    with: &RecordExtra,
 ) -> Result<(), VectorError> {
     let file = std::fs::File::create(path).map_err(|source| VectorError::Io { path: path.to_path_buf(), source })?;
     let mut w = VectorWriter::new(std::io::BufWriter::new(file), path)?;
@@ -143,7 +171,7 @@ pub fn record_run(
         format_version: mcap_format::FORMAT_VERSION.into(),
         kind: Kind::Recorded,
         name: format!("run of {source_name}"),
-        scenario: None,
+        scenario: with.scenario.cloned(),
         seed: None,
         generator: poda_vectors::GENERATOR_VERSION.into(),
         extra,
@@ -172,6 +200,10 @@ pub fn record_run(
     }
     w.add_channel(CHECK_SUMMARY_TOPIC, "poda.CheckReport", CHECK_SCHEMA)?;
     w.write_json(CHECK_SUMMARY_TOPIC, out.virtual_ns, &out.check)?;
+    if let Some(a) = with.accuracy {
+        w.add_channel(ACCURACY_TOPIC, "poda.AccuracyReport", ACCURACY_SCHEMA)?;
+        w.write_json(ACCURACY_TOPIC, out.virtual_ns, a)?;
+    }
     w.finish()?;
     Ok(())
 }

@@ -1,11 +1,13 @@
-//! `hil run`: a vector (MCAP), or the built-in hover at 1.2 m, through the
-//! simulated firmware and the checker; prints a summary, optionally records
-//! the run as MCAP.
+//! `hil run`: a vector (MCAP), or the built-in hover at 1.2 m (a generated
+//! scenario), through the simulated firmware and the checker; prints a
+//! summary with the accuracy against the truth, checks the scenario's
+//! accuracy envelope, optionally records the run as MCAP.
 
 use anyhow::{bail, Context, Result};
-use poda_runner::synthetic::Hover;
-use poda_runner::vector::{compare_replay, record_run, VectorSource};
+use poda_runner::accuracy::{AccuracyReport, Envelope, EnvelopeVerdict, Truth};
+use poda_runner::vector::{compare_replay, record_run_with, RecordExtra, VectorSource};
 use poda_runner::{firmware, run, RunConfig, SampleSource, Summary};
+use poda_vectors::scenario::Scenario;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -41,6 +43,104 @@ pub struct Args {
     /// Make a device stop answering from a virtual time on, e.g. `bmp280=5.0`. Repeatable.
     #[arg(long, value_name = "DEVICE=S")]
     silent_from: Vec<String>,
+    /// Send a SetConfig at start: the firmware's default configuration (at
+    /// --tick-hz) with this Config field changed, e.g. `landing_m=0.4` or
+    /// `x[10]=0.0078`. Repeatable. The checker follows it.
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    set: Vec<String>,
+}
+
+/// A vector and what comes with it: truth, scenario, envelope, the
+/// recorded ticks of a recording.
+struct Loaded {
+    source: VectorSource,
+    scenario_json: Option<serde_json::Value>,
+    truth: Truth,
+    envelope: Option<Envelope>,
+    recorded_ticks: Vec<poda_proto::Tick>,
+}
+
+fn load(args: &Args) -> Result<Loaded> {
+    let source = match &args.vector {
+        Some(path) => VectorSource::open(path)?,
+        None => {
+            // The built-in hover: a scenario of the generator, as a vector in memory.
+            let d = args.duration.unwrap_or(30.0);
+            let s = poda_vectors::scenario::hover(args.height, d)?;
+            let g = poda_vectors::generate::generate(&s, args.seed)?;
+            let path = PathBuf::from(format!("built-in hover at {} m, seed {}", args.height, args.seed));
+            let vector = poda_vectors::mcap_format::read_bytes(&poda_vectors::mcap_format::synthetic_bytes(&g)?, &path)?;
+            VectorSource { path, vector }
+        }
+    };
+    let at = || source.path.display().to_string();
+    let scenario_json = source.vector.meta.scenario.clone();
+    let scenario: Option<Scenario> = match &scenario_json {
+        Some(j) => Some(
+            serde_json::from_value(j.clone()).with_context(|| format!("{}: the scenario in its metadata", at()))?,
+        ),
+        None => None,
+    };
+    let envelope = match &scenario_json {
+        Some(j) => Envelope::from_scenario_json(j).with_context(|| format!("{}: metadata", at()))?,
+        None => None,
+    };
+    let truth = Truth::new(source.vector.truth.clone(), scenario.as_ref());
+    let recorded_ticks = source.recorded_ticks()?;
+    Ok(Loaded { source, scenario_json, truth, envelope, recorded_ticks })
+}
+
+/// `FIELD=VALUE` or `FIELD[i]=VALUE` applied to a configuration (through
+/// its JSON form, so every Config field is settable by its name).
+fn set_field(config: &mut poda_proto::Config, spec: &str) -> Result<()> {
+    let (lhs, value) = spec.split_once('=').with_context(|| format!("--set {spec:?}: expected FIELD=VALUE"))?;
+    let value: f64 = value.trim().parse().with_context(|| format!("--set {spec:?}: {value:?} is not a number"))?;
+    let (name, index) = match lhs.split_once('[') {
+        Some((n, rest)) => {
+            let i = rest.strip_suffix(']').and_then(|i| i.parse::<usize>().ok());
+            (n, Some(i.with_context(|| format!("--set {spec:?}: expected FIELD[INDEX]=VALUE"))?))
+        }
+        None => (lhs, None),
+    };
+    let mut json = serde_json::to_value(*config)?;
+    let known = || json_keys(config).join(", ");
+    let slot = json.get_mut(name).with_context(|| format!("--set {spec:?}: no Config field {name:?} (fields: {})", known()))?;
+    let slot = match index {
+        Some(i) => slot.get_mut(i).with_context(|| format!("--set {spec:?}: {name} has no element {i}"))?,
+        None => slot,
+    };
+    *slot = serde_json::json!(value);
+    *config = serde_json::from_value(json).with_context(|| format!("--set {spec:?}: not a value for {name}"))?;
+    Ok(())
+}
+
+fn json_keys(config: &poda_proto::Config) -> Vec<String> {
+    match serde_json::to_value(*config) {
+        Ok(serde_json::Value::Object(m)) => m.keys().cloned().collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// The SetConfig `--set` sends at start, if any.
+fn set_config(args: &Args) -> Result<Option<poda_proto::Frame>> {
+    if args.set.is_empty() {
+        return Ok(None);
+    }
+    let mut c = poda_reference::EstConfig::default_for(1.0 / args.tick_hz as f32).to_wire(0, 0);
+    for spec in &args.set {
+        set_field(&mut c, spec)?;
+    }
+    Ok(Some(poda_proto::Frame::SetConfig(c)))
+}
+
+/// Exit status 1 when the run exceeds its accuracy envelope (each bound
+/// named with the value); None when it meets it or has none.
+pub fn envelope_exit(verdict: Option<&EnvelopeVerdict>) -> Option<ExitCode> {
+    let v = verdict.filter(|v| !v.met())?;
+    for e in &v.exceeded {
+        eprintln!("error: accuracy envelope exceeded: {e}");
+    }
+    Some(ExitCode::from(1))
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
@@ -55,19 +155,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
             format!("no prebuilt firmware at {} Hz (have 10 and 100); build one and pass --elf", args.tick_hz)
         })?,
     };
-    let mut recorded_ticks = Vec::new();
-    let (source, truth): (Box<dyn SampleSource>, Vec<poda_vectors::TruthSample>) = match &args.vector {
-        Some(path) => {
-            let v = VectorSource::open(path)?;
-            let truth = v.vector.truth.clone();
-            recorded_ticks = v.recorded_ticks()?;
-            (Box::new(v), truth)
-        }
-        None => {
-            let d = args.duration.unwrap_or(30.0);
-            (Box::new(Hover { height_m: args.height, duration_s: d, seed: args.seed, ..Hover::default() }), Vec::new())
-        }
-    };
+    let Loaded { source, scenario_json, truth, envelope, recorded_ticks } = load(&args)?;
     let duration_ns = match args.duration {
         Some(d) => (d * 1e9) as u64,
         // A board recording is timed from its hello: allow for the boot.
@@ -84,12 +172,15 @@ pub fn main(args: Args) -> Result<ExitCode> {
         let t: f64 = t.parse().with_context(|| format!("--silent-from {spec:?}: {t:?} is not a number of seconds"))?;
         config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
     }
-    let out = run(&config, source.as_ref())
+    config.commands.extend(set_config(&args)?.map(|f| (0, f)));
+    let out = run(&config, &source)
         .with_context(|| format!("running {} on {}", config.elf.display(), source.name()))?;
     let summary = Summary::of(&out, source.name());
+    let accuracy = (!truth.samples.is_empty()).then(|| AccuracyReport::of_run(&out, &truth, envelope.as_ref()));
     if let Some(path) = &args.record {
         let tracks = source.tracks()?;
-        record_run(path, &source.name(), &tracks, &truth, &out)?;
+        let extra = RecordExtra { scenario: scenario_json.as_ref(), accuracy: accuracy.as_ref() };
+        record_run_with(path, &source.name(), &tracks, &truth.samples, &out, &extra)?;
         if !args.json {
             eprintln!("recorded the run to {}", path.display());
         }
@@ -101,9 +192,16 @@ pub fn main(args: Args) -> Result<ExitCode> {
         if let Some(r) = &replay {
             v["replay"] = serde_json::to_value(r)?;
         }
+        if let Some(a) = &accuracy {
+            v["accuracy"] = serde_json::to_value(&a.accuracy)?;
+            v["envelope"] = serde_json::to_value(&a.envelope)?;
+        }
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print!("{}", summary.human());
+        if let Some(a) = &accuracy {
+            print!("{}", a.human());
+        }
         if let Some(r) = &replay {
             if r.mismatch_count == 0 && r.missing == 0 {
                 println!("  replay: all {} recorded ticks reproduced bit for bit", r.compared);
@@ -129,6 +227,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
             summary.corrupt_frames, gaps, summary.divergences, summary.served_mismatches
         );
         return Ok(ExitCode::from(1));
+    }
+    if let Some(code) = envelope_exit(accuracy.as_ref().and_then(|a| a.envelope.as_ref())) {
+        return Ok(code);
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -253,6 +253,32 @@ pub struct Accuracy {
     pub options: Options,
 }
 
+/// The accuracy of a run and, when its scenario sets one, the envelope's
+/// verdict: what `hil run` prints, puts in `--json` and records.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AccuracyReport {
+    pub accuracy: Accuracy,
+    pub envelope: Option<EnvelopeVerdict>,
+}
+
+impl AccuracyReport {
+    /// The accuracy of `out` against `truth`, checked against `envelope`.
+    pub fn of_run(out: &RunOutput, truth: &Truth, envelope: Option<&Envelope>) -> Self {
+        let accuracy = of_run(out, truth, &Options::default());
+        let envelope = envelope.map(|e| e.verdict(&accuracy));
+        Self { accuracy, envelope }
+    }
+
+    /// Lines for the run summary.
+    pub fn human(&self) -> String {
+        let mut s = self.accuracy.human();
+        if let Some(v) = &self.envelope {
+            s += &v.human();
+        }
+        s
+    }
+}
+
 /// One compared tick: its index, time and the truth there.
 #[derive(Debug, Clone, Copy)]
 pub struct Aligned<'a> {
