@@ -150,28 +150,117 @@ fn bad_vectors_and_scenarios_are_errors_naming_the_file() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("landing-2min"), "lists the built-ins");
 }
 
+/// A landing a user writes (not one of the committed ones: other stations,
+/// speeds, landing point), with an `[expect]` table given by the caller.
+fn user_landing(dir: &std::path::Path, name: &str, expect: &str) -> std::path::PathBuf {
+    let toml = dir.join(format!("{name}.toml"));
+    let text = format!(
+        "name = \"{name}\"\n\
+         [mission.landing]\n\
+         start_m = [0.0, 0.0, 1.1]\n\
+         stations_m = [0.8, 0.45]\n\
+         hover_s = 10.0\n\
+         descent_s = 3.0\n\
+         landing_m = [0.4, -0.3, 0.0]\n\
+         ground_s = 6.0\n\
+         {expect}"
+    );
+    std::fs::write(&toml, text).unwrap();
+    let path = dir.join(format!("{name}.mcap"));
+    let out = hil(&["gen", toml.to_str().unwrap(), "--seed", "7", "-o", path.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    path
+}
+
 #[test]
 fn gen_writes_a_vector_that_run_checks_clean() {
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
-    let path = dir.join("landing.mcap");
-    let out = hil(&["gen", "landing-150cm", "--seed", "3", "-o", path.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let path = user_landing(dir, "landing-no-envelope", "");
     let rec = dir.join("landing-run.mcap");
     let out = hil(&["run", path.to_str().unwrap(), "--json", "--record", rec.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["divergences"], 0);
-    assert!(v["tick_frames"].as_u64().unwrap() >= 240);
-    // The recording holds the telemetry, the check and the truth.
+    assert!(v["tick_frames"].as_u64().unwrap() >= 400);
+    // The truth was there: the accuracy is computed; no envelope to check.
+    assert!(v["accuracy"]["ticks_compared"].as_u64().unwrap() >= 400, "{v}");
+    assert_eq!(v["accuracy"]["stations"].as_array().unwrap().len(), 3, "1.1, 0.8, 0.45 m (the ground is too short)");
+    assert_eq!(v["envelope"], serde_json::Value::Null);
+    // The recording holds the telemetry, the check, the truth, the accuracy and the scenario.
     let r = poda_vectors::mcap_format::read_file(&rec).unwrap();
     assert!(!r.truth.is_empty());
-    assert!(r.other_channels["/telemetry/tick"] >= 240);
+    assert!(r.other_channels["/telemetry/tick"] >= 400);
+    assert_eq!(r.other_channels["/check/accuracy"], 1);
+    assert_eq!(r.meta.scenario.as_ref().and_then(|s| s["name"].as_str()), Some("landing-no-envelope"));
     // Running the recording replays it and compares with what was recorded.
     let out = hil(&["run", rec.to_str().unwrap(), "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["replay"]["mismatch_count"], 0, "{v}");
-    assert!(v["replay"]["compared"].as_u64().unwrap() >= 240);
+    let w: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(w["replay"]["mismatch_count"], 0, "{w}");
+    assert!(w["replay"]["compared"].as_u64().unwrap() >= 400);
+    assert_eq!(w["accuracy"], v["accuracy"], "the replay has the same truth, world and estimates");
+}
+
+/// The hole issue 8 closes: a deliberately wrong estimator configuration
+/// (the accelerometer's z gain doubled, so one g stays in the vertical
+/// acceleration after gravity is subtracted), sent with SetConfig, is
+/// bit-exact against the reference running the same configuration, and
+/// `hil run` exits 1 on the envelope, naming metric, value and bound.
+#[test]
+fn a_wrong_but_bit_exact_configuration_exits_1_on_the_envelope() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let path = user_landing(dir, "landing-envelope", "[expect]\nvel_abs_max_ms = 20.0\nfused_h_rms_cm = 100.0\n");
+    let p = path.to_str().unwrap();
+    let good = hil(&["run", p, "--json"]);
+    assert!(good.status.success(), "{}", String::from_utf8_lossy(&good.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&good.stdout).unwrap();
+    assert_eq!(v["envelope"]["exceeded"], serde_json::json!([]), "{}", v["envelope"]);
+    let z_gain = 2.0 * 3.9e-3;
+    let wrong = hil(&["run", p, "--json", "--set", &format!("x[10]={z_gain}")]);
+    assert_eq!(wrong.status.code(), Some(1), "{}", String::from_utf8_lossy(&wrong.stderr));
+    let w: serde_json::Value = serde_json::from_slice(&wrong.stdout).unwrap();
+    assert_eq!(w["divergences"], 0, "bit-exact against the equally wrong reference");
+    assert!(w["ticks_checked"].as_u64().unwrap() >= 400);
+    let exceeded: Vec<&str> =
+        w["envelope"]["exceeded"].as_array().unwrap().iter().map(|e| e["metric"].as_str().unwrap()).collect();
+    assert_eq!(exceeded, ["fused_h_rms_cm", "vel_abs_max_ms"]);
+    let err = String::from_utf8_lossy(&wrong.stderr);
+    assert!(
+        err.contains("accuracy envelope exceeded: vel_abs_max_ms = ") && err.contains("exceeds its bound 20"),
+        "{err}"
+    );
+    // The human summary says it too.
+    let human = hil(&["run", p, "--set", &format!("x[10]={z_gain}")]);
+    assert_eq!(human.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&human.stdout);
+    assert!(text.contains("envelope: 2 of 2 bounds EXCEEDED"), "{text}");
+    assert!(text.contains("checker: ") && text.contains("bit-exact"), "{text}");
+}
+
+#[test]
+fn bad_envelopes_and_set_fields_are_errors_naming_the_key() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let toml = dir.join("typo.toml");
+    std::fs::write(&toml, "name = \"typo\"\n[mission.static]\nhold_s = 2.0\n[expect]\nfused_h_rms = 2.0\n").unwrap();
+    let out = hil(&["gen", toml.to_str().unwrap(), "-o", dir.join("typo.mcap").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("fused_h_rms") && err.contains("typo.toml"), "{err}");
+    std::fs::write(&toml, "name = \"typo\"\n[mission.static]\nhold_s = 2.0\n[expect]\nmisses = -1\n").unwrap();
+    let out = hil(&["gen", toml.to_str().unwrap(), "-o", dir.join("typo.mcap").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("expect.misses"));
+    for (spec, needle) in [
+        ("no_such=1", "no_such"),
+        ("x[12]=1", "no element 12"),
+        ("g", "FIELD=VALUE"),
+        ("gyro_bias_n=1.5", "gyro_bias_n"),
+    ] {
+        let out = hil(&["run", "--duration", "1", "--set", spec]);
+        assert_eq!(out.status.code(), Some(2), "{spec}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle) && !err.contains("panicked"), "{spec}: {err}");
+    }
 }
 
 #[test]

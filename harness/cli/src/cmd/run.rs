@@ -69,16 +69,17 @@ fn load(args: &Args) -> Result<Loaded> {
             let s = poda_vectors::scenario::hover(args.height, d)?;
             let g = poda_vectors::generate::generate(&s, args.seed)?;
             let path = PathBuf::from(format!("built-in hover at {} m, seed {}", args.height, args.seed));
-            let vector = poda_vectors::mcap_format::read_bytes(&poda_vectors::mcap_format::synthetic_bytes(&g)?, &path)?;
+            let vector =
+                poda_vectors::mcap_format::read_bytes(&poda_vectors::mcap_format::synthetic_bytes(&g)?, &path)?;
             VectorSource { path, vector }
         }
     };
     let at = || source.path.display().to_string();
     let scenario_json = source.vector.meta.scenario.clone();
     let scenario: Option<Scenario> = match &scenario_json {
-        Some(j) => Some(
-            serde_json::from_value(j.clone()).with_context(|| format!("{}: the scenario in its metadata", at()))?,
-        ),
+        Some(j) => {
+            Some(serde_json::from_value(j.clone()).with_context(|| format!("{}: the scenario in its metadata", at()))?)
+        }
         None => None,
     };
     let envelope = match &scenario_json {
@@ -104,7 +105,9 @@ fn set_field(config: &mut poda_proto::Config, spec: &str) -> Result<()> {
     };
     let mut json = serde_json::to_value(*config)?;
     let known = || json_keys(config).join(", ");
-    let slot = json.get_mut(name).with_context(|| format!("--set {spec:?}: no Config field {name:?} (fields: {})", known()))?;
+    let slot = json
+        .get_mut(name)
+        .with_context(|| format!("--set {spec:?}: no Config field {name:?} (fields: {})", known()))?;
     let slot = match index {
         Some(i) => slot.get_mut(i).with_context(|| format!("--set {spec:?}: {name} has no element {i}"))?,
         None => slot,
@@ -173,8 +176,8 @@ pub fn main(args: Args) -> Result<ExitCode> {
         config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
     }
     config.commands.extend(set_config(&args)?.map(|f| (0, f)));
-    let out = run(&config, &source)
-        .with_context(|| format!("running {} on {}", config.elf.display(), source.name()))?;
+    let out =
+        run(&config, &source).with_context(|| format!("running {} on {}", config.elf.display(), source.name()))?;
     let summary = Summary::of(&out, source.name());
     let accuracy = (!truth.samples.is_empty()).then(|| AccuracyReport::of_run(&out, &truth, envelope.as_ref()));
     if let Some(path) = &args.record {
