@@ -1,0 +1,75 @@
+//! Accuracy gates (issue 8): every committed vector meets the `[expect]`
+//! envelope its scenario carries, through the default firmware, with every
+//! bound measured; and so does a landing a user writes, with other
+//! stations, speeds, landing point and seed. This is the file CI fails on
+//! when the estimator gets worse (not only when it diverges from the
+//! reference); the metrics themselves are snapshotted in tests/accuracy.rs.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use poda_runner::accuracy::{AccuracyReport, Envelope, EnvelopeVerdict, Truth};
+use poda_runner::vector::VectorSource;
+use poda_runner::{firmware, run, RunConfig, SampleSource};
+use poda_vectors::scenario::{self, Scenario};
+use poda_vectors::{generate::generate, mcap_format};
+use std::path::{Path, PathBuf};
+
+/// Runs a vector and checks it against the envelope in its metadata.
+fn verdict_of(source: &VectorSource) -> (EnvelopeVerdict, String) {
+    let meta = source.vector.meta.scenario.clone().expect("a synthetic vector has its scenario");
+    let s: Scenario = serde_json::from_value(meta.clone()).unwrap();
+    let envelope = Envelope::from_scenario_json(&meta).unwrap().expect("an [expect] envelope");
+    let out = run(&RunConfig::new(firmware::default_elf(), source.duration_ns()), source).unwrap();
+    assert!(out.check.clean(), "{}: {:#?}", s.name, out.check.first);
+    let report = AccuracyReport::of_run(&out, &Truth::new(source.vector.truth.clone(), Some(&s)), Some(&envelope));
+    let text = report.human();
+    (report.envelope.unwrap(), text)
+}
+
+#[test]
+#[ignore = "needs the flight profile and calibration (issue 8)"]
+fn every_committed_vector_meets_its_envelope() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("vectors");
+    let mut failures = Vec::new();
+    for (name, _) in scenario::builtin() {
+        let source = VectorSource::open(&dir.join(format!("{name}.mcap"))).unwrap();
+        let (v, text) = verdict_of(&source);
+        assert!(v.not_measured.is_empty(), "{name}: bounds this vector cannot measure: {:?}", v.not_measured);
+        if !v.met() {
+            failures.push(format!("{name}:\n{text}"));
+        }
+    }
+    assert!(failures.is_empty(), "{} vectors exceed their envelope:\n{}", failures.len(), failures.join("\n"));
+}
+
+/// issue 8's "Must show" on a landing that is not one of the committed ones.
+#[test]
+#[ignore = "needs the flight profile and calibration (issue 8)"]
+fn a_landing_a_user_writes_meets_the_must_show_envelope() {
+    let toml = r#"
+name = "user-landing"
+description = "a user's landing: from 1.8 m, stations at 1.4, 1.0, 0.7 and 0.4 m, 15 s each, slow 4 s descents, to [-0.6, 0.8, 0]"
+[mission.landing]
+start_m = [0.2, -0.1, 1.8]
+stations_m = [1.4, 1.0, 0.7, 0.4]
+hover_s = 15.0
+descent_s = 4.0
+landing_m = [-0.6, 0.8, 0.0]
+ground_s = 12.0
+[expect]
+station_fused_h_rms_cm = 2.0
+vel_abs_max_ms = 1.0
+landing_zone_latency_s = 1.0
+touchdown_latency_s = 1.0
+landing_zone_false_alarm_ticks = 0
+touchdown_false_alarm_ticks = 0
+misses = 0
+"#;
+    let s = Scenario::from_toml_str(toml, "user-landing.toml").unwrap();
+    let g = generate(&s, 42).unwrap();
+    let path = PathBuf::from("<user-landing>");
+    let vector = mcap_format::read_bytes(&mcap_format::synthetic_bytes(&g).unwrap(), &path).unwrap();
+    let (v, text) = verdict_of(&VectorSource { path, vector });
+    assert!(v.not_measured.is_empty(), "{:?}", v.not_measured);
+    assert!(v.met(), "{text}");
+}
