@@ -136,6 +136,45 @@ fn set_config(args: &Args) -> Result<Option<poda_proto::Frame>> {
     Ok(Some(poda_proto::Frame::SetConfig(c)))
 }
 
+/// The summary, the accuracy and a replay's comparison: JSON or human.
+fn print_report(
+    json: bool,
+    summary: &Summary,
+    replay: Option<&poda_runner::vector::ReplayReport>,
+    accuracy: Option<&AccuracyReport>,
+) -> Result<()> {
+    if json {
+        let mut v = serde_json::to_value(summary)?;
+        if let Some(r) = replay {
+            v["replay"] = serde_json::to_value(r)?;
+        }
+        if let Some(a) = accuracy {
+            v["accuracy"] = serde_json::to_value(&a.accuracy)?;
+            v["envelope"] = serde_json::to_value(&a.envelope)?;
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    print!("{}", summary.human());
+    if let Some(a) = accuracy {
+        print!("{}", a.human());
+    }
+    if let Some(r) = replay {
+        if r.mismatch_count == 0 && r.missing == 0 {
+            println!("  replay: all {} recorded ticks reproduced bit for bit", r.compared);
+        } else {
+            println!(
+                "  replay: {} of {} recorded ticks DIFFER, {} not reached",
+                r.mismatch_count, r.compared, r.missing
+            );
+            for m in &r.mismatches {
+                println!("    {m}");
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Exit status 1 when the run exceeds its accuracy envelope (each bound
 /// named with the value); None when it meets it or has none.
 pub fn envelope_exit(verdict: Option<&EnvelopeVerdict>) -> Option<ExitCode> {
@@ -190,35 +229,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     }
     // A recording: the replay must reproduce the recorded estimates bit for bit.
     let replay = (!recorded_ticks.is_empty()).then(|| compare_replay(&recorded_ticks, &out.ticks));
-    if args.json {
-        let mut v = serde_json::to_value(&summary)?;
-        if let Some(r) = &replay {
-            v["replay"] = serde_json::to_value(r)?;
-        }
-        if let Some(a) = &accuracy {
-            v["accuracy"] = serde_json::to_value(&a.accuracy)?;
-            v["envelope"] = serde_json::to_value(&a.envelope)?;
-        }
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    } else {
-        print!("{}", summary.human());
-        if let Some(a) = &accuracy {
-            print!("{}", a.human());
-        }
-        if let Some(r) = &replay {
-            if r.mismatch_count == 0 && r.missing == 0 {
-                println!("  replay: all {} recorded ticks reproduced bit for bit", r.compared);
-            } else {
-                println!(
-                    "  replay: {} of {} recorded ticks DIFFER, {} not reached",
-                    r.mismatch_count, r.compared, r.missing
-                );
-                for m in &r.mismatches {
-                    println!("    {m}");
-                }
-            }
-        }
-    }
+    print_report(args.json, &summary, replay.as_ref(), accuracy.as_ref())?;
     if replay.as_ref().is_some_and(|r| r.mismatch_count > 0) {
         eprintln!("error: the replay does not reproduce the recording");
         return Ok(ExitCode::from(1));
