@@ -48,6 +48,33 @@ pub struct Args {
     /// `x[10]=0.0078`. Repeatable. The checker follows it.
     #[arg(long = "set", value_name = "FIELD=VALUE")]
     set: Vec<String>,
+    /// Estimator profile: a SetConfig with that profile's defaults (at --tick-hz)
+    /// is sent at the start; the firmware applies it from its first tick on and
+    /// the checker's reference follows. Without it the firmware's own
+    /// configuration (flight, the default) runs.
+    #[arg(long, value_enum, value_name = "PROFILE")]
+    profile: Option<Profile>,
+}
+
+/// `--profile`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Profile {
+    /// The paper's filter read literally, Eqs. (4)-(13).
+    Paper,
+    /// The well-posed flight filter (the firmware's default).
+    Flight,
+}
+
+impl Profile {
+    /// The SetConfig body: the defaults at this tick rate, with this profile.
+    pub fn config(self, tick_hz: u32) -> poda_proto::Config {
+        let mut c = poda_reference::EstConfig::default_for(1.0f32 / tick_hz as f32);
+        c.profile = match self {
+            Profile::Paper => poda_proto::profile::PAPER,
+            Profile::Flight => poda_proto::profile::FLIGHT,
+        };
+        c.to_wire(0, poda_proto::config_source::HOST)
+    }
 }
 
 /// A vector and what comes with it: truth, scenario, envelope, the
@@ -124,12 +151,17 @@ fn json_keys(config: &poda_proto::Config) -> Vec<String> {
     }
 }
 
-/// The SetConfig `--set` sends at start, if any.
+/// The SetConfig `--profile` and `--set` send at start, if any: the
+/// profile's defaults (or the firmware's), with the `--set` fields changed.
 fn set_config(args: &Args) -> Result<Option<poda_proto::Frame>> {
-    if args.set.is_empty() {
+    if args.set.is_empty() && args.profile.is_none() {
         return Ok(None);
     }
-    let mut c = poda_reference::EstConfig::default_for(1.0 / args.tick_hz as f32).to_wire(0, 0);
+    let mut c = match args.profile {
+        Some(p) => p.config(args.tick_hz),
+        None => poda_reference::EstConfig::default_for(1.0 / args.tick_hz as f32)
+            .to_wire(0, poda_proto::config_source::HOST),
+    };
     for spec in &args.set {
         set_field(&mut c, spec)?;
     }
@@ -214,7 +246,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         let t: f64 = t.parse().with_context(|| format!("--silent-from {spec:?}: {t:?} is not a number of seconds"))?;
         config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
     }
-    config.commands.extend(set_config(&args)?.map(|f| (0, f)));
+    config.commands.extend(set_config(&args)?.map(|f| (1, f)));
     let out =
         run(&config, &source).with_context(|| format!("running {} on {}", config.elf.display(), source.name()))?;
     let summary = Summary::of(&out, source.name());

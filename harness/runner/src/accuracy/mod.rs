@@ -46,11 +46,22 @@ pub struct Options {
     /// A flag on while the truth is this far or more above its threshold
     /// is a false alarm, m (issue 8: 10 cm).
     pub false_alarm_margin_m: f64,
+    /// The truth must go this far below a threshold to cross it, m: a
+    /// truth resting on the threshold (the paper's 30 cm station sits on
+    /// LANDING_ZONE's 0.30 m) has not crossed it.
+    pub crossing_tolerance_m: f64,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Self { still_vel_ms: 0.01, still_rate_rads: 0.01, settle_s: 5.0, min_window_s: 3.0, false_alarm_margin_m: 0.10 }
+        Self {
+            still_vel_ms: 0.01,
+            still_rate_rads: 0.01,
+            settle_s: 5.0,
+            min_window_s: 3.0,
+            false_alarm_margin_m: 0.10,
+            crossing_tolerance_m: 0.001,
+        }
     }
 }
 
@@ -214,11 +225,15 @@ pub enum PosZ {
     Height,
 }
 
-/// What pos[2] means under a configuration. Protocol 2 has one estimator,
-/// the paper's, whose pos[2] is the KF's z displacement (Eq. 13's
-/// z_acc = z0 + pos[2]).
-pub fn pos_z_meaning(_config: &Config) -> PosZ {
-    PosZ::Displacement
+/// What pos[2] means under a configuration: the flight profile's height
+/// above the surface below, or the paper profile's KF z displacement
+/// (Eq. 13's z_acc = z0 + pos[2]).
+pub fn pos_z_meaning(config: &Config) -> PosZ {
+    if config.profile == poda_proto::profile::FLIGHT {
+        PosZ::Height
+    } else {
+        PosZ::Displacement
+    }
 }
 
 /// The estimates against the truth. Lengths in m, angles in rad, unless a
