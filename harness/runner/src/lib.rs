@@ -8,6 +8,7 @@
 //! summary `hil run` prints.
 
 pub mod bench;
+pub mod accuracy;
 pub mod bridge;
 pub mod checker;
 pub mod conformance;

@@ -1,5 +1,6 @@
 //! Vectors as sample sources, and runs recorded as MCAP.
 
+use crate::accuracy::AccuracyReport;
 use crate::run::RunOutput;
 use crate::source::{SampleSource, SourceError, Tracks};
 use poda_devices::Nanos;
@@ -141,9 +142,13 @@ pub const TELEMETRY_TOPICS: [&str; 4] =
     ["/telemetry/hello", "/telemetry/config", "/telemetry/tick", "/telemetry/cal_result"];
 pub const DIVERGENCE_TOPIC: &str = "/check/divergence";
 pub const CHECK_SUMMARY_TOPIC: &str = "/check/summary";
+/// The estimates against the truth and the envelope's verdict (docs/accuracy.md).
+pub const ACCURACY_TOPIC: &str = "/check/accuracy";
 
 const DIVERGENCE_SCHEMA: &str = r#"{"title":"poda.Divergence","description":"An estimate field where firmware and reference differ","type":"object","properties":{"seq":{"type":"integer"},"t_ns":{"type":"integer"},"field":{"type":"string"},"firmware":{"type":"number"},"reference":{"type":"number"},"firmware_bits":{"type":"integer"},"reference_bits":{"type":"integer"},"ulps":{"type":"integer"}}}"#;
 const CHECK_SCHEMA: &str = r#"{"title":"poda.CheckReport","description":"The checker's counters at the end of the run","type":"object","properties":{"ticks_checked":{"type":"integer"},"divergent_ticks":{"type":"integer"},"divergences":{"type":"integer"}}}"#;
+
+const ACCURACY_SCHEMA: &str = r#"{"title":"poda.AccuracyReport","description":"The estimates against the truth at the end of the run (docs/accuracy.md): per-estimate RMS/bias/max error, hovering stations (Table 1 rows), detection flags; and the [expect] envelope's verdict","type":"object","properties":{"accuracy":{"type":"object","properties":{"ticks_compared":{"type":"integer"},"pos":{"type":"object"},"vel":{"type":"object"},"att":{"type":"object"},"range_f":{"type":["object","null"]},"fused_h":{"type":["object","null"]},"stations":{"type":"array"},"flags":{"type":"array"}}},"envelope":{"type":["object","null"],"properties":{"bounds":{"type":"object"},"exceeded":{"type":"array"},"not_measured":{"type":"array"}}}},"required":["accuracy"]}"#;
 
 /// Writes a run as one MCAP: the input tracks (so the file is itself a
 /// vector that replays the run), the truth when there is one, every
@@ -157,11 +162,37 @@ pub fn record_run(
     out: &RunOutput,
     calibration: Option<&poda_vectors::calibration::Calibration>,
 ) -> Result<(), VectorError> {
-    let mut r = RunRecorder::create(path, source_name, tracks, truth, calibration)?;
+    let extra = RecordExtra { scenario: None, calibration };
+    record_run_with(path, source_name, tracks, truth, out, &extra, None)
+}
+
+/// What a recording carries beyond the run itself.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RecordExtra<'a> {
+    /// The source vector's scenario (metadata `scenario`), so a replay of
+    /// the recording has its world and envelope.
+    pub scenario: Option<&'a serde_json::Value>,
+    /// The calibration the run's board booted with (metadata
+    /// `calibration`), so a replay of the recording boots the same board.
+    pub calibration: Option<&'a poda_vectors::calibration::Calibration>,
+}
+
+/// [`record_run`], with a scenario, a calibration and the accuracy (on
+/// [`ACCURACY_TOPIC`]).
+pub fn record_run_with(
+    path: &Path,
+    source_name: &str,
+    tracks: &Tracks,
+    truth: &[TruthSample],
+    out: &RunOutput,
+    with: &RecordExtra,
+    accuracy: Option<&AccuracyReport>,
+) -> Result<(), VectorError> {
+    let mut r = RunRecorder::create(path, source_name, tracks, truth, with)?;
     for f in &out.frames {
         r.frame(f)?;
     }
-    r.finish(out)
+    r.finish(out, accuracy)
 }
 
 /// A run recording written as the run goes ([`record_run`]'s format): the
@@ -174,6 +205,8 @@ pub struct RunRecorder {
     /// The calibration the run's board booted with (kept in the metadata,
     /// so a replay of the recording boots the same board).
     calibration: Option<String>,
+    /// The source vector's scenario (kept in the metadata).
+    scenario: Option<serde_json::Value>,
     meta_written: bool,
     ticks: u64,
 }
@@ -185,9 +218,10 @@ impl RunRecorder {
         source_name: &str,
         tracks: &Tracks,
         truth: &[TruthSample],
-        calibration: Option<&poda_vectors::calibration::Calibration>,
+        with: &RecordExtra,
     ) -> Result<Self, VectorError> {
-        let calibration = calibration
+        let calibration = with
+            .calibration
             .map(|c| {
                 serde_json::to_string(c)
                     .map_err(|e| VectorError::Write { path: path.to_path_buf(), reason: e.to_string() })
@@ -207,7 +241,14 @@ impl RunRecorder {
             w.add_channel(topic, &format!("poda.{}", layout.name), &json_schema(&layout))?;
         }
         w.flush()?;
-        Ok(Self { w, source_name: source_name.to_string(), calibration, meta_written: false, ticks: 0 })
+        Ok(Self {
+            w,
+            source_name: source_name.to_string(),
+            calibration,
+            scenario: with.scenario.cloned(),
+            meta_written: false,
+            ticks: 0,
+        })
     }
 
     fn meta(&mut self, hello: Option<&poda_proto::Hello>) -> Result<(), VectorError> {
@@ -229,7 +270,7 @@ impl RunRecorder {
             format_version: mcap_format::FORMAT_VERSION.into(),
             kind: Kind::Recorded,
             name: format!("run of {}", self.source_name),
-            scenario: None,
+            scenario: self.scenario.clone(),
             seed: None,
             generator: poda_vectors::GENERATOR_VERSION.into(),
             extra,
@@ -258,8 +299,9 @@ impl RunRecorder {
         Ok(())
     }
 
-    /// Writes the checker's results and ends the file (summary, footer).
-    pub fn finish(mut self, out: &RunOutput) -> Result<(), VectorError> {
+    /// Writes the checker's results (and the accuracy against the truth,
+    /// when there is one) and ends the file (summary, footer).
+    pub fn finish(mut self, out: &RunOutput, accuracy: Option<&AccuracyReport>) -> Result<(), VectorError> {
         self.meta(Some(&out.hello.frame))?;
         let w = &mut self.w;
         w.add_channel(DIVERGENCE_TOPIC, "poda.Divergence", DIVERGENCE_SCHEMA)?;
@@ -268,6 +310,10 @@ impl RunRecorder {
         }
         w.add_channel(CHECK_SUMMARY_TOPIC, "poda.CheckReport", CHECK_SCHEMA)?;
         w.write_json(CHECK_SUMMARY_TOPIC, out.virtual_ns, &out.check)?;
+        if let Some(a) = accuracy {
+            w.add_channel(ACCURACY_TOPIC, "poda.AccuracyReport", ACCURACY_SCHEMA)?;
+            w.write_json(ACCURACY_TOPIC, out.virtual_ns, a)?;
+        }
         self.w.finish()?;
         Ok(())
     }

@@ -11,10 +11,12 @@
 //!   schemas (Foxglove opens it), written and read back with clear errors.
 //! - [`calibration`]: the six-position and LiDAR bias procedures, and the
 //!   calibration every synthetic vector carries (from its sensor models).
+//! - [`expect`]: a scenario's accuracy envelope (its `[expect]` table).
 //! - [`noise`]: deterministic random numbers from + − × ÷ and sqrt only, so
 //!   the same command and seed give the same bytes on every machine.
 
 pub mod calibration;
+pub mod expect;
 pub mod fmath;
 pub mod generate;
 pub mod mcap_format;

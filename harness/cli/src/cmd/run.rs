@@ -1,12 +1,16 @@
-//! `hil run`: a vector (MCAP), or the built-in hover at 1.2 m, through the
-//! simulated firmware and the checker; prints a summary, optionally records
-//! the run as MCAP.
+//! `hil run`: a vector (MCAP), or the built-in hover at 1.2 m (a generated
+//! scenario), through the simulated firmware and the checker; prints a
+//! summary with the accuracy against the truth, checks the scenario's
+//! accuracy envelope, optionally records the run as MCAP. One verdict
+//! (poda_runner::verdict) gives the exit status.
 
 use anyhow::{bail, Context, Result};
-use poda_runner::synthetic::Hover;
-use poda_runner::vector::{compare_replay, RunRecorder, VectorSource};
-use poda_runner::verdict::{self, rule};
-use poda_runner::{firmware, run_observed, RunConfig, SampleSource, Summary};
+use poda_runner::accuracy::{AccuracyReport, Envelope, Truth};
+use poda_runner::vector::{compare_replay, RecordExtra, ReplayReport, RunRecorder, VectorSource};
+use poda_runner::verdict::{self, rule, Finding, Verdict};
+use poda_runner::{firmware, run_observed, RunConfig, RunOutput, SampleSource, Summary};
+use poda_vectors::calibration::Calibration;
+use poda_vectors::scenario::Scenario;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -52,6 +56,12 @@ pub struct Args {
     /// with the vector's calibration in its EEPROM.
     #[arg(long)]
     uncalibrated: bool,
+    /// Send a SetConfig at start: the firmware's default configuration (at
+    /// --tick-hz, with the board's calibration) with this Config field
+    /// changed, e.g. `landing_m=0.4` or `x[10]=0.0078`. Repeatable. The
+    /// checker follows it.
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    set: Vec<String>,
     /// Estimator profile: a SetConfig with that profile's defaults (at --tick-hz)
     /// is sent at the start; the firmware applies it from its first tick on and
     /// the checker's reference follows. Without it the firmware's own
@@ -81,20 +91,20 @@ impl Profile {
     }
 }
 
-pub fn main(args: Args) -> Result<ExitCode> {
-    if let Some(path) = &args.record {
-        let inputs: Vec<&std::path::Path> = args.vector.iter().map(|p| p.as_path()).collect();
-        crate::cmd::check_output_path(path, &inputs)?;
-    }
-    let elf = match &args.elf {
-        Some(p) => p.clone(),
-        None => firmware::prebuilt(args.tick_hz).with_context(|| {
-            format!("no prebuilt firmware at {} Hz (have 10 and 100); build one and pass --elf", args.tick_hz)
-        })?,
-    };
-    let mut recorded_ticks = Vec::new();
-    let mut vector_calibration = None;
-    let (source, truth): (Box<dyn SampleSource>, Vec<poda_vectors::TruthSample>) = match &args.vector {
+/// A vector and what comes with it: truth, scenario, envelope, the
+/// recorded ticks of a recording.
+struct Loaded {
+    source: VectorSource,
+    scenario_json: Option<serde_json::Value>,
+    truth: Truth,
+    envelope: Option<Envelope>,
+    recorded_ticks: Vec<poda_proto::Tick>,
+    /// The calibration of the vector's board (its metadata), if it has one.
+    calibration: Option<Calibration>,
+}
+
+fn load(args: &Args) -> Result<Loaded> {
+    let source = match &args.vector {
         Some(path) => {
             let v = VectorSource::open(path)?;
             if v.vector.unchecked {
@@ -103,16 +113,223 @@ pub fn main(args: Args) -> Result<ExitCode> {
                     path.display()
                 );
             }
-            let truth = v.vector.truth.clone();
-            recorded_ticks = v.recorded_ticks()?;
-            vector_calibration = v.calibration();
-            (Box::new(v), truth)
+            v
         }
         None => {
+            // The built-in hover: a scenario of the generator, as a vector in memory.
             let d = args.duration.unwrap_or(30.0);
-            (Box::new(Hover { height_m: args.height, duration_s: d, seed: args.seed, ..Hover::default() }), Vec::new())
+            let s = poda_vectors::scenario::hover(args.height, d)?;
+            let g = poda_vectors::generate::generate(&s, args.seed)?;
+            let path = PathBuf::from(format!("built-in hover at {} m, seed {}", args.height, args.seed));
+            let vector =
+                poda_vectors::mcap_format::read_bytes(&poda_vectors::mcap_format::synthetic_bytes(&g)?, &path)?;
+            VectorSource { path, vector }
         }
     };
+    let at = || source.path.display().to_string();
+    let scenario_json = source.vector.meta.scenario.clone();
+    let scenario: Option<Scenario> = match &scenario_json {
+        Some(j) => {
+            Some(serde_json::from_value(j.clone()).with_context(|| format!("{}: the scenario in its metadata", at()))?)
+        }
+        None => None,
+    };
+    let envelope = match &scenario_json {
+        Some(j) => Envelope::from_scenario_json(j).with_context(|| format!("{}: metadata", at()))?,
+        None => None,
+    };
+    let truth = Truth::new(source.vector.truth.clone(), scenario.as_ref());
+    let recorded_ticks = source.recorded_ticks()?;
+    let calibration = source.calibration();
+    Ok(Loaded { source, scenario_json, truth, envelope, recorded_ticks, calibration })
+}
+
+/// `FIELD=VALUE` or `FIELD[i]=VALUE` applied to a configuration (through
+/// its JSON form, so every Config field is settable by its name).
+fn set_field(config: &mut poda_proto::Config, spec: &str) -> Result<()> {
+    let (lhs, value) = spec.split_once('=').with_context(|| format!("--set {spec:?}: expected FIELD=VALUE"))?;
+    let value: f64 = value.trim().parse().with_context(|| format!("--set {spec:?}: {value:?} is not a number"))?;
+    let (name, index) = match lhs.split_once('[') {
+        Some((n, rest)) => {
+            let i = rest.strip_suffix(']').and_then(|i| i.parse::<usize>().ok());
+            (n, Some(i.with_context(|| format!("--set {spec:?}: expected FIELD[INDEX]=VALUE"))?))
+        }
+        None => (lhs, None),
+    };
+    let mut json = serde_json::to_value(*config)?;
+    let known = || json_keys(config).join(", ");
+    let slot = json
+        .get_mut(name)
+        .with_context(|| format!("--set {spec:?}: no Config field {name:?} (fields: {})", known()))?;
+    let slot = match index {
+        Some(i) => slot.get_mut(i).with_context(|| format!("--set {spec:?}: {name} has no element {i}"))?,
+        None => slot,
+    };
+    *slot = serde_json::json!(value);
+    *config = serde_json::from_value(json).with_context(|| format!("--set {spec:?}: not a value for {name}"))?;
+    Ok(())
+}
+
+fn json_keys(config: &poda_proto::Config) -> Vec<String> {
+    match serde_json::to_value(*config) {
+        Ok(serde_json::Value::Object(m)) => m.keys().cloned().collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// The SetConfig `--profile` and `--set` send at start, if any: the
+/// profile's defaults (or the firmware's) with the board's own calibration
+/// (what its EEPROM holds at power-up, so choosing a profile does not
+/// uncalibrate it), then the `--set` fields changed.
+fn set_config(args: &Args, power_up_eeprom: Option<&[u8]>) -> Result<Option<poda_proto::Frame>> {
+    if args.set.is_empty() && args.profile.is_none() {
+        return Ok(None);
+    }
+    let mut c = match args.profile {
+        Some(p) => p.config(args.tick_hz),
+        None => poda_reference::EstConfig::default_for(1.0 / args.tick_hz as f32)
+            .to_wire(0, poda_proto::config_source::HOST),
+    };
+    let stored = power_up_eeprom.map(poda_runner::eeprom::decode).unwrap_or_default();
+    if let Some(x) = stored.x {
+        c.x = x;
+    }
+    if let Some(t) = stored.lidar_bias {
+        c.lidar_bias_n = t.n;
+        c.lidar_bias_at_m = t.at_m;
+        c.lidar_bias_m = t.bias_m;
+    }
+    for spec in &args.set {
+        set_field(&mut c, spec)?;
+    }
+    Ok(Some(poda_proto::Frame::SetConfig(c)))
+}
+
+/// What `hil run` prints about a finished run.
+struct Report<'a> {
+    summary: &'a Summary,
+    out: &'a RunOutput,
+    calibration: &'a str,
+    replay: Option<&'a ReplayReport>,
+    accuracy: Option<&'a AccuracyReport>,
+    verdict: &'a Verdict,
+}
+
+/// The summary, the calibration, the accuracy, a replay's comparison and
+/// the verdict: JSON or human.
+fn print_report(json: bool, r: &Report) -> Result<()> {
+    let h = &r.out.hello.frame;
+    if json {
+        let mut v = serde_json::to_value(r.summary)?;
+        v["calibration"] = serde_json::json!({
+            "loaded": r.calibration,
+            "x_source": source_name(h.calib_source),
+            "lidar_bias_source": source_name(h.lidar_bias_source),
+        });
+        if let Some(rp) = r.replay {
+            v["replay"] = serde_json::to_value(rp)?;
+        }
+        if let Some(a) = r.accuracy {
+            v["accuracy"] = serde_json::to_value(&a.accuracy)?;
+            v["envelope"] = serde_json::to_value(&a.envelope)?;
+        }
+        v["verdict"] = r.verdict.json();
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    print!("{}", r.summary.human());
+    println!(
+        "  calibration: {}; the firmware says X from {}, LiDAR bias table from {}",
+        r.calibration,
+        source_name(h.calib_source),
+        source_name(h.lidar_bias_source)
+    );
+    if let Some(a) = r.accuracy {
+        print!("{}", a.human());
+    }
+    if let Some(rp) = r.replay {
+        if rp.mismatch_count == 0 && rp.missing == 0 {
+            println!("  replay: all {} recorded ticks reproduced bit for bit", rp.compared);
+        } else {
+            println!(
+                "  replay: {} of {} recorded ticks DIFFER, {} not reached",
+                rp.mismatch_count, rp.compared, rp.missing
+            );
+            for m in &rp.mismatches {
+                println!("    {m}");
+            }
+        }
+    }
+    print!("{}", r.verdict.human());
+    Ok(())
+}
+
+pub fn main(args: Args) -> Result<ExitCode> {
+    if let Some(path) = &args.record {
+        let inputs: Vec<&std::path::Path> = args.vector.iter().map(|p| p.as_path()).collect();
+        crate::cmd::check_output_path(path, &inputs)?;
+    }
+    let loaded = load(&args)?;
+    let (mut config, calibration) = run_config(&args, &loaded)?;
+    let power_up_eeprom = config.eeprom.clone();
+    config.commands.extend(set_config(&args, power_up_eeprom.as_deref())?.map(|f| (1, f)));
+    let power_up_calibration = power_up_eeprom.as_deref().and_then(|ee| {
+        poda_runner::eeprom::calibration_of_image(ee, &format!("the run's EEPROM at power-up: {calibration}"))
+    });
+    let run = execute(&args, &config, &loaded, power_up_calibration.as_ref())?;
+    let out = &run.out;
+    if let Some(p) = &args.eeprom {
+        poda_runner::eeprom::write_file(p, &out.eeprom)?;
+        if !args.json {
+            eprintln!("saved the board's EEPROM to {}", p.display());
+        }
+    }
+    let summary = Summary::of(out, loaded.source.name());
+    let accuracy =
+        (!loaded.truth.samples.is_empty()).then(|| AccuracyReport::of_run(out, &loaded.truth, loaded.envelope.as_ref()));
+    let mut record_error = run.record_error;
+    if let (Some(r), Some(path)) = (run.recorder, &args.record) {
+        match r.finish(out, accuracy.as_ref()) {
+            Ok(()) if !args.json => eprintln!("recorded the run to {}", path.display()),
+            Ok(()) => {}
+            Err(e) => {
+                record_error.get_or_insert(e.to_string());
+            }
+        }
+    }
+    // A recording: the replay must reproduce the recorded estimates bit for bit.
+    let replay =
+        (!loaded.recorded_ticks.is_empty()).then(|| compare_replay(&loaded.recorded_ticks, &out.ticks));
+    let verdict = judge(&args, out, replay.as_ref(), accuracy.as_ref(), run.interrupted, record_error);
+    let report = Report {
+        summary: &summary,
+        out,
+        calibration: &calibration,
+        replay: replay.as_ref(),
+        accuracy: accuracy.as_ref(),
+        verdict: &verdict,
+    };
+    print_report(args.json, &report)?;
+    if verdict.exit_code() != 0 {
+        eprintln!("error: {}", verdict.rules().join(", "));
+        for f in &verdict.findings {
+            eprintln!("  {f}");
+        }
+    }
+    Ok(ExitCode::from(verdict.exit_code()))
+}
+
+/// The run's configuration from the arguments: firmware, duration, faults,
+/// and the board's EEPROM at power-up (its own file, the vector's
+/// calibration, or none); with a sentence saying which.
+fn run_config(args: &Args, loaded: &Loaded) -> Result<(RunConfig, String)> {
+    let elf = match &args.elf {
+        Some(p) => p.clone(),
+        None => firmware::prebuilt(args.tick_hz).with_context(|| {
+            format!("no prebuilt firmware at {} Hz (have 10 and 100); build one and pass --elf", args.tick_hz)
+        })?,
+    };
+    let source = &loaded.source;
     let duration_ns = match args.duration {
         Some(d) => (d * 1e9) as u64,
         // A board recording is timed from its hello: allow for the boot.
@@ -132,7 +349,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         }
         config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
     }
-    let calibration = match (&args.eeprom, &vector_calibration) {
+    let calibration = match (&args.eeprom, &loaded.calibration) {
         (Some(p), _) => {
             config.eeprom = poda_runner::eeprom::read_file(p)?;
             format!("the board's EEPROM ({})", p.display())
@@ -144,43 +361,39 @@ pub fn main(args: Args) -> Result<ExitCode> {
         (None, Some(_)) => "none (--uncalibrated: default X, no LiDAR bias table)".to_string(),
         (None, None) => "none (default X, no LiDAR bias table)".to_string(),
     };
-    let power_up_eeprom = config.eeprom.clone();
-    if let Some(p) = args.profile {
-        // The profile's defaults with the board's own calibration (what its
-        // EEPROM holds), so choosing a profile does not uncalibrate it.
-        let mut c = p.config(args.tick_hz);
-        let stored = power_up_eeprom.as_deref().map(poda_runner::eeprom::decode).unwrap_or_default();
-        if let Some(x) = stored.x {
-            c.x = x;
-        }
-        if let Some(t) = stored.lidar_bias {
-            c.lidar_bias_n = t.n;
-            c.lidar_bias_at_m = t.at_m;
-            c.lidar_bias_m = t.bias_m;
-        }
-        config.commands.push((1, poda_proto::Frame::SetConfig(c)));
-    }
+    Ok((config, calibration))
+}
+
+/// A finished (or stopped) simulated run and its recording so far.
+struct Executed {
+    out: RunOutput,
+    recorder: Option<RunRecorder>,
+    record_error: Option<String>,
+    interrupted: bool,
+}
+
+/// Runs the firmware, recording as it goes (valid up to the last frame
+/// after Ctrl-C, whole chunks readable by a streaming reader after a kill).
+fn execute(
+    args: &Args,
+    config: &RunConfig,
+    loaded: &Loaded,
+    calibration: Option<&Calibration>,
+) -> Result<Executed> {
+    let source = &loaded.source;
     // Ctrl-C stops the run at the next frame; what ran is checked and recorded.
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let s2 = stop.clone();
     let _ = ctrlc::set_handler(move || s2.store(true, std::sync::atomic::Ordering::Relaxed));
-    // The recording is written as the run goes: valid up to the last frame
-    // after Ctrl-C, whole chunks readable by a streaming reader after a kill.
-    let power_up_calibration = power_up_eeprom.as_deref().and_then(|ee| {
-        poda_runner::eeprom::calibration_of_image(ee, &format!("the run's EEPROM at power-up: {calibration}"))
-    });
     let mut recorder = match &args.record {
-        Some(path) => Some(RunRecorder::create(
-            path,
-            &source.name(),
-            &source.tracks()?,
-            &truth,
-            power_up_calibration.as_ref(),
-        )?),
+        Some(path) => {
+            let extra = RecordExtra { scenario: loaded.scenario_json.as_ref(), calibration };
+            Some(RunRecorder::create(path, &source.name(), &source.tracks()?, &loaded.truth.samples, &extra)?)
+        }
         None => None,
     };
     let mut record_error: Option<String> = None;
-    let result = run_observed(&config, source.as_ref(), &mut |f| {
+    let result = run_observed(config, source, &mut |f| {
         if let Some(r) = recorder.as_mut() {
             if let Err(e) = r.frame(f) {
                 record_error.get_or_insert(e.to_string());
@@ -198,26 +411,21 @@ pub fn main(args: Args) -> Result<ExitCode> {
         }
     };
     let interrupted = stop.load(std::sync::atomic::Ordering::Relaxed);
-    if let Some(p) = &args.eeprom {
-        poda_runner::eeprom::write_file(p, &out.eeprom)?;
-        if !args.json {
-            eprintln!("saved the board's EEPROM to {}", p.display());
-        }
-    }
-    let summary = Summary::of(&out, source.name());
-    if let (Some(r), Some(path)) = (recorder.take(), &args.record) {
-        match r.finish(&out) {
-            Ok(()) if !args.json => eprintln!("recorded the run to {}", path.display()),
-            Ok(()) => {}
-            Err(e) => {
-                record_error.get_or_insert(e.to_string());
-            }
-        }
-    }
-    // A recording: the replay must reproduce the recorded estimates bit for bit.
-    let replay = (!recorded_ticks.is_empty()).then(|| compare_replay(&recorded_ticks, &out.ticks));
-    let mut verdict = verdict::of_run(&out);
-    if let Some(r) = &replay {
+    Ok(Executed { out, recorder, record_error, interrupted })
+}
+
+/// The verdict: the run's own rules, the replay, the accuracy envelope,
+/// an interruption, a recording that failed.
+fn judge(
+    args: &Args,
+    out: &RunOutput,
+    replay: Option<&ReplayReport>,
+    accuracy: Option<&AccuracyReport>,
+    interrupted: bool,
+    record_error: Option<String>,
+) -> Verdict {
+    let mut verdict = verdict::of_run(out);
+    if let Some(r) = replay {
         if r.mismatch_count > 0 {
             verdict.finding(
                 rule::REPLAY_MISMATCH,
@@ -239,6 +447,16 @@ pub fn main(args: Args) -> Result<ExitCode> {
             );
         }
     }
+    // The scenario's accuracy envelope: each bound exceeded is a finding.
+    if let Some(env) = accuracy.and_then(|a| a.envelope.as_ref()) {
+        for e in &env.exceeded {
+            verdict.push(Finding::new(
+                &format!("accuracy.{}", e.metric),
+                format!("accuracy envelope exceeded: {e}"),
+                serde_json::to_value(e).unwrap_or_default(),
+            ));
+        }
+    }
     if interrupted {
         verdict.could_not_run(
             rule::INTERRUPTED,
@@ -249,48 +467,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     if let Some(e) = record_error {
         verdict.could_not_run(rule::RECORDING, format!("recording the run: {e}"), serde_json::json!({}));
     }
-    if args.json {
-        let mut v = serde_json::to_value(&summary)?;
-        v["calibration"] = serde_json::json!({
-            "loaded": calibration,
-            "x_source": source_name(out.hello.frame.calib_source),
-            "lidar_bias_source": source_name(out.hello.frame.lidar_bias_source),
-        });
-        if let Some(r) = &replay {
-            v["replay"] = serde_json::to_value(r)?;
-        }
-        v["verdict"] = verdict.json();
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    } else {
-        print!("{}", summary.human());
-        let h = &out.hello.frame;
-        println!(
-            "  calibration: {calibration}; the firmware says X from {}, LiDAR bias table from {}",
-            source_name(h.calib_source),
-            source_name(h.lidar_bias_source)
-        );
-        if let Some(r) = &replay {
-            if r.mismatch_count == 0 && r.missing == 0 {
-                println!("  replay: all {} recorded ticks reproduced bit for bit", r.compared);
-            } else {
-                println!(
-                    "  replay: {} of {} recorded ticks DIFFER, {} not reached",
-                    r.mismatch_count, r.compared, r.missing
-                );
-                for m in &r.mismatches {
-                    println!("    {m}");
-                }
-            }
-        }
-        print!("{}", verdict.human());
-    }
-    if verdict.exit_code() != 0 {
-        eprintln!("error: {}", verdict.rules().join(", "));
-        for f in &verdict.findings {
-            eprintln!("  {f}");
-        }
-    }
-    Ok(ExitCode::from(verdict.exit_code()))
+    verdict
 }
 
 /// A config_source:: value as a word.
