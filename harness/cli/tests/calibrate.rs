@@ -315,7 +315,17 @@ fn choosing_a_profile_keeps_the_boards_calibration() {
     let rec = dir.join("paper.mcap");
     let out =
         hil(&["run", v.to_str().unwrap(), "--profile", "paper", "--duration", "3", "--record", rec.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // The paper profile does not track (docs/estimator.md): the flight
+    // envelope the vector carries may fail (exit 1, accuracy rules only);
+    // the run itself must be checked and bit-exact.
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.code() == Some(0) || out.status.code() == Some(1), "{stderr}");
+    for line in stderr.lines().filter(|l| l.starts_with("error: ")) {
+        assert!(
+            line.trim_start_matches("error: ").split(", ").all(|r| r.starts_with("accuracy.")),
+            "only accuracy rules may fire: {stderr}"
+        );
+    }
     let c = VectorSource::open(&v).unwrap().calibration().unwrap();
     let r = VectorSource::open(&rec).unwrap();
     let configs = &r.vector.telemetry["/telemetry/config"];
