@@ -14,12 +14,15 @@ use poda_vectors::scenario::{self, Scenario};
 use poda_vectors::{generate::generate, mcap_format};
 use std::path::{Path, PathBuf};
 
-/// Runs a vector and checks it against the envelope in its metadata.
+/// Runs a vector as `hil run` does (the board calibrated as the vector
+/// says) and checks it against the envelope in its metadata.
 fn verdict_of(source: &VectorSource) -> (EnvelopeVerdict, String) {
     let meta = source.vector.meta.scenario.clone().expect("a synthetic vector has its scenario");
     let s: Scenario = serde_json::from_value(meta.clone()).unwrap();
     let envelope = Envelope::from_scenario_json(&meta).unwrap().expect("an [expect] envelope");
-    let out = run(&RunConfig::new(firmware::default_elf(), source.duration_ns()), source).unwrap();
+    let mut config = RunConfig::new(firmware::default_elf(), source.duration_ns());
+    config.eeprom = source.calibration().map(|c| poda_runner::eeprom::calibration_image(&c));
+    let out = run(&config, source).unwrap();
     assert!(out.check.clean(), "{}: {:#?}", s.name, out.check.first);
     let report = AccuracyReport::of_run(&out, &Truth::new(source.vector.truth.clone(), Some(&s)), Some(&envelope));
     let text = report.human();

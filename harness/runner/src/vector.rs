@@ -24,6 +24,29 @@ impl VectorSource {
     }
 }
 
+impl VectorSource {
+    /// The calibration the vector carries (metadata key `calibration`), if
+    /// any; for a board recording without one, what the board's first
+    /// configuration frame says it booted with (X and the LiDAR table), so
+    /// its replay boots the same (None if that was the default: a fresh board).
+    pub fn calibration(&self) -> Option<poda_vectors::calibration::Calibration> {
+        if let Some(c) = self.vector.meta.calibration() {
+            return Some(c);
+        }
+        let (_, first) = self.vector.telemetry.get(TELEMETRY_TOPICS[1])?.first()?;
+        let c: poda_proto::Config = serde_json::from_value(first.clone()).ok()?;
+        let n = usize::from(c.lidar_bias_n).min(poda_proto::LIDAR_BIAS_MAX);
+        if c.source == poda_proto::config_source::DEFAULT && n == 0 {
+            return None;
+        }
+        Some(poda_vectors::calibration::Calibration {
+            x: c.x,
+            lidar_bias: (0..n).map(|i| [c.lidar_bias_at_m[i], c.lidar_bias_m[i]]).collect(),
+            how: "the recorded board's configuration at boot".into(),
+        })
+    }
+}
+
 impl SampleSource for VectorSource {
     fn time_origin(&self) -> crate::source::TimeOrigin {
         match self.vector.meta.extra.get("time_origin").map(String::as_str) {
@@ -129,15 +152,17 @@ const ACCURACY_SCHEMA: &str = r#"{"title":"poda.AccuracyReport","description":"T
 
 /// Writes a run as one MCAP: the input tracks (so the file is itself a
 /// vector that replays the run), the truth when there is one, every
-/// decoded frame on a telemetry channel, and the checker's results.
+/// decoded frame on a telemetry channel, and the checker's results; with
+/// the calibration the board booted with (so the replay boots the same).
 pub fn record_run(
     path: &Path,
     source_name: &str,
     tracks: &Tracks,
     truth: &[TruthSample],
     out: &RunOutput,
+    calibration: Option<&poda_vectors::calibration::Calibration>,
 ) -> Result<(), VectorError> {
-    record_run_with(path, source_name, tracks, truth, out, &RecordExtra::default())
+    record_run_with(path, source_name, tracks, truth, out, &RecordExtra { calibration, ..RecordExtra::default() })
 }
 
 /// What a recording carries beyond the run itself.
@@ -149,6 +174,8 @@ pub struct RecordExtra<'a> {
     /// The accuracy against the truth and the envelope's verdict, on
     /// [`ACCURACY_TOPIC`].
     pub accuracy: Option<&'a AccuracyReport>,
+    /// The calibration the board booted with (metadata `calibration`).
+    pub calibration: Option<&'a poda_vectors::calibration::Calibration>,
 }
 
 /// [`record_run`], with a scenario and the accuracy.
@@ -167,6 +194,11 @@ pub fn record_run_with(
     extra.insert("firmware".into(), out.hello.frame.fw_version_string());
     extra.insert("protocol".into(), out.hello.frame.proto_version.to_string());
     extra.insert("tick_hz".into(), out.hello.frame.tick_hz.to_string());
+    if let Some(c) = with.calibration {
+        let json = serde_json::to_string(c)
+            .map_err(|e| VectorError::Write { path: path.to_path_buf(), reason: e.to_string() })?;
+        extra.insert(mcap_format::CALIBRATION_KEY.into(), json);
+    }
     w.write_meta(&VectorMeta {
         format_version: mcap_format::FORMAT_VERSION.into(),
         kind: Kind::Recorded,

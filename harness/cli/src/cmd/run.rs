@@ -48,6 +48,16 @@ pub struct Args {
     /// `x[10]=0.0078`. Repeatable. The checker follows it.
     #[arg(long = "set", value_name = "FIELD=VALUE")]
     set: Vec<String>,
+    /// The board's EEPROM image (4096 bytes): loaded at power-up (a new,
+    /// erased board if the file does not exist yet) and saved at the end,
+    /// as a real board keeps its EEPROM (calibration included).
+    #[arg(long, value_name = "FILE")]
+    eeprom: Option<PathBuf>,
+    /// Do not calibrate the board as the vector says (default X, no LiDAR
+    /// bias table): a fresh board. Without --eeprom, a vector's board boots
+    /// with the vector's calibration in its EEPROM.
+    #[arg(long)]
+    uncalibrated: bool,
     /// Estimator profile: a SetConfig with that profile's defaults (at --tick-hz)
     /// is sent at the start; the firmware applies it from its first tick on and
     /// the checker's reference follows. Without it the firmware's own
@@ -152,16 +162,24 @@ fn json_keys(config: &poda_proto::Config) -> Vec<String> {
 }
 
 /// The SetConfig `--profile` and `--set` send at start, if any: the
-/// profile's defaults (or the firmware's), with the `--set` fields changed.
-fn set_config(args: &Args) -> Result<Option<poda_proto::Frame>> {
+/// profile's defaults (or the firmware's), with the calibration the board
+/// boots with (X and the LiDAR table in `eeprom`), and the `--set` fields changed.
+fn set_config(args: &Args, eeprom: Option<&[u8]>) -> Result<Option<poda_proto::Frame>> {
     if args.set.is_empty() && args.profile.is_none() {
         return Ok(None);
     }
+    let host = poda_proto::config_source::HOST;
     let mut c = match args.profile {
         Some(p) => p.config(args.tick_hz),
-        None => poda_reference::EstConfig::default_for(1.0 / args.tick_hz as f32)
-            .to_wire(0, poda_proto::config_source::HOST),
+        None => poda_reference::EstConfig::default_for(1.0 / args.tick_hz as f32).to_wire(0, host),
     };
+    if let Some(cal) = eeprom.and_then(|ee| poda_runner::eeprom::calibration_of_image(ee, "power-up EEPROM")) {
+        let mut est = poda_reference::EstConfig::from_wire(&c);
+        est.x = cal.x;
+        let points: Vec<(f32, f32)> = cal.lidar_bias.iter().map(|p| (p[0], p[1])).collect();
+        est.set_lidar_bias(&points).context("the LiDAR bias table in the board's EEPROM")?;
+        c = est.to_wire(0, host);
+    }
     for spec in &args.set {
         set_field(&mut c, spec)?;
     }
@@ -172,11 +190,18 @@ fn set_config(args: &Args) -> Result<Option<poda_proto::Frame>> {
 fn print_report(
     json: bool,
     summary: &Summary,
+    calibration: &str,
+    hello: &poda_proto::Hello,
     replay: Option<&poda_runner::vector::ReplayReport>,
     accuracy: Option<&AccuracyReport>,
 ) -> Result<()> {
     if json {
         let mut v = serde_json::to_value(summary)?;
+        v["calibration"] = serde_json::json!({
+            "loaded": calibration,
+            "x_source": source_name(hello.calib_source),
+            "lidar_bias_source": source_name(hello.lidar_bias_source),
+        });
         if let Some(r) = replay {
             v["replay"] = serde_json::to_value(r)?;
         }
@@ -188,6 +213,11 @@ fn print_report(
         return Ok(());
     }
     print!("{}", summary.human());
+    println!(
+        "  calibration: {calibration}; the firmware says X from {}, LiDAR bias table from {}",
+        source_name(hello.calib_source),
+        source_name(hello.lidar_bias_source)
+    );
     if let Some(a) = accuracy {
         print!("{}", a.human());
     }
@@ -230,6 +260,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         })?,
     };
     let Loaded { source, scenario_json, truth, envelope, recorded_ticks } = load(&args)?;
+    let vector_calibration = source.calibration();
     let duration_ns = match args.duration {
         Some(d) => (d * 1e9) as u64,
         // A board recording is timed from its hello: allow for the boot.
@@ -246,14 +277,37 @@ pub fn main(args: Args) -> Result<ExitCode> {
         let t: f64 = t.parse().with_context(|| format!("--silent-from {spec:?}: {t:?} is not a number of seconds"))?;
         config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
     }
-    config.commands.extend(set_config(&args)?.map(|f| (1, f)));
+    let calibration = match (&args.eeprom, &vector_calibration) {
+        (Some(p), _) => {
+            config.eeprom = poda_runner::eeprom::read_file(p)?;
+            format!("the board's EEPROM ({})", p.display())
+        }
+        (None, Some(c)) if !args.uncalibrated => {
+            config.eeprom = Some(poda_runner::eeprom::calibration_image(c));
+            format!("the vector's (X and a {}-point LiDAR bias table, in EEPROM at power-up)", c.lidar_bias.len())
+        }
+        (None, Some(_)) => "none (--uncalibrated: default X, no LiDAR bias table)".to_string(),
+        (None, None) => "none (default X, no LiDAR bias table)".to_string(),
+    };
+    let power_up_eeprom = config.eeprom.clone();
+    config.commands.extend(set_config(&args, config.eeprom.as_deref())?.map(|f| (1, f)));
     let out =
         run(&config, &source).with_context(|| format!("running {} on {}", config.elf.display(), source.name()))?;
+    if let Some(p) = &args.eeprom {
+        poda_runner::eeprom::write_file(p, &out.eeprom)?;
+        if !args.json {
+            eprintln!("saved the board's EEPROM to {}", p.display());
+        }
+    }
     let summary = Summary::of(&out, source.name());
     let accuracy = (!truth.samples.is_empty()).then(|| AccuracyReport::of_run(&out, &truth, envelope.as_ref()));
     if let Some(path) = &args.record {
         let tracks = source.tracks()?;
-        let extra = RecordExtra { scenario: scenario_json.as_ref(), accuracy: accuracy.as_ref() };
+        let cal = power_up_eeprom.as_deref().and_then(|ee| {
+            poda_runner::eeprom::calibration_of_image(ee, &format!("the run's EEPROM at power-up: {calibration}"))
+        });
+        let extra =
+            RecordExtra { scenario: scenario_json.as_ref(), accuracy: accuracy.as_ref(), calibration: cal.as_ref() };
         record_run_with(path, &source.name(), &tracks, &truth.samples, &out, &extra)?;
         if !args.json {
             eprintln!("recorded the run to {}", path.display());
@@ -261,7 +315,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     }
     // A recording: the replay must reproduce the recorded estimates bit for bit.
     let replay = (!recorded_ticks.is_empty()).then(|| compare_replay(&recorded_ticks, &out.ticks));
-    print_report(args.json, &summary, replay.as_ref(), accuracy.as_ref())?;
+    print_report(args.json, &summary, &calibration, &out.hello.frame, replay.as_ref(), accuracy.as_ref())?;
     if replay.as_ref().is_some_and(|r| r.mismatch_count > 0) {
         eprintln!("error: the replay does not reproduce the recording");
         return Ok(ExitCode::from(1));
@@ -278,4 +332,16 @@ pub fn main(args: Args) -> Result<ExitCode> {
         return Ok(code);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// A config_source:: value as a word.
+fn source_name(s: u8) -> &'static str {
+    use poda_proto::config_source as cs;
+    match s {
+        cs::DEFAULT => "default (none)",
+        cs::EEPROM => "EEPROM",
+        cs::SIX_POSITION => "six-position calibration",
+        cs::HOST => "host",
+        _ => "unknown",
+    }
 }
