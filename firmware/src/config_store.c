@@ -211,6 +211,7 @@ uint8_t config_load_lidar_bias(est_config_t *c)
         c->lidar_bias_at[i] = r.at[i];
         c->lidar_bias[i] = r.bias[i];
     }
+    est_config_derive(c); /* the table's interpolation slopes */
     return 1;
 }
 

@@ -154,7 +154,6 @@ static void boot(uint8_t reset_cause)
     config_source = config_load_x(config.x) ? PODA_CONFIG_SOURCE_EEPROM : PODA_CONFIG_SOURCE_DEFAULT;
     lidar_bias_source = config_load_lidar_bias(&config) && config.lidar_bias_n ? PODA_CONFIG_SOURCE_EEPROM
                                                                                : PODA_CONFIG_SOURCE_DEFAULT;
-    est_config_derive(&config); /* the LiDAR table's slopes, from the table just loaded */
     est_init(&est, &config);
     for (uint8_t i = 0; i < 12; i++)
         hello.calib_x[i] = config.x[i];

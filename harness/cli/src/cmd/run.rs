@@ -173,12 +173,16 @@ fn set_config(args: &Args, eeprom: Option<&[u8]>) -> Result<Option<poda_proto::F
         Some(p) => p.config(args.tick_hz),
         None => poda_reference::EstConfig::default_for(1.0 / args.tick_hz as f32).to_wire(0, host),
     };
-    if let Some(cal) = eeprom.and_then(|ee| poda_runner::eeprom::calibration_of_image(ee, "power-up EEPROM")) {
-        let mut est = poda_reference::EstConfig::from_wire(&c);
-        est.x = cal.x;
-        let points: Vec<(f32, f32)> = cal.lidar_bias.iter().map(|p| (p[0], p[1])).collect();
-        est.set_lidar_bias(&points).context("the LiDAR bias table in the board's EEPROM")?;
-        c = est.to_wire(0, host);
+    // The board's own calibration (what its EEPROM holds), so a profile or a
+    // changed field does not uncalibrate it.
+    let stored = eeprom.map(poda_runner::eeprom::decode).unwrap_or_default();
+    if let Some(x) = stored.x {
+        c.x = x;
+    }
+    if let Some(t) = stored.lidar_bias {
+        c.lidar_bias_n = t.n;
+        c.lidar_bias_at_m = t.at_m;
+        c.lidar_bias_m = t.bias_m;
     }
     for spec in &args.set {
         set_field(&mut c, spec)?;
