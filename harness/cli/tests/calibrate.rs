@@ -123,19 +123,23 @@ fn a_board_calibrated_on_the_bench_flies_closer_to_the_truth_than_a_fresh_one() 
 #[test]
 fn hil_run_boots_a_vectors_board_calibrated_unless_told_otherwise() {
     let v = vector("landing-150cm");
-    let json = |extra: &[&str]| -> serde_json::Value {
+    let json = |extra: &[&str], code: i32| -> serde_json::Value {
         let mut args = vec!["run", v.to_str().unwrap(), "--json"];
         args.extend(extra);
         let out = hil(&args);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert_eq!(out.status.code(), Some(code), "{}", String::from_utf8_lossy(&out.stderr));
         serde_json::from_slice(&out.stdout).unwrap()
     };
-    let cal = json(&[]);
+    let cal = json(&[], 0);
     assert_eq!(cal["calibration"]["x_source"], "EEPROM");
     assert_eq!(cal["calibration"]["lidar_bias_source"], "EEPROM");
-    let fresh = json(&["--uncalibrated"]);
+    assert_eq!(cal["envelope"]["exceeded"], serde_json::json!([]), "calibrated, the landing meets its envelope");
+    // A fresh board misses the landing's accuracy envelope (issue 8): exit 1, checker clean.
+    let fresh = json(&["--uncalibrated"], 1);
     assert_eq!(fresh["calibration"]["x_source"], "default (none)");
     assert_eq!(fresh["calibration"]["lidar_bias_source"], "default (none)");
+    assert_eq!(fresh["divergences"], 0);
+    assert!(!fresh["envelope"]["exceeded"].as_array().unwrap().is_empty(), "{}", fresh["envelope"]);
     // The calibration is the vector's own metadata, computed from its models.
     let c = VectorSource::open(&v).unwrap().calibration().unwrap();
     assert_eq!(c.lidar_bias.len(), 16);
@@ -315,17 +319,12 @@ fn choosing_a_profile_keeps_the_boards_calibration() {
     let rec = dir.join("paper.mcap");
     let out =
         hil(&["run", v.to_str().unwrap(), "--profile", "paper", "--duration", "3", "--record", rec.to_str().unwrap()]);
-    // The paper profile does not track (docs/estimator.md): the flight
-    // envelope the vector carries may fail (exit 1, accuracy rules only);
-    // the run itself must be checked and bit-exact.
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.code() == Some(0) || out.status.code() == Some(1), "{stderr}");
-    for line in stderr.lines().filter(|l| l.starts_with("error: ")) {
-        assert!(
-            line.trim_start_matches("error: ").split(", ").all(|r| r.starts_with("accuracy.")),
-            "only accuracy rules may fire: {stderr}"
-        );
-    }
+    // The paper profile misses the landing's accuracy envelope (exit 1 for
+    // that alone); the checker is clean either way.
+    let err = String::from_utf8_lossy(&out.stderr);
+    let only_envelope =
+        err.lines().filter(|l| l.starts_with("error:")).all(|l| l.contains("accuracy envelope exceeded"));
+    assert!(out.status.success() || (out.status.code() == Some(1) && only_envelope), "{err}");
     let c = VectorSource::open(&v).unwrap().calibration().unwrap();
     let r = VectorSource::open(&rec).unwrap();
     let configs = &r.vector.telemetry["/telemetry/config"];
