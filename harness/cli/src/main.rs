@@ -29,6 +29,8 @@ enum Command {
     Record(cmd::board::RecordArgs),
     /// Write the firmware to an Arduino Mega 2560 with avrdude.
     Flash(cmd::flash::Args),
+    /// Table 1 and the paper's figures from runs or vectors, the achievable limit, the GVI field map: `hil report vectors/*.mcap -o report/`.
+    Report(cmd::report::Args),
 }
 
 fn main() -> ExitCode {
@@ -40,6 +42,7 @@ fn main() -> ExitCode {
         Command::Board(args) => cmd::board::main(args),
         Command::Record(args) => cmd::board::main(args.into()),
         Command::Flash(args) => cmd::flash::main(args),
+        Command::Report(args) => cmd::report::main(args),
     };
     match result {
         Ok(code) => code,

@@ -132,6 +132,19 @@ pub fn record_run(
     truth: &[TruthSample],
     out: &RunOutput,
 ) -> Result<(), VectorError> {
+    record_run_of(path, source_name, None, tracks, truth, out)
+}
+
+/// [`record_run`] keeping the scenario of the synthetic vector that was run
+/// (its sensor models: `hil report` computes the achievable limit from them).
+pub fn record_run_of(
+    path: &Path,
+    source_name: &str,
+    scenario: Option<serde_json::Value>,
+    tracks: &Tracks,
+    truth: &[TruthSample],
+    out: &RunOutput,
+) -> Result<(), VectorError> {
     let file = std::fs::File::create(path).map_err(|source| VectorError::Io { path: path.to_path_buf(), source })?;
     let mut w = VectorWriter::new(std::io::BufWriter::new(file), path)?;
     let mut extra = BTreeMap::new();
@@ -143,7 +156,7 @@ pub fn record_run(
         format_version: mcap_format::FORMAT_VERSION.into(),
         kind: Kind::Recorded,
         name: format!("run of {source_name}"),
-        scenario: None,
+        scenario,
         seed: None,
         generator: poda_vectors::GENERATOR_VERSION.into(),
         extra,

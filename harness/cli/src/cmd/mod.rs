@@ -2,5 +2,6 @@
 pub mod board;
 pub mod flash;
 pub mod gen;
+pub mod report;
 pub mod run;
 pub mod sim;

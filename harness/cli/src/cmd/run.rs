@@ -4,7 +4,7 @@
 
 use anyhow::{bail, Context, Result};
 use poda_runner::synthetic::Hover;
-use poda_runner::vector::{compare_replay, record_run, VectorSource};
+use poda_runner::vector::{compare_replay, record_run_of, VectorSource};
 use poda_runner::{firmware, run, RunConfig, SampleSource, Summary};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -56,11 +56,13 @@ pub fn main(args: Args) -> Result<ExitCode> {
         })?,
     };
     let mut recorded_ticks = Vec::new();
+    let mut scenario = None;
     let (source, truth): (Box<dyn SampleSource>, Vec<poda_vectors::TruthSample>) = match &args.vector {
         Some(path) => {
             let v = VectorSource::open(path)?;
             let truth = v.vector.truth.clone();
             recorded_ticks = v.recorded_ticks()?;
+            scenario = v.vector.meta.scenario.clone();
             (Box::new(v), truth)
         }
         None => {
@@ -89,7 +91,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let summary = Summary::of(&out, source.name());
     if let Some(path) = &args.record {
         let tracks = source.tracks()?;
-        record_run(path, &source.name(), &tracks, &truth, &out)?;
+        record_run_of(path, &source.name(), scenario, &tracks, &truth, &out)?;
         if !args.json {
             eprintln!("recorded the run to {}", path.display());
         }

@@ -1,0 +1,129 @@
+//! `hil report <run.mcap | vector.mcap>... -o DIR`: the paper's Table 1
+//! and figures from our runs, the achievable limit and the GVI field map,
+//! as `report.md`, a self-contained `report.html` and PNG + SVG figures.
+//!
+//! A vector is run first (the firmware under simavr, as `hil run`); a run
+//! recording (`hil run --record`) is read as it is. Progress goes to stderr.
+
+use anyhow::{bail, Context, Result};
+use poda_proto::Tick;
+use poda_report::series::{read_time_ns, RunData};
+use poda_runner::vector::VectorSource;
+use poda_runner::{firmware, run, RunConfig, SampleSource};
+use poda_vectors::scenario::Scenario;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Vectors (run first) or run recordings (read as they are), MCAP.
+    #[arg(required = true, value_name = "RUN_OR_VECTOR")]
+    inputs: Vec<PathBuf>,
+    /// Directory for report.md, report.html and the figures (created if needed).
+    #[arg(short = 'o', long = "out", value_name = "DIR")]
+    out: PathBuf,
+    /// Tick rate of the prebuilt firmware to run vectors on (10 or 100 Hz).
+    #[arg(long, default_value_t = 10, value_name = "HZ")]
+    tick_hz: u32,
+    /// Run vectors on this firmware ELF instead of the prebuilt one.
+    #[arg(long, value_name = "PATH")]
+    elf: Option<PathBuf>,
+    /// Print the report's numbers (limit, maps) as one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+fn label_of(path: &Path) -> String {
+    path.file_stem().map_or_else(|| path.display().to_string(), |s| s.to_string_lossy().into_owned())
+}
+
+/// The scenario in a vector's metadata, if it has one.
+fn scenario_of(v: &VectorSource) -> Result<Option<Scenario>> {
+    let Some(json) = &v.vector.meta.scenario else { return Ok(None) };
+    let s: Scenario = serde_json::from_value(json.clone())
+        .with_context(|| format!("{}: the scenario in its metadata does not parse", v.path.display()))?;
+    Ok(Some(s))
+}
+
+/// One input as the report needs it: a recording read, a vector run.
+fn load(path: &Path, elf: &Path, progress: &mut dyn FnMut(&str)) -> Result<RunData> {
+    let v = VectorSource::open(path)?;
+    let scenario = scenario_of(&v)?;
+    let recorded = v.recorded_ticks()?;
+    let label = label_of(path);
+    let (ticks, tick_hz, origin): (Vec<(u64, Tick)>, f64, String) = if !recorded.is_empty() {
+        progress(&format!("{label}: reading the recorded run ({} ticks)", recorded.len()));
+        let times = v.vector.telemetry.get(poda_runner::vector::TELEMETRY_TOPICS[2]).cloned().unwrap_or_default();
+        let ticks: Vec<(u64, Tick)> =
+            recorded.into_iter().zip(times).map(|(tk, (t_ns, _))| (read_time_ns(t_ns, &tk), tk)).collect();
+        let hz = v.vector.meta.extra.get("tick_hz").and_then(|h| h.parse::<f64>().ok()).unwrap_or(10.0);
+        (ticks, hz, format!("recording {}", path.display()))
+    } else {
+        progress(&format!(
+            "{label}: running the firmware under simavr ({:.0} s of virtual time)",
+            v.duration_ns() as f64 * 1e-9
+        ));
+        let config = RunConfig::new(elf.to_path_buf(), v.duration_ns());
+        let out = run(&config, &v).with_context(|| format!("running {} on {}", elf.display(), v.name()))?;
+        if !out.check.clean() {
+            bail!(
+                "{}: the firmware diverges from the reference ({} divergences): run `hil run {}` for the details",
+                path.display(),
+                out.check.divergences,
+                path.display()
+            );
+        }
+        let ticks = out.ticks.iter().map(|r| (read_time_ns(r.t_ns, &r.frame), r.frame)).collect();
+        (ticks, f64::from(out.hello.frame.tick_hz), format!("simulated run of {}", path.display()))
+    };
+    if ticks.is_empty() {
+        bail!("{}: no tick frames", path.display());
+    }
+    Ok(RunData {
+        label,
+        scenario,
+        tick_hz,
+        ticks,
+        truth: v.vector.truth.clone(),
+        profile: None,
+        origin,
+        accuracy: None,
+    })
+}
+
+pub fn main(args: Args) -> Result<ExitCode> {
+    let elf = match &args.elf {
+        Some(p) => p.clone(),
+        None => firmware::prebuilt(args.tick_hz).with_context(|| {
+            format!("no prebuilt firmware at {} Hz (have 10 and 100); build one and pass --elf", args.tick_hz)
+        })?,
+    };
+    let total = args.inputs.len();
+    let progress = |step: usize, msg: &str| eprintln!("[{step}/{total}] {msg}");
+    let mut runs = Vec::new();
+    for (i, path) in args.inputs.iter().enumerate() {
+        runs.push(load(path, &elf, &mut |m| progress(i + 1, m))?);
+    }
+    let reports = poda_report::write_report(&runs, &args.out, &mut |m| eprintln!("[report] {m}"))
+        .with_context(|| format!("writing the report in {}", args.out.display()))?;
+    let figures: usize = reports.iter().map(|r| r.figures.len()).sum();
+    eprintln!(
+        "wrote {} and {} with {figures} figures (PNG and SVG)",
+        args.out.join("report.md").display(),
+        args.out.join("report.html").display()
+    );
+    if args.json {
+        let v: Vec<serde_json::Value> = reports
+            .iter()
+            .map(|r| {
+                serde_json::json!({
+                    "run": r.label, "mission": r.mission, "ticks": r.ticks,
+                    "limit": r.limit, "limit_note": r.limit_note, "maps": r.maps,
+                    "figures": r.figures.iter().map(|(f, _)| f.stem.clone()).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "runs": v }))?);
+    }
+    Ok(ExitCode::SUCCESS)
+}
