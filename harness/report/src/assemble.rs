@@ -352,6 +352,7 @@ pub fn write_report(
             limit_note,
             maps,
             figures: written,
+            accuracy: run.accuracy.clone(),
         });
     }
     progress("writing report.md and report.html");

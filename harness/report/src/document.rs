@@ -101,6 +101,8 @@ pub struct RunReport {
     pub limit_note: Option<String>,
     pub maps: Vec<MapResult>,
     pub figures: Vec<(Figure, Written)>,
+    /// The run's accuracy metrics (the source of Table 1), as JSON.
+    pub accuracy: Option<serde_json::Value>,
 }
 
 /// Table 1 in Markdown (also the HTML's source): the paper's row, then ours.
@@ -360,6 +362,7 @@ mod tests {
             limit_note: None,
             maps: vec![],
             figures: vec![],
+            accuracy: None,
         };
         let md = table1_markdown(&[run]);
         let ours: Vec<&str> = md.lines().filter(|l| l.contains("| l (")).collect();

@@ -18,9 +18,14 @@
 //! The points split into two levels (floor and plate) by two-means on the
 //! elevation; the plate height is the difference of the levels' medians.
 //! An edge is crossed between two consecutive readings of different
-//! levels: the crossing is the midpoint of their points, assigned to the
-//! edge the motion is across (x or y, entering or leaving); each edge is
-//! the median of its crossings.
+//! levels (each level held for [`DEBOUNCE`] readings): the crossing is the
+//! midpoint of their points; the motion says which x edge and which y
+//! edge it can be (entering while moving +x: x_min, ...); motion mostly
+//! along x (|dx| > 2|dy|) crosses the x edge, mostly along y the y edge,
+//! and a diagonal one the edge nearer the plate points' extent (their
+//! 2–98 % quantiles); each edge is the
+//! median of its crossings. An edge no crossing is nearest to is "not
+//! crossed" (gvi-1's lanes run along x and never cross the y edges).
 
 use crate::limit::LimitRun;
 use crate::series::{RunData, LIDAR_LAG_TICKS};
@@ -30,6 +35,8 @@ use poda_vectors::world::Aabb;
 
 /// Grid cell size, m.
 pub const CELL_M: f64 = 0.05;
+/// Readings of the same level needed on each side of an edge crossing.
+pub const DEBOUNCE: usize = 3;
 
 /// Where the points' positions come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -179,6 +186,24 @@ pub fn map(run: &RunData, limit: &LimitRun, plate: &Aabb, source: Source) -> Map
     let floor = median(pts.iter().zip(&on_plate).filter(|(_, &o)| !o).map(|(p, _)| p.z).collect());
     let top = median(pts.iter().zip(&on_plate).filter(|(_, &o)| o).map(|(p, _)| p.z).collect());
     let plate_height = floor.zip(top).map(|(f, t)| t - f);
+    // The plate points' extent (2 % and 98 % quantiles): which edge a crossing is at.
+    let quantile = |mut v: Vec<f64>, q: f64| -> Option<f64> {
+        if v.is_empty() {
+            return None;
+        }
+        v.sort_by(f64::total_cmp);
+        Some(v[((v.len() - 1) as f64 * q).round() as usize])
+    };
+    let plate_x: Vec<f64> = pts.iter().zip(&on_plate).filter(|(_, &o)| o).map(|(p, _)| p.x).collect();
+    let plate_y: Vec<f64> = pts.iter().zip(&on_plate).filter(|(_, &o)| o).map(|(p, _)| p.y).collect();
+    let extent = (|| {
+        Some([
+            quantile(plate_x.clone(), 0.02)?,
+            quantile(plate_x.clone(), 0.98)?,
+            quantile(plate_y.clone(), 0.02)?,
+            quantile(plate_y.clone(), 0.98)?,
+        ])
+    })();
     // Crossings between consecutive readings of different levels.
     let mut crossings: [Vec<f64>; 4] = Default::default();
     for w in 0..pts.len().saturating_sub(1) {
@@ -186,15 +211,31 @@ pub fn map(run: &RunData, limit: &LimitRun, plate: &Aabb, source: Source) -> Map
         if b.tick != a.tick + 1 || on_plate[w] == on_plate[w + 1] {
             continue;
         }
+        // A crossing holds its levels for DEBOUNCE consecutive readings either side.
+        let before = w + 1 >= DEBOUNCE
+            && (w + 1 - DEBOUNCE..=w).all(|i| on_plate[i] == on_plate[w] && pts[i].tick + (w - i) == a.tick);
+        let after = (w + 1..w + 1 + DEBOUNCE)
+            .all(|i| i < pts.len() && on_plate[i] == on_plate[w + 1] && pts[i].tick == b.tick + (i - w - 1));
+        if !(before && after) {
+            continue;
+        }
+        let (mx, my) = ((a.x + b.x) / 2.0, (a.y + b.y) / 2.0);
+        // The motion says which x edge and which y edge it can be (entering
+        // while moving +x: x_min; leaving while moving +x: x_max; ...); of
+        // the two, the one nearer the plate points' extent.
+        let Some(bb) = extent else { continue };
         let entering = on_plate[w + 1];
         let (dx, dy) = (b.x - a.x, b.y - a.y);
-        let (mx, my) = ((a.x + b.x) / 2.0, (a.y + b.y) / 2.0);
-        // Entering while moving +x crosses x_min; leaving while moving +x crosses x_max.
-        let (edge, v) = if dx.abs() >= dy.abs() {
-            (if (dx > 0.0) == entering { 0 } else { 1 }, mx)
+        let ex = if (dx > 0.0) == entering { 0 } else { 1 };
+        let ey = if (dy > 0.0) == entering { 2 } else { 3 };
+        let along_x = if dx.abs() > 2.0 * dy.abs() {
+            true
+        } else if dy.abs() > 2.0 * dx.abs() {
+            false
         } else {
-            (if (dy > 0.0) == entering { 2 } else { 3 }, my)
+            (mx - bb[ex]).abs() <= (my - bb[ey]).abs()
         };
+        let (edge, v) = if along_x { (ex, mx) } else { (ey, my) };
         crossings[edge].push(v);
     }
     let names = ["x_min", "x_max", "y_min", "y_max"];

@@ -4,7 +4,9 @@
 //! the USART minus the step's cycles (the sensors are read at the start
 //! of the step); the truth is interpolated linearly there. The LIDAR is
 //! pipelined: the reading a tick reports was measured one tick earlier
-//! ([`LIDAR_LAG_TICKS`]).
+//! ([`LIDAR_LAG_TICKS`]). The true height is the accuracy metrics' own
+//! (`poda_runner::accuracy::Truth`: the world's surface below the LiDAR),
+//! so the limit and the firmware are compared on the same footing.
 
 use crate::limit::{self, LimitRun, LimitSummary, NoiseModel, TickInput};
 use poda_proto::Tick;
@@ -14,8 +16,9 @@ use poda_vectors::TruthSample;
 /// Ticks between the LIDAR measurement and the tick frame that reports it
 /// (the firmware reads the measurement started by the tick before).
 pub const LIDAR_LAG_TICKS: usize = 1;
-/// Ticks left out of the limit comparison while the filters settle.
-pub const SETTLE_TICKS: usize = 10;
+/// Ticks left out of the limit comparison: none, so the firmware's RMS is
+/// over the same ticks as its accuracy metrics (`fused_h.rms`).
+pub const SETTLE_TICKS: usize = 0;
 /// CPU clock, Hz (cycles to time).
 const F_CPU_HZ: f64 = 16e6;
 
@@ -93,7 +96,13 @@ impl RunData {
         let t0 = self.ticks.first().map_or(0, |(_, t)| t.t_us);
         let t = self.ticks.iter().map(|(_, tk)| f64::from(tk.t_us.wrapping_sub(t0)) * 1e-6).collect();
         let truth: Vec<Option<TruthSample>> = self.ticks.iter().map(|(ns, _)| truth_at(&self.truth, *ns)).collect();
-        let truth_h: Vec<Option<f64>> = truth.iter().map(|s| s.as_ref().and_then(truth_height)).collect();
+        // The true height as the accuracy metrics take it (the world's surface below the LiDAR).
+        let acc_truth = poda_runner::accuracy::Truth::new(self.truth.clone(), self.scenario.as_ref());
+        let truth_h: Vec<Option<f64>> = if acc_truth.has_height {
+            self.ticks.iter().map(|(ns, _)| acc_truth.at(*ns).and_then(|t| t.height_m)).collect()
+        } else {
+            truth.iter().map(|s| s.as_ref().and_then(truth_height)).collect()
+        };
         let truth_h_measured =
             (0..truth_h.len()).map(|k| k.checked_sub(LIDAR_LAG_TICKS).and_then(|j| truth_h[j])).collect();
         Series { t, truth, truth_h, truth_h_measured }

@@ -8,6 +8,7 @@
 use anyhow::{bail, Context, Result};
 use poda_proto::Tick;
 use poda_report::series::{read_time_ns, RunData};
+use poda_runner::accuracy::{self, Truth};
 use poda_runner::vector::VectorSource;
 use poda_runner::{firmware, run, RunConfig, SampleSource};
 use poda_vectors::scenario::Scenario;
@@ -51,13 +52,24 @@ fn load(path: &Path, elf: &Path, progress: &mut dyn FnMut(&str)) -> Result<RunDa
     let scenario = scenario_of(&v)?;
     let recorded = v.recorded_ticks()?;
     let label = label_of(path);
-    let (ticks, tick_hz, origin): (Vec<(u64, Tick)>, f64, String) = if !recorded.is_empty() {
+    let truth = Truth::new(v.vector.truth.clone(), scenario.as_ref());
+    let options = accuracy::Options::default();
+    let (ticks, tick_hz, origin, acc): (Vec<(u64, Tick)>, f64, String, accuracy::Accuracy) = if !recorded.is_empty() {
         progress(&format!("{label}: reading the recorded run ({} ticks)", recorded.len()));
         let times = v.vector.telemetry.get(poda_runner::vector::TELEMETRY_TOPICS[2]).cloned().unwrap_or_default();
         let ticks: Vec<(u64, Tick)> =
             recorded.into_iter().zip(times).map(|(tk, (t_ns, _))| (read_time_ns(t_ns, &tk), tk)).collect();
+        let configs: Vec<poda_proto::Config> = v
+            .vector
+            .telemetry
+            .get(poda_runner::vector::TELEMETRY_TOPICS[1])
+            .map(|msgs| msgs.iter().filter_map(|(_, m)| serde_json::from_value(m.clone()).ok()).collect())
+            .unwrap_or_default();
+        let frames: Vec<Tick> = ticks.iter().map(|(_, t)| *t).collect();
+        let times: Vec<u64> = ticks.iter().map(|(t, _)| *t).collect();
+        let acc = accuracy::compute(&frames, &times, &truth, &configs, &options);
         let hz = v.vector.meta.extra.get("tick_hz").and_then(|h| h.parse::<f64>().ok()).unwrap_or(10.0);
-        (ticks, hz, format!("recording {}", path.display()))
+        (ticks, hz, format!("recording {}", path.display()), acc)
     } else {
         progress(&format!(
             "{label}: running the firmware under simavr ({:.0} s of virtual time)",
@@ -73,8 +85,11 @@ fn load(path: &Path, elf: &Path, progress: &mut dyn FnMut(&str)) -> Result<RunDa
                 path.display()
             );
         }
-        let ticks = out.ticks.iter().map(|r| (read_time_ns(r.t_ns, &r.frame), r.frame)).collect();
-        (ticks, f64::from(out.hello.frame.tick_hz), format!("simulated run of {}", path.display()))
+        // The accuracy metrics, and the ticks at the same instants they use.
+        let acc = accuracy::of_run(&out, &truth, &options);
+        let times = accuracy::tick_times_ns(&out);
+        let ticks = out.ticks.iter().zip(times).map(|(r, t)| (t, r.frame)).collect();
+        (ticks, f64::from(out.hello.frame.tick_hz), format!("simulated run of {}", path.display()), acc)
     };
     if ticks.is_empty() {
         bail!("{}: no tick frames", path.display());
@@ -87,7 +102,7 @@ fn load(path: &Path, elf: &Path, progress: &mut dyn FnMut(&str)) -> Result<RunDa
         truth: v.vector.truth.clone(),
         profile: None,
         origin,
-        accuracy: None,
+        accuracy: Some(serde_json::to_value(&acc)?),
     })
 }
 
@@ -117,7 +132,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
             .iter()
             .map(|r| {
                 serde_json::json!({
-                    "run": r.label, "mission": r.mission, "ticks": r.ticks,
+                    "run": r.label, "mission": r.mission, "ticks": r.ticks, "accuracy": r.accuracy,
                     "limit": r.limit, "limit_note": r.limit_note, "maps": r.maps,
                     "figures": r.figures.iter().map(|(f, _)| f.stem.clone()).collect::<Vec<_>>(),
                 })
