@@ -309,6 +309,14 @@ pub fn write_report(
     for run in runs {
         progress(&format!("{}: limit filter and smoother", run.label));
         let (limit, limit_note) = match run.limit() {
+            // The board turns through six orientations: the LiDAR does not see one surface below it.
+            _ if run.mission_kind() == Some("six_position") => (
+                None,
+                Some(
+                    "not a height mission (six-position calibration: the LiDAR is turned away from the floor)"
+                        .to_string(),
+                ),
+            ),
             Some(Ok(l)) => (Some(l), None),
             Some(Err(e)) => (None, Some(e.to_string())),
             None => (None, Some("no noise model (not a synthetic vector)".to_string())),

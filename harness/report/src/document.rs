@@ -304,7 +304,7 @@ fn md_section(md: &str, heading: &str) -> String {
 
 /// HTML escaping of text (also strips the Markdown emphasis marks).
 pub fn escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('*', "").replace('`', "")
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace(['*', '`'], "")
 }
 
 /// A Markdown pipe table as an HTML table (first row the header; rows of

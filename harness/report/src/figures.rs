@@ -226,7 +226,7 @@ where
         area.titled(&format!("{} (no data)", m.title), ("sans-serif", 16)).map_err(err(stem))?;
         return Ok(());
     };
-    let (map_area, bar) = area.split_horizontally(area.dim_in_pixel().0.saturating_sub(70));
+    let (map_area, bar) = area.split_horizontally(area.dim_in_pixel().0.saturating_sub(100));
     let mut chart = ChartBuilder::on(&map_area)
         .caption(&m.title, ("sans-serif", 16))
         .margin(8)
@@ -274,8 +274,8 @@ where
     let mut cb = ChartBuilder::on(&bar)
         .margin_top(40)
         .margin_bottom(44)
-        .margin_right(8)
-        .y_label_area_size(40)
+        .margin_right(4)
+        .y_label_area_size(56)
         .build_cartesian_2d(0.0..1.0, *lo..*hi)
         .map_err(err(stem))?;
     cb.configure_mesh()

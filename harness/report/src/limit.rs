@@ -14,7 +14,8 @@
 //! - the accelerometer measures a_z = (R f)_z − g: f the specific force
 //!   from the raw counts through the exact inverse of the generator's
 //!   model, f = g · A_m · diag(1/s) · (raw − o); R the attitude integrated
-//!   from the gyro (its initial bias removed), starting level; its noise:
+//!   from the gyro (its initial bias removed) and pulled towards the
+//!   accelerometer's gravity direction ([`TILT_TAU_S`]); its noise:
 //!   the white noise and, in flight, the vibration (both known per body
 //!   axis), rotated into the vertical, plus the counts' quantisation. (In
 //!   flight the vibration, 0.8 m²/s⁴, dwarfs the trajectory's own
@@ -44,6 +45,14 @@ use poda_vectors::scenario::Scenario;
 pub const STEP_SIGMAS: f64 = 6.0;
 /// ... and at least this large, m.
 pub const STEP_MIN_M: f64 = 0.12;
+/// Time constant of the tilt's pull towards the accelerometer's gravity
+/// direction, s: the gyro's bias random walk (0.005 °/s per √s) makes its
+/// integral drift by degrees within minutes, while the accelerometer's
+/// tilt is exact at rest and off by only the manoeuvres' few degrees in
+/// flight (a quadrotor's specific force stays along its thrust), which
+/// changes cos(tilt) by under 0.2 %.
+pub const TILT_TAU_S: f64 = 2.0;
+
 /// The trajectory's prior: the vertical acceleration is a random walk
 /// driven by white jerk of this density, m/s³ (the generator's smooth
 /// trajectories: a 30 cm descent in 2 s peaks near 1 m/s³).
@@ -204,14 +213,21 @@ pub fn estimate(model: &NoiseModel, ticks: &[TickInput], tick_hz: f64, lag: usiz
     let dt = 1.0 / tick_hz;
     // Attitude from the gyro (z-y-x Euler rates), and the vertical acceleration.
     let mut att = [0.0f64; 3];
+    let blend = (dt / TILT_TAU_S).min(1.0);
     let mut tilt = Vec::with_capacity(n);
     let mut acc_z = Vec::with_capacity(n);
     let mut acc_var = Vec::with_capacity(n);
-    for t in ticks {
+    for (k, t) in ticks.iter().enumerate() {
+        // Roll and pitch: the gyro's integral pulled towards the gravity
+        // direction the accelerometer sees (from it alone at the first tick).
+        let f = model.specific_force(t.accel);
+        let acc_tilt = [f[1].atan2(f[2]), (-f[0]).atan2((f[1] * f[1] + f[2] * f[2]).sqrt())];
+        let w0 = if k == 0 { 1.0 } else { blend };
+        att[0] += w0 * (acc_tilt[0] - att[0]);
+        att[1] += w0 * (acc_tilt[1] - att[1]);
         let (sf, cf) = att[0].sin_cos();
         let (st, ct) = att[1].sin_cos();
         tilt.push([att[0], att[1]]);
-        let f = model.specific_force(t.accel);
         let row = [-st, ct * sf, ct * cf];
         acc_z.push(row[0] * f[0] + row[1] * f[1] + row[2] * f[2] - G);
         acc_var.push((0..3).map(|i| row[i] * row[i] * model.accel_var[i]).sum::<f64>());
@@ -462,5 +478,28 @@ mod tests {
         let c = AccelModel::default().ideal_counts([0.0, 0.0, 1.0]).expect("invertible");
         let f = model.specific_force(c.map(|v| v.round() as i16));
         assert!((f[2] - G).abs() < 0.05 && f[0].abs() < 0.05 && f[1].abs() < 0.05, "{f:?}");
+    }
+
+    #[test]
+    fn tilt_holds_against_an_unknown_gyro_bias() {
+        // Level and still for 2 min with 0.3 °/s of gyro bias the model does
+        // not know: the integral alone would tilt by 36°; the accelerometer
+        // keeps the tilt within a degree and the height right.
+        let accel = AccelModel { vibration: still(), ..Default::default() };
+        let lidar = LidarModel::default();
+        let model = NoiseModel::new(&accel, [0.0; 3], &lidar, false).expect("model");
+        let (mut inputs, truth) = synth_pub(&accel, &lidar, None, 5);
+        for t in &mut inputs {
+            t.gyro = [(0.3 * GYRO_COUNTS_PER_DPS) as i16; 3];
+        }
+        let run = estimate(&model, &inputs, 10.0, 1).expect("limit");
+        let worst = run.tilt.iter().map(|t| t[0].abs().max(t[1].abs())).fold(0.0, f64::max);
+        assert!(worst < 1f64.to_radians(), "tilt {worst} rad");
+        let truth: Vec<Option<f64>> = truth.into_iter().map(Some).collect();
+        assert!(rms(&run.smoothed_h, &truth).expect("rms") < 0.01);
+    }
+
+    fn still() -> poda_vectors::models::Vibration {
+        poda_vectors::models::Vibration { rms_ms2: [0.0; 3], ..Default::default() }
     }
 }

@@ -158,7 +158,7 @@ fn median(mut v: Vec<f64>) -> Option<f64> {
 /// Two-means split of the elevations: the threshold between the levels.
 pub fn two_level_threshold(z: &[f64]) -> Option<f64> {
     let (lo, hi) = z.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
-    if !(hi > lo) {
+    if hi.is_nan() || lo.is_nan() || hi <= lo {
         return None;
     }
     let mut t = (lo + hi) / 2.0;
