@@ -48,6 +48,33 @@ pub struct Args {
     /// `x[10]=0.0078`. Repeatable. The checker follows it.
     #[arg(long = "set", value_name = "FIELD=VALUE")]
     set: Vec<String>,
+    /// Estimator profile: a SetConfig with that profile's defaults (at --tick-hz)
+    /// is sent at the start; the firmware applies it from its first tick on and
+    /// the checker's reference follows. Without it the firmware's own
+    /// configuration (flight, the default) runs.
+    #[arg(long, value_enum, value_name = "PROFILE")]
+    profile: Option<Profile>,
+}
+
+/// `--profile`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Profile {
+    /// The paper's filter read literally, Eqs. (4)-(13).
+    Paper,
+    /// The well-posed flight filter (the firmware's default).
+    Flight,
+}
+
+impl Profile {
+    /// The SetConfig body: the defaults at this tick rate, with this profile.
+    pub fn config(self, tick_hz: u32) -> poda_proto::Config {
+        let mut c = poda_reference::EstConfig::default_for(1.0f32 / tick_hz as f32);
+        c.profile = match self {
+            Profile::Paper => poda_proto::profile::PAPER,
+            Profile::Flight => poda_proto::profile::FLIGHT,
+        };
+        c.to_wire(0, poda_proto::config_source::HOST)
+    }
 }
 
 /// A vector and what comes with it: truth, scenario, envelope, the
@@ -124,16 +151,60 @@ fn json_keys(config: &poda_proto::Config) -> Vec<String> {
     }
 }
 
-/// The SetConfig `--set` sends at start, if any.
+/// The SetConfig `--profile` and `--set` send at start, if any: the
+/// profile's defaults (or the firmware's), with the `--set` fields changed.
 fn set_config(args: &Args) -> Result<Option<poda_proto::Frame>> {
-    if args.set.is_empty() {
+    if args.set.is_empty() && args.profile.is_none() {
         return Ok(None);
     }
-    let mut c = poda_reference::EstConfig::default_for(1.0 / args.tick_hz as f32).to_wire(0, 0);
+    let mut c = match args.profile {
+        Some(p) => p.config(args.tick_hz),
+        None => poda_reference::EstConfig::default_for(1.0 / args.tick_hz as f32)
+            .to_wire(0, poda_proto::config_source::HOST),
+    };
     for spec in &args.set {
         set_field(&mut c, spec)?;
     }
     Ok(Some(poda_proto::Frame::SetConfig(c)))
+}
+
+/// The summary, the accuracy and a replay's comparison: JSON or human.
+fn print_report(
+    json: bool,
+    summary: &Summary,
+    replay: Option<&poda_runner::vector::ReplayReport>,
+    accuracy: Option<&AccuracyReport>,
+) -> Result<()> {
+    if json {
+        let mut v = serde_json::to_value(summary)?;
+        if let Some(r) = replay {
+            v["replay"] = serde_json::to_value(r)?;
+        }
+        if let Some(a) = accuracy {
+            v["accuracy"] = serde_json::to_value(&a.accuracy)?;
+            v["envelope"] = serde_json::to_value(&a.envelope)?;
+        }
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    print!("{}", summary.human());
+    if let Some(a) = accuracy {
+        print!("{}", a.human());
+    }
+    if let Some(r) = replay {
+        if r.mismatch_count == 0 && r.missing == 0 {
+            println!("  replay: all {} recorded ticks reproduced bit for bit", r.compared);
+        } else {
+            println!(
+                "  replay: {} of {} recorded ticks DIFFER, {} not reached",
+                r.mismatch_count, r.compared, r.missing
+            );
+            for m in &r.mismatches {
+                println!("    {m}");
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Exit status 1 when the run exceeds its accuracy envelope (each bound
@@ -175,7 +246,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         let t: f64 = t.parse().with_context(|| format!("--silent-from {spec:?}: {t:?} is not a number of seconds"))?;
         config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
     }
-    config.commands.extend(set_config(&args)?.map(|f| (0, f)));
+    config.commands.extend(set_config(&args)?.map(|f| (1, f)));
     let out =
         run(&config, &source).with_context(|| format!("running {} on {}", config.elf.display(), source.name()))?;
     let summary = Summary::of(&out, source.name());
@@ -190,35 +261,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     }
     // A recording: the replay must reproduce the recorded estimates bit for bit.
     let replay = (!recorded_ticks.is_empty()).then(|| compare_replay(&recorded_ticks, &out.ticks));
-    if args.json {
-        let mut v = serde_json::to_value(&summary)?;
-        if let Some(r) = &replay {
-            v["replay"] = serde_json::to_value(r)?;
-        }
-        if let Some(a) = &accuracy {
-            v["accuracy"] = serde_json::to_value(&a.accuracy)?;
-            v["envelope"] = serde_json::to_value(&a.envelope)?;
-        }
-        println!("{}", serde_json::to_string_pretty(&v)?);
-    } else {
-        print!("{}", summary.human());
-        if let Some(a) = &accuracy {
-            print!("{}", a.human());
-        }
-        if let Some(r) = &replay {
-            if r.mismatch_count == 0 && r.missing == 0 {
-                println!("  replay: all {} recorded ticks reproduced bit for bit", r.compared);
-            } else {
-                println!(
-                    "  replay: {} of {} recorded ticks DIFFER, {} not reached",
-                    r.mismatch_count, r.compared, r.missing
-                );
-                for m in &r.mismatches {
-                    println!("    {m}");
-                }
-            }
-        }
-    }
+    print_report(args.json, &summary, replay.as_ref(), accuracy.as_ref())?;
     if replay.as_ref().is_some_and(|r| r.mismatch_count > 0) {
         eprintln!("error: the replay does not reproduce the recording");
         return Ok(ExitCode::from(1));

@@ -5,9 +5,10 @@
 //! landing_m, TOUCHDOWN below touchdown_m: the thresholds (and the
 //! hysteresis band) of the configuration in effect at each tick. On the
 //! truth sampled at the ticks:
-//! - a **crossing** is the truth going below the threshold (its time
-//!   interpolated between the two ticks), or being below it at the first
-//!   compared tick (the crossing is then that tick); the next crossing can
+//! - a **crossing** is the truth going below the threshold by more than
+//!   `crossing_tolerance_m` (1 mm: a truth resting on the threshold has not
+//!   crossed it; its time interpolated between the two ticks), or being
+//!   below it at the first compared tick (the crossing is then that tick); the next crossing can
 //!   only come once the truth has risen above threshold + hysteresis (as
 //!   the firmware's flag can only clear there);
 //! - its **latency** is from the crossing to the first tick with the flag
@@ -84,6 +85,7 @@ fn report(spec: &Spec, aligned: &[Aligned], o: &Options) -> FlagReport {
     let n = aligned.len();
     let v: Vec<f64> = aligned.iter().map(|a| (spec.value)(a).unwrap_or(f64::INFINITY)).collect();
     let thr: Vec<f64> = aligned.iter().map(|a| f64::from((spec.threshold)(a.config))).collect();
+    let below: Vec<f64> = thr.iter().map(|t| t - o.crossing_tolerance_m).collect();
     let release: Vec<f64> = aligned.iter().zip(&thr).map(|(a, t)| t + f64::from(a.config.hysteresis_m)).collect();
     let on: Vec<bool> = aligned.iter().map(|a| a.tick.est_flags & spec.bit != 0).collect();
     let t_s: Vec<f64> = aligned.iter().map(|a| a.t_ns as f64 / 1e9).collect();
@@ -107,7 +109,7 @@ fn report(spec: &Spec, aligned: &[Aligned], o: &Options) -> FlagReport {
             armed = v[k] > release[k];
             continue;
         }
-        if v[k] >= thr[k] {
+        if v[k] >= below[k] {
             continue;
         }
         armed = false;
@@ -115,7 +117,7 @@ fn report(spec: &Spec, aligned: &[Aligned], o: &Options) -> FlagReport {
         let t_cross = if k == 0 {
             t_s[0]
         } else if v[k - 1].is_finite() && v[k - 1] != v[k] {
-            let f = ((v[k - 1] - thr[k]) / (v[k - 1] - v[k])).clamp(0.0, 1.0);
+            let f = ((v[k - 1] - below[k]) / (v[k - 1] - v[k])).clamp(0.0, 1.0);
             t_s[k - 1] + f * (t_s[k] - t_s[k - 1])
         } else {
             t_s[k]

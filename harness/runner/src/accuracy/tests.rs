@@ -90,7 +90,15 @@ fn errors_rms_bias_max_of_known_offsets() {
     assert!(close(a.pos_xy_abs_max_m, 1.0, 1e-5));
     // The mean of 0.01 k over k = 0..100 is 0.5.
     assert!(close(px.bias, 0.5, 1e-5));
-    assert_eq!(a.pos_z, PosZ::Displacement);
+    // The flight profile (the default): pos[2] is the height, here 0 against 1 m.
+    assert_eq!(a.pos_z, PosZ::Height);
+    assert!(close(a.pos.z.unwrap().bias, -1.0, 1e-9));
+    // The paper profile: the KF's z displacement, here 0 against 0.
+    let mut paper = config();
+    paper.profile = poda_proto::profile::PAPER;
+    let b = compute(&tk, &times, &tr, &[paper], &Options::default());
+    assert_eq!(b.pos_z, PosZ::Displacement);
+    assert!(b.pos.z.unwrap().max_abs < 1e-12);
 }
 
 #[test]
@@ -161,8 +169,9 @@ fn stations_skip_the_settling_and_give_table_1_rows() {
 
 #[test]
 fn flags_latency_false_alarms_and_misses() {
-    // Descend from 1.0 m at 0.1 m/s: the height crosses landing_m 0.30 at
-    // 7.0 s and touchdown_m 0.05 at 9.5 s, then stays on the ground.
+    // Descend from 1.0 m at 0.1 m/s: the height crosses landing_m 0.30
+    // (by the 1 mm tolerance) at 7.01 s and touchdown_m 0.05 at 9.51 s,
+    // then stays on the ground.
     let tr =
         truth(
             15.0,
@@ -177,7 +186,7 @@ fn flags_latency_false_alarms_and_misses() {
     let (tk, times) = ticks(15.0, |_, ts, t| {
         let mut flags = est::RANGE_VALID;
         if ts >= 7.45 {
-            flags |= est::LANDING_ZONE; // 0.5 s late
+            flags |= est::LANDING_ZONE; // on at 7.5 s: 0.49 s late
         }
         if (2.0..2.35).contains(&ts) {
             flags |= est::LANDING_ZONE; // at 0.8 m: 4 ticks of false alarm
@@ -194,12 +203,12 @@ fn flags_latency_false_alarms_and_misses() {
     let lz = a.flags.iter().find(|f| f.flag == "landing_zone").unwrap();
     assert_eq!(lz.crossings, 1);
     assert_eq!(lz.latencies_s.len(), 1);
-    assert!(close(lz.latency_max_s.unwrap(), 0.5, 1e-6), "{lz:?}");
+    assert!(close(lz.latency_max_s.unwrap(), 0.49, 1e-6), "{lz:?}");
     assert_eq!(lz.false_alarm_ticks, 4, "{lz:?}");
     assert_eq!(lz.misses, 0);
     let td = a.flags.iter().find(|f| f.flag == "touchdown").unwrap();
     assert_eq!((td.crossings, td.misses, td.on_ticks), (1, 1, 0), "{td:?}");
-    // OBSTACLE (0.5 m, range = height here) crosses at 5.0 s; already on: 0.
+    // OBSTACLE (0.5 m, range = height here) crosses at 5.01 s; already on: 0.
     // False alarms: on while the range is ≥ 0.6 m, i.e. 0.1 … 4.0 s.
     let ob = a.flags.iter().find(|f| f.flag == "obstacle").unwrap();
     assert_eq!(ob.latency_max_s, Some(0.0));
@@ -222,6 +231,24 @@ fn flags_latency_false_alarms_and_misses() {
     assert!(v.exceeded[0].to_string().contains("missed"), "{}", v.exceeded[0]);
     assert_eq!(v.not_measured, ["station_fused_h_rms_cm"], "the descent has no station long enough");
     assert!(!v.met());
+}
+
+#[test]
+fn a_truth_resting_on_the_threshold_has_not_crossed_it() {
+    // The paper's 30 cm station on LANDING_ZONE's 0.30 m, then down to the ground at 10 s.
+    let tr = truth(14.0, |t| {
+        if t < 10.0 {
+            ([0.0, 0.0, 0.3], [0.0; 3])
+        } else {
+            ([0.0, 0.0, (0.3 - 0.1 * (t - 10.0)).max(0.0)], [0.0, 0.0, -0.1])
+        }
+    });
+    let (tk, times) = ticks(14.0, |_, ts, t| t.est_flags = if ts >= 10.3 { est::LANDING_ZONE } else { 0 });
+    let a = compute(&tk, &times, &tr, &[config()], &Options::default());
+    let lz = a.flags.iter().find(|f| f.flag == "landing_zone").unwrap();
+    assert_eq!((lz.crossings, lz.misses), (1, 0), "{lz:?}");
+    // 0.299 m is reached at 10.01 s; the flag comes on at 10.3 s.
+    assert!(close(lz.latency_max_s.unwrap(), 0.29, 1e-6), "{lz:?}");
 }
 
 #[test]
