@@ -180,3 +180,31 @@ fn report_bad_inputs_are_clear_errors() {
     assert_eq!(out.status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn report_puts_both_profiles_side_by_side() {
+    let dir = temp_dir("profiles");
+    let out = hil(&[
+        "report",
+        &vector("landing-150cm.mcap"),
+        "--profile",
+        "paper",
+        "--profile",
+        "flight",
+        "-o",
+        dir.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let labels: Vec<&str> = json["runs"].as_array().unwrap().iter().map(|r| r["run"].as_str().unwrap()).collect();
+    assert_eq!(labels, ["landing-150cm-paper", "landing-150cm-flight"]);
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    let limit = md.split_once("## Achievable limit").unwrap().1;
+    assert!(limit.contains("| landing-150cm-paper | paper |"), "{limit}");
+    assert!(limit.contains("| landing-150cm-flight | flight |"), "{limit}");
+    for stem in ["fig15-landing-150cm-paper", "fig15-landing-150cm-flight"] {
+        assert!(dir.join(format!("{stem}.png")).exists() && dir.join(format!("{stem}.svg")).exists(), "{stem}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

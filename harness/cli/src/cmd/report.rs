@@ -32,6 +32,12 @@ pub struct Args {
     /// Print the report's numbers (limit, maps) as one JSON object on stdout.
     #[arg(long)]
     json: bool,
+    /// Run vectors under this estimator profile (as `hil run --profile`);
+    /// repeat it (`--profile paper --profile flight`) to put both in the
+    /// report side by side. Default: the firmware's own (flight). Recordings
+    /// are read as they are.
+    #[arg(long, value_enum, value_name = "PROFILE")]
+    profile: Vec<super::run::Profile>,
 }
 
 fn label_of(path: &Path) -> String {
@@ -46,10 +52,11 @@ fn scenario_of(v: &VectorSource) -> Result<Option<Scenario>> {
     Ok(Some(s))
 }
 
-/// The estimator profile a run's first Config frame names (its `profile`
-/// field: 0 paper, 1 flight), None when the Config has no such field.
+/// The estimator profile a run's last Config frame names (its `profile`
+/// field: 0 paper, 1 flight; the boot configuration comes first, a host's
+/// SetConfig after it), None when the Config has no such field.
 fn profile_of(configs: &[poda_proto::Config]) -> Option<String> {
-    let v = serde_json::to_value(configs.first()?).ok()?;
+    let v = serde_json::to_value(configs.last()?).ok()?;
     Some(match v.get("profile")?.as_u64()? {
         0 => "paper".to_string(),
         1 => "flight".to_string(),
@@ -58,11 +65,21 @@ fn profile_of(configs: &[poda_proto::Config]) -> Option<String> {
 }
 
 /// One input as the report needs it: a recording read, a vector run.
-fn load(path: &Path, elf: &Path, progress: &mut dyn FnMut(&str)) -> Result<RunData> {
+fn load(
+    path: &Path,
+    elf: &Path,
+    tick_hz: u32,
+    profile: Option<super::run::Profile>,
+    suffix: bool,
+    progress: &mut dyn FnMut(&str),
+) -> Result<RunData> {
     let v = VectorSource::open(path)?;
     let scenario = scenario_of(&v)?;
     let recorded = v.recorded_ticks()?;
-    let label = label_of(path);
+    let label = match profile {
+        Some(p) if suffix && recorded.is_empty() => format!("{}-{}", label_of(path), format!("{p:?}").to_lowercase()),
+        _ => label_of(path),
+    };
     let truth = Truth::new(v.vector.truth.clone(), scenario.as_ref());
     let options = accuracy::Options::default();
     let (ticks, tick_hz, origin, acc, profile): (Vec<(u64, Tick)>, f64, String, accuracy::Accuracy, Option<String>) =
@@ -87,7 +104,10 @@ fn load(path: &Path, elf: &Path, progress: &mut dyn FnMut(&str)) -> Result<RunDa
                 "{label}: running the firmware under simavr ({:.0} s of virtual time)",
                 v.duration_ns() as f64 * 1e-9
             ));
-            let config = RunConfig::new(elf.to_path_buf(), v.duration_ns());
+            let mut config = RunConfig::new(elf.to_path_buf(), v.duration_ns());
+            if let Some(p) = profile {
+                config.commands.push((1, poda_proto::Frame::SetConfig(p.config(tick_hz))));
+            }
             let out = run(&config, &v).with_context(|| format!("running {} on {}", elf.display(), v.name()))?;
             if !out.check.clean() {
                 bail!(
@@ -128,9 +148,18 @@ pub fn main(args: Args) -> Result<ExitCode> {
     };
     let total = args.inputs.len();
     let progress = |step: usize, msg: &str| eprintln!("[{step}/{total}] {msg}");
+    let profiles: Vec<Option<super::run::Profile>> =
+        if args.profile.is_empty() { vec![None] } else { args.profile.iter().copied().map(Some).collect() };
     let mut runs = Vec::new();
     for (i, path) in args.inputs.iter().enumerate() {
-        runs.push(load(path, &elf, &mut |m| progress(i + 1, m))?);
+        let mut seen = std::collections::BTreeSet::new();
+        for &p in &profiles {
+            let run = load(path, &elf, args.tick_hz, p, profiles.len() > 1, &mut |m| progress(i + 1, m))?;
+            // A recording is read once, whatever the profiles.
+            if seen.insert(run.label.clone()) {
+                runs.push(run);
+            }
+        }
     }
     let reports = poda_report::write_report(&runs, &args.out, &mut |m| eprintln!("[report] {m}"))
         .with_context(|| format!("writing the report in {}", args.out.display()))?;
