@@ -153,6 +153,7 @@ pub fn figures_for(run: &RunData, limit: Option<&LimitRun>) -> Vec<Figure> {
         let raw_x = double_integrated(run, 0);
         let raw_y = double_integrated(run, 1);
         let path = |label: &str, x: Vec<f64>, y: Vec<f64>| Line::new(label, x.into_iter().zip(y).collect());
+        let runaway = |label: &str, x: Vec<f64>, y: Vec<f64>| Line::runaway(label, x.into_iter().zip(y).collect());
         let est_x: Vec<f64> = run.ticks.iter().map(|(_, tk)| f64::from(tk.pos[0])).collect();
         let est_y: Vec<f64> = run.ticks.iter().map(|(_, tk)| f64::from(tk.pos[1])).collect();
         let tr_x: Vec<f64> = truth_rel(0).into_iter().map(|p| p.1).collect();
@@ -163,7 +164,7 @@ pub fn figures_for(run: &RunData, limit: Option<&LimitRun>) -> Vec<Figure> {
             "y (m)",
             vec![
                 path("truth", tr_x, tr_y),
-                path("raw double integration", raw_x.clone(), raw_y.clone()),
+                runaway("raw double integration", raw_x.clone(), raw_y.clone()),
                 path("estimate (KF)", est_x, est_y),
             ],
         );
@@ -181,7 +182,7 @@ pub fn figures_for(run: &RunData, limit: Option<&LimitRun>) -> Vec<Figure> {
                     "x (m)",
                     vec![
                         Line::new("truth", truth_rel(0)),
-                        Line::new("raw double integration", t.iter().copied().zip(raw_x).collect()),
+                        Line::runaway("raw double integration", t.iter().copied().zip(raw_x).collect()),
                         Line::new("estimate (KF)", xy(run, t, |_, tk| Some(f64::from(tk.pos[0])))),
                     ],
                 ),

@@ -51,14 +51,21 @@ pub struct Line {
     pub points: Vec<(f64, f64)>,
     /// Draw as dots rather than a line.
     pub dots: bool,
+    /// Sets the axes' range (false: drawn, clipped to the others' range,
+    /// for a curve that runs away, like raw double integration).
+    pub scales: bool,
 }
 
 impl Line {
     pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
-        Self { label: label.into(), points, dots: false }
+        Self { label: label.into(), points, dots: false, scales: true }
     }
     pub fn dots(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
-        Self { label: label.into(), points, dots: true }
+        Self { label: label.into(), points, dots: true, scales: true }
+    }
+    /// A line that does not set the axes' range (clipped to the others').
+    pub fn runaway(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
+        Self { label: label.into(), points, dots: false, scales: false }
     }
 }
 
@@ -145,7 +152,10 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel, stem
 where
     DB::ErrorType: 'static,
 {
-    let Some((mut xr, mut yr)) = bounds(p.lines.iter().flat_map(|l| l.points.iter().copied())) else {
+    let scaling = p.lines.iter().filter(|l| l.scales && !l.points.is_empty());
+    let Some((mut xr, mut yr)) = bounds(scaling.flat_map(|l| l.points.iter().copied()))
+        .or_else(|| bounds(p.lines.iter().flat_map(|l| l.points.iter().copied())))
+    else {
         area.titled(&format!("{} (no data)", p.title), ("sans-serif", 16)).map_err(err(stem))?;
         return Ok(());
     };
@@ -172,9 +182,12 @@ where
         .label_style(("sans-serif", 12))
         .draw()
         .map_err(err(stem))?;
+    let (xs, ys) = (pad(xr, 0.02), pad(yr, 0.06));
     for (i, line) in p.lines.iter().enumerate() {
         let color = PALETTE[i % PALETTE.len()];
-        let pts = line.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite());
+        // A runaway line is drawn until it leaves the others' range.
+        let inside = |(x, y): &(f64, f64)| line.scales || (xs.contains(x) && ys.contains(y));
+        let pts = line.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()).take_while(inside);
         if line.dots {
             chart
                 .draw_series(pts.map(|xy| Circle::new(xy, 2, color.filled())))
