@@ -33,6 +33,8 @@ enum Command {
     Flash(cmd::flash::Args),
     /// Performance figures (exact cycles and sizes, timed throughput) beside their targets.
     Bench(cmd::bench::Args),
+    /// Table 1 and the paper's figures from runs or vectors, the achievable limit, the GVI field map: `hil report vectors/*.mcap -o report/`.
+    Report(cmd::report::Args),
 }
 
 fn main() -> ExitCode {
@@ -46,6 +48,7 @@ fn main() -> ExitCode {
         Command::Calibrate(args) => cmd::calibrate::main(args),
         Command::Flash(args) => cmd::flash::main(args),
         Command::Bench(args) => cmd::bench::main(args),
+        Command::Report(args) => cmd::report::main(args),
     };
     match result {
         Ok(code) => code,

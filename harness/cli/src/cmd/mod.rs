@@ -5,6 +5,7 @@ pub mod calibrate;
 pub mod calibrate_port;
 pub mod flash;
 pub mod gen;
+pub mod report;
 pub mod run;
 pub mod sim;
 

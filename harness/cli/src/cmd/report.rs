@@ -1,0 +1,186 @@
+//! `hil report <run.mcap | vector.mcap>... -o DIR`: the paper's Table 1
+//! and figures from our runs, the achievable limit and the GVI field map,
+//! as `report.md`, a self-contained `report.html` and PNG + SVG figures.
+//!
+//! A vector is run first (the firmware under simavr, as `hil run`); a run
+//! recording (`hil run --record`) is read as it is. Progress goes to stderr.
+
+use anyhow::{bail, Context, Result};
+use poda_proto::Tick;
+use poda_report::series::{read_time_ns, RunData};
+use poda_runner::accuracy::{self, Truth};
+use poda_runner::vector::VectorSource;
+use poda_runner::{firmware, run, RunConfig, SampleSource};
+use poda_vectors::scenario::Scenario;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Vectors (run first) or run recordings (read as they are), MCAP.
+    #[arg(required = true, value_name = "RUN_OR_VECTOR")]
+    inputs: Vec<PathBuf>,
+    /// Directory for report.md, report.html and the figures (created if needed).
+    #[arg(short = 'o', long = "out", value_name = "DIR")]
+    out: PathBuf,
+    /// Tick rate of the prebuilt firmware to run vectors on (10 or 100 Hz).
+    #[arg(long, default_value_t = 10, value_name = "HZ")]
+    tick_hz: u32,
+    /// Run vectors on this firmware ELF instead of the prebuilt one.
+    #[arg(long, value_name = "PATH")]
+    elf: Option<PathBuf>,
+    /// Print the report's numbers (limit, maps) as one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+    /// Run vectors under this estimator profile (as `hil run --profile`);
+    /// repeat it (`--profile paper --profile flight`) to put both in the
+    /// report side by side. Default: the firmware's own (flight). Recordings
+    /// are read as they are.
+    #[arg(long, value_enum, value_name = "PROFILE")]
+    profile: Vec<super::run::Profile>,
+}
+
+fn label_of(path: &Path) -> String {
+    path.file_stem().map_or_else(|| path.display().to_string(), |s| s.to_string_lossy().into_owned())
+}
+
+/// The scenario in a vector's metadata, if it has one.
+fn scenario_of(v: &VectorSource) -> Result<Option<Scenario>> {
+    let Some(json) = &v.vector.meta.scenario else { return Ok(None) };
+    let s: Scenario = serde_json::from_value(json.clone())
+        .with_context(|| format!("{}: the scenario in its metadata does not parse", v.path.display()))?;
+    Ok(Some(s))
+}
+
+/// The estimator profile a run's last Config frame names (its `profile`
+/// field: 0 paper, 1 flight; the boot configuration comes first, a host's
+/// SetConfig after it), None when the Config has no such field.
+fn profile_of(configs: &[poda_proto::Config]) -> Option<String> {
+    let v = serde_json::to_value(configs.last()?).ok()?;
+    Some(match v.get("profile")?.as_u64()? {
+        0 => "paper".to_string(),
+        1 => "flight".to_string(),
+        n => format!("profile {n}"),
+    })
+}
+
+/// One input as the report needs it: a recording read, a vector run.
+fn load(
+    path: &Path,
+    elf: &Path,
+    tick_hz: u32,
+    profile: Option<super::run::Profile>,
+    suffix: bool,
+    progress: &mut dyn FnMut(&str),
+) -> Result<RunData> {
+    let v = VectorSource::open(path)?;
+    let scenario = scenario_of(&v)?;
+    let recorded = v.recorded_ticks()?;
+    let label = match profile {
+        Some(p) if suffix && recorded.is_empty() => format!("{}-{}", label_of(path), format!("{p:?}").to_lowercase()),
+        _ => label_of(path),
+    };
+    let truth = Truth::new(v.vector.truth.clone(), scenario.as_ref());
+    let options = accuracy::Options::default();
+    let (ticks, tick_hz, origin, acc, profile): (Vec<(u64, Tick)>, f64, String, accuracy::Accuracy, Option<String>) =
+        if !recorded.is_empty() {
+            progress(&format!("{label}: reading the recorded run ({} ticks)", recorded.len()));
+            let times = v.vector.telemetry.get(poda_runner::vector::TELEMETRY_TOPICS[2]).cloned().unwrap_or_default();
+            let ticks: Vec<(u64, Tick)> =
+                recorded.into_iter().zip(times).map(|(tk, (t_ns, _))| (read_time_ns(t_ns, &tk), tk)).collect();
+            let configs: Vec<poda_proto::Config> = v
+                .vector
+                .telemetry
+                .get(poda_runner::vector::TELEMETRY_TOPICS[1])
+                .map(|msgs| msgs.iter().filter_map(|(_, m)| serde_json::from_value(m.clone()).ok()).collect())
+                .unwrap_or_default();
+            let frames: Vec<Tick> = ticks.iter().map(|(_, t)| *t).collect();
+            let times: Vec<u64> = ticks.iter().map(|(t, _)| *t).collect();
+            let acc = accuracy::compute(&frames, &times, &truth, &configs, &options);
+            let hz = v.vector.meta.extra.get("tick_hz").and_then(|h| h.parse::<f64>().ok()).unwrap_or(10.0);
+            (ticks, hz, format!("recording {}", path.display()), acc, profile_of(&configs))
+        } else {
+            progress(&format!(
+                "{label}: running the firmware under simavr ({:.0} s of virtual time)",
+                v.duration_ns() as f64 * 1e-9
+            ));
+            let mut config = RunConfig::new(elf.to_path_buf(), v.duration_ns());
+            if let Some(p) = profile {
+                config.commands.push((1, poda_proto::Frame::SetConfig(p.config(tick_hz))));
+            }
+            let out = run(&config, &v).with_context(|| format!("running {} on {}", elf.display(), v.name()))?;
+            if !out.check.clean() {
+                bail!(
+                    "{}: the firmware diverges from the reference ({} divergences): run `hil run {}` for the details",
+                    path.display(),
+                    out.check.divergences,
+                    path.display()
+                );
+            }
+            // The accuracy metrics, and the ticks at the same instants they use.
+            let acc = accuracy::of_run(&out, &truth, &options);
+            let times = accuracy::tick_times_ns(&out);
+            let ticks = out.ticks.iter().zip(times).map(|(r, t)| (t, r.frame)).collect();
+            let profile = profile_of(&accuracy::configs_of(&out));
+            (ticks, f64::from(out.hello.frame.tick_hz), format!("simulated run of {}", path.display()), acc, profile)
+        };
+    if ticks.is_empty() {
+        bail!("{}: no tick frames", path.display());
+    }
+    Ok(RunData {
+        label,
+        scenario,
+        tick_hz,
+        ticks,
+        truth: v.vector.truth.clone(),
+        profile,
+        origin,
+        accuracy: Some(serde_json::to_value(&acc)?),
+    })
+}
+
+pub fn main(args: Args) -> Result<ExitCode> {
+    let elf = match &args.elf {
+        Some(p) => p.clone(),
+        None => firmware::prebuilt(args.tick_hz).with_context(|| {
+            format!("no prebuilt firmware at {} Hz (have 10 and 100); build one and pass --elf", args.tick_hz)
+        })?,
+    };
+    let total = args.inputs.len();
+    let progress = |step: usize, msg: &str| eprintln!("[{step}/{total}] {msg}");
+    let profiles: Vec<Option<super::run::Profile>> =
+        if args.profile.is_empty() { vec![None] } else { args.profile.iter().copied().map(Some).collect() };
+    let mut runs = Vec::new();
+    for (i, path) in args.inputs.iter().enumerate() {
+        let mut seen = std::collections::BTreeSet::new();
+        for &p in &profiles {
+            let run = load(path, &elf, args.tick_hz, p, profiles.len() > 1, &mut |m| progress(i + 1, m))?;
+            // A recording is read once, whatever the profiles.
+            if seen.insert(run.label.clone()) {
+                runs.push(run);
+            }
+        }
+    }
+    let reports = poda_report::write_report(&runs, &args.out, &mut |m| eprintln!("[report] {m}"))
+        .with_context(|| format!("writing the report in {}", args.out.display()))?;
+    let figures: usize = reports.iter().map(|r| r.figures.len()).sum();
+    eprintln!(
+        "wrote {} and {} with {figures} figures (PNG and SVG)",
+        args.out.join("report.md").display(),
+        args.out.join("report.html").display()
+    );
+    if args.json {
+        let v: Vec<serde_json::Value> = reports
+            .iter()
+            .map(|r| {
+                serde_json::json!({
+                    "run": r.label, "mission": r.mission, "ticks": r.ticks, "accuracy": r.accuracy,
+                    "limit": r.limit, "limit_note": r.limit_note, "maps": r.maps,
+                    "figures": r.figures.iter().map(|(f, _)| f.stem.clone()).collect::<Vec<_>>(),
+                })
+            })
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&serde_json::json!({ "runs": v }))?);
+    }
+    Ok(ExitCode::SUCCESS)
+}
