@@ -1,7 +1,9 @@
 /* Obstacle and landing detection (Section 3): a range or height below a
  * threshold raises a flag, which clears only once the value is above the
  * threshold plus a hysteresis band, so noise at the threshold cannot make
- * it chatter. */
+ * it chatter. LANDING_ZONE and TOUCHDOWN judge the height estimate only
+ * while it is known (height_ok): a height dead-reckoned without a range
+ * raises no landing flag and clears those it had. */
 #include "estimator/estimator.h"
 
 uint8_t detect_flag(uint8_t on, float value, float threshold, float hysteresis)
@@ -11,14 +13,15 @@ uint8_t detect_flag(uint8_t on, float value, float threshold, float hysteresis)
     return value < threshold ? 1 : 0;
 }
 
-uint8_t detect_step(uint8_t flags, const est_config_t *c, float range, uint8_t range_valid, float height)
+uint8_t detect_step(uint8_t flags, const est_config_t *c, float range, uint8_t range_valid, float height,
+                    uint8_t height_ok)
 {
     uint8_t out = flags & (uint8_t)~(EST_FLAG_OBSTACLE | EST_FLAG_LANDING_ZONE | EST_FLAG_TOUCHDOWN);
     if (range_valid && detect_flag(flags & EST_FLAG_OBSTACLE, range, c->obstacle_m, c->hysteresis_m))
         out |= EST_FLAG_OBSTACLE;
-    if (detect_flag(flags & EST_FLAG_LANDING_ZONE, height, c->landing_m, c->hysteresis_m))
+    if (height_ok && detect_flag(flags & EST_FLAG_LANDING_ZONE, height, c->landing_m, c->hysteresis_m))
         out |= EST_FLAG_LANDING_ZONE;
-    if (detect_flag(flags & EST_FLAG_TOUCHDOWN, height, c->touchdown_m, c->hysteresis_m))
+    if (height_ok && detect_flag(flags & EST_FLAG_TOUCHDOWN, height, c->touchdown_m, c->hysteresis_m))
         out |= EST_FLAG_TOUCHDOWN;
     return out;
 }

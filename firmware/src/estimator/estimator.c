@@ -141,7 +141,14 @@ void est_step(est_state_t *s, const est_config_t *c, const est_input_t *in, est_
     t0 = t1;
 
     /* 6. detection */
-    uint8_t flags = detect_step(s->flags, c, s->range_f.x, s->range_f.init, s->fused_h);
+    /* The height is known under the paper profile always (Eq. 13 as
+     * written), under the flight profile while its standard deviation is
+     * within the hysteresis band (P_hh < hysteresis^2): with the LIDAR
+     * blind (turned away from the floor, out of range) the dead-reckoned
+     * height soon is not, and raises no landing flag. */
+    uint8_t height_ok = c->profile == EST_PROFILE_PAPER ||
+                        (s->fl_h_init && s->fl_pz[0] < c->hysteresis_m * c->hysteresis_m);
+    uint8_t flags = detect_step(s->flags, c, s->range_f.x, s->range_f.init, s->fused_h, height_ok);
     flags &= (uint8_t)~(EST_FLAG_GYRO_BIAS_READY | EST_FLAG_RANGE_VALID);
     if (s->gyro_n >= c->gyro_bias_n)
         flags |= EST_FLAG_GYRO_BIAS_READY;

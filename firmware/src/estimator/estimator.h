@@ -200,7 +200,8 @@ void flight_step(est_state_t *s, const est_config_t *c, const int16_t raw[3], ui
 float fusion_height(float z_l, float z_acc, float sigma2_lidar, float sigma2_acc);
 /* detect.c */
 uint8_t detect_flag(uint8_t on, float value, float threshold, float hysteresis);
-uint8_t detect_step(uint8_t flags, const est_config_t *c, float range, uint8_t range_valid, float height);
+uint8_t detect_step(uint8_t flags, const est_config_t *c, float range, uint8_t range_valid, float height,
+                    uint8_t height_ok);
 /* estimator.c */
 void est_config_default(est_config_t *c, float dt);
 void est_config_derive(est_config_t *c);

@@ -104,9 +104,14 @@ fn load(
                 "{label}: running the firmware under simavr ({:.0} s of virtual time)",
                 v.duration_ns() as f64 * 1e-9
             ));
+            // As `hil run` does: the vector's board boots calibrated (its
+            // metadata), and a profile's SetConfig keeps that calibration.
             let mut config = RunConfig::new(elf.to_path_buf(), v.duration_ns());
+            config.eeprom = v.calibration().map(|c| poda_runner::eeprom::calibration_image(&c));
             if let Some(p) = profile {
-                config.commands.push((1, poda_proto::Frame::SetConfig(p.config(tick_hz))));
+                let mut c = p.config(tick_hz);
+                crate::cmd::run::apply_board_calibration(&mut c, config.eeprom.as_deref());
+                config.commands.push((1, poda_proto::Frame::SetConfig(c)));
             }
             let out = run(&config, &v).with_context(|| format!("running {} on {}", elf.display(), v.name()))?;
             if !out.check.clean() {
