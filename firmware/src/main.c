@@ -90,6 +90,7 @@ static uint8_t handle_commands(uint32_t next_seq)
                 continue;
             }
             config_from_wire(&cmd.config, &config);
+            est_config_changed(&est);
             config_source = PODA_CONFIG_SOURCE_HOST;
             lidar_bias_source = config.lidar_bias_n ? PODA_CONFIG_SOURCE_HOST : PODA_CONFIG_SOURCE_DEFAULT;
             config_store_x(config.x);

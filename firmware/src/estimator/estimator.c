@@ -68,6 +68,54 @@ void est_init(est_state_t *s, const est_config_t *c)
     flight_init(s, c);
 }
 
+static uint32_t bits(float f)
+{
+    union {
+        float f;
+        uint32_t u;
+    } v;
+    v.f = f;
+    return v.u;
+}
+
+/* The result stored for exactly this covariance (bit patterns compared as
+ * integers: no float comparison, -0 is not 0), or 0. */
+const float *est_memo_find(const est_memo_t *m, const float key[EST_MEMO_KEY])
+{
+    for (uint8_t j = 0; j < EST_MEMO_SLOTS; j++) {
+        if (!(m->set & (1u << j)))
+            continue;
+        uint8_t i = 0;
+        while (i < EST_MEMO_KEY && m->key[j][i] == bits(key[i]))
+            i++;
+        if (i == EST_MEMO_KEY)
+            return m->val[j];
+    }
+    return 0;
+}
+
+/* Stores a result in the older slot. */
+void est_memo_store(est_memo_t *m, const float key[EST_MEMO_KEY], const float val[EST_MEMO_VAL])
+{
+    uint8_t j = m->next;
+    for (uint8_t i = 0; i < EST_MEMO_KEY; i++)
+        m->key[j][i] = bits(key[i]);
+    for (uint8_t i = 0; i < EST_MEMO_VAL; i++)
+        m->val[j][i] = val[i];
+    m->set |= (uint8_t)(1u << j);
+    m->next = (uint8_t)((j + 1) % EST_MEMO_SLOTS);
+}
+
+/* A new configuration (SetConfig, a new X): the memos were computed with
+ * the old one. */
+void est_config_changed(est_state_t *s)
+{
+    s->acc_f.memo.set = 0;
+    s->range_f.memo.set = 0;
+    s->fl_pz_pred.set = 0;
+    s->fl_pz_upd.set = 0;
+}
+
 static uint32_t no_clock(void)
 {
     return 0;

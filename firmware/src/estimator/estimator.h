@@ -22,6 +22,54 @@
 #define ESTIMATOR_H
 #include <stdint.h>
 
+/* A memo of a data-independent covariance step (the Kalman variance and
+ * gain recursions depend on the covariance and the configuration only):
+ * the covariance of the last two computations, bit for bit, and what they
+ * gave. A step from one of those takes the stored result instead of
+ * recomputing it (the same f32 values: no division, no product), which is
+ * every tick once a recursion has settled on its fixed point or on a
+ * two-tick cycle (f32 rounding gives either). The configuration is not in
+ * the key: est_config_changed forgets every memo. */
+#define EST_MEMO_KEY 3
+#define EST_MEMO_VAL 5
+#define EST_MEMO_SLOTS 2
+typedef struct {
+    uint32_t key[EST_MEMO_SLOTS][EST_MEMO_KEY]; /* bit patterns */
+    float val[EST_MEMO_SLOTS][EST_MEMO_VAL];
+    uint8_t set;  /* bit i: slot i holds a result */
+    uint8_t next; /* the slot the next result goes to */
+} est_memo_t;
+
+/* Float comparisons on the bit patterns (finite, non-NaN operands, which
+ * DESIGN.md §4 guarantees): IEEE-754 single floats of one sign order as
+ * their patterns do as integers, so these give exactly the float
+ * comparison's result at the cost of an integer compare instead of a
+ * libgcc call. */
+static inline int32_t est_ibits(float f)
+{
+    union {
+        float f;
+        int32_t i;
+    } v;
+    v.f = f;
+    return v.i;
+}
+/* a < b for b > 0 (a negative a, -0 included, has a negative pattern) */
+static inline uint8_t est_lt_pos(float a, float b)
+{
+    return est_ibits(a) < est_ibits(b);
+}
+/* a > b for b > 0 */
+static inline uint8_t est_gt_pos(float a, float b)
+{
+    return est_ibits(a) > est_ibits(b);
+}
+/* |a| < b for b >= 0 */
+static inline uint8_t est_abs_lt(float a, float b)
+{
+    return (est_ibits(a) & 0x7FFFFFFFL) < est_ibits(b);
+}
+
 /* Parameters of one 1-D Kalman low-pass (random-walk state, Sections 2.2, 2.5). */
 typedef struct {
     float q; /* process noise variance per step */
@@ -33,6 +81,7 @@ typedef struct {
     float x;
     float p;
     uint8_t init;
+    est_memo_t memo; /* kf1d_gain's */
 } kf1d_t;
 
 /* Three 1-D low-passes with the same parameters, started together: their
@@ -42,6 +91,7 @@ typedef struct {
     float x[3];
     float p;
     uint8_t init;
+    est_memo_t memo; /* kf1d_gain's */
 } kf1d3_t;
 
 #define EST_LIDAR_BIAS_MAX 16
@@ -137,6 +187,8 @@ typedef struct {
     uint8_t fl_h_init;   /* the height has started from a range */
     int16_t fl_prev_accel[3]; /* last tick's raw accelerometer counts */
     uint8_t fl_prev_set;
+    est_memo_t fl_pz_pred; /* the vertical covariance prediction's memo */
+    est_memo_t fl_pz_upd;  /* the vertical range update's (gain and covariance) */
 } est_state_t;
 
 /* flags */
@@ -166,8 +218,12 @@ void calib6_start(calib6_t *c, uint16_t n, uint16_t settle);
 uint8_t calib6_classify(const int16_t raw[3]);
 uint8_t calib6_add(calib6_t *c, const int16_t raw[3]);
 uint8_t calib6_solve(const calib6_t *c, float x[12]);
+/* estimator.c */
+const float *est_memo_find(const est_memo_t *m, const float key[EST_MEMO_KEY]);
+void est_memo_store(est_memo_t *m, const float key[EST_MEMO_KEY], const float val[EST_MEMO_VAL]);
+void est_config_changed(est_state_t *s);
 /* kf1d.c */
-float kf1d_gain(float *p, const kf1d_params_t *par, float floor);
+float kf1d_gain(float *p, const kf1d_params_t *par, float floor, est_memo_t *m);
 void kf1d_step(kf1d_t *f, const kf1d_params_t *par, float floor, float z);
 void kf1d3_step(kf1d3_t *f, const kf1d_params_t *par, float floor, const float z[3]);
 /* attitude.c */
@@ -188,8 +244,10 @@ void flight_init(est_state_t *s, const est_config_t *c);
 void flight_rotate(const float sc[6], const float a[3], float w[3]);
 void flight_cov_predict(float p[3], float b, float a, const float q[3], float floor);
 void flight_cov_predict_cv(float p[3], float dt, const float q[3], float floor);
+void flight_cov_predict_cv_memo(est_memo_t *m, float p[3], float dt, const float q[3], float floor);
 void flight_q(float q, float dt, float g0, float out[3]);
-void flight_pos_update(float *pos, float *vel, float p[3], float nu, float inv_s, float floor);
+void flight_pos_gain(float p[3], float sv, float floor, float k[2]);
+void flight_pos_update(float *pos, float *vel, const float k[2], float nu);
 void flight_zupt(est_state_t *s, float r);
 void flight_range(est_state_t *s, const est_config_t *c, float range, float cos_tilt);
 void flight_tilt(est_state_t *s, const est_config_t *c);

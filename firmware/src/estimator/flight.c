@@ -63,9 +63,9 @@ void flight_cov_predict(float p[3], float b, float a, const float q[3], float fl
     float pp = p[0] + b * p[1] + b * pv + q[0];
     float vv = a * (a * p[2]) + q[2];
     pv = a * pv + q[1];
-    p[0] = pp < floor ? floor : pp;
+    p[0] = est_lt_pos(pp, floor) ? floor : pp;
     p[1] = pv;
-    p[2] = vv < floor ? floor : vv;
+    p[2] = est_lt_pos(vv, floor) ? floor : vv;
 }
 
 /* The same for A = [1 dt; 0 1] (the vertical filter). */
@@ -75,9 +75,27 @@ void flight_cov_predict_cv(float p[3], float dt, const float q[3], float floor)
     float pp = p[0] + dt * p[1] + dt * pv + q[0];
     float vv = p[2] + q[2];
     pv = pv + q[1];
-    p[0] = pp < floor ? floor : pp;
+    p[0] = est_lt_pos(pp, floor) ? floor : pp;
     p[1] = pv;
-    p[2] = vv < floor ? floor : vv;
+    p[2] = est_lt_pos(vv, floor) ? floor : vv;
+}
+
+/* flight_cov_predict_cv through a memo: in flight (a prediction and a
+ * range update every tick) the vertical covariance settles within seconds
+ * on a fixed point (100 Hz) or a two-tick cycle (10 Hz), where the
+ * prediction's inputs are those it has seen before. */
+void flight_cov_predict_cv_memo(est_memo_t *m, float p[3], float dt, const float q[3], float floor)
+{
+    float key[EST_MEMO_KEY] = {p[0], p[1], p[2]};
+    const float *v = est_memo_find(m, key);
+    if (v) {
+        for (uint8_t i = 0; i < 3; i++)
+            p[i] = v[i];
+        return;
+    }
+    flight_cov_predict_cv(p, dt, q, floor);
+    float val[EST_MEMO_VAL] = {p[0], p[1], p[2], 0.0f, 0.0f};
+    est_memo_store(m, key, val);
 }
 
 /* Q = q G G^T, G = [g0; dt] (est_config_derive: g0 = dt^2 for the
@@ -90,19 +108,29 @@ void flight_q(float q, float dt, float g0, float out[3])
     out[2] = dt * (dt * q);
 }
 
-/* Update with a measurement of the position component: z, variance r. */
-void flight_pos_update(float *pos, float *vel, float p[3], float nu, float inv_s, float floor)
+/* The gain k = P H^T / S (H = [1 0], S = sv) and the updated covariance
+ * P = (I - k H) P of a measurement of the position component. */
+void flight_pos_gain(float p[3], float sv, float floor, float k[2])
 {
+    float inv_s = 1.0f / sv;
     float k0 = p[0] * inv_s;
     float k1 = p[1] * inv_s;
-    *pos = *pos + k0 * nu;
-    *vel = *vel + k1 * nu;
     float pp = p[0] - k0 * p[0];
     float pv = p[1] - k0 * p[1];
     float vv = p[2] - k1 * p[1];
-    p[0] = pp < floor ? floor : pp;
+    p[0] = est_lt_pos(pp, floor) ? floor : pp;
     p[1] = pv;
-    p[2] = vv < floor ? floor : vv;
+    p[2] = est_lt_pos(vv, floor) ? floor : vv;
+    k[0] = k0;
+    k[1] = k1;
+}
+
+/* The state update with that gain, innovation nu. */
+void flight_pos_update(float *pos, float *vel, const float k[2], float nu)
+{
+    float k0 = k[0], k1 = k[1];
+    *pos = *pos + k0 * nu;
+    *vel = *vel + k1 * nu;
 }
 
 /* At rest (the zero-velocity condition): every velocity is zero, known to
@@ -123,7 +151,7 @@ void flight_zupt(est_state_t *s, float r)
 /* The range as a height measurement: tilt limit, gate, re-initialisation. */
 void flight_range(est_state_t *s, const est_config_t *c, float range, float cos_tilt)
 {
-    if (cos_tilt < c->fl_cos_tilt)
+    if (est_lt_pos(cos_tilt, c->fl_cos_tilt))
         return;
     float z = range * cos_tilt;
     float *p = s->fl_pz;
@@ -138,7 +166,7 @@ void flight_range(est_state_t *s, const est_config_t *c, float range, float cos_
     }
     float nu = z - s->pos[2];
     float sv = p[0] + c->fl_range_r;
-    if (nu * nu > c->fl_gate_k2 * sv) {
+    if (est_gt_pos(nu * nu, c->fl_gate_k2 * sv)) {
         s->fl_rejects++;
         if (s->fl_rejects >= c->fl_reinit_n) {
             s->pos[2] = z;
@@ -149,7 +177,23 @@ void flight_range(est_state_t *s, const est_config_t *c, float range, float cos_
         return;
     }
     s->fl_rejects = 0;
-    flight_pos_update(&s->pos[2], &s->vel[2], p, nu, 1.0f / sv, c->var_floor);
+    /* the gain and the covariance depend on the covariance and the
+     * configuration only: memoised (the fixed point of predict + update) */
+    float k[2];
+    float key[EST_MEMO_KEY] = {p[0], p[1], p[2]};
+    est_memo_t *m = &s->fl_pz_upd;
+    const float *v = est_memo_find(m, key);
+    if (v) {
+        for (uint8_t i = 0; i < 3; i++)
+            p[i] = v[i];
+        k[0] = v[3];
+        k[1] = v[4];
+    } else {
+        flight_pos_gain(p, sv, c->var_floor, k);
+        float val[EST_MEMO_VAL] = {p[0], p[1], p[2], k[0], k[1]};
+        est_memo_store(m, key, val);
+    }
+    flight_pos_update(&s->pos[2], &s->vel[2], k, nu);
 }
 
 /* Roll and pitch corrected towards the accelerometer's gravity direction
@@ -161,7 +205,7 @@ void flight_range(est_state_t *s, const est_config_t *c, float range, float cos_
 void flight_tilt(est_state_t *s, const est_config_t *c)
 {
     const float *a = s->acc_cal;
-    if (!(a[2] > c->fl_half_g))
+    if (!est_gt_pos(a[2], c->fl_half_g))
         return;
     float inv = 1.0f / a[2];
     float roll_g = a[1] * inv;
@@ -203,7 +247,7 @@ void flight_step(est_state_t *s, const est_config_t *c, const int16_t raw[3], ui
         if (flight_calm(s, raw, c->fl_still_counts)) {
             float a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
             float d = a2 - c->fl_g2;
-            still = d < c->fl_still_a2 && d > -c->fl_still_a2;
+            still = est_abs_lt(d, c->fl_still_a2);
         }
         if (still) {
             if (s->fl_still < c->fl_still_n)
@@ -223,7 +267,7 @@ void flight_step(est_state_t *s, const est_config_t *c, const int16_t raw[3], ui
                 float u = w[2] - c->g;
                 s->vel[2] = s->vel[2] + dt * u;
                 s->pos[2] = s->pos[2] + dt * s->vel[2];
-                flight_cov_predict_cv(s->fl_pz, dt, c->fl_qz, c->var_floor);
+                flight_cov_predict_cv_memo(&s->fl_pz_pred, s->fl_pz, dt, c->fl_qz, c->var_floor);
             }
             /* horizontal, Gauss-Markov velocity, semi-implicit Euler */
             for (uint8_t i = 0; i < 2; i++) {

@@ -5,13 +5,25 @@
  * same parameters started together share it (kf1d3_t). */
 #include "estimator/estimator.h"
 
-/* Predicts the variance, returns the gain, updates the variance. */
-float kf1d_gain(float *p, const kf1d_params_t *par, float floor)
+/* Predicts the variance, returns the gain, updates the variance. The
+ * memo m returns the stored result when the variance is one it was
+ * computed from: the recursion reaches its fixed point within 50 ticks
+ * (33 for the range filter's defaults), then no division per tick
+ * (est_config_changed forgets it). */
+float kf1d_gain(float *p, const kf1d_params_t *par, float floor, est_memo_t *m)
 {
+    float key[EST_MEMO_KEY] = {*p, 0.0f, 0.0f};
+    const float *v = est_memo_find(m, key);
+    if (v) {
+        *p = v[0];
+        return v[1];
+    }
     float pp = *p + par->q;       /* predict */
     float k = pp / (pp + par->r); /* gain */
     float pn = (1.0f - k) * pp;   /* correct */
-    *p = pn < floor ? floor : pn;
+    *p = est_lt_pos(pn, floor) ? floor : pn;
+    float val[EST_MEMO_VAL] = {*p, k, 0.0f, 0.0f, 0.0f};
+    est_memo_store(m, key, val);
     return k;
 }
 
@@ -23,7 +35,7 @@ void kf1d_step(kf1d_t *f, const kf1d_params_t *par, float floor, float z)
         f->init = 1;
         return;
     }
-    float k = kf1d_gain(&f->p, par, floor);
+    float k = kf1d_gain(&f->p, par, floor, &f->memo);
     f->x = f->x + k * (z - f->x);
 }
 
@@ -36,7 +48,7 @@ void kf1d3_step(kf1d3_t *f, const kf1d_params_t *par, float floor, const float z
         f->init = 1;
         return;
     }
-    float k = kf1d_gain(&f->p, par, floor);
+    float k = kf1d_gain(&f->p, par, floor, &f->memo);
     for (uint8_t i = 0; i < 3; i++)
         f->x[i] = f->x[i] + k * (z[i] - f->x[i]);
 }

@@ -26,7 +26,7 @@ void trig_sincos(float x, float *s, float *c)
 {
     int32_t q = 0;
     float r = x;
-    if (!(x > -PIO4 && x < PIO4)) {
+    if (!est_abs_lt(x, PIO4)) { /* |x| < pi/4 (estimator.h: on the bit patterns) */
         if (x > 1.0e5f)
             x = 1.0e5f;
         if (x < -1.0e5f)

@@ -370,6 +370,69 @@ pub fn config_check(w: &Config) -> Result<(), ConfigError> {
     Ok(())
 }
 
+/// `est_lt_pos` (estimator.h): a < b for b > 0, on the bit patterns (f32
+/// values of one sign order as their patterns do as integers; the result
+/// is the float comparison's).
+pub fn est_lt_pos(a: f32, b: f32) -> bool {
+    (a.to_bits() as i32) < (b.to_bits() as i32)
+}
+
+/// `est_gt_pos`: a > b for b > 0.
+pub fn est_gt_pos(a: f32, b: f32) -> bool {
+    (a.to_bits() as i32) > (b.to_bits() as i32)
+}
+
+/// `est_abs_lt`: |a| < b for b ≥ 0.
+pub fn est_abs_lt(a: f32, b: f32) -> bool {
+    ((a.to_bits() & 0x7FFF_FFFF) as i32) < (b.to_bits() as i32)
+}
+
+/// `EST_MEMO_KEY`, `EST_MEMO_VAL`, `EST_MEMO_SLOTS`.
+pub const MEMO_KEY: usize = 3;
+pub const MEMO_VAL: usize = 5;
+pub const MEMO_SLOTS: usize = 2;
+
+/// `est_memo_t`: a memo of a data-independent covariance step, the
+/// covariance of the last two computations (bit patterns) and what they
+/// gave (a fixed point or a two-tick cycle of the f32 recursion hits every
+/// tick). The configuration is not in the key: [`est_config_changed`]
+/// forgets every memo.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstMemo {
+    pub key: [[u32; MEMO_KEY]; MEMO_SLOTS],
+    pub val: [[f32; MEMO_VAL]; MEMO_SLOTS],
+    /// Bit i: slot i holds a result.
+    pub set: u8,
+    /// The slot the next result goes to.
+    pub next: u8,
+}
+
+impl EstMemo {
+    /// `est_memo_find`: the result stored for exactly this covariance (bit patterns).
+    pub fn find(&self, key: &[f32; MEMO_KEY]) -> Option<[f32; MEMO_VAL]> {
+        (0..MEMO_SLOTS)
+            .find(|&j| self.set & (1 << j) != 0 && self.key[j].iter().zip(key).all(|(a, b)| *a == b.to_bits()))
+            .map(|j| self.val[j])
+    }
+
+    /// `est_memo_store`: into the older slot.
+    pub fn store(&mut self, key: &[f32; MEMO_KEY], val: &[f32; MEMO_VAL]) {
+        let j = self.next as usize;
+        self.key[j] = key.map(f32::to_bits);
+        self.val[j] = *val;
+        self.set |= 1 << j;
+        self.next = ((j + 1) % MEMO_SLOTS) as u8;
+    }
+}
+
+/// `est_config_changed`: a new configuration; the memos were computed with the old one.
+pub fn est_config_changed(s: &mut EstState) {
+    s.acc_f.memo.set = 0;
+    s.range_f.memo.set = 0;
+    s.fl_pz_pred.set = 0;
+    s.fl_pz_upd.set = 0;
+}
+
 /// `est_state_t`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EstState {
@@ -399,6 +462,10 @@ pub struct EstState {
     pub fl_h_init: bool,
     pub fl_prev_accel: [i16; 3],
     pub fl_prev_set: bool,
+    /// The vertical covariance prediction's memo.
+    pub fl_pz_pred: EstMemo,
+    /// The vertical range update's memo (covariance and gain).
+    pub fl_pz_upd: EstMemo,
 }
 
 /// `est_input_t`: one tick's raw inputs.
@@ -432,6 +499,14 @@ impl Estimator {
         kf6_init(&mut state, &config);
         flight_init(&mut state, &config);
         Self { config, state }
+    }
+
+    /// A new configuration from the next step on (`config_from_wire` then
+    /// `est_config_changed` in the firmware's SetConfig handling); the state
+    /// is kept.
+    pub fn set_config(&mut self, config: EstConfig) {
+        self.config = config;
+        est_config_changed(&mut self.state);
     }
 
     /// `est_step`.

@@ -6,7 +6,7 @@
 //! Euler); at rest a zero-velocity update and no integration
 //! (docs/estimator.md, "flight profile").
 
-use crate::estimator::{EstConfig, EstState};
+use crate::estimator::{est_abs_lt, est_gt_pos, est_lt_pos, EstConfig, EstMemo, EstState};
 use crate::trig::trig_sincos;
 
 /// `flight_init`.
@@ -35,9 +35,9 @@ pub fn flight_cov_predict(p: &mut [f32; 3], b: f32, a: f32, q: &[f32; 3], floor:
     let pp = p[0] + b * p[1] + b * pv + q[0];
     let vv = a * (a * p[2]) + q[2];
     let pv = a * pv + q[1];
-    p[0] = if pp < floor { floor } else { pp };
+    p[0] = if est_lt_pos(pp, floor) { floor } else { pp };
     p[1] = pv;
-    p[2] = if vv < floor { floor } else { vv };
+    p[2] = if est_lt_pos(vv, floor) { floor } else { vv };
 }
 
 /// `flight_cov_predict_cv`: the same for A = [1 dt; 0 1].
@@ -46,9 +46,21 @@ pub fn flight_cov_predict_cv(p: &mut [f32; 3], dt: f32, q: &[f32; 3], floor: f32
     let pp = p[0] + dt * p[1] + dt * pv + q[0];
     let vv = p[2] + q[2];
     let pv = pv + q[1];
-    p[0] = if pp < floor { floor } else { pp };
+    p[0] = if est_lt_pos(pp, floor) { floor } else { pp };
     p[1] = pv;
-    p[2] = if vv < floor { floor } else { vv };
+    p[2] = if est_lt_pos(vv, floor) { floor } else { vv };
+}
+
+/// `flight_cov_predict_cv_memo`: the same through a memo (the vertical
+/// covariance's fixed point or two-tick cycle in flight).
+pub fn flight_cov_predict_cv_memo(m: &mut EstMemo, p: &mut [f32; 3], dt: f32, q: &[f32; 3], floor: f32) {
+    let key = [p[0], p[1], p[2]];
+    if let Some(v) = m.find(&key) {
+        p.copy_from_slice(&v[..3]);
+        return;
+    }
+    flight_cov_predict_cv(p, dt, q, floor);
+    m.store(&key, &[p[0], p[1], p[2], 0.0, 0.0]);
 }
 
 /// `flight_q`: Q = q G Gᵀ, G = [g0, dt].
@@ -57,19 +69,26 @@ pub fn flight_q(q: f32, dt: f32, g0: f32) -> [f32; 3] {
     [g0 * qg, dt * qg, dt * (dt * q)]
 }
 
-/// `flight_pos_update`: measurement of the position component, innovation
-/// `nu`, 1/S = `inv_s`.
-pub fn flight_pos_update(pos: &mut f32, vel: &mut f32, p: &mut [f32; 3], nu: f32, inv_s: f32, floor: f32) {
+/// `flight_pos_gain`: the gain P Hᵀ / S (H = [1 0], S = `sv`) and the
+/// updated covariance (I − k H) P.
+pub fn flight_pos_gain(p: &mut [f32; 3], sv: f32, floor: f32) -> [f32; 2] {
+    let inv_s = 1.0f32 / sv;
     let k0 = p[0] * inv_s;
     let k1 = p[1] * inv_s;
-    *pos = *pos + k0 * nu;
-    *vel = *vel + k1 * nu;
     let pp = p[0] - k0 * p[0];
     let pv = p[1] - k0 * p[1];
     let vv = p[2] - k1 * p[1];
-    p[0] = if pp < floor { floor } else { pp };
+    p[0] = if est_lt_pos(pp, floor) { floor } else { pp };
     p[1] = pv;
-    p[2] = if vv < floor { floor } else { vv };
+    p[2] = if est_lt_pos(vv, floor) { floor } else { vv };
+    [k0, k1]
+}
+
+/// `flight_pos_update`: the state update with that gain, innovation `nu`.
+pub fn flight_pos_update(pos: &mut f32, vel: &mut f32, k: [f32; 2], nu: f32) {
+    let (k0, k1) = (k[0], k[1]);
+    *pos = *pos + k0 * nu;
+    *vel = *vel + k1 * nu;
 }
 
 /// `flight_zupt`: at rest, every velocity zero (known to `r`), nothing integrated.
@@ -83,7 +102,7 @@ pub fn flight_zupt(s: &mut EstState, r: f32) {
 
 /// `flight_range`: the range as a height measurement.
 pub fn flight_range(s: &mut EstState, c: &EstConfig, range: f32, cos_tilt: f32) {
-    if cos_tilt < c.fl_cos_tilt {
+    if est_lt_pos(cos_tilt, c.fl_cos_tilt) {
         return;
     }
     let z = range * cos_tilt;
@@ -96,7 +115,7 @@ pub fn flight_range(s: &mut EstState, c: &EstConfig, range: f32, cos_tilt: f32) 
     }
     let nu = z - s.pos[2];
     let sv = s.fl_pz[0] + c.fl_range_r;
-    if nu * nu > c.fl_gate_k2 * sv {
+    if est_gt_pos(nu * nu, c.fl_gate_k2 * sv) {
         s.fl_rejects += 1;
         if s.fl_rejects >= c.fl_reinit_n {
             s.pos[2] = z;
@@ -107,8 +126,21 @@ pub fn flight_range(s: &mut EstState, c: &EstConfig, range: f32, cos_tilt: f32) 
         return;
     }
     s.fl_rejects = 0;
+    // the gain and the covariance depend on the covariance and the
+    // configuration only: memoised (the fixed point of predict + update)
+    let p = &mut s.fl_pz;
+    let key = [p[0], p[1], p[2]];
+    let m = &mut s.fl_pz_upd;
+    let k = if let Some(v) = m.find(&key) {
+        p.copy_from_slice(&v[..3]);
+        [v[3], v[4]]
+    } else {
+        let k = flight_pos_gain(p, sv, c.var_floor);
+        m.store(&key, &[p[0], p[1], p[2], k[0], k[1]]);
+        k
+    };
     let (mut h, mut v) = (s.pos[2], s.vel[2]);
-    flight_pos_update(&mut h, &mut v, &mut s.fl_pz, nu, 1.0f32 / sv, c.var_floor);
+    flight_pos_update(&mut h, &mut v, k, nu);
     s.pos[2] = h;
     s.vel[2] = v;
 }
@@ -116,7 +148,7 @@ pub fn flight_range(s: &mut EstState, c: &EstConfig, range: f32, cos_tilt: f32) 
 /// `flight_tilt`: roll and pitch towards the accelerometer's gravity direction.
 pub fn flight_tilt(s: &mut EstState, c: &EstConfig) {
     let a = s.acc_cal;
-    if !(a[2] > c.fl_half_g) {
+    if !est_gt_pos(a[2], c.fl_half_g) {
         return;
     }
     let inv = 1.0f32 / a[2];
@@ -154,7 +186,7 @@ pub fn flight_step(s: &mut EstState, c: &EstConfig, raw: [i16; 3], accel_ok: boo
         if flight_calm(s, raw, c.fl_still_counts) {
             let a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
             let d = a2 - c.fl_g2;
-            still = d < c.fl_still_a2 && d > -c.fl_still_a2;
+            still = est_abs_lt(d, c.fl_still_a2);
         }
         if still {
             if s.fl_still < c.fl_still_n {
@@ -175,7 +207,7 @@ pub fn flight_step(s: &mut EstState, c: &EstConfig, raw: [i16; 3], accel_ok: boo
                 let u = w[2] - c.g;
                 s.vel[2] = s.vel[2] + dt * u;
                 s.pos[2] = s.pos[2] + dt * s.vel[2];
-                flight_cov_predict_cv(&mut s.fl_pz, dt, &c.fl_qz, c.var_floor);
+                flight_cov_predict_cv_memo(&mut s.fl_pz_pred, &mut s.fl_pz, dt, &c.fl_qz, c.var_floor);
             }
             for i in 0..2 {
                 s.vel[i] = c.fl_gm * s.vel[i] + dt * w[i];

@@ -9,12 +9,22 @@ pub struct Kf1dParams {
     pub r: f32,
 }
 
-/// `kf1d_gain`: predicts the variance, returns the gain, updates the variance.
-pub fn kf1d_gain(p: &mut f32, par: &Kf1dParams, floor: f32) -> f32 {
+use crate::estimator::{est_lt_pos, EstMemo};
+
+/// `kf1d_gain`: predicts the variance, returns the gain, updates the
+/// variance; the memo returns the stored result for a variance it was
+/// computed from (the recursion's fixed point: no division then).
+pub fn kf1d_gain(p: &mut f32, par: &Kf1dParams, floor: f32, m: &mut EstMemo) -> f32 {
+    let key = [*p, 0.0, 0.0];
+    if let Some(v) = m.find(&key) {
+        *p = v[0];
+        return v[1];
+    }
     let pp = *p + par.q;
     let k = pp / (pp + par.r);
     let pn = (1.0f32 - k) * pp;
-    *p = if pn < floor { floor } else { pn };
+    *p = if est_lt_pos(pn, floor) { floor } else { pn };
+    m.store(&key, &[*p, k, 0.0, 0.0, 0.0]);
     k
 }
 
@@ -24,6 +34,8 @@ pub struct Kf1d {
     pub x: f32,
     pub p: f32,
     pub init: bool,
+    /// `kf1d_gain`'s memo.
+    pub memo: EstMemo,
 }
 
 impl Kf1d {
@@ -35,7 +47,7 @@ impl Kf1d {
             self.init = true;
             return;
         }
-        let k = kf1d_gain(&mut self.p, par, floor);
+        let k = kf1d_gain(&mut self.p, par, floor, &mut self.memo);
         self.x = self.x + k * (z - self.x);
     }
 }
@@ -46,6 +58,8 @@ pub struct Kf1d3 {
     pub x: [f32; 3],
     pub p: f32,
     pub init: bool,
+    /// `kf1d_gain`'s memo.
+    pub memo: EstMemo,
 }
 
 impl Kf1d3 {
@@ -57,7 +71,7 @@ impl Kf1d3 {
             self.init = true;
             return;
         }
-        let k = kf1d_gain(&mut self.p, par, floor);
+        let k = kf1d_gain(&mut self.p, par, floor, &mut self.memo);
         for i in 0..3 {
             self.x[i] = self.x[i] + k * (z[i] - self.x[i]);
         }

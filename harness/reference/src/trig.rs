@@ -5,6 +5,8 @@
 // same f32), and the clamp is the C's two comparisons.
 #![allow(clippy::excessive_precision, clippy::manual_clamp)]
 
+use crate::estimator::est_abs_lt;
+
 const PIO4: f32 = 0.78539819;
 const TWO_OVER_PI: f32 = 0.63661975;
 const PIO2_HI: f32 = 1.5707964;
@@ -18,7 +20,7 @@ pub fn trig_sincos(x: f32) -> (f32, f32) {
     let mut x = x;
     let mut q: i32 = 0;
     let mut r = x;
-    if !(x > -PIO4 && x < PIO4) {
+    if !est_abs_lt(x, PIO4) {
         if x > 1.0e5 {
             x = 1.0e5;
         }

@@ -216,7 +216,7 @@ impl Checker {
             if c.effective_seq > t.seq {
                 break;
             }
-            est.config = EstConfig::from_wire(c);
+            est.set_config(EstConfig::from_wire(c));
             self.pending.pop_front();
         }
         let inputs = EstInput::from_tick(t);

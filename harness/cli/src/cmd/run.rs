@@ -164,13 +164,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
         poda_runner::eeprom::calibration_of_image(ee, &format!("the run's EEPROM at power-up: {calibration}"))
     });
     let mut recorder = match &args.record {
-        Some(path) => Some(RunRecorder::create(
-            path,
-            &source.name(),
-            &source.tracks()?,
-            &truth,
-            power_up_calibration.as_ref(),
-        )?),
+        Some(path) => {
+            Some(RunRecorder::create(path, &source.name(), &source.tracks()?, &truth, power_up_calibration.as_ref())?)
+        }
         None => None,
     };
     let mut record_error: Option<String> = None;
