@@ -644,3 +644,43 @@ impl Outputs {
         groups.into_iter().flat_map(|(name, vals)| vals.iter().enumerate().map(move |(i, v)| (name, i, *v)))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::{EstConfig, EstInput, Estimator};
+    use poda_proto::dev;
+
+    /// The pre-filter variance after one step from `p` (kf1d_gain written out).
+    fn next_p(p: f32, q: f32, r: f32) -> f32 {
+        let pp = p + q;
+        let k = pp / (pp + r);
+        (1.0f32 - k) * pp
+    }
+
+    #[test]
+    fn a_new_configuration_is_not_answered_from_the_memos() {
+        let input =
+            EstInput { accel: [0, 0, 256], gyro: [0; 3], lidar_cm: 120, health: dev::ACCEL | dev::GYRO | dev::LIDAR };
+        let mut e = Estimator::new(EstConfig::default_for(0.1));
+        for _ in 0..200 {
+            e.step(&input);
+        }
+        // Settled: the memo answers, and agrees with the recursion.
+        let p = e.state.acc_f.p;
+        assert_eq!(next_p(p, 0.02, 0.8).to_bits(), p.to_bits(), "the default pre-filter settled on a fixed point");
+        assert!(e.state.acc_f.memo.set != 0 && e.state.fl_pz_upd.set != 0);
+
+        let mut c = e.config;
+        c.acc_f.q = 0.05;
+        let mut stale = e.clone();
+        e.set_config(c);
+        e.step(&input);
+        assert_eq!(e.state.acc_f.p.to_bits(), next_p(p, 0.05, 0.8).to_bits(), "computed with the new q");
+
+        // Assigning the configuration without set_config would keep the old answer:
+        // what the test guards against.
+        stale.config = c;
+        stale.step(&input);
+        assert_ne!(stale.state.acc_f.p.to_bits(), next_p(p, 0.05, 0.8).to_bits());
+    }
+}
