@@ -322,11 +322,10 @@ fn choosing_a_profile_keeps_the_boards_calibration() {
     // The paper profile misses the landing's accuracy envelope (exit 1 for
     // that alone); the checker is clean either way.
     let err = String::from_utf8_lossy(&out.stderr);
-    let only_envelope =
-        err.lines().filter(|l| l.starts_with("error:")).all(|l| {
-            l.contains("accuracy envelope exceeded")
-                || l.trim_start_matches("error: ").split(", ").all(|r| r.starts_with("accuracy."))
-        });
+    let only_envelope = err.lines().filter(|l| l.starts_with("error:")).all(|l| {
+        l.contains("accuracy envelope exceeded")
+            || l.trim_start_matches("error: ").split(", ").all(|r| r.starts_with("accuracy."))
+    });
     assert!(out.status.success() || (out.status.code() == Some(1) && only_envelope), "{err}");
     let c = VectorSource::open(&v).unwrap().calibration().unwrap();
     let r = VectorSource::open(&rec).unwrap();

@@ -561,8 +561,7 @@ impl Estimator {
         // 6. detection
         // The height is known under the paper profile always, under the
         // flight profile while P_hh < hysteresis^2 (estimator.c).
-        let height_ok = c.profile == profile::PAPER
-            || (s.fl_h_init && s.fl_pz[0] < c.hysteresis_m * c.hysteresis_m);
+        let height_ok = c.profile == profile::PAPER || (s.fl_h_init && s.fl_pz[0] < c.hysteresis_m * c.hysteresis_m);
         let mut flags = detect_step(s.flags, c, s.range_f.x, s.range_f.init, s.fused_h, height_ok);
         flags &= !(est::GYRO_BIAS_READY | est::RANGE_VALID);
         if s.gyro_n >= c.gyro_bias_n {

@@ -7,8 +7,8 @@
 //! time it arrived, corruption reports, what each device served, and the
 //! summary `hil run` prints.
 
-pub mod bench;
 pub mod accuracy;
+pub mod bench;
 pub mod bridge;
 pub mod checker;
 pub mod conformance;

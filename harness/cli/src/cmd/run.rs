@@ -292,8 +292,8 @@ pub fn main(args: Args) -> Result<ExitCode> {
         }
     }
     let summary = Summary::of(out, loaded.source.name());
-    let accuracy =
-        (!loaded.truth.samples.is_empty()).then(|| AccuracyReport::of_run(out, &loaded.truth, loaded.envelope.as_ref()));
+    let accuracy = (!loaded.truth.samples.is_empty())
+        .then(|| AccuracyReport::of_run(out, &loaded.truth, loaded.envelope.as_ref()));
     let mut record_error = run.record_error;
     if let (Some(r), Some(path)) = (run.recorder, &args.record) {
         match r.finish(out, accuracy.as_ref()) {
@@ -305,8 +305,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         }
     }
     // A recording: the replay must reproduce the recorded estimates bit for bit.
-    let replay =
-        (!loaded.recorded_ticks.is_empty()).then(|| compare_replay(&loaded.recorded_ticks, &out.ticks));
+    let replay = (!loaded.recorded_ticks.is_empty()).then(|| compare_replay(&loaded.recorded_ticks, &out.ticks));
     let verdict = judge(&args, out, replay.as_ref(), accuracy.as_ref(), run.interrupted, record_error);
     let report = Report {
         summary: &summary,
@@ -381,12 +380,7 @@ struct Executed {
 
 /// Runs the firmware, recording as it goes (valid up to the last frame
 /// after Ctrl-C, whole chunks readable by a streaming reader after a kill).
-fn execute(
-    args: &Args,
-    config: &RunConfig,
-    loaded: &Loaded,
-    calibration: Option<&Calibration>,
-) -> Result<Executed> {
+fn execute(args: &Args, config: &RunConfig, loaded: &Loaded, calibration: Option<&Calibration>) -> Result<Executed> {
     let source = &loaded.source;
     // Ctrl-C stops the run at the next frame; what ran is checked and recorded.
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
