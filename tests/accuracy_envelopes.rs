@@ -7,8 +7,8 @@
 //!
 //! The envelopes are issue 8's "Must show" targets where the default
 //! firmware meets them; where it does not yet (the 30 cm and ground
-//! stations at 2.3-2.8 cm against 2 cm, lidar-static between the bias
-//! table's points, gvi-2's velocity and LANDING_ZONE ticks), the scenario
+//! stations at 2.3-2.8 cm against 2 cm, gvi-2's velocity and LANDING_ZONE
+//! ticks, six-position's two turn-over ticks), the scenario
 //! file says where it stands and bounds it there, so CI fails on any
 //! regression (docs/accuracy.md, "Where the default firmware stands").
 

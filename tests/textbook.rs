@@ -1130,6 +1130,10 @@ impl Flight {
                     p[(1, 0)] = 0.0;
                     p[(1, 1)] = self.zupt_r;
                 }
+                // The height keeps its process noise, (B q B^T)(0, 0) = q dt^4.
+                if self.h_init {
+                    self.pz[(0, 0)] += self.fl_q * dt * dt * dt * dt;
+                }
             } else {
                 let rot = Rotation3::from_euler_angles(self.att[0], self.att[1], self.att[2]);
                 let af = Vector3::new(self.acc_f[0].x, self.acc_f[1].x, self.acc_f[2].x);

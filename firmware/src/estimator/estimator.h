@@ -248,7 +248,7 @@ void flight_cov_predict_cv_memo(est_memo_t *m, float p[3], float dt, const float
 void flight_q(float q, float dt, float g0, float out[3]);
 void flight_pos_gain(float p[3], float sv, float floor, float k[2]);
 void flight_pos_update(float *pos, float *vel, const float k[2], float nu);
-void flight_zupt(est_state_t *s, float r);
+void flight_zupt(est_state_t *s, const est_config_t *c);
 void flight_range(est_state_t *s, const est_config_t *c, float range, float cos_tilt);
 void flight_tilt(est_state_t *s, const est_config_t *c);
 uint8_t flight_calm(est_state_t *s, const int16_t raw[3], uint16_t counts);

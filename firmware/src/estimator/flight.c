@@ -25,7 +25,8 @@
  *   by more than fl_still_counts since the tick before, which the motors'
  *   vibration never allows in flight, and | |a|^2 - g^2 | < fl_still_a2,
  *   which a smooth acceleration does not pass): a zero-velocity update of
- *   all three velocities, nothing integrated (flight_zupt).
+ *   all three velocities, nothing integrated, the height's variance still
+ *   growing by its process noise (flight_zupt).
  * Attitude: the gyro integration (attitude.c) with roll and pitch pulled
  *   towards the accelerometer's gravity direction (flight_tilt).
  * Each 2x2 covariance is kept as {pp, pv, vv}. */
@@ -138,14 +139,23 @@ void flight_pos_update(float *pos, float *vel, const float k[2], float nu)
  * the limit of a zero-velocity Kalman update whose variance r is far below
  * the velocity's (the vibration-free accelerometer says the vehicle is on
  * the ground or on the bench). The displacement holds. */
-void flight_zupt(est_state_t *s, float r)
+/* At rest: every velocity zero (known to fl_zupt_r), nothing integrated.
+ * The height keeps the height term of its process noise (fl_qz[0]), so the
+ * range still moves it: a still vehicle's height changes when the surface
+ * below does or the board is moved slowly, and a variance that only shrank
+ * would freeze it (lidar-static's 5 cm station steps were left up to 6 cm
+ * behind). */
+void flight_zupt(est_state_t *s, const est_config_t *c)
 {
+    float r = c->fl_zupt_r;
     for (uint8_t i = 0; i < 3; i++)
         s->vel[i] = 0.0f;
     s->fl_pxy[1] = 0.0f;
     s->fl_pxy[2] = r;
     s->fl_pz[1] = 0.0f;
     s->fl_pz[2] = r;
+    if (s->fl_h_init)
+        s->fl_pz[0] = s->fl_pz[0] + c->fl_qz[0];
 }
 
 /* The range as a height measurement: tilt limit, gate, re-initialisation. */
@@ -256,7 +266,7 @@ void flight_step(est_state_t *s, const est_config_t *c, const int16_t raw[3], ui
             s->fl_still = 0;
         }
         if (s->fl_still >= c->fl_still_n) {
-            flight_zupt(s, c->fl_zupt_r);
+            flight_zupt(s, c);
         } else {
             float dt = c->dt;
             float w[3];

@@ -91,13 +91,19 @@ pub fn flight_pos_update(pos: &mut f32, vel: &mut f32, k: [f32; 2], nu: f32) {
     *vel = *vel + k1 * nu;
 }
 
-/// `flight_zupt`: at rest, every velocity zero (known to `r`), nothing integrated.
-pub fn flight_zupt(s: &mut EstState, r: f32) {
+/// `flight_zupt`: at rest, every velocity zero (known to `fl_zupt_r`),
+/// nothing integrated; the height's variance still grows by its process
+/// noise (`fl_qz[0]`), so the range keeps moving it.
+pub fn flight_zupt(s: &mut EstState, c: &EstConfig) {
+    let r = c.fl_zupt_r;
     s.vel = [0.0; 3];
     s.fl_pxy[1] = 0.0;
     s.fl_pxy[2] = r;
     s.fl_pz[1] = 0.0;
     s.fl_pz[2] = r;
+    if s.fl_h_init {
+        s.fl_pz[0] = s.fl_pz[0] + c.fl_qz[0];
+    }
 }
 
 /// `flight_range`: the range as a height measurement.
@@ -196,7 +202,7 @@ pub fn flight_step(s: &mut EstState, c: &EstConfig, raw: [i16; 3], accel_ok: boo
             s.fl_still = 0;
         }
         if s.fl_still >= c.fl_still_n {
-            flight_zupt(s, c.fl_zupt_r);
+            flight_zupt(s, c);
         } else {
             let dt = c.dt;
             let (s2, c2) = trig_sincos(s.att[2]);
