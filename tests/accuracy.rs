@@ -28,7 +28,7 @@ fn vector_of(s: &Scenario, seed: u64) -> (VectorSource, Truth) {
 /// Runs a vector as `hil run` does: the board calibrated as the vector says.
 fn run_source(source: &VectorSource, setup: impl FnOnce(&mut RunConfig)) -> RunOutput {
     let mut config = RunConfig::new(firmware::default_elf(), source.duration_ns());
-    config.eeprom = source.calibration().map(|c| poda_runner::eeprom::calibration_image(&c));
+    config.eeprom = source.power_up_eeprom();
     setup(&mut config);
     let out = run(&config, source).unwrap();
     assert!(out.check.clean(), "{:#?}", out.check.first);

@@ -28,7 +28,7 @@ fn verdict_of(source: &VectorSource) -> (EnvelopeVerdict, String) {
     let s: Scenario = serde_json::from_value(meta.clone()).unwrap();
     let envelope = Envelope::from_scenario_json(&meta).unwrap().expect("an [expect] envelope");
     let mut config = RunConfig::new(firmware::default_elf(), source.duration_ns());
-    config.eeprom = source.calibration().map(|c| poda_runner::eeprom::calibration_image(&c));
+    config.eeprom = source.power_up_eeprom();
     let out = run(&config, source).unwrap();
     assert!(out.check.clean(), "{}: {:#?}", s.name, out.check.first);
     let report = AccuracyReport::of_run(&out, &Truth::new(source.vector.truth.clone(), Some(&s)), Some(&envelope));

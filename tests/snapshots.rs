@@ -27,7 +27,7 @@ fn every_vector() {
         let source = VectorSource::open(&path).unwrap();
         // As `hil run` does: the board calibrated as the vector says.
         let mut config = RunConfig::new(firmware::default_elf(), source.duration_ns());
-        config.eeprom = source.calibration().map(|c| poda_runner::eeprom::calibration_image(&c));
+        config.eeprom = source.power_up_eeprom();
         let out = run(&config, &source).unwrap();
         let name = path.file_stem().unwrap().to_string_lossy().to_string();
         assert!(out.check.clean(), "{name}: {:#?}", out.check.first);

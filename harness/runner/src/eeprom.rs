@@ -164,6 +164,21 @@ pub fn image(stored: &Stored) -> Vec<u8> {
     e
 }
 
+/// Puts what an EEPROM image holds (X and the LiDAR bias table) into a
+/// configuration the host sends, so a SetConfig does not uncalibrate the
+/// board it goes to.
+pub fn apply_stored(c: &mut poda_proto::Config, image: Option<&[u8]>) {
+    let stored = image.map(decode).unwrap_or_default();
+    if let Some(x) = stored.x {
+        c.x = x;
+    }
+    if let Some(t) = stored.lidar_bias {
+        c.lidar_bias_n = t.n;
+        c.lidar_bias_at_m = t.at_m;
+        c.lidar_bias_m = t.bias_m;
+    }
+}
+
 /// A new board's EEPROM holding a vector's calibration (X and the LiDAR
 /// table), as `hil calibrate` would have left it: what `hil run` boots a
 /// vector's board with.

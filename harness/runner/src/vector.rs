@@ -18,6 +18,13 @@ pub struct VectorSource {
 }
 
 impl VectorSource {
+    /// The EEPROM the vector's board powers up with, as `hil run` boots it:
+    /// the vector's calibration (see [`VectorSource::calibration`]) in the
+    /// firmware's records, or None for a fresh board.
+    pub fn power_up_eeprom(&self) -> Option<Vec<u8>> {
+        self.calibration().map(|c| crate::eeprom::calibration_image(&c))
+    }
+
     /// Reads and checks a vector file.
     pub fn open(path: &Path) -> Result<Self, VectorError> {
         Ok(Self { path: path.to_path_buf(), vector: mcap_format::read_file(path)? })

@@ -107,10 +107,10 @@ fn load(
             // As `hil run` does: the vector's board boots calibrated (its
             // metadata), and a profile's SetConfig keeps that calibration.
             let mut config = RunConfig::new(elf.to_path_buf(), v.duration_ns());
-            config.eeprom = v.calibration().map(|c| poda_runner::eeprom::calibration_image(&c));
+            config.eeprom = v.power_up_eeprom();
             if let Some(p) = profile {
                 let mut c = p.config(tick_hz);
-                crate::cmd::run::apply_board_calibration(&mut c, config.eeprom.as_deref());
+                poda_runner::eeprom::apply_stored(&mut c, config.eeprom.as_deref());
                 config.commands.push((1, poda_proto::Frame::SetConfig(c)));
             }
             let out = run(&config, &v).with_context(|| format!("running {} on {}", elf.display(), v.name()))?;

@@ -190,26 +190,11 @@ fn set_config(args: &Args, power_up_eeprom: Option<&[u8]>) -> Result<Option<poda
         None => poda_reference::EstConfig::default_for(1.0 / args.tick_hz as f32)
             .to_wire(0, poda_proto::config_source::HOST),
     };
-    apply_board_calibration(&mut c, power_up_eeprom);
+    poda_runner::eeprom::apply_stored(&mut c, power_up_eeprom);
     for spec in &args.set {
         set_field(&mut c, spec)?;
     }
     Ok(Some(poda_proto::Frame::SetConfig(c)))
-}
-
-/// Puts the board's own calibration (what its EEPROM holds at power-up:
-/// X and the LiDAR bias table) into a configuration the host sends, so a
-/// SetConfig does not uncalibrate the board.
-pub fn apply_board_calibration(c: &mut poda_proto::Config, power_up_eeprom: Option<&[u8]>) {
-    let stored = power_up_eeprom.map(poda_runner::eeprom::decode).unwrap_or_default();
-    if let Some(x) = stored.x {
-        c.x = x;
-    }
-    if let Some(t) = stored.lidar_bias {
-        c.lidar_bias_n = t.n;
-        c.lidar_bias_at_m = t.at_m;
-        c.lidar_bias_m = t.bias_m;
-    }
 }
 
 /// What `hil run` prints about a finished run.
