@@ -114,7 +114,7 @@ impl EstConfig {
             fl_hacc_q: 0.32,
             fl_range_r: 4.0e-4,
             fl_gate_k2: 25.0,
-            fl_reinit_n: (0.5f32 / dt + 0.5f32) as u16,
+            fl_reinit_n: (0.2f32 / dt + 0.5f32) as u16,
             fl_cos_tilt: 0.70710677,
             fl_vel_tau: 1.0,
             fl_zupt_r: 1.0e-4,
