@@ -170,6 +170,34 @@ pub fn limit_markdown(runs: &[RunReport]) -> String {
     s
 }
 
+/// The limit at each hovering station in Markdown (empty without stations).
+pub fn station_limit_markdown(runs: &[RunReport]) -> String {
+    let rows: Vec<(&RunReport, &crate::limit::StationLimit)> =
+        runs.iter().flat_map(|r| r.limit.iter().flat_map(move |l| l.stations.iter().map(move |st| (r, st)))).collect();
+    if rows.is_empty() {
+        return String::new();
+    }
+    let mut s = String::new();
+    s.push_str("| Run | Profile | Station (s) | Height (cm) | Ticks | fused_h RMS (cm) | limit filter RMS (cm) | limit smoother RMS (cm) |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|\n");
+    for (r, st) in rows {
+        let _ = writeln!(
+            s,
+            "| {} | {} | {:.1}–{:.1} | {} | {} | {} | {} | {} |",
+            r.label,
+            r.profile,
+            st.from_s,
+            st.to_s,
+            fmt_num(Some(st.height_m * 100.0)),
+            st.ticks,
+            fmt_num(Some(st.firmware_fused_h_rms_m * 100.0)),
+            fmt_num(Some(st.limit_filter_rms_m * 100.0)),
+            fmt_num(Some(st.limit_smoother_rms_m * 100.0)),
+        );
+    }
+    s
+}
+
 /// The mapping tables in Markdown.
 pub fn mapping_markdown(runs: &[RunReport]) -> String {
     let mut s = String::new();
@@ -242,6 +270,11 @@ pub fn write(runs: &[RunReport], dir: &Path) -> Result<(std::path::PathBuf, std:
     md.push_str("\nThe paper gives one a_x, a_y column; it is repeated under x and y. σ²_fused,raw (the paper's double-integrated z before fusion) has no counterpart in our estimator.\n");
     md.push_str("\n## Achievable limit: fused height RMS against the truth\n\n");
     md.push_str(&limit_markdown(runs));
+    let stations = station_limit_markdown(runs);
+    if !stations.is_empty() {
+        md.push_str("\nAt each hovering station (the spans of the accuracy metrics):\n\n");
+        md.push_str(&stations);
+    }
     if runs.iter().any(|r| !r.maps.is_empty()) {
         md.push_str("\n## Field mapping: the GVI plate\n\n");
         md.push_str(MAPPING_NOTE);
@@ -269,6 +302,11 @@ pub fn write(runs: &[RunReport], dir: &Path) -> Result<(std::path::PathBuf, std:
     html.push_str(&md_table_to_html(&table1_markdown(runs)));
     html.push_str("<h2>Achievable limit</h2>\n");
     html.push_str(&md_table_to_html(&limit_markdown(runs)));
+    let stations = station_limit_markdown(runs);
+    if !stations.is_empty() {
+        html.push_str("<p>At each hovering station (the spans of the accuracy metrics):</p>\n");
+        html.push_str(&md_table_to_html(&stations));
+    }
     if runs.iter().any(|r| !r.maps.is_empty()) {
         html.push_str("<h2>Field mapping: the GVI plate</h2>\n<p>");
         html.push_str(&escape(MAPPING_NOTE));

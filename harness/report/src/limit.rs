@@ -334,6 +334,47 @@ pub struct LimitSummary {
     /// Firmware RMS / smoother RMS (against the offline bound).
     pub ratio_to_smoother: f64,
     pub surface_steps: usize,
+    /// The same at each hovering station of the run's accuracy metrics:
+    /// what a causal filter could reach there, beside the firmware.
+    pub stations: Vec<StationLimit>,
+}
+
+/// The firmware's height error at one hovering station beside the limit's.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct StationLimit {
+    /// The station's span (vector time, s) and true height (m), as the
+    /// accuracy metrics found them.
+    pub from_s: f64,
+    pub to_s: f64,
+    pub height_m: f64,
+    pub ticks: usize,
+    pub firmware_fused_h_rms_m: f64,
+    pub limit_filter_rms_m: f64,
+    pub limit_smoother_rms_m: f64,
+}
+
+impl StationLimit {
+    /// The station `[from_s, to_s]` at `height_m`: the ticks read (vector
+    /// time `times_s`) within it that have a truth height.
+    pub fn of(
+        (from_s, to_s, height_m): (f64, f64, f64),
+        times_s: &[f64],
+        firmware: &[f64],
+        limit: &LimitRun,
+        truth: &[Option<f64>],
+    ) -> Option<Self> {
+        let t: Vec<Option<f64>> =
+            truth.iter().zip(times_s).map(|(v, &ts)| if ts >= from_s && ts <= to_s { *v } else { None }).collect();
+        Some(Self {
+            from_s,
+            to_s,
+            height_m,
+            ticks: t.iter().filter(|v| v.is_some()).count(),
+            firmware_fused_h_rms_m: rms(firmware, &t)?,
+            limit_filter_rms_m: rms(&limit.filtered_h, &t)?,
+            limit_smoother_rms_m: rms(&limit.smoothed_h, &t)?,
+        })
+    }
 }
 
 impl LimitSummary {
@@ -352,6 +393,7 @@ impl LimitSummary {
             ratio_to_filter: fw / f,
             ratio_to_smoother: fw / s,
             surface_steps: limit.steps.len(),
+            stations: Vec::new(),
         })
     }
 }
@@ -497,6 +539,34 @@ mod tests {
         assert!(worst < 1f64.to_radians(), "tilt {worst} rad");
         let truth: Vec<Option<f64>> = truth.into_iter().map(Some).collect();
         assert!(rms(&run.smoothed_h, &truth).expect("rms") < 0.01);
+    }
+
+    #[test]
+    fn a_station_compares_only_its_own_ticks() {
+        // Ticks at 0.0, 0.1, ... 1.9 s; truth 1 m throughout; the firmware
+        // 2 cm off inside [0.5, 0.9] s and 50 cm off outside; the filter
+        // 1 cm off, the smoother exact.
+        let n = 20;
+        let times: Vec<f64> = (0..n).map(|k| f64::from(k) * 0.1).collect();
+        let truth = vec![Some(1.0); n as usize];
+        let fw: Vec<f64> = times.iter().map(|&t| if (0.5..=0.9).contains(&t) { 1.02 } else { 1.5 }).collect();
+        let run = LimitRun {
+            filtered_h: vec![1.01; n as usize],
+            filtered_sd: vec![0.01; n as usize],
+            smoothed_h: vec![1.0; n as usize],
+            smoothed_z: vec![1.0; n as usize],
+            surface: vec![0.0; n as usize],
+            measured_h: vec![None; n as usize],
+            steps: Vec::new(),
+            tilt: vec![[0.0; 2]; n as usize],
+        };
+        let st = StationLimit::of((0.45, 0.95, 1.0), &times, &fw, &run, &truth).expect("station");
+        assert_eq!(st.ticks, 5);
+        assert!((st.firmware_fused_h_rms_m - 0.02).abs() < 1e-9, "{st:?}");
+        assert!((st.limit_filter_rms_m - 0.01).abs() < 1e-9, "{st:?}");
+        assert!(st.limit_smoother_rms_m.abs() < 1e-12, "{st:?}");
+        // No tick inside: no row.
+        assert!(StationLimit::of((5.0, 6.0, 1.0), &times, &fw, &run, &truth).is_none());
     }
 
     fn still() -> poda_vectors::models::Vibration {

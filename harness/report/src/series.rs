@@ -8,7 +8,7 @@
 //! (`poda_runner::accuracy::Truth`: the world's surface below the LiDAR),
 //! so the limit and the firmware are compared on the same footing.
 
-use crate::limit::{self, LimitRun, LimitSummary, NoiseModel, TickInput};
+use crate::limit::{self, LimitRun, LimitSummary, NoiseModel, StationLimit, TickInput};
 use poda_proto::Tick;
 use poda_vectors::scenario::Scenario;
 use poda_vectors::TruthSample;
@@ -128,7 +128,25 @@ impl RunData {
     pub fn limit_summary(&self, limit: &LimitRun) -> Option<LimitSummary> {
         let s = self.series();
         let fw: Vec<f64> = self.ticks.iter().map(|(_, t)| f64::from(t.fused_h)).collect();
-        LimitSummary::of(&fw, limit, &s.truth_h, SETTLE_TICKS)
+        let mut summary = LimitSummary::of(&fw, limit, &s.truth_h, SETTLE_TICKS)?;
+        let times_s: Vec<f64> = self.ticks.iter().map(|(ns, _)| *ns as f64 * 1e-9).collect();
+        summary.stations =
+            self.stations().into_iter().filter_map(|w| StationLimit::of(w, &times_s, &fw, limit, &s.truth_h)).collect();
+        Some(summary)
+    }
+
+    /// The hovering stations of the run's accuracy metrics: (from_s, to_s,
+    /// true height m), vector time.
+    pub fn stations(&self) -> Vec<(f64, f64, f64)> {
+        let Some(list) = self.accuracy.as_ref().and_then(|a| a.get("stations")).and_then(|s| s.as_array()) else {
+            return Vec::new();
+        };
+        list.iter()
+            .filter_map(|st| {
+                let f = |k: &str| st.get(k).and_then(serde_json::Value::as_f64);
+                Some((f("from_s")?, f("to_s")?, f("height_m")?))
+            })
+            .collect()
     }
 
     /// The mission kind ("landing", "gvi", ...), if known.
