@@ -19,6 +19,7 @@
 //! | estimator/fusion.c      | [`fusion`]                  |
 //! | estimator/detect.c      | [`detect`]                  |
 //! | estimator/estimator.c   | [`estimator`]               |
+//! | main.c (calibration)    | [`main_calib`]              |
 
 // The reference mirrors the C line for line, so that a reader can hold the
 // two side by side: index loops, `x = x + y` and `!(a > b)` are kept as the
@@ -34,6 +35,7 @@ pub mod fusion;
 pub mod kf1d;
 pub mod kf6;
 pub mod lidar;
+pub mod main_calib;
 pub mod trig;
 
 pub use estimator::{EstConfig, EstInput, EstState, Estimator};

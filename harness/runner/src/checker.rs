@@ -8,9 +8,10 @@
 //! ([`Checker::command`]) and the frames that came back
 //! ([`Checker::frame`]), in order.
 
+use crate::session::{SeqStep, Sequence};
 use poda_proto::{est, CalResult, Config, Frame, Tick};
-use poda_reference::calib::Calib6;
 use poda_reference::estimator::Outputs;
+use poda_reference::main_calib::CalSequence;
 use poda_reference::{EstConfig, EstInput, Estimator};
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -140,10 +141,11 @@ impl CheckReport {
 pub struct Checker {
     est: Option<Estimator>,
     pending: VecDeque<Config>,
-    cal: Option<Calib6>,
+    /// main.c's calibration sequencing, mirrored by the reference.
+    cal: CalSequence,
     /// A StartCalibration the host sent that the firmware has not begun yet.
     cal_requested: Option<(u16, u16)>,
-    last_seq: Option<u32>,
+    seq: Sequence,
     /// Checking stopped after lost frames; it resumes at the next hello.
     suspended: bool,
     report: CheckReport,
@@ -171,9 +173,9 @@ impl Checker {
                 // A new boot: the firmware starts from scratch.
                 self.est = None;
                 self.pending.clear();
-                self.cal = None;
+                self.cal = CalSequence::default();
                 self.cal_requested = None;
-                self.last_seq = None;
+                self.seq.restart();
                 self.suspended = false;
             }
             Frame::Config(c) => {
@@ -191,21 +193,21 @@ impl Checker {
     }
 
     fn tick(&mut self, t: &Tick, t_ns: u64) {
-        if let Some(prev) = self.last_seq {
-            if t.seq != prev.wrapping_add(1) && self.est.is_some() {
-                // Lost frames: the reference cannot know what the firmware
-                // computed in them, so checking stops until the next boot.
-                let e = if t.seq > prev {
-                    CheckError::Gap { seq: t.seq, prev, missing: t.seq - prev - 1 }
-                } else {
-                    CheckError::OutOfOrder { seq: t.seq, prev }
-                };
+        let step = self.seq.step(t.seq);
+        if self.est.is_some() {
+            // Lost frames: the reference cannot know what the firmware
+            // computed in them, so checking stops until the next boot.
+            let lost = match step {
+                SeqStep::Gap { prev, missing } => Some(CheckError::Gap { seq: t.seq, prev, missing }),
+                SeqStep::OutOfOrder { prev } => Some(CheckError::OutOfOrder { seq: t.seq, prev }),
+                SeqStep::First | SeqStep::Next => None,
+            };
+            if let Some(e) = lost {
                 self.report.errors.push(e);
                 self.est = None;
                 self.suspended = true;
             }
         }
-        self.last_seq = Some(t.seq);
         let Some(est) = self.est.as_mut() else {
             if !self.suspended && !self.report.errors.iter().any(|e| matches!(e, CheckError::NoConfig { .. })) {
                 self.report.errors.push(CheckError::NoConfig { seq: t.seq });
@@ -222,23 +224,12 @@ impl Checker {
         let inputs = EstInput::from_tick(t);
         // The firmware applies a command between ticks; its CALIBRATING flag
         // says from which tick on, whatever the line's latency.
-        if t.est_flags & est::CALIBRATING != 0 && !self.cal.is_some_and(|c| c.active) {
+        if t.est_flags & est::CALIBRATING != 0 && !self.cal.active() {
             if let Some((n, settle)) = self.cal_requested.take() {
-                self.cal = Some(Calib6::start(n, settle));
+                self.cal.start(n, settle);
             }
         }
-        let calibrating = if let Some(cal) = self.cal.as_mut().filter(|c| c.active) {
-            if inputs.health & poda_proto::dev::ACCEL != 0 {
-                if cal.add(inputs.accel) {
-                    cal.active = false;
-                }
-                true
-            } else {
-                false
-            }
-        } else {
-            false
-        };
+        let calibrating = self.cal.step(inputs.health, inputs.accel);
         est.step(&inputs);
         let mine = est.outputs();
         let theirs = Outputs::of_tick(t);
@@ -273,27 +264,26 @@ impl Checker {
     }
 
     fn cal_result(&mut self, r: &CalResult, t_ns: u64) {
-        let Some(cal) = self.cal.take() else {
+        let Some(mine) = self.cal.finish() else {
             self.report.errors.push(CheckError::UnexpectedCalResult);
             return;
         };
         self.report.calibrations_checked += 1;
-        let seq = self.last_seq.unwrap_or(0);
+        let seq = self.seq.last().unwrap_or(0);
         let fail = |report: &mut CheckReport, field: String, fw: f32, rf: f32| {
             report.divergences += 1;
             report.keep(Divergence::new(seq, t_ns, field, fw, rf, EstInput::default()));
         };
-        for (k, (&fw, rf)) in r.sums.iter().zip(cal.sum.iter().flatten()).enumerate() {
+        for (k, (&fw, rf)) in r.sums.iter().zip(mine.sums.iter()).enumerate() {
             if fw != *rf {
                 fail(&mut self.report, format!("cal.sums[{k}]"), fw as f32, *rf as f32);
             }
         }
-        let solved = cal.solve();
-        if (r.ok != 0) != solved.is_some() {
-            fail(&mut self.report, "cal.ok".into(), f32::from(r.ok), f32::from(u8::from(solved.is_some())));
+        if (r.ok != 0) != mine.ok {
+            fail(&mut self.report, "cal.ok".into(), f32::from(r.ok), f32::from(u8::from(mine.ok)));
         }
-        if let Some(x) = solved {
-            for (k, (&fw, &rf)) in r.x.iter().zip(x.iter()).enumerate() {
+        if mine.ok {
+            for (k, (&fw, &rf)) in r.x.iter().zip(mine.x.iter()).enumerate() {
                 if !same_bits(fw, rf) {
                     fail(&mut self.report, format!("cal.x[{k}]"), fw, rf);
                 }

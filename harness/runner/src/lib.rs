@@ -18,6 +18,7 @@ pub mod inject;
 pub mod live;
 pub use poda_vectors::noise;
 pub mod run;
+pub mod session;
 pub mod source;
 pub mod summary;
 pub mod synthetic;

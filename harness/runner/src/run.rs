@@ -1,13 +1,14 @@
 //! One simulated run, end to end.
 
-use crate::checker::{CheckReport, Checker};
+use crate::checker::CheckReport;
+use crate::session::{Session, SessionEvent, SessionStats};
 use crate::source::{SampleSource, SourceError, TimeOrigin, Tracks};
 use crate::{F_CPU, MCU};
 use poda_devices::bus::Fault;
 use poda_devices::{
     adxl345::Adxl345, bmp280::Bmp280, hmc5883l::Hmc5883l, itg3205::Itg3205, lidar_lite_v3::LidarLiteV3, Bus, Nanos,
 };
-use poda_proto::{Decoder, DecoderStats, Event, Frame, FrameError, Hello, Tick};
+use poda_proto::{DecoderStats, Frame, FrameError, Hello, Tick};
 use poda_sim::{Avr, SimError};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -68,6 +69,8 @@ pub struct RunOutput {
     /// Corrupt blocks: the error, stream offset and length.
     pub corrupt: Vec<(FrameError, u64, usize)>,
     pub decoder: DecoderStats,
+    /// The session's counters: resets, sequence gaps, late ticks, silences.
+    pub stream: SessionStats,
     /// Every byte the firmware sent, in order.
     pub uart: Vec<u8>,
     pub virtual_ns: Nanos,
@@ -127,17 +130,15 @@ pub fn platform_bus(tracks: Tracks) -> Bus {
     bus
 }
 
-/// Decodes USART bytes as the simulation produces them.
-#[derive(Default)]
+/// The simulated USART's side of a run: its bytes into the session (from
+/// boot: every frame kept and checked), a reset or a protocol mismatch
+/// made fatal, the host's commands sent once the firmware said hello.
 struct Capture {
-    decoder: Decoder,
+    session: Session,
     uart: Vec<u8>,
+    /// The first hello, with its time.
     hello: Option<Received<Hello>>,
-    ticks: Vec<Received<Tick>>,
-    frames: Vec<Received<Frame>>,
-    corrupt: Vec<(FrameError, u64, usize)>,
     fatal: Option<RunError>,
-    checker: Checker,
     /// Commands (or raw bytes) not yet sent, in time order.
     commands: std::collections::VecDeque<(Nanos, HostTx)>,
 }
@@ -151,44 +152,39 @@ enum HostTx {
 }
 
 impl Capture {
+    fn new(commands: std::collections::VecDeque<(Nanos, HostTx)>) -> Self {
+        Self { session: Session::at_boot(), uart: Vec::new(), hello: None, fatal: None, commands }
+    }
+
     /// Takes the bytes the firmware sent since the last call; frames are
     /// stamped with the virtual time their last byte went out.
     fn take(&mut self, avr: &mut Avr) {
         let bytes = avr.take_uart_output();
         self.uart.extend_from_slice(&bytes);
-        self.decoder.push(&bytes);
         let t_ns = avr.time_ns();
-        while let Some(event) = self.decoder.next_event() {
-            if let Event::Frame(f) = &event {
-                self.checker.frame(f, t_ns);
-                self.frames.push(Received { t_ns, frame: f.clone() });
-            }
+        for event in self.session.push(&bytes, t_ns) {
             match event {
-                Event::Frame(Frame::Hello(h)) => {
-                    if self.hello.is_some() {
-                        self.fatal = Some(RunError::Reset { t_s: t_ns as f64 / 1e9 });
-                    } else {
-                        self.hello = Some(Received { t_ns, frame: h });
-                    }
+                SessionEvent::Hello { reset: true, .. } => {
+                    self.fatal = Some(RunError::Reset { t_s: t_ns as f64 / 1e9 });
                 }
-                Event::Frame(Frame::Tick(t)) => self.ticks.push(Received { t_ns, frame: t }),
-                Event::Frame(_) => {}
-                Event::Corrupt { error: e @ FrameError::Version { .. }, .. } => {
-                    self.fatal = Some(RunError::Protocol(e));
-                }
-                Event::Corrupt { error, offset, len } => self.corrupt.push((error, offset, len)),
+                SessionEvent::Hello { hello, reset: false } => self.hello = Some(Received { t_ns, frame: hello }),
+                SessionEvent::VersionMismatch(e) => self.fatal = Some(RunError::Protocol(e)),
             }
         }
         while self.hello.is_some() && self.commands.front().is_some_and(|(t, _)| *t <= t_ns) {
             match self.commands.pop_front() {
                 Some((_, HostTx::Command(cmd))) => {
-                    self.checker.command(&cmd);
+                    self.session.command_sent(&cmd);
                     avr.uart_send(&cmd.to_wire());
                 }
                 Some((_, HostTx::Raw(bytes))) => avr.uart_send(&bytes),
                 None => {}
             }
         }
+    }
+
+    fn frames(&self) -> &[Received<Frame>] {
+        self.session.frames()
     }
 }
 
@@ -219,22 +215,15 @@ pub fn aligned_tracks(
     if let Some(ee) = eeprom {
         avr.set_eeprom(ee)?;
     }
-    let mut decoder = Decoder::new();
-    let mut hello: Option<(Nanos, u16)> = None;
-    let mut ticked = false;
+    let mut session = Session::at_boot();
     avr.run_until(3_000_000_000, "the first tick (to align a recording)", |a| {
-        let bytes = a.take_uart_output();
-        decoder.push(&bytes);
-        while let Some(e) = decoder.next_event() {
-            match e {
-                Event::Frame(Frame::Hello(h)) => hello = Some((a.time_ns(), h.tick_hz)),
-                Event::Frame(Frame::Tick(_)) if hello.is_some() => ticked = true,
-                _ => {}
-            }
-        }
-        ticked
+        session.push(&a.take_uart_output(), a.time_ns());
+        session.hello().is_some() && session.stats().boot_ticks > 0
     })?;
-    let (hello_t, hz) = hello.unwrap_or((0, 10));
+    let (hello_t, hz) = match (session.stats().boot_ns, session.hello()) {
+        (Some(t), Some(h)) => (t, h.tick_hz),
+        _ => (0, 10),
+    };
     let period = 1_000_000_000 / u64::from(hz.max(1));
     let Some(bus) = avr.bus() else { return Ok(tracks) };
     let first = [
@@ -264,94 +253,37 @@ pub fn run_observed(
     source: &dyn SampleSource,
     observe: &mut dyn FnMut(&Received<Frame>) -> bool,
 ) -> Result<RunOutput, RunError> {
-    let mut bus = platform_bus(aligned_tracks(&config.elf, source, config.eeprom.as_deref())?);
-    for (name, fault) in &config.faults {
-        if !bus.set_fault(name, *fault) {
-            return Err(RunError::UnknownDevice(name.clone()));
-        }
-    }
-    if config.trace_bus {
-        bus.enable_trace();
-    }
+    let bus = faulted_bus(config, source)?;
     let started = Instant::now();
     let mut avr = Avr::load(MCU, F_CPU, &config.elf)?;
     avr.attach_bus(bus);
     if let Some(ee) = &config.eeprom {
         avr.set_eeprom(ee)?;
     }
-    let mut cap = Capture::default();
-    let mut commands: Vec<(Nanos, HostTx)> =
-        config.commands.iter().map(|(t, f)| (*t, HostTx::Command(f.clone()))).collect();
-    commands.extend(config.host_bytes.iter().map(|(t, b)| (*t, HostTx::Raw(b.clone()))));
-    commands.sort_by_key(|(t, _)| *t);
-    cap.commands = commands.into();
-
-    let mut shown = 0usize;
-    let mut stopped = false;
-    let mut show = |cap: &Capture| {
-        for f in &cap.frames[shown..] {
-            if !observe(f) {
-                stopped = true;
-            }
-        }
-        shown = cap.frames.len();
-        stopped
-    };
-    // Boot: the hello frame must arrive within its budget.
-    let budget = config.hello_budget_ns;
-    avr.run_for(poda_sim::ns_to_cycles(budget, F_CPU), |a| {
-        cap.take(a);
-        show(&cap) || cap.hello.is_some() || cap.fatal.is_some()
-    })?;
-    if let Some(e) = cap.fatal.take() {
-        return Err(e);
-    }
-    if cap.hello.is_none() {
-        let stats = cap.decoder.stats();
-        return Err(RunError::NoHello {
-            budget_s: budget as f64 / 1e9,
-            bytes: stats.bytes,
-            corrupt: stats.corrupt_frames,
-        });
-    }
-    // Run one tick period at a time, watching for a firmware that stopped
-    // sending frames (a hang): it is stopped there and reported with its PC.
-    let hz = cap.hello.as_ref().map_or(10, |h| h.frame.tick_hz.max(1));
-    let period_ns = 1_000_000_000 / u64::from(hz);
-    let end_cycle = poda_sim::ns_to_cycles(config.duration_ns, F_CPU);
-    let chunk = poda_sim::ns_to_cycles(period_ns, F_CPU);
-    let mut stall = None;
-    while avr.cycle() < end_cycle {
-        let mut stop = false;
-        avr.run_for(chunk.min(end_cycle - avr.cycle()), |a| {
-            cap.take(a);
-            stop = show(&cap);
-            stop || cap.fatal.is_some()
-        })?;
-        if let Some(e) = cap.fatal.take() {
-            return Err(e);
-        }
-        if stop {
-            break;
-        }
-        let last = cap.frames.last().map_or(0, |f| f.t_ns);
-        let now = avr.time_ns();
-        if now.saturating_sub(last) > crate::verdict::STALL_PERIODS * period_ns {
-            stall = Some(Stall { pc: avr.pc(), t_ns: now, last_frame_ns: last, period_ns });
-            break;
-        }
-    }
+    let mut cap = Capture::new(host_queue(config));
+    let mut shown = Shown { observe, count: 0, stopped: false };
+    boot(&mut avr, &mut cap, &mut shown, config.hello_budget_ns)?;
+    let stall = run_ticks(&mut avr, &mut cap, &mut shown, config.duration_ns)?;
     let wall = started.elapsed();
-    let Capture { decoder, uart, hello, ticks, frames, corrupt, checker, .. } = cap;
-    let hello = hello.ok_or(RunError::NoHello { budget_s: 0.0, bytes: 0, corrupt: 0 })?;
+    let hello = cap.hello.take().ok_or(RunError::NoHello { budget_s: 0.0, bytes: 0, corrupt: 0 })?;
+    let (check, log, stream, decoder) = cap.session.into_parts();
+    let ticks = log
+        .frames
+        .iter()
+        .filter_map(|f| match f.frame {
+            Frame::Tick(t) => Some(Received { t_ns: f.t_ns, frame: t }),
+            _ => None,
+        })
+        .collect();
     Ok(RunOutput {
         hello,
         ticks,
-        frames,
-        check: checker.into_report(),
-        corrupt,
-        decoder: decoder.stats(),
-        uart,
+        frames: log.frames,
+        check,
+        corrupt: log.corrupt,
+        decoder,
+        stream,
+        uart: cap.uart,
         virtual_ns: avr.time_ns(),
         stall,
         wall,
@@ -363,89 +295,171 @@ pub fn run_observed(
     })
 }
 
+/// The platform's bus on the source's (aligned) tracks, with the run's
+/// faults and bus trace.
+fn faulted_bus(config: &RunConfig, source: &dyn SampleSource) -> Result<Bus, RunError> {
+    let mut bus = platform_bus(aligned_tracks(&config.elf, source, config.eeprom.as_deref())?);
+    for (name, fault) in &config.faults {
+        if !bus.set_fault(name, *fault) {
+            return Err(RunError::UnknownDevice(name.clone()));
+        }
+    }
+    if config.trace_bus {
+        bus.enable_trace();
+    }
+    Ok(bus)
+}
+
+/// The host's commands and raw bytes, in time order.
+fn host_queue(config: &RunConfig) -> std::collections::VecDeque<(Nanos, HostTx)> {
+    let mut commands: Vec<(Nanos, HostTx)> =
+        config.commands.iter().map(|(t, f)| (*t, HostTx::Command(f.clone()))).collect();
+    commands.extend(config.host_bytes.iter().map(|(t, b)| (*t, HostTx::Raw(b.clone()))));
+    commands.sort_by_key(|(t, _)| *t);
+    commands.into()
+}
+
+/// The frames shown to the run's observer so far.
+struct Shown<'a> {
+    observe: &'a mut dyn FnMut(&Received<Frame>) -> bool,
+    count: usize,
+    stopped: bool,
+}
+
+impl Shown<'_> {
+    /// Shows the frames not shown yet; true once the observer asked to stop.
+    fn show(&mut self, cap: &Capture) -> bool {
+        let frames = cap.frames();
+        for f in &frames[self.count..] {
+            if !(self.observe)(f) {
+                self.stopped = true;
+            }
+        }
+        self.count = frames.len();
+        self.stopped
+    }
+}
+
+/// Boot: the hello frame must arrive within its budget.
+fn boot(avr: &mut Avr, cap: &mut Capture, shown: &mut Shown, budget: Nanos) -> Result<(), RunError> {
+    avr.run_for(poda_sim::ns_to_cycles(budget, F_CPU), |a| {
+        cap.take(a);
+        shown.show(cap) || cap.hello.is_some() || cap.fatal.is_some()
+    })?;
+    if let Some(e) = cap.fatal.take() {
+        return Err(e);
+    }
+    if cap.hello.is_none() {
+        let stats = cap.session.decoder_stats();
+        return Err(RunError::NoHello {
+            budget_s: budget as f64 / 1e9,
+            bytes: stats.bytes,
+            corrupt: stats.corrupt_frames,
+        });
+    }
+    Ok(())
+}
+
+/// Runs one tick period at a time to `duration_ns`, watching for a
+/// firmware that stopped sending frames (a hang): it is stopped there and
+/// reported with its PC.
+fn run_ticks(
+    avr: &mut Avr,
+    cap: &mut Capture,
+    shown: &mut Shown,
+    duration_ns: Nanos,
+) -> Result<Option<Stall>, RunError> {
+    let hz = cap.hello.as_ref().map_or(10, |h| h.frame.tick_hz.max(1));
+    let period_ns = 1_000_000_000 / u64::from(hz);
+    let end_cycle = poda_sim::ns_to_cycles(duration_ns, F_CPU);
+    let chunk = poda_sim::ns_to_cycles(period_ns, F_CPU);
+    while avr.cycle() < end_cycle {
+        let mut stop = false;
+        avr.run_for(chunk.min(end_cycle - avr.cycle()), |a| {
+            cap.take(a);
+            stop = shown.show(cap);
+            stop || cap.fatal.is_some()
+        })?;
+        if let Some(e) = cap.fatal.take() {
+            return Err(e);
+        }
+        if stop {
+            break;
+        }
+        let last = cap.frames().last().map_or(0, |f| f.t_ns);
+        let now = avr.time_ns();
+        if now.saturating_sub(last) > crate::verdict::STALL_PERIODS * period_ns {
+            return Ok(Some(Stall { pc: avr.pc(), t_ns: now, last_frame_ns: last, period_ns }));
+        }
+    }
+    Ok(None)
+}
+
 impl RunOutput {
     /// In simulation, checks that every raw value in the telemetry is
     /// exactly what the emulated device served for that tick's read (the
     /// checker's input side). Returns one message per mismatch.
     pub fn served_mismatches(&self) -> Vec<String> {
-        let mut out = Vec::new();
-        let ticks: Vec<&Tick> = self.ticks.iter().map(|t| &t.frame).collect();
-        fn pair<S: PartialEq + std::fmt::Debug, V: PartialEq + std::fmt::Debug>(
-            out: &mut Vec<String>,
-            name: &str,
-            bit: u8,
-            ticks: &[&Tick],
-            served: Option<&[poda_devices::Served<S>]>,
-            value: impl Fn(&Tick) -> V,
-            of: impl Fn(&S) -> V,
-        ) {
-            let Some(served) = served else { return };
-            let mut it = served.iter();
-            for t in ticks.iter().filter(|t| t.health & bit != 0) {
-                match it.next() {
-                    Some(s) if of(&s.sample) == value(t) => {}
-                    Some(s) => out.push(format!(
-                        "tick {}: {name} telemetry {:?}, device served {:?} at {} ns",
-                        t.seq,
-                        value(t),
-                        of(&s.sample),
-                        s.t_ns
-                    )),
-                    None => out.push(format!("tick {}: {name} read reported but the device served nothing", t.seq)),
-                }
-            }
-            // At most one read may be left: the last tick's, if its frame was still leaving the UART.
-            let left = it.count();
-            if left > 1 {
-                out.push(format!("{name}: {left} reads served that no tick frame reports"));
-            }
-        }
+        use poda_proto::dev;
+        let mut m = ServedCheck { ticks: self.ticks.iter().map(|t| &t.frame).collect(), out: Vec::new() };
         let b = &self.bus;
-        pair(
-            &mut out,
-            "accel",
-            poda_proto::dev::ACCEL,
-            &ticks,
-            b.device::<Adxl345>().map(|d| d.served()),
-            |t| t.accel,
-            |s| s.raw,
-        );
-        pair(
-            &mut out,
+        m.device("accel", dev::ACCEL, b.device::<Adxl345>().map(|d| d.served()), |t| t.accel, |s| s.raw);
+        m.device(
             "gyro",
-            poda_proto::dev::GYRO,
-            &ticks,
+            dev::GYRO,
             b.device::<Itg3205>().map(|d| d.served()),
             |t| (t.gyro_temp, t.gyro),
             |s| (s.temp, s.rate),
         );
-        pair(
-            &mut out,
-            "mag",
-            poda_proto::dev::MAG,
-            &ticks,
-            b.device::<Hmc5883l>().map(|d| d.served()),
-            |t| t.mag,
-            |s| s.raw,
-        );
-        pair(
-            &mut out,
+        m.device("mag", dev::MAG, b.device::<Hmc5883l>().map(|d| d.served()), |t| t.mag, |s| s.raw);
+        m.device(
             "baro",
-            poda_proto::dev::BARO,
-            &ticks,
+            dev::BARO,
             b.device::<Bmp280>().map(|d| d.served()),
             |t| (t.baro_adc_t, t.baro_adc_p),
             |s| (s.adc_t, s.adc_p),
         );
-        pair(
-            &mut out,
-            "lidar",
-            poda_proto::dev::LIDAR,
-            &ticks,
-            b.device::<LidarLiteV3>().map(|d| d.served()),
-            |t| t.lidar_cm,
-            |s| s.distance_cm,
-        );
-        out
+        m.device("lidar", dev::LIDAR, b.device::<LidarLiteV3>().map(|d| d.served()), |t| t.lidar_cm, |s| s.distance_cm);
+        m.out
+    }
+}
+
+/// [`RunOutput::served_mismatches`]: the tick frames, and what differs so far.
+struct ServedCheck<'a> {
+    ticks: Vec<&'a Tick>,
+    out: Vec<String>,
+}
+
+impl ServedCheck<'_> {
+    /// One device: the value of each tick that reports its read healthy
+    /// (`bit`) against what it served, in order.
+    fn device<S, V: PartialEq + std::fmt::Debug>(
+        &mut self,
+        name: &str,
+        bit: u8,
+        served: Option<&[poda_devices::Served<S>]>,
+        value: impl Fn(&Tick) -> V,
+        of: impl Fn(&S) -> V,
+    ) {
+        let Some(served) = served else { return };
+        let mut it = served.iter();
+        for t in self.ticks.iter().filter(|t| t.health & bit != 0) {
+            match it.next() {
+                Some(s) if of(&s.sample) == value(t) => {}
+                Some(s) => self.out.push(format!(
+                    "tick {}: {name} telemetry {:?}, device served {:?} at {} ns",
+                    t.seq,
+                    value(t),
+                    of(&s.sample),
+                    s.t_ns
+                )),
+                None => self.out.push(format!("tick {}: {name} read reported but the device served nothing", t.seq)),
+            }
+        }
+        // At most one read may be left: the last tick's, if its frame was still leaving the UART.
+        let left = it.count();
+        if left > 1 {
+            self.out.push(format!("{name}: {left} reads served that no tick frame reports"));
+        }
     }
 }

@@ -6,6 +6,7 @@ use crate::source::{SampleSource, SourceError, Tracks};
 use poda_devices::Nanos;
 use poda_proto::Frame;
 use poda_vectors::mcap_format::{self, Kind, Vector, VectorError, VectorMeta, VectorWriter};
+use poda_vectors::topics::{self, Channel};
 use poda_vectors::TruthSample;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -40,7 +41,7 @@ impl VectorSource {
         if let Some(c) = self.vector.meta.calibration() {
             return Some(c);
         }
-        let (_, first) = self.vector.telemetry.get(TELEMETRY_TOPICS[1])?.first()?;
+        let (_, first) = self.vector.telemetry.get(topics::CONFIG_TOPIC)?.first()?;
         let c: poda_proto::Config = serde_json::from_value(first.clone()).ok()?;
         let n = usize::from(c.lidar_bias_n).min(poda_proto::LIDAR_BIAS_MAX);
         if c.source == poda_proto::config_source::DEFAULT && n == 0 {
@@ -87,13 +88,13 @@ pub struct ReplayReport {
 impl VectorSource {
     /// The tick frames recorded with this vector (a recording), if any.
     pub fn recorded_ticks(&self) -> Result<Vec<poda_proto::Tick>, VectorError> {
-        let Some(msgs) = self.vector.telemetry.get(TELEMETRY_TOPICS[2]) else { return Ok(Vec::new()) };
+        let Some(msgs) = self.vector.telemetry.get(topics::TICK_TOPIC) else { return Ok(Vec::new()) };
         msgs.iter()
             .enumerate()
             .map(|(index, (_, v))| {
                 serde_json::from_value(v.clone()).map_err(|e| VectorError::BadMessage {
                     path: self.path.clone(),
-                    topic: TELEMETRY_TOPICS[2].into(),
+                    topic: topics::TICK_TOPIC.into(),
                     index: index as u64,
                     reason: format!("not a tick frame: {e}"),
                 })
@@ -144,18 +145,60 @@ pub fn compare_replay(recorded: &[poda_proto::Tick], replay: &[crate::Received<p
     r
 }
 
-/// Topics a run recording adds to the vector channels.
-pub const TELEMETRY_TOPICS: [&str; 4] =
-    ["/telemetry/hello", "/telemetry/config", "/telemetry/tick", "/telemetry/cal_result"];
-pub const DIVERGENCE_TOPIC: &str = "/check/divergence";
-pub const CHECK_SUMMARY_TOPIC: &str = "/check/summary";
-/// The estimates against the truth and the envelope's verdict (docs/accuracy.md).
-pub const ACCURACY_TOPIC: &str = "/check/accuracy";
+/// The channels a recording adds (defined with every other channel in
+/// `poda_vectors::topics`).
+pub use poda_vectors::topics::{ACCURACY_TOPIC, CHECK_SUMMARY_TOPIC, DIVERGENCE_TOPIC, TELEMETRY_TOPICS};
 
-const DIVERGENCE_SCHEMA: &str = r#"{"title":"poda.Divergence","description":"An estimate field where firmware and reference differ","type":"object","properties":{"seq":{"type":"integer"},"t_ns":{"type":"integer"},"field":{"type":"string"},"firmware":{"type":"number"},"reference":{"type":"number"},"firmware_bits":{"type":"integer"},"reference_bits":{"type":"integer"},"ulps":{"type":"integer"}}}"#;
-const CHECK_SCHEMA: &str = r#"{"title":"poda.CheckReport","description":"The checker's counters at the end of the run","type":"object","properties":{"ticks_checked":{"type":"integer"},"divergent_ticks":{"type":"integer"},"divergences":{"type":"integer"}}}"#;
+/// A recording being written, run or board: the file, the telemetry
+/// channels, each frame on its channel, a flush every ten ticks (a
+/// recording cut short keeps whole chunks a streaming reader reads).
+pub(crate) struct Recording {
+    pub w: VectorWriter<std::io::BufWriter<std::fs::File>>,
+    ticks: u64,
+}
 
-const ACCURACY_SCHEMA: &str = r#"{"title":"poda.AccuracyReport","description":"The estimates against the truth at the end of the run (docs/accuracy.md): per-estimate RMS/bias/max error, hovering stations (Table 1 rows), detection flags; and the [expect] envelope's verdict","type":"object","properties":{"accuracy":{"type":"object","properties":{"ticks_compared":{"type":"integer"},"pos":{"type":"object"},"vel":{"type":"object"},"att":{"type":"object"},"range_f":{"type":["object","null"]},"fused_h":{"type":["object","null"]},"stations":{"type":"array"},"flags":{"type":"array"}}},"envelope":{"type":["object","null"],"properties":{"bounds":{"type":"object"},"exceeded":{"type":"array"},"not_measured":{"type":"array"}}}},"required":["accuracy"]}"#;
+impl Recording {
+    /// Creates the file (its sensor channels declared, nothing written yet).
+    pub fn create(path: &Path) -> Result<Self, VectorError> {
+        let file =
+            std::fs::File::create(path).map_err(|source| VectorError::Io { path: path.to_path_buf(), source })?;
+        Ok(Self { w: VectorWriter::new(std::io::BufWriter::new(file), path)?, ticks: 0 })
+    }
+
+    /// Declares the telemetry channels.
+    pub fn add_telemetry_channels(&mut self) -> Result<(), VectorError> {
+        for (topic, name, schema) in topics::telemetry_channels() {
+            self.w.add_channel(topic, &name, &schema)?;
+        }
+        Ok(())
+    }
+
+    /// Declares a channel of `poda_vectors::topics`.
+    pub fn add(&mut self, c: &Channel) -> Result<(), VectorError> {
+        self.w.add_channel(c.topic, c.schema_name, c.schema)
+    }
+
+    /// Writes a frame from the firmware on its telemetry channel (the
+    /// host's commands are not recorded).
+    pub fn telemetry(&mut self, f: &Frame, t_ns: Nanos) -> Result<(), VectorError> {
+        match f {
+            Frame::Hello(h) => self.w.write_json(topics::HELLO_TOPIC, t_ns, h),
+            Frame::Config(c) => self.w.write_json(topics::CONFIG_TOPIC, t_ns, c),
+            Frame::Tick(t) => self.w.write_json(topics::TICK_TOPIC, t_ns, t),
+            Frame::CalResult(r) => self.w.write_json(topics::CAL_RESULT_TOPIC, t_ns, r),
+            Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => Ok(()),
+        }
+    }
+
+    /// Counts a tick written; flushes after every tenth.
+    pub fn tick_done(&mut self) -> Result<(), VectorError> {
+        self.ticks += 1;
+        if self.ticks.is_multiple_of(10) {
+            self.w.flush()?;
+        }
+        Ok(())
+    }
+}
 
 /// Writes a run as one MCAP: the input tracks (so the file is itself a
 /// vector that replays the run), the truth when there is one, every
@@ -207,7 +250,7 @@ pub fn record_run_with(
 /// ten ticks (a run killed mid-way leaves whole chunks a streaming reader
 /// reads), the metadata at the hello, the check at [`RunRecorder::finish`].
 pub struct RunRecorder {
-    w: VectorWriter<std::io::BufWriter<std::fs::File>>,
+    rec: Recording,
     source_name: String,
     /// The calibration the run's board booted with (kept in the metadata,
     /// so a replay of the recording boots the same board).
@@ -215,7 +258,6 @@ pub struct RunRecorder {
     /// The source vector's scenario (kept in the metadata).
     scenario: Option<serde_json::Value>,
     meta_written: bool,
-    ticks: u64,
 }
 
 impl RunRecorder {
@@ -234,27 +276,19 @@ impl RunRecorder {
                     .map_err(|e| VectorError::Write { path: path.to_path_buf(), reason: e.to_string() })
             })
             .transpose()?;
-        let file =
-            std::fs::File::create(path).map_err(|source| VectorError::Io { path: path.to_path_buf(), source })?;
-        let mut w = VectorWriter::new(std::io::BufWriter::new(file), path)?;
-        w.write_tracks(tracks)?;
+        let mut rec = Recording::create(path)?;
+        rec.w.write_tracks(tracks)?;
         if !truth.is_empty() {
-            w.write_truth(truth)?;
+            rec.w.write_truth(truth)?;
         }
-        use poda_proto::{json_schema, CalResult, Config, Hello, Tick};
-        for (topic, layout) in
-            TELEMETRY_TOPICS.iter().zip([Hello::LAYOUT, Config::LAYOUT, Tick::LAYOUT, CalResult::LAYOUT])
-        {
-            w.add_channel(topic, &format!("poda.{}", layout.name), &json_schema(&layout))?;
-        }
-        w.flush()?;
+        rec.add_telemetry_channels()?;
+        rec.w.flush()?;
         Ok(Self {
-            w,
+            rec,
             source_name: source_name.to_string(),
             calibration,
             scenario: with.scenario.cloned(),
             meta_written: false,
-            ticks: 0,
         })
     }
 
@@ -273,7 +307,7 @@ impl RunRecorder {
         if let Some(c) = &self.calibration {
             extra.insert(mcap_format::CALIBRATION_KEY.into(), c.clone());
         }
-        self.w.write_meta(&VectorMeta {
+        self.rec.w.write_meta(&VectorMeta {
             format_version: mcap_format::FORMAT_VERSION.into(),
             kind: Kind::Recorded,
             name: format!("run of {}", self.source_name),
@@ -286,48 +320,141 @@ impl RunRecorder {
 
     /// Writes one frame.
     pub fn frame(&mut self, f: &crate::Received<Frame>) -> Result<(), VectorError> {
-        match &f.frame {
-            Frame::Hello(h) => {
-                self.meta(Some(h))?;
-                self.w.write_json(TELEMETRY_TOPICS[0], f.t_ns, h)?;
-                self.w.flush()?;
-            }
-            Frame::Config(c) => self.w.write_json(TELEMETRY_TOPICS[1], f.t_ns, c)?,
-            Frame::Tick(t) => {
-                self.w.write_json(TELEMETRY_TOPICS[2], f.t_ns, t)?;
-                self.ticks += 1;
-                if self.ticks.is_multiple_of(10) {
-                    self.w.flush()?;
-                }
-            }
-            Frame::CalResult(r) => self.w.write_json(TELEMETRY_TOPICS[3], f.t_ns, r)?,
-            Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => {}
+        if let Frame::Hello(h) = &f.frame {
+            self.meta(Some(h))?;
         }
-        Ok(())
+        self.rec.telemetry(&f.frame, f.t_ns)?;
+        match &f.frame {
+            Frame::Hello(_) => self.rec.w.flush(),
+            Frame::Tick(_) => self.rec.tick_done(),
+            _ => Ok(()),
+        }
     }
 
     /// Writes the checker's results (and the accuracy against the truth,
     /// when there is one) and ends the file (summary, footer).
     pub fn finish(mut self, out: &RunOutput, accuracy: Option<&AccuracyReport>) -> Result<(), VectorError> {
         self.meta(Some(&out.hello.frame))?;
-        let w = &mut self.w;
-        w.add_channel(DIVERGENCE_TOPIC, "poda.Divergence", DIVERGENCE_SCHEMA)?;
+        let rec = &mut self.rec;
+        rec.add(&topics::DIVERGENCE_CHANNEL)?;
         for d in &out.check.first {
-            w.write_json(DIVERGENCE_TOPIC, d.t_ns, d)?;
+            rec.w.write_json(DIVERGENCE_TOPIC, d.t_ns, d)?;
         }
-        w.add_channel(CHECK_SUMMARY_TOPIC, "poda.CheckReport", CHECK_SCHEMA)?;
-        w.write_json(CHECK_SUMMARY_TOPIC, out.virtual_ns, &out.check)?;
+        rec.add(&topics::CHECK_SUMMARY_CHANNEL)?;
+        rec.w.write_json(CHECK_SUMMARY_TOPIC, out.virtual_ns, &out.check)?;
         if let Some(a) = accuracy {
-            w.add_channel(ACCURACY_TOPIC, "poda.AccuracyReport", ACCURACY_SCHEMA)?;
-            w.write_json(ACCURACY_TOPIC, out.virtual_ns, a)?;
+            rec.add(&topics::ACCURACY_CHANNEL)?;
+            rec.w.write_json(ACCURACY_TOPIC, out.virtual_ns, a)?;
         }
-        self.w.finish()?;
+        self.rec.w.finish()?;
         Ok(())
     }
 
     /// Ends the file when the run failed (no output): valid up to the last frame.
     pub fn abandon(mut self) -> Result<(), VectorError> {
         self.meta(None)?;
-        self.w.finish().map(|_| ())
+        self.rec.w.finish().map(|_| ())
+    }
+}
+
+/// Writes a board's stream as a recorded vector: each tick's raw values on
+/// the sensor channels, timed from the hello frame so a simulated replay
+/// lines them up with its own ticks (`time_origin = hello`), plus every
+/// frame on the telemetry channels. Flushed as it goes, so a recording cut
+/// by Ctrl-C or an unplug is finished up to the last frame by
+/// [`TickRecorder::finish`].
+pub struct TickRecorder {
+    rec: Recording,
+    hello_t: Option<Nanos>,
+    period_ns: u64,
+    /// Last raw values per device (held through unhealthy ticks).
+    last: Option<poda_proto::Tick>,
+    /// The board reset: its tick times start again, so the sensor channels
+    /// (a replayable vector of one boot) stop; telemetry goes on.
+    frozen: bool,
+    /// The first write error (the live check goes on; finish reports it).
+    error: Option<VectorError>,
+}
+
+impl TickRecorder {
+    /// Starts a recording at `path`; `source` says what was recorded (the
+    /// port and date, say).
+    pub fn create(path: &Path, source: &str) -> Result<Self, VectorError> {
+        let mut rec = Recording::create(path)?;
+        let mut extra = BTreeMap::new();
+        extra.insert("source".into(), source.to_string());
+        extra.insert("time_origin".into(), "hello".into());
+        rec.w.write_meta(&VectorMeta {
+            format_version: mcap_format::FORMAT_VERSION.into(),
+            kind: Kind::Recorded,
+            name: format!("recording of {source}"),
+            scenario: None,
+            seed: None,
+            generator: poda_vectors::GENERATOR_VERSION.into(),
+            extra,
+        })?;
+        rec.add_telemetry_channels()?;
+        Ok(Self { rec, hello_t: None, period_ns: 100_000_000, last: None, frozen: false, error: None })
+    }
+
+    /// Records one frame (after the board's first hello).
+    pub(crate) fn frame(&mut self, f: &Frame, t_ns: Nanos) {
+        // Errors while recording are kept for finish(); a full disk must
+        // not stop the live check.
+        if let Err(e) = self.try_frame(f, t_ns) {
+            self.error.get_or_insert(e);
+        }
+    }
+
+    fn try_frame(&mut self, f: &Frame, t_ns: Nanos) -> Result<(), VectorError> {
+        if let Frame::Hello(h) = f {
+            if self.hello_t.is_none() {
+                self.hello_t = Some(t_ns);
+                self.period_ns = 1_000_000_000 / u64::from(h.tick_hz.max(1));
+            } else {
+                self.frozen = true;
+            }
+        }
+        self.rec.telemetry(f, t_ns)?;
+        if let Frame::Tick(t) = f {
+            if self.hello_t.is_some() && !self.frozen {
+                self.sensors(t)?;
+            }
+            self.rec.tick_done()?;
+        }
+        Ok(())
+    }
+
+    /// Tick k's values, stamped k periods (the replay moves each track onto
+    /// the simulated firmware's own read times: `run::aligned_tracks`).
+    fn sensors(&mut self, t: &poda_proto::Tick) -> Result<(), VectorError> {
+        use poda_devices::{AccelSample, BaroSample, GyroSample, LidarSample, MagSample};
+        use poda_proto::dev;
+        use poda_vectors::topics::SENSOR_TOPICS;
+        let stamp = u64::from(t.seq) * self.period_ns;
+        let prev = self.last.unwrap_or(*t);
+        let pick = |bit: u8| if t.health & bit != 0 { t } else { &prev };
+        let w = &mut self.rec.w;
+        let a = pick(dev::ACCEL);
+        w.write_json(SENSOR_TOPICS[0], stamp, &AccelSample { raw: a.accel })?;
+        let g = pick(dev::GYRO);
+        w.write_json(SENSOR_TOPICS[1], stamp, &GyroSample { temp: g.gyro_temp, rate: g.gyro })?;
+        let m = pick(dev::MAG);
+        w.write_json(SENSOR_TOPICS[2], stamp, &MagSample { raw: m.mag })?;
+        let b = pick(dev::BARO);
+        w.write_json(SENSOR_TOPICS[3], stamp, &BaroSample { adc_t: b.baro_adc_t, adc_p: b.baro_adc_p })?;
+        let l = pick(dev::LIDAR);
+        w.write_json(SENSOR_TOPICS[4], stamp, &LidarSample { distance_cm: l.lidar_cm })?;
+        self.last = Some(*t);
+        Ok(())
+    }
+
+    /// Finishes the file (summary and footer), valid up to the last frame.
+    pub fn finish(self) -> Result<(), VectorError> {
+        let end = self.rec.w.finish().map(|_| ());
+        match self.error {
+            Some(e) => Err(e),
+            None => end,
+        }
     }
 }

@@ -9,6 +9,7 @@
 //!   emulated devices will serve them) and the truth.
 //! - [`mcap_format`]: one MCAP file per vector, JSON messages with JSON
 //!   schemas (Foxglove opens it), written and read back with clear errors.
+//! - [`topics`]: every channel's topic and schema, for writer, reader and recorders.
 //! - [`calibration`]: the six-position and LiDAR bias procedures, and the
 //!   calibration every synthetic vector carries (from its sensor models).
 //! - [`expect`]: a scenario's accuracy envelope (its `[expect]` table).
@@ -23,6 +24,7 @@ pub mod mcap_format;
 pub mod models;
 pub mod noise;
 pub mod scenario;
+pub mod topics;
 pub mod trajectory;
 pub mod world;
 

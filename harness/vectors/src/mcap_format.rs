@@ -31,20 +31,8 @@ pub const METADATA_NAME: &str = "poda.vector";
 /// Metadata key of the calibration a vector carries (JSON, [`crate::calibration::Calibration`]).
 pub const CALIBRATION_KEY: &str = "calibration";
 
-/// The five sensor channels: topic, schema name, JSON schema.
-pub const SENSOR_TOPICS: [&str; 5] =
-    ["/sensor/adxl345", "/sensor/itg3205", "/sensor/hmc5883l", "/sensor/bmp280", "/sensor/lidar_lite_v3"];
-pub const TRUTH_TOPIC: &str = "/truth";
-
-const ACCEL_SCHEMA: &str = r#"{"title":"poda.AccelSample","description":"ADXL345 x/y/z counts, full resolution (3.9 mg/LSB)","type":"object","properties":{"raw":{"type":"array","items":{"type":"integer","minimum":-32768,"maximum":32767},"minItems":3,"maxItems":3}},"required":["raw"]}"#;
-const GYRO_SCHEMA: &str = r#"{"title":"poda.GyroSample","description":"ITG-3205 temperature counts (T = 35 + (temp + 13200) / 280 degC) and x/y/z rate counts (14.375 LSB per deg/s)","type":"object","properties":{"temp":{"type":"integer","minimum":-32768,"maximum":32767},"rate":{"type":"array","items":{"type":"integer","minimum":-32768,"maximum":32767},"minItems":3,"maxItems":3}},"required":["temp","rate"]}"#;
-const MAG_SCHEMA: &str = r#"{"title":"poda.MagSample","description":"HMC5883L x/y/z counts at 1090 LSB/Ga (-4096 = overflow)","type":"object","properties":{"raw":{"type":"array","items":{"type":"integer","minimum":-4096,"maximum":2047},"minItems":3,"maxItems":3}},"required":["raw"]}"#;
-const BARO_SCHEMA: &str = r#"{"title":"poda.BaroSample","description":"BMP280 20-bit uncompensated temperature and pressure","type":"object","properties":{"adc_t":{"type":"integer","minimum":0,"maximum":1048575},"adc_p":{"type":"integer","minimum":0,"maximum":1048575}},"required":["adc_t","adc_p"]}"#;
-const LIDAR_SCHEMA: &str = r#"{"title":"poda.LidarSample","description":"LIDAR-Lite v3 distance in cm (1 = invalid measurement)","type":"object","properties":{"distance_cm":{"type":"integer","minimum":0,"maximum":4000}},"required":["distance_cm"]}"#;
-const TRUTH_SCHEMA: &str = r#"{"title":"poda.Truth","description":"True state: world frame x forward, y left, z up (m); roll/pitch/yaw (rad); acceleration in the world frame (m/s^2); range along the LIDAR axis to the first surface (m, null if none within 40 m)","type":"object","properties":{"t_ns":{"type":"integer"},"pos":{"type":"array","items":{"type":"number"}},"vel":{"type":"array","items":{"type":"number"}},"att":{"type":"array","items":{"type":"number"}},"acc":{"type":"array","items":{"type":"number"}},"range_m":{"type":["number","null"]}},"required":["t_ns","pos","vel","att","acc"]}"#;
-
-/// Units of every channel, recorded in the metadata.
-const UNITS: &str = r#"{"/sensor/adxl345":"counts (3.9 mg/LSB)","/sensor/itg3205":"temp counts; rate counts (14.375 LSB per deg/s)","/sensor/hmc5883l":"counts (1090 LSB/Ga)","/sensor/bmp280":"20-bit raw","/sensor/lidar_lite_v3":"cm","/truth":"m, m/s, rad, m/s^2, m","log_time":"ns from the start of the vector"}"#;
+use crate::topics::{SENSOR_CHANNELS, TRUTH_CHANNEL, UNITS};
+pub use crate::topics::{SENSOR_TOPICS, TRUTH_TOPIC};
 
 /// Whether a vector was generated or recorded from a board.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -158,14 +146,8 @@ impl<W: Write + Seek> VectorWriter<W> {
             .chunk_size(Some(256 * 1024));
         let w = opts.create(out).map_err(|e| werr(path, e))?;
         let mut me = Self { w, channels: BTreeMap::new(), path: path.to_path_buf() };
-        for (topic, name, schema) in [
-            (SENSOR_TOPICS[0], "poda.AccelSample", ACCEL_SCHEMA),
-            (SENSOR_TOPICS[1], "poda.GyroSample", GYRO_SCHEMA),
-            (SENSOR_TOPICS[2], "poda.MagSample", MAG_SCHEMA),
-            (SENSOR_TOPICS[3], "poda.BaroSample", BARO_SCHEMA),
-            (SENSOR_TOPICS[4], "poda.LidarSample", LIDAR_SCHEMA),
-        ] {
-            me.add_channel(topic, name, schema)?;
+        for c in SENSOR_CHANNELS {
+            me.add_channel(c.topic, c.schema_name, c.schema)?;
         }
         Ok(me)
     }
@@ -215,7 +197,7 @@ impl<W: Write + Seek> VectorWriter<W> {
 
     /// Writes the truth channel.
     pub fn write_truth(&mut self, truth: &[TruthSample]) -> Result<(), VectorError> {
-        self.add_channel(TRUTH_TOPIC, "poda.Truth", TRUTH_SCHEMA)?;
+        self.add_channel(TRUTH_CHANNEL.topic, TRUTH_CHANNEL.schema_name, TRUTH_CHANNEL.schema)?;
         for s in truth {
             self.write_json(TRUTH_TOPIC, s.t_ns, s)?;
         }
@@ -387,7 +369,7 @@ pub fn read_bytes(bytes: &[u8], path: &Path) -> Result<Vector, VectorError> {
                     });
                 }
                 ch.last_t = Some(header.log_time);
-                if ch.topic.starts_with("/telemetry/") {
+                if crate::topics::is_telemetry(&ch.topic) {
                     let v: serde_json::Value = parse_json(path, ch, index, &data)?;
                     telemetry.entry(ch.topic.clone()).or_default().push((header.log_time, v));
                 }
