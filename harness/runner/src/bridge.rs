@@ -4,9 +4,8 @@
 
 use crate::run::{platform_bus, RunError};
 use crate::source::SampleSource;
-use crate::{F_CPU, MCU};
+use crate::F_CPU;
 use poda_devices::Nanos;
-use poda_sim::Avr;
 use std::io::{ErrorKind, Read, Write};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -56,47 +55,24 @@ pub fn serve(
     stop: &dyn Fn() -> bool,
 ) -> Result<BridgeEnd, BridgeError> {
     let bus = platform_bus(crate::run::aligned_tracks(&config.elf, source, config.eeprom.as_deref())?);
-    let mut avr = Avr::load(MCU, F_CPU, &config.elf).map_err(RunError::from)?;
-    avr.attach_bus(bus);
-    if let Some(ee) = &config.eeprom {
-        avr.set_eeprom(ee).map_err(RunError::from)?;
-    }
+    let mut avr = crate::run::power_up(&config.elf, bus, config.eeprom.as_deref())?;
     let mut anchor = (Instant::now(), 0u64);
     let slice = poda_sim::ns_to_cycles(2_000_000, F_CPU); // 2 ms of virtual time
     let (mut bytes_out, mut bytes_in) = (0u64, 0u64);
     let mut buf = [0u8; 512];
+    let mut output_closed = false;
     loop {
         if stop() || config.duration_ns.is_some_and(|d| avr.time_ns() >= d) {
             break;
         }
         avr.run_for(slice, |_| false).map_err(RunError::from)?;
         let bytes = avr.take_uart_output();
-        // A full pty or pipe holds the simulation back, as a real UART
-        // holds back nothing: the reader sets the pace then.
-        let mut off = 0;
-        while off < bytes.len() {
-            match out.write(&bytes[off..]) {
-                Ok(n) => off += n,
-                Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted) => {
-                    if stop() {
-                        break;
-                    }
-                    std::thread::sleep(Duration::from_millis(1));
-                }
-                Err(e) if matches!(e.kind(), ErrorKind::BrokenPipe) => {
-                    return Ok(BridgeEnd {
-                        virtual_ns: avr.time_ns(),
-                        bytes_out,
-                        bytes_in,
-                        output_closed: true,
-                        eeprom: avr.eeprom(),
-                    });
-                }
-                Err(e) => return Err(BridgeError::Output(e)),
-            }
-        }
+        let Some(written) = write_out(out, &bytes, stop)? else {
+            output_closed = true;
+            break;
+        };
         if !bytes.is_empty() {
-            bytes_out += off as u64;
+            bytes_out += written as u64;
             let _ = out.flush();
         }
         if let Some(inp) = input.as_deref_mut() {
@@ -109,20 +85,47 @@ pub fn serve(
             }
         }
         if config.speed > 0.0 {
-            // Paced from an anchor; after a stall (nobody reading the
-            // pty), the pace starts again rather than racing to catch up.
-            if avr.time_ns() < anchor.1 {
-                // The MCU reset: its clock starts again from zero.
-                anchor = (Instant::now(), avr.time_ns());
-            }
-            let due = Duration::from_secs_f64((avr.time_ns() - anchor.1) as f64 / 1e9 / config.speed);
-            let since = anchor.0.elapsed();
-            if let Some(wait) = due.checked_sub(since) {
-                std::thread::sleep(wait);
-            } else if since - due > Duration::from_millis(50) {
-                anchor = (std::time::Instant::now(), avr.time_ns());
-            }
+            pace(&mut anchor, avr.time_ns(), config.speed);
         }
     }
-    Ok(BridgeEnd { virtual_ns: avr.time_ns(), bytes_out, bytes_in, output_closed: false, eeprom: avr.eeprom() })
+    Ok(BridgeEnd { virtual_ns: avr.time_ns(), bytes_out, bytes_in, output_closed, eeprom: avr.eeprom() })
+}
+
+/// Writes the board's bytes out; how many went (fewer if `stop` said so
+/// while the output was full), or None when the output was closed. A full
+/// pty or pipe holds the simulation back, as a real UART holds back
+/// nothing: the reader sets the pace then.
+fn write_out(out: &mut dyn Write, bytes: &[u8], stop: &dyn Fn() -> bool) -> Result<Option<usize>, BridgeError> {
+    let mut off = 0;
+    while off < bytes.len() {
+        match out.write(&bytes[off..]) {
+            Ok(n) => off += n,
+            Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted) => {
+                if stop() {
+                    break;
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+            Err(e) if matches!(e.kind(), ErrorKind::BrokenPipe) => return Ok(None),
+            Err(e) => return Err(BridgeError::Output(e)),
+        }
+    }
+    Ok(Some(off))
+}
+
+/// Holds virtual time to `speed` × wall time, paced from an anchor (wall,
+/// virtual); after a stall (nobody reading the pty), the pace starts again
+/// rather than racing to catch up.
+fn pace(anchor: &mut (Instant, Nanos), now_ns: Nanos, speed: f64) {
+    if now_ns < anchor.1 {
+        // The MCU reset: its clock starts again from zero.
+        *anchor = (Instant::now(), now_ns);
+    }
+    let due = Duration::from_secs_f64((now_ns - anchor.1) as f64 / 1e9 / speed);
+    let since = anchor.0.elapsed();
+    if let Some(wait) = due.checked_sub(since) {
+        std::thread::sleep(wait);
+    } else if since - due > Duration::from_millis(50) {
+        *anchor = (std::time::Instant::now(), now_ns);
+    }
 }

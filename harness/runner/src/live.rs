@@ -80,6 +80,31 @@ pub fn send_reset(out: &mut dyn std::io::Write) -> bool {
     out.write_all(&cmd.to_wire()).and_then(|_| out.flush()).is_ok()
 }
 
+/// Feeds bytes that arrived `elapsed` after opening; a board that reset is
+/// a note for the user, another protocol version the end.
+fn push(
+    session: &mut LiveSession,
+    bytes: &[u8],
+    elapsed: std::time::Duration,
+    opts: &LiveOptions,
+) -> Result<Vec<String>, LiveError> {
+    let mut notes = Vec::new();
+    for e in session.push(bytes, elapsed.as_nanos() as u64) {
+        match e {
+            LiveEvent::Hello { hello, reset: true } => notes.push(format!(
+                "{}: the board reset at {:.1} s (a new hello: firmware {}, reset cause {:#04x}); checking resumed from it",
+                opts.name,
+                elapsed.as_secs_f64(),
+                hello.fw_version_string(),
+                hello.reset_cause
+            )),
+            LiveEvent::Hello { .. } => {}
+            LiveEvent::VersionMismatch(error) => return Err(LiveError::Version { name: opts.name.clone(), error }),
+        }
+    }
+    Ok(notes)
+}
+
 /// When no hello has come this long after opening, the host asks the board
 /// to reset (a board already running when the port opened, a virtual board).
 pub const RESET_AFTER: std::time::Duration = std::time::Duration::from_millis(1500);
@@ -132,23 +157,7 @@ pub fn live_loop(
                 closed = true;
                 break;
             }
-            Ok(n) => {
-                for e in session.push(&buf[..n], elapsed.as_nanos() as u64) {
-                    match e {
-                        LiveEvent::Hello { hello, reset: true } => notes.push(format!(
-                            "{}: the board reset at {:.1} s (a new hello: firmware {}, reset cause {:#04x}); checking resumed from it",
-                            opts.name,
-                            elapsed.as_secs_f64(),
-                            hello.fw_version_string(),
-                            hello.reset_cause
-                        )),
-                        LiveEvent::Hello { .. } => {}
-                        LiveEvent::VersionMismatch(error) => {
-                            return Err(LiveError::Version { name: opts.name.clone(), error });
-                        }
-                    }
-                }
-            }
+            Ok(n) => notes.extend(push(&mut session, &buf[..n], elapsed, opts)?),
             Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted) => {}
             Err(e) => {
                 stream_error = Some(format!(

@@ -188,6 +188,17 @@ impl Capture {
     }
 }
 
+/// The simulated board at power-up: `elf` loaded, `bus` attached, the
+/// EEPROM as given (None: as simavr starts it).
+pub fn power_up(elf: &std::path::Path, bus: Bus, eeprom: Option<&[u8]>) -> Result<Avr, RunError> {
+    let mut avr = Avr::load(MCU, F_CPU, elf)?;
+    avr.attach_bus(bus);
+    if let Some(ee) = eeprom {
+        avr.set_eeprom(ee)?;
+    }
+    Ok(avr)
+}
+
 /// The source's tracks, on the simulation's clock. A board recording
 /// (time origin "hello") holds tick k's values at k periods; here each
 /// device's track is moved onto the simulated firmware's read times, found
@@ -208,13 +219,9 @@ pub fn aligned_tracks(
     if source.time_origin() != TimeOrigin::Hello {
         return Ok(tracks);
     }
-    let mut avr = Avr::load(MCU, F_CPU, elf)?;
-    avr.attach_bus(platform_bus(tracks.clone()));
     // The same EEPROM as the run: loading a calibration takes boot time,
     // which moves every tick.
-    if let Some(ee) = eeprom {
-        avr.set_eeprom(ee)?;
-    }
+    let mut avr = power_up(elf, platform_bus(tracks.clone()), eeprom)?;
     let mut session = Session::at_boot();
     avr.run_until(3_000_000_000, "the first tick (to align a recording)", |a| {
         session.push(&a.take_uart_output(), a.time_ns());
@@ -255,11 +262,7 @@ pub fn run_observed(
 ) -> Result<RunOutput, RunError> {
     let bus = faulted_bus(config, source)?;
     let started = Instant::now();
-    let mut avr = Avr::load(MCU, F_CPU, &config.elf)?;
-    avr.attach_bus(bus);
-    if let Some(ee) = &config.eeprom {
-        avr.set_eeprom(ee)?;
-    }
+    let mut avr = power_up(&config.elf, bus, config.eeprom.as_deref())?;
     let mut cap = Capture::new(host_queue(config));
     let mut shown = Shown { observe, count: 0, stopped: false };
     boot(&mut avr, &mut cap, &mut shown, config.hello_budget_ns)?;

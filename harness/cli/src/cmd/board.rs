@@ -4,8 +4,9 @@
 //! optionally record it as a vector.
 
 use anyhow::{bail, Context, Result};
+use poda_runner::checker::CheckReport;
 use poda_runner::inject::{frames, inject_loop};
-use poda_runner::live::{live_loop, LiveError, LiveOptions, LiveSession, TickRecorder};
+use poda_runner::live::{live_loop, LiveError, LiveOptions, LiveOutcome, LiveSession, LiveStats, TickRecorder};
 use poda_runner::vector::VectorSource;
 use poda_runner::verdict::{self, rule, Verdict};
 use std::io::IsTerminal;
@@ -114,15 +115,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let s2 = stop.clone();
     let _ = ctrlc::set_handler(move || s2.store(true, std::sync::atomic::Ordering::Relaxed));
+    let should_stop = || stop.load(std::sync::atomic::Ordering::Relaxed);
     let (mut input, mut output, name) = open(&args.conn)?;
-    let mut session = LiveSession::new();
-    if let Some(path) = &args.record {
-        let when = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
-        session.record_to(
-            TickRecorder::create(path, &format!("{name} (unix time {when})"))
-                .with_context(|| format!("creating {}", path.display()))?,
-        );
-    }
+    let session = session(&args, &name)?;
     let opts = LiveOptions {
         name: name.clone(),
         duration: args.conn.duration.map(Duration::from_secs_f64),
@@ -134,7 +129,6 @@ pub fn main(args: Args) -> Result<ExitCode> {
             eprint!("\r{}\x1b[K", s.status_line(t));
         }
     };
-    let should_stop = || stop.load(std::sync::atomic::Ordering::Relaxed);
     let outcome = match &injects {
         Some(injects) => inject_loop(&mut input, &mut output, session, injects, &opts, &should_stop),
         None => live_loop(&mut input, Some(&mut output), session, &opts, &should_stop, &mut progress),
@@ -152,91 +146,14 @@ pub fn main(args: Args) -> Result<ExitCode> {
     }
     let mut verdict = verdict::of_live(&outcome, injects.is_none());
     if let Some(injects) = &injects {
-        let got = outcome.session.stats().tick_frames;
-        if outcome.stream_error.is_none() && !should_stop() && opts.duration.is_none() && got < injects.len() as u64 {
-            verdict.finding(
-                rule::FEW_TICKS,
-                format!("{name}: {got} ticks answered of {} injected", injects.len()),
-                serde_json::json!({"ticks": got, "injected": injects.len()}),
-            );
-        }
+        let interrupted = should_stop() || opts.duration.is_some();
+        few_answers(&mut verdict, &outcome, injects.len(), interrupted);
     }
-    let stats = outcome.session.stats();
-    let hello = outcome.session.hello().copied();
-    let elapsed = outcome.elapsed.as_secs_f64();
-    let report = match outcome.session.finish() {
-        Ok(r) => r,
-        Err(e) => {
-            verdict.could_not_run(rule::RECORDING, format!("finishing the recording: {e}"), serde_json::json!({}));
-            poda_runner::checker::CheckReport::default()
-        }
-    };
+    let ended = Ended::of(outcome, &mut verdict);
     if args.conn.json {
-        let v = serde_json::json!({
-            "port": name,
-            "seconds": elapsed,
-            "firmware_version": hello.map(|h| h.fw_version_string()),
-            "protocol_version": hello.map(|h| h.proto_version),
-            "frames": stats.frames,
-            "tick_frames": stats.tick_frames,
-            "frames_per_second": if elapsed > 0.0 { stats.tick_frames as f64 / elapsed } else { 0.0 },
-            "corrupt_frames": stats.corrupt_frames,
-            "resets": stats.resets,
-            "missing_ticks": stats.missing_ticks,
-            "divergences": report.divergences,
-            "ticks_checked": report.ticks_checked,
-            "first_divergences": report.first.iter().take(10).collect::<Vec<_>>(),
-            "check_errors": report.errors.iter().map(|e| e.to_string()).collect::<Vec<_>>(),
-            "devices": poda_proto::dev::NAMES.iter().enumerate().map(|(i, n)| serde_json::json!({
-                "name": n,
-                "address": poda_proto::dev::ADDRESSES[i],
-                "present": hello.is_some_and(|h| h.present & (1 << i) != 0),
-                "healthy_ticks": stats.healthy_ticks[i],
-            })).collect::<Vec<_>>(),
-            "recording": args.record.as_ref().map(|p| p.display().to_string()),
-            "stream_error": outcome.stream_error,
-            "injected": injects.as_ref().map(|i| i.len()),
-            "verdict": verdict.json(),
-        });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        print_json(&args, &ended, &verdict, injects.as_ref().map(Vec::len))?;
     } else {
-        println!("poda-hil board: {name}, {elapsed:.1} s");
-        if let Some(h) = hello {
-            println!("  firmware {} (protocol {}), {} Hz tick", h.fw_version_string(), h.proto_version, h.tick_hz);
-        }
-        for (i, n) in poda_proto::dev::NAMES.iter().enumerate() {
-            let present = hello.is_some_and(|h| h.present & (1 << i) != 0);
-            println!(
-                "    {n:<14} {:<8} healthy in {} of {} ticks",
-                if present { "present" } else { "MISSING" },
-                stats.healthy_ticks[i],
-                stats.tick_frames
-            );
-        }
-        println!(
-            "  frames {} ({} ticks, {:.1}/s), corrupt {}, resets {}, missing ticks {}",
-            stats.frames,
-            stats.tick_frames,
-            if elapsed > 0.0 { stats.tick_frames as f64 / elapsed } else { 0.0 },
-            stats.corrupt_frames,
-            stats.resets,
-            stats.missing_ticks
-        );
-        if report.clean() {
-            println!("  checker: {} ticks bit-exact against the reference", report.ticks_checked);
-        } else {
-            println!("  checker: {} DIVERGENT fields over {} ticks", report.divergences, report.ticks_checked);
-            for d in report.first.iter().take(10) {
-                println!("    {d}");
-            }
-            for e in &report.errors {
-                println!("    {e}");
-            }
-        }
-        if let Some(p) = &args.record {
-            println!("  recorded to {}", p.display());
-        }
-        print!("{}", verdict.human());
+        print_human(&args, &ended, &verdict);
     }
     if verdict.exit_code() != 0 {
         eprintln!("error: {}", verdict.rules().join(", "));
@@ -245,6 +162,151 @@ pub fn main(args: Args) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::from(verdict.exit_code()))
+}
+
+/// The live session, recording to `--record` if asked.
+fn session(args: &Args, name: &str) -> Result<LiveSession> {
+    let mut session = LiveSession::new();
+    if let Some(path) = &args.record {
+        let when = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+        session.record_to(
+            TickRecorder::create(path, &format!("{name} (unix time {when})"))
+                .with_context(|| format!("creating {}", path.display()))?,
+        );
+    }
+    Ok(session)
+}
+
+/// An injection session must see every inject answered, unless it was
+/// cut short (Ctrl-C, `--duration`, the stream failed).
+fn few_answers(verdict: &mut Verdict, outcome: &LiveOutcome, injected: usize, interrupted: bool) {
+    let got = outcome.session.stats().tick_frames;
+    if outcome.stream_error.is_none() && !interrupted && got < injected as u64 {
+        verdict.finding(
+            rule::FEW_TICKS,
+            format!("{}: {got} ticks answered of {injected} injected", outcome.name),
+            serde_json::json!({"ticks": got, "injected": injected}),
+        );
+    }
+}
+
+/// A finished session, for the report.
+struct Ended {
+    name: String,
+    elapsed: f64,
+    stats: LiveStats,
+    hello: Option<poda_proto::Hello>,
+    report: CheckReport,
+    stream_error: Option<String>,
+}
+
+impl Ended {
+    /// Ends the session (and its recording: a failure to finish it is a finding).
+    fn of(outcome: LiveOutcome, verdict: &mut Verdict) -> Self {
+        let stats = outcome.session.stats();
+        let hello = outcome.session.hello().copied();
+        let report = match outcome.session.finish() {
+            Ok(r) => r,
+            Err(e) => {
+                verdict.could_not_run(rule::RECORDING, format!("finishing the recording: {e}"), serde_json::json!({}));
+                CheckReport::default()
+            }
+        };
+        Ended {
+            name: outcome.name,
+            elapsed: outcome.elapsed.as_secs_f64(),
+            stats,
+            hello,
+            report,
+            stream_error: outcome.stream_error,
+        }
+    }
+
+    fn fps(&self) -> f64 {
+        if self.elapsed > 0.0 {
+            self.stats.tick_frames as f64 / self.elapsed
+        } else {
+            0.0
+        }
+    }
+
+    fn present(&self, i: usize) -> bool {
+        self.hello.is_some_and(|h| h.present & (1 << i) != 0)
+    }
+}
+
+/// `--json`: one object.
+fn print_json(args: &Args, e: &Ended, verdict: &Verdict, injected: Option<usize>) -> Result<()> {
+    let (stats, report, hello) = (&e.stats, &e.report, e.hello);
+    let v = serde_json::json!({
+        "port": e.name,
+        "seconds": e.elapsed,
+        "firmware_version": hello.map(|h| h.fw_version_string()),
+        "protocol_version": hello.map(|h| h.proto_version),
+        "frames": stats.frames,
+        "tick_frames": stats.tick_frames,
+        "frames_per_second": e.fps(),
+        "corrupt_frames": stats.corrupt_frames,
+        "resets": stats.resets,
+        "missing_ticks": stats.missing_ticks,
+        "divergences": report.divergences,
+        "ticks_checked": report.ticks_checked,
+        "first_divergences": report.first.iter().take(10).collect::<Vec<_>>(),
+        "check_errors": report.errors.iter().map(|e| e.to_string()).collect::<Vec<_>>(),
+        "devices": poda_proto::dev::NAMES.iter().enumerate().map(|(i, n)| serde_json::json!({
+            "name": n,
+            "address": poda_proto::dev::ADDRESSES[i],
+            "present": e.present(i),
+            "healthy_ticks": stats.healthy_ticks[i],
+        })).collect::<Vec<_>>(),
+        "recording": args.record.as_ref().map(|p| p.display().to_string()),
+        "stream_error": e.stream_error,
+        "injected": injected,
+        "verdict": verdict.json(),
+    });
+    println!("{}", serde_json::to_string_pretty(&v)?);
+    Ok(())
+}
+
+/// The human summary.
+fn print_human(args: &Args, e: &Ended, verdict: &Verdict) {
+    let (stats, report) = (&e.stats, &e.report);
+    println!("poda-hil board: {}, {:.1} s", e.name, e.elapsed);
+    if let Some(h) = e.hello {
+        println!("  firmware {} (protocol {}), {} Hz tick", h.fw_version_string(), h.proto_version, h.tick_hz);
+    }
+    for (i, n) in poda_proto::dev::NAMES.iter().enumerate() {
+        println!(
+            "    {n:<14} {:<8} healthy in {} of {} ticks",
+            if e.present(i) { "present" } else { "MISSING" },
+            stats.healthy_ticks[i],
+            stats.tick_frames
+        );
+    }
+    println!(
+        "  frames {} ({} ticks, {:.1}/s), corrupt {}, resets {}, missing ticks {}",
+        stats.frames,
+        stats.tick_frames,
+        e.fps(),
+        stats.corrupt_frames,
+        stats.resets,
+        stats.missing_ticks
+    );
+    if report.clean() {
+        println!("  checker: {} ticks bit-exact against the reference", report.ticks_checked);
+    } else {
+        println!("  checker: {} DIVERGENT fields over {} ticks", report.divergences, report.ticks_checked);
+        for d in report.first.iter().take(10) {
+            println!("    {d}");
+        }
+        for e in &report.errors {
+            println!("    {e}");
+        }
+    }
+    if let Some(p) = &args.record {
+        println!("  recorded to {}", p.display());
+    }
+    print!("{}", verdict.human());
 }
 
 /// No hello came in time: nothing was checked (exit 1), and the message
