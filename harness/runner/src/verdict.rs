@@ -251,9 +251,8 @@ pub fn of_run(out: &crate::RunOutput) -> Verdict {
             json!({"corrupt_frames": out.decoder.corrupt_frames}),
         );
     }
-    let missing: u64 =
-        out.ticks.windows(2).map(|w| u64::from(w[1].frame.seq.saturating_sub(w[0].frame.seq)).saturating_sub(1)).sum();
-    let out_of_order = out.ticks.windows(2).filter(|w| w[1].frame.seq <= w[0].frame.seq).count();
+    // The session counted them (crate::session::Sequence), as for a live one.
+    let (missing, out_of_order) = (out.stream.missing_ticks, out.stream.out_of_order_ticks);
     if missing > 0 || out_of_order > 0 {
         v.finding(
             rule::MISSING_TICKS,
@@ -261,7 +260,7 @@ pub fn of_run(out: &crate::RunOutput) -> Verdict {
             json!({"missing_ticks": missing, "out_of_order": out_of_order}),
         );
     }
-    let late = out.ticks.iter().filter(|t| t.frame.status & poda_proto::status::OVERRUN != 0).count();
+    let late = out.stream.late_ticks;
     if late > 0 {
         v.finding(
             rule::LATE_TICKS,
