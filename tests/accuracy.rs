@@ -8,6 +8,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use poda_proto::{est, Frame};
+use poda_report::RunData;
 use poda_runner::accuracy::{self, AccuracyReport, Envelope, Truth};
 use poda_runner::vector::VectorSource;
 use poda_runner::{firmware, run, RunConfig, RunOutput, SampleSource};
@@ -133,6 +134,9 @@ fn digest(name: &str, r: &AccuracyReport) -> String {
     row("pitch", a.att.pitch, deg, 2);
     row("yaw", a.att.yaw, deg, 2);
     let _ = writeln!(s, "|vel| max {:.3} m/s, horizontal error max {:.3} m", a.vel_abs_max_ms, a.pos_xy_abs_max_m);
+    if let Some(r) = a.fused_h_limit_ratio {
+        let _ = writeln!(s, "fused_h / limit filter RMS {r:.2}");
+    }
     let _ = writeln!(s, "stations: h_m, L_raw, L_f, fused (cm2), a_raw x/y, a_f x/y (m2/s4), h rms/bias (cm)");
     for st in &a.stations {
         let _ = writeln!(
@@ -186,7 +190,8 @@ fn metrics_of_every_committed_vector() {
         assert!(envelope.is_some(), "{name} has an [expect] envelope");
         let truth = Truth::new(source.vector.truth.clone(), Some(&s));
         let out = run_source(&source, |_| {});
-        let report = AccuracyReport::of_run(&out, &truth, envelope.as_ref());
+        let mut report = AccuracyReport::of_run(&out, &truth, envelope.as_ref());
+        RunData::limit_into(&s, &out, &source.vector.truth, &mut report, envelope.as_ref()).unwrap();
         insta::assert_snapshot!(name.to_string(), digest(name, &report));
     }
 }

@@ -14,6 +14,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use poda_report::RunData;
 use poda_runner::accuracy::{AccuracyReport, Envelope, EnvelopeVerdict, Truth};
 use poda_runner::vector::VectorSource;
 use poda_runner::{firmware, run, RunConfig, SampleSource};
@@ -31,7 +32,9 @@ fn verdict_of(source: &VectorSource) -> (EnvelopeVerdict, String) {
     config.eeprom = source.power_up_eeprom();
     let out = run(&config, source).unwrap();
     assert!(out.check.clean(), "{}: {:#?}", s.name, out.check.first);
-    let report = AccuracyReport::of_run(&out, &Truth::new(source.vector.truth.clone(), Some(&s)), Some(&envelope));
+    let mut report = AccuracyReport::of_run(&out, &Truth::new(source.vector.truth.clone(), Some(&s)), Some(&envelope));
+    // As hil run: the fused height's ratio to the achievable limit.
+    RunData::limit_into(&s, &out, &source.vector.truth, &mut report, Some(&envelope)).unwrap();
     let text = report.human();
     (report.envelope.unwrap(), text)
 }
@@ -68,6 +71,7 @@ ground_s = 12.0
 # issue 8's target is 2 cm; the 0.4 m and ground stations are at 1.6 and
 # 2.5 cm (raw LiDAR sigma 2-3 cm there), so the gate is 3 cm
 station_fused_h_rms_cm = 3.0
+fused_h_limit_ratio = 1.5
 vel_abs_max_ms = 1.0
 landing_zone_latency_s = 1.0
 touchdown_latency_s = 1.0

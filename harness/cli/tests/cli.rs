@@ -201,6 +201,43 @@ fn gen_writes_a_vector_that_run_checks_clean() {
     assert_eq!(w["accuracy"], v["accuracy"], "the replay has the same truth, world and estimates");
 }
 
+/// `hil run` compares the fused height with the achievable limit (the
+/// causal f64 filter of `hil report` that knows the generator's noise
+/// model): in the summary, in `--json` (`limit`, and the ratio in
+/// `accuracy`), per station, and as an `[expect]` bound that fails the run
+/// (here one no filter can meet: 0.2 of the limit).
+#[test]
+fn run_compares_the_fused_height_with_the_achievable_limit() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let path = user_landing(dir, "landing-limit", "[expect]\nfused_h_limit_ratio = 0.2\n");
+    let p = path.to_str().unwrap();
+    let out = hil(&["run", p, "--json"]);
+    assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["divergences"], 0);
+    let l = &v["limit"];
+    let ratio = l["ratio_to_filter"].as_f64().unwrap();
+    let (fw, lim) = (l["firmware_fused_h_rms_m"].as_f64().unwrap(), l["limit_filter_rms_m"].as_f64().unwrap());
+    assert!(fw > 0.0 && lim > 0.0 && (ratio - fw / lim).abs() < 1e-12, "{l}");
+    // A working filter lands within a few times the limit; the smoother (offline) is below the filter.
+    assert!(ratio > 0.2 && ratio < 3.0, "{l}");
+    assert!(l["limit_smoother_rms_m"].as_f64().unwrap() < lim, "{l}");
+    assert_eq!(v["accuracy"]["fused_h_limit_ratio"].as_f64(), Some(ratio));
+    assert_eq!(l["stations"].as_array().unwrap().len(), 3, "1.1, 0.8, 0.45 m: {l}");
+    let exceeded: Vec<&str> =
+        v["envelope"]["exceeded"].as_array().unwrap().iter().map(|e| e["metric"].as_str().unwrap()).collect();
+    assert_eq!(exceeded, ["fused_h_limit_ratio"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("accuracy envelope exceeded: fused_h_limit_ratio = ") && err.contains("exceeds its bound 0.2"),
+        "{err}"
+    );
+    let human = hil(&["run", p]);
+    let text = String::from_utf8_lossy(&human.stdout);
+    assert!(text.contains("achievable limit: fused_h ") && text.contains("x the causal limit filter's"), "{text}");
+    assert!(text.contains("at the stations (cm: height firmware/limit filter): 110 "), "{text}");
+}
+
 /// The hole issue 8 closes: a deliberately wrong estimator configuration
 /// (the accelerometer's z gain doubled, so one g stays in the vertical
 /// acceleration after gravity is subtracted), sent with SetConfig, is

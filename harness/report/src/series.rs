@@ -79,6 +79,18 @@ pub fn truth_height(s: &TruthSample) -> Option<f64> {
     s.range_m.map(|r| r * s.att[0].cos() * s.att[1].cos())
 }
 
+/// The estimator profile a run's last Config frame names (its `profile`
+/// field: 0 paper, 1 flight; the boot configuration comes first, a host's
+/// SetConfig after it), None when the Config has no such field.
+pub fn profile_of(configs: &[poda_proto::Config]) -> Option<String> {
+    let v = serde_json::to_value(configs.last()?).ok()?;
+    Some(match v.get("profile")?.as_u64()? {
+        0 => "paper".to_string(),
+        1 => "flight".to_string(),
+        n => format!("profile {n}"),
+    })
+}
+
 /// The per-tick series of a run.
 #[derive(Debug, Clone, Default)]
 pub struct Series {
@@ -92,6 +104,70 @@ pub struct Series {
 }
 
 impl RunData {
+    /// A simulated run as the report reads it: each tick at its sensor
+    /// read time, the run's tick rate and profile, `accuracy` its metrics.
+    pub fn of_run(
+        label: String,
+        scenario: Option<Scenario>,
+        out: &poda_runner::RunOutput,
+        truth: Vec<TruthSample>,
+        accuracy: &poda_runner::accuracy::Accuracy,
+        origin: String,
+    ) -> Self {
+        let times = poda_runner::accuracy::tick_times_ns(out);
+        let ticks = out.ticks.iter().zip(times).map(|(r, t)| (t, r.frame)).collect();
+        Self {
+            label,
+            scenario,
+            tick_hz: f64::from(out.hello.frame.tick_hz),
+            ticks,
+            truth,
+            profile: profile_of(&poda_runner::accuracy::configs_of(out)),
+            origin,
+            accuracy: serde_json::to_value(accuracy).ok(),
+        }
+    }
+
+    /// The firmware's fused height against the achievable limit, as the
+    /// report gives it: None when the run has no noise model (not a
+    /// synthetic vector), is no height mission (the six-position
+    /// calibration turns the LiDAR away from the floor) or has no truth height.
+    pub fn limit_of(&self) -> Result<Option<LimitSummary>, limit::LimitError> {
+        if self.mission_kind() == Some("six_position") {
+            return Ok(None);
+        }
+        match self.limit() {
+            None => Ok(None),
+            Some(Err(e)) => Err(e),
+            Some(Ok(l)) => Ok(self.limit_summary(&l)),
+        }
+    }
+
+    /// What `hil run` adds to a simulated run's accuracy: the limit of the
+    /// run of `scenario`, its ratio recorded in `report` and `envelope`
+    /// checked again with it. Ok(None) when the run has no limit ([`Self::limit_of`]).
+    pub fn limit_into(
+        scenario: &Scenario,
+        out: &poda_runner::RunOutput,
+        truth: &[TruthSample],
+        report: &mut poda_runner::accuracy::AccuracyReport,
+        envelope: Option<&poda_runner::accuracy::Envelope>,
+    ) -> Result<Option<LimitSummary>, limit::LimitError> {
+        let run = Self::of_run(
+            scenario.name.clone(),
+            Some(scenario.clone()),
+            out,
+            truth.to_vec(),
+            &report.accuracy,
+            String::new(),
+        );
+        let summary = run.limit_of()?;
+        if let Some(l) = &summary {
+            report.set_limit_ratio(l.ratio_to_filter, envelope);
+        }
+        Ok(summary)
+    }
+
     pub fn series(&self) -> Series {
         let t0 = self.ticks.first().map_or(0, |(_, t)| t.t_us);
         let t = self.ticks.iter().map(|(_, tk)| f64::from(tk.t_us.wrapping_sub(t0)) * 1e-6).collect();

@@ -56,6 +56,11 @@ expect_table! {
     fused_h_abs_max_cm,
     /// Largest fused-height RMS error at any hovering station, cm.
     station_fused_h_rms_cm,
+    /// The fused-height RMS over the whole run as a ratio to the achievable
+    /// limit's: a host-side f64 causal filter that knows the generator's
+    /// noise model (`hil report`, docs/accuracy.md). Measured by `hil run`
+    /// on a synthetic vector with a height truth.
+    fused_h_limit_ratio,
     /// Largest |fused-height bias| at any hovering station, cm.
     station_fused_h_bias_cm,
     /// Largest variance of range_f at any hovering station, cm² (Table 1).
@@ -125,7 +130,7 @@ mod tests {
         assert!(Expect::default().is_empty());
         let err = toml::from_str::<Expect>("fused_h_rms = 2.0").expect_err("unknown key").to_string();
         assert!(err.contains("fused_h_rms"), "{err}");
-        assert_eq!(Expect::NAMES.len(), 22);
+        assert_eq!(Expect::NAMES.len(), 23);
         assert!(Expect::NAMES.contains(&"landing_zone_latency_s"));
     }
 

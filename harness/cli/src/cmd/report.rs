@@ -52,18 +52,6 @@ fn scenario_of(v: &VectorSource) -> Result<Option<Scenario>> {
     Ok(Some(s))
 }
 
-/// The estimator profile a run's last Config frame names (its `profile`
-/// field: 0 paper, 1 flight; the boot configuration comes first, a host's
-/// SetConfig after it), None when the Config has no such field.
-fn profile_of(configs: &[poda_proto::Config]) -> Option<String> {
-    let v = serde_json::to_value(configs.last()?).ok()?;
-    Some(match v.get("profile")?.as_u64()? {
-        0 => "paper".to_string(),
-        1 => "flight".to_string(),
-        n => format!("profile {n}"),
-    })
-}
-
 /// One input as the report needs it: a recording read, a vector run.
 fn load(
     path: &Path,
@@ -82,66 +70,62 @@ fn load(
     };
     let truth = Truth::new(v.vector.truth.clone(), scenario.as_ref());
     let options = accuracy::Options::default();
-    let (ticks, tick_hz, origin, acc, profile): (Vec<(u64, Tick)>, f64, String, accuracy::Accuracy, Option<String>) =
-        if !recorded.is_empty() {
-            progress(&format!("{label}: reading the recorded run ({} ticks)", recorded.len()));
-            let times = v.vector.telemetry.get(poda_runner::vector::TELEMETRY_TOPICS[2]).cloned().unwrap_or_default();
-            let ticks: Vec<(u64, Tick)> =
-                recorded.into_iter().zip(times).map(|(tk, (t_ns, _))| (read_time_ns(t_ns, &tk), tk)).collect();
-            let configs: Vec<poda_proto::Config> = v
-                .vector
-                .telemetry
-                .get(poda_runner::vector::TELEMETRY_TOPICS[1])
-                .map(|msgs| msgs.iter().filter_map(|(_, m)| serde_json::from_value(m.clone()).ok()).collect())
-                .unwrap_or_default();
-            let frames: Vec<Tick> = ticks.iter().map(|(_, t)| *t).collect();
-            let times: Vec<u64> = ticks.iter().map(|(t, _)| *t).collect();
-            let acc = accuracy::compute(&frames, &times, &truth, &configs, &options);
-            let hz = v.vector.meta.extra.get("tick_hz").and_then(|h| h.parse::<f64>().ok()).unwrap_or(10.0);
-            (ticks, hz, format!("recording {}", path.display()), acc, profile_of(&configs))
-        } else {
-            progress(&format!(
-                "{label}: running the firmware under simavr ({:.0} s of virtual time)",
-                v.duration_ns() as f64 * 1e-9
-            ));
-            // As `hil run` does: the vector's board boots calibrated (its
-            // metadata), and a profile's SetConfig keeps that calibration.
-            let mut config = RunConfig::new(elf.to_path_buf(), v.duration_ns());
-            config.eeprom = v.power_up_eeprom();
-            if let Some(p) = profile {
-                let mut c = p.config(tick_hz);
-                poda_runner::eeprom::apply_stored(&mut c, config.eeprom.as_deref());
-                config.commands.push((1, poda_proto::Frame::SetConfig(c)));
-            }
-            let out = run(&config, &v).with_context(|| format!("running {} on {}", elf.display(), v.name()))?;
-            if !out.check.clean() {
-                bail!(
-                    "{}: the firmware diverges from the reference ({} divergences): run `hil run {}` for the details",
-                    path.display(),
-                    out.check.divergences,
-                    path.display()
-                );
-            }
-            // The accuracy metrics, and the ticks at the same instants they use.
-            let acc = accuracy::of_run(&out, &truth, &options);
-            let times = accuracy::tick_times_ns(&out);
-            let ticks = out.ticks.iter().zip(times).map(|(r, t)| (t, r.frame)).collect();
-            let profile = profile_of(&accuracy::configs_of(&out));
-            (ticks, f64::from(out.hello.frame.tick_hz), format!("simulated run of {}", path.display()), acc, profile)
-        };
-    if ticks.is_empty() {
+    let run = if !recorded.is_empty() {
+        progress(&format!("{label}: reading the recorded run ({} ticks)", recorded.len()));
+        let times = v.vector.telemetry.get(poda_runner::vector::TELEMETRY_TOPICS[2]).cloned().unwrap_or_default();
+        let ticks: Vec<(u64, Tick)> =
+            recorded.into_iter().zip(times).map(|(tk, (t_ns, _))| (read_time_ns(t_ns, &tk), tk)).collect();
+        let configs: Vec<poda_proto::Config> = v
+            .vector
+            .telemetry
+            .get(poda_runner::vector::TELEMETRY_TOPICS[1])
+            .map(|msgs| msgs.iter().filter_map(|(_, m)| serde_json::from_value(m.clone()).ok()).collect())
+            .unwrap_or_default();
+        let frames: Vec<Tick> = ticks.iter().map(|(_, t)| *t).collect();
+        let times: Vec<u64> = ticks.iter().map(|(t, _)| *t).collect();
+        let acc = accuracy::compute(&frames, &times, &truth, &configs, &options);
+        RunData {
+            label,
+            scenario,
+            tick_hz: v.vector.meta.extra.get("tick_hz").and_then(|h| h.parse::<f64>().ok()).unwrap_or(10.0),
+            ticks,
+            truth: v.vector.truth.clone(),
+            profile: poda_report::series::profile_of(&configs),
+            origin: format!("recording {}", path.display()),
+            accuracy: Some(serde_json::to_value(&acc)?),
+        }
+    } else {
+        progress(&format!(
+            "{label}: running the firmware under simavr ({:.0} s of virtual time)",
+            v.duration_ns() as f64 * 1e-9
+        ));
+        // As `hil run` does: the vector's board boots calibrated (its
+        // metadata), and a profile's SetConfig keeps that calibration.
+        let mut config = RunConfig::new(elf.to_path_buf(), v.duration_ns());
+        config.eeprom = v.power_up_eeprom();
+        if let Some(p) = profile {
+            let mut c = p.config(tick_hz);
+            poda_runner::eeprom::apply_stored(&mut c, config.eeprom.as_deref());
+            config.commands.push((1, poda_proto::Frame::SetConfig(c)));
+        }
+        let out = run(&config, &v).with_context(|| format!("running {} on {}", elf.display(), v.name()))?;
+        if !out.check.clean() {
+            bail!(
+                "{}: the firmware diverges from the reference ({} divergences): run `hil run {}` for the details",
+                path.display(),
+                out.check.divergences,
+                path.display()
+            );
+        }
+        // The accuracy metrics, and the ticks at the same instants they use.
+        let acc = accuracy::of_run(&out, &truth, &options);
+        let origin = format!("simulated run of {}", path.display());
+        RunData::of_run(label, scenario, &out, v.vector.truth.clone(), &acc, origin)
+    };
+    if run.ticks.is_empty() {
         bail!("{}: no tick frames", path.display());
     }
-    Ok(RunData {
-        label,
-        scenario,
-        tick_hz,
-        ticks,
-        truth: v.vector.truth.clone(),
-        profile,
-        origin,
-        accuracy: Some(serde_json::to_value(&acc)?),
-    })
+    Ok(run)
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {

@@ -5,6 +5,8 @@
 //! (poda_runner::verdict) gives the exit status.
 
 use anyhow::{bail, Context, Result};
+use poda_report::limit::LimitSummary;
+use poda_report::series::RunData;
 use poda_runner::accuracy::{AccuracyReport, Envelope, Truth};
 use poda_runner::vector::{compare_replay, RecordExtra, ReplayReport, RunRecorder, VectorSource};
 use poda_runner::verdict::{self, rule, Finding, Verdict};
@@ -96,6 +98,7 @@ impl Profile {
 struct Loaded {
     source: VectorSource,
     scenario_json: Option<serde_json::Value>,
+    scenario: Option<Scenario>,
     truth: Truth,
     envelope: Option<Envelope>,
     recorded_ticks: Vec<poda_proto::Tick>,
@@ -141,7 +144,7 @@ fn load(args: &Args) -> Result<Loaded> {
     let truth = Truth::new(source.vector.truth.clone(), scenario.as_ref());
     let recorded_ticks = source.recorded_ticks()?;
     let calibration = source.calibration();
-    Ok(Loaded { source, scenario_json, truth, envelope, recorded_ticks, calibration })
+    Ok(Loaded { source, scenario_json, scenario, truth, envelope, recorded_ticks, calibration })
 }
 
 /// `FIELD=VALUE` or `FIELD[i]=VALUE` applied to a configuration (through
@@ -204,7 +207,71 @@ struct Report<'a> {
     calibration: &'a str,
     replay: Option<&'a ReplayReport>,
     accuracy: Option<&'a AccuracyReport>,
+    limit: &'a Limit,
     verdict: &'a Verdict,
+}
+
+/// The run's fused height against the achievable limit (`hil report`'s
+/// causal f64 filter and smoother that know the generator's noise model).
+enum Limit {
+    /// No noise model (not a synthetic vector), no height mission or no truth height.
+    None,
+    Computed(LimitSummary),
+    /// The model could not be built from the vector's scenario.
+    Failed(String),
+}
+
+impl Limit {
+    /// Computes the limit of `out` and records its ratio in `accuracy`,
+    /// checking the envelope's `fused_h_limit_ratio` bound with it.
+    fn of_run(loaded: &Loaded, out: &RunOutput, accuracy: Option<&mut AccuracyReport>) -> Self {
+        let (Some(scenario), Some(acc)) = (&loaded.scenario, accuracy) else { return Limit::None };
+        match RunData::limit_into(scenario, out, &loaded.source.vector.truth, acc, loaded.envelope.as_ref()) {
+            Ok(Some(l)) => Limit::Computed(l),
+            Ok(None) => Limit::None,
+            Err(e) => Limit::Failed(e.to_string()),
+        }
+    }
+
+    fn json(&self) -> serde_json::Value {
+        match self {
+            Limit::None => serde_json::Value::Null,
+            Limit::Computed(l) => serde_json::to_value(l).unwrap_or(serde_json::Value::Null),
+            Limit::Failed(e) => serde_json::json!({ "error": e }),
+        }
+    }
+
+    fn human(&self) -> String {
+        match self {
+            Limit::None => String::new(),
+            Limit::Failed(e) => format!("  achievable limit: not computed ({e})\n"),
+            Limit::Computed(l) => {
+                let mut s = format!(
+                    "  achievable limit: fused_h {:.2} cm RMS = {:.2}x the causal limit filter's {:.2} cm (offline smoother {:.2} cm)\n",
+                    l.firmware_fused_h_rms_m * 100.0,
+                    l.ratio_to_filter,
+                    l.limit_filter_rms_m * 100.0,
+                    l.limit_smoother_rms_m * 100.0
+                );
+                if !l.stations.is_empty() {
+                    let rows: Vec<String> = l
+                        .stations
+                        .iter()
+                        .map(|st| {
+                            format!(
+                                "{:.0} {:.2}/{:.2}",
+                                st.height_m * 100.0,
+                                st.firmware_fused_h_rms_m * 100.0,
+                                st.limit_filter_rms_m * 100.0
+                            )
+                        })
+                        .collect();
+                    s += &format!("    at the stations (cm: height firmware/limit filter): {}\n", rows.join(", "));
+                }
+                s
+            }
+        }
+    }
 }
 
 /// The summary, the calibration, the accuracy, a replay's comparison and
@@ -224,6 +291,7 @@ fn print_report(json: bool, r: &Report) -> Result<()> {
         if let Some(a) = r.accuracy {
             v["accuracy"] = serde_json::to_value(&a.accuracy)?;
             v["envelope"] = serde_json::to_value(&a.envelope)?;
+            v["limit"] = r.limit.json();
         }
         v["verdict"] = r.verdict.json();
         println!("{}", serde_json::to_string_pretty(&v)?);
@@ -237,7 +305,11 @@ fn print_report(json: bool, r: &Report) -> Result<()> {
         source_name(h.lidar_bias_source)
     );
     if let Some(a) = r.accuracy {
-        print!("{}", a.human());
+        print!("{}", a.accuracy.human());
+        print!("{}", r.limit.human());
+        if let Some(e) = &a.envelope {
+            print!("{}", e.human());
+        }
     }
     if let Some(rp) = r.replay {
         if rp.mismatch_count == 0 && rp.missing == 0 {
@@ -277,8 +349,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
         }
     }
     let summary = Summary::of(out, loaded.source.name());
-    let accuracy = (!loaded.truth.samples.is_empty())
+    let mut accuracy = (!loaded.truth.samples.is_empty())
         .then(|| AccuracyReport::of_run(out, &loaded.truth, loaded.envelope.as_ref()));
+    let limit = Limit::of_run(&loaded, out, accuracy.as_mut());
     let mut record_error = run.record_error;
     if let (Some(r), Some(path)) = (run.recorder, &args.record) {
         match r.finish(out, accuracy.as_ref()) {
@@ -298,6 +371,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         calibration: &calibration,
         replay: replay.as_ref(),
         accuracy: accuracy.as_ref(),
+        limit: &limit,
         verdict: &verdict,
     };
     print_report(args.json, &report)?;

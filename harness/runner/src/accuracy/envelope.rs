@@ -137,6 +137,7 @@ pub fn metric(acc: &Accuracy, name: &str) -> Option<f64> {
     let st = |f: fn(&super::Station) -> Option<f64>| max_of(acc.stations.iter().map(f));
     match name {
         "fused_h_rms_cm" => cm(acc.fused_h, |e| e.rms),
+        "fused_h_limit_ratio" => acc.fused_h_limit_ratio,
         "fused_h_abs_max_cm" => cm(acc.fused_h, |e| e.max_abs),
         "station_fused_h_rms_cm" => st(|s| s.fused_h_rms_cm),
         "station_fused_h_bias_cm" => st(|s| s.fused_h_bias_cm.map(f64::abs)),

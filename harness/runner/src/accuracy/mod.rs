@@ -263,6 +263,11 @@ pub struct Accuracy {
     pub fused_h: Option<ErrorStats>,
     /// The hovering stations, in time order (the rows of Table 1).
     pub stations: Vec<Station>,
+    /// `fused_h`'s RMS as a ratio to the achievable limit's (the causal
+    /// limit filter of `poda_report::limit`), when the caller computed it
+    /// ([`AccuracyReport::set_limit_ratio`]); this crate cannot.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fused_h_limit_ratio: Option<f64>,
     /// OBSTACLE, LANDING_ZONE, TOUCHDOWN (the last two need the true height).
     pub flags: Vec<FlagReport>,
     pub options: Options,
@@ -282,6 +287,14 @@ impl AccuracyReport {
         let accuracy = of_run(out, truth, &Options::default());
         let envelope = envelope.map(|e| e.verdict(&accuracy));
         Self { accuracy, envelope }
+    }
+
+    /// Records the fused height's ratio to the achievable limit and checks
+    /// `envelope` again with it (its `fused_h_limit_ratio` bound is not
+    /// measured until then).
+    pub fn set_limit_ratio(&mut self, ratio: f64, envelope: Option<&Envelope>) {
+        self.accuracy.fused_h_limit_ratio = Some(ratio);
+        self.envelope = envelope.map(|e| e.verdict(&self.accuracy));
     }
 
     /// Lines for the run summary.
@@ -427,6 +440,7 @@ pub fn compute(ticks: &[Tick], times_ns: &[Nanos], truth: &Truth, configs: &[Con
         fused_h: fused_h.stats(),
         stations: stations::find(truth, options).into_iter().filter_map(|w| stations::row(w, &aligned)).collect(),
         flags: flags::reports(&aligned, truth.has_height, options),
+        fused_h_limit_ratio: None,
         options: *options,
     }
 }

@@ -287,7 +287,10 @@ fn every_expect_key_is_a_metric() {
         t.est_flags =
             est::RANGE_VALID | if ts >= 30.0 { est::LANDING_ZONE | est::TOUCHDOWN | est::OBSTACLE } else { 0 };
     });
-    let a = compute(&tk, &times, &tr, &[config()], &Options::default());
+    let mut a = compute(&tk, &times, &tr, &[config()], &Options::default());
+    // The limit ratio is the caller's to compute (poda_report; hil run does).
+    assert_eq!(envelope::metric(&a, "fused_h_limit_ratio"), None);
+    a.fused_h_limit_ratio = Some(1.2);
     for name in Expect::NAMES {
         assert!(envelope::metric(&a, name).is_some(), "{name} is not measured on a run that has everything");
     }
