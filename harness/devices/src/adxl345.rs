@@ -37,6 +37,7 @@
 //!   always-zero LSB at 3200/1600 Hz, self-test.
 
 use crate::device::{Chip, Emulated, RegisterDevice};
+use crate::fault::{add_counts, InputMap, Specific};
 use crate::regs::{Protocol, RegFile};
 use crate::{periods_elapsed, AccelSample, Nanos, Track};
 
@@ -138,7 +139,11 @@ impl Adxl345Model {
 
     fn publish(&self, chip: &mut Chip<AccelSample>, now: Nanos) {
         let raw = if self.measuring() {
-            let sample = chip.track.at(now).raw;
+            let mut sample = chip.input_at(now).raw;
+            if chip.specific(Specific::Saturate, now) {
+                // Beyond any range: format_axis clips it to the range's end.
+                sample = sample.map(|v| if v < 0 { i16::MIN } else { i16::MAX });
+            }
             let format = chip.regs.get(reg::DATA_FORMAT);
             let mut raw = [0i16; 3];
             for (i, out) in raw.iter_mut().enumerate() {
@@ -161,6 +166,17 @@ impl RegisterDevice for Adxl345Model {
     type Sample = AccelSample;
     const NAME: &'static str = "adxl345";
     const DATA_START: u8 = reg::DATAX0;
+    const INPUT_UNIT: &'static str = "m/s²";
+    const INPUT_AXES: usize = 3;
+    const SPECIFIC_FAULTS: &'static [Specific] = &[Specific::Saturate];
+
+    /// The track's full-resolution counts, 256 per g (3.9 mg/LSB nominal).
+    fn input_map(&self) -> Option<InputMap<AccelSample>> {
+        const PER_MS2: f64 = 256.0 / 9.80665;
+        Some(std::sync::Arc::new(|s: AccelSample, d: [f64; 3]| AccelSample {
+            raw: [0, 1, 2].map(|i| add_counts(s.raw[i], d[i], PER_MS2)),
+        }))
+    }
 
     fn output(regs: &RegFile) -> AccelSample {
         let axis = |i: u8| i16::from_le_bytes([regs.get(reg::DATAX0 + 2 * i), regs.get(reg::DATAX0 + 2 * i + 1)]);

@@ -53,7 +53,8 @@ mod compensation;
 
 pub use compensation::{Calibration, ADC_MAX, ADC_MIN};
 
-use crate::device::{Chip, Emulated, RegisterDevice};
+use crate::device::{input, Chip, Emulated, RegisterDevice};
+use crate::fault::{Input, InputMap, Specific};
 use crate::regs::{next_wrapping, Protocol, RegFile, WriteMode};
 use crate::{events_by, ms, BaroSample, Nanos, Track};
 
@@ -241,8 +242,10 @@ impl Bmp280Model {
     /// The result of a conversion ending at `t` with settings `ctrl_meas`
     /// and filter coefficient `c`: a measured channel goes through its
     /// filter, a skipped one reads 0x80000 and keeps its filter memory.
-    fn convert(&mut self, track: &Track<BaroSample>, t: Nanos, ctrl_meas: u8, c: u64) -> BaroSample {
-        let s = *track.at(t);
+    fn convert(&mut self, track: Input<'_, BaroSample>, t: Nanos, ctrl_meas: u8, c: u64) -> BaroSample {
+        let s = track.at(t);
+        // A skipped fault reads the pressure channel as oversampling off does.
+        let ctrl_meas = if track.faults.specific(Specific::Skipped, t) { ctrl_meas & !0x1C } else { ctrl_meas };
         let mut channel = |i: usize, osrs: u8, adc: u32| {
             if osrs & 0x07 == 0 {
                 SKIPPED
@@ -263,7 +266,7 @@ impl Bmp280Model {
     /// changes nothing and is skipped.
     fn normal_conversions(
         &mut self,
-        track: &Track<BaroSample>,
+        track: Input<'_, BaroSample>,
         ctrl: u8,
         c: u64,
         schedule: [Nanos; 2],
@@ -296,6 +299,21 @@ impl RegisterDevice for Bmp280Model {
     type Sample = BaroSample;
     const NAME: &'static str = "bmp280";
     const DATA_START: u8 = reg::PRESS_MSB;
+    const INPUT_UNIT: &'static str = "Pa";
+    const INPUT_AXES: usize = 1;
+    const SPECIFIC_FAULTS: &'static [Specific] = &[Specific::Skipped];
+
+    /// The pressure, in Pa through the device's own calibration (the
+    /// firmware's compensation of the sample, the change added, inverted
+    /// back at the sample's temperature); the temperature is not an input.
+    fn input_map(&self) -> Option<InputMap<BaroSample>> {
+        let cal = self.calibration.clone();
+        Some(std::sync::Arc::new(move |s: BaroSample, d: [f64; 3]| {
+            let (t_fine, _) = cal.compensate_t(s.adc_t);
+            let p = f64::from(cal.compensate_p(s.adc_p, t_fine)) + d[0];
+            BaroSample { adc_t: s.adc_t, adc_p: cal.invert_p(p.round().clamp(0.0, f64::from(u32::MAX)) as u32, t_fine) }
+        }))
+    }
 
     /// The 20-bit values the data registers hold.
     fn output(regs: &RegFile) -> BaroSample {
@@ -308,7 +326,7 @@ impl RegisterDevice for Bmp280Model {
         let ctrl = regs.get(reg::CTRL_MEAS);
         if let Some(end) = self.forced_end.filter(|&end| end <= now) {
             let c = filter_coefficient(regs.get(reg::CONFIG));
-            self.pending = Some(self.convert(&chip.track, end, ctrl, c));
+            self.pending = Some(self.convert(input(&chip.track, &chip.faults), end, ctrl, c));
             self.forced_end = None;
             regs.set(reg::CTRL_MEAS, ctrl & !0x03);
         }
@@ -321,7 +339,8 @@ impl RegisterDevice for Bmp280Model {
             let (before, after) = (done(self.checked_until), done(now));
             if after > before {
                 let c = filter_coefficient(regs.get(reg::CONFIG));
-                self.pending = Some(self.normal_conversions(&chip.track, ctrl, c, [first_end, period], before, after));
+                let track = input(&chip.track, &chip.faults);
+                self.pending = Some(self.normal_conversions(track, ctrl, c, [first_end, period], before, after));
             }
             if now >= anchor && (now - anchor) % period < t_meas {
                 measuring = true;

@@ -1,31 +1,12 @@
 //! The I²C bus as a TWI master sees it: routes each transaction to the
 //! device at the addressed 7-bit address, NACKs addresses nobody emulates,
-//! and applies per-device faults (unplugged, or falling silent mid-run).
+//! and keeps each device's fault timeline ([`crate::fault`]; the device
+//! base acts on it).
 
+use crate::fault::Window;
+use crate::fault_spec::FaultSpec;
+pub use crate::fault::Fault;
 use crate::{I2cDevice, Nanos};
-
-/// A fault applied to one device on the bus.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Fault {
-    /// The device answers normally.
-    #[default]
-    None,
-    /// The device is not on the bus at all: its address is NACKed.
-    Detached,
-    /// The device answers until this virtual time, then NACKs its address
-    /// (a loose wire or a dead part mid-run).
-    SilentFrom(Nanos),
-}
-
-impl Fault {
-    fn answers(self, now: Nanos) -> bool {
-        match self {
-            Fault::None => true,
-            Fault::Detached => false,
-            Fault::SilentFrom(t) => now < t,
-        }
-    }
-}
 
 /// One thing that happened on the bus, for traces and counters.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -54,7 +35,15 @@ pub enum BusEvent {
 
 struct Slot {
     device: Box<dyn I2cDevice>,
-    fault: Fault,
+}
+
+/// Why a fault could not be put on the bus.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum BusFaultError {
+    #[error("unknown device {0:?} in a fault (known: adxl345, itg3205, hmc5883l, bmp280, lidar_lite_v3)")]
+    UnknownDevice(String),
+    #[error("fault {spec}: {message}")]
+    Unsupported { spec: String, message: String },
 }
 
 /// Counters kept by the bus.
@@ -83,7 +72,7 @@ impl std::fmt::Debug for Bus {
         f.debug_struct("Bus")
             .field(
                 "devices",
-                &self.slots.iter().map(|s| (s.device.name(), s.device.address(), s.fault)).collect::<Vec<_>>(),
+                &self.slots.iter().map(|s| (s.device.name(), s.device.address(), s.device.faults())).collect::<Vec<_>>(),
             )
             .field("stats", &self.stats)
             .finish()
@@ -98,19 +87,40 @@ impl Bus {
     /// Puts a device on the bus. Two devices at one address is a wiring
     /// error the caller made; the first one keeps answering.
     pub fn attach(&mut self, device: impl I2cDevice) -> &mut Self {
-        self.slots.push(Slot { device: Box::new(device), fault: Fault::None });
+        self.slots.push(Slot { device: Box::new(device) });
         self
     }
 
-    /// Sets the fault of the device called `name`; false if there is none.
+    /// Sets the fault of the device called `name` (its whole timeline: the
+    /// window the shorthand stands for, or none); false if there is no such
+    /// device.
     pub fn set_fault(&mut self, name: &str, fault: Fault) -> bool {
         match self.slots.iter_mut().find(|s| s.device.name() == name) {
-            Some(slot) => {
-                slot.fault = fault;
-                true
-            }
+            Some(slot) => slot.device.set_faults(fault.window().into_iter().collect()).is_ok(),
             None => false,
         }
+    }
+
+    /// Adds `window` to the timeline of the device called `device`. Errors
+    /// name the device (not on the bus) or the kind (not one it has).
+    pub fn add_fault(&mut self, device: &str, window: Window) -> Result<(), BusFaultError> {
+        let slot = self
+            .slots
+            .iter_mut()
+            .find(|s| s.device.name() == device)
+            .ok_or_else(|| BusFaultError::UnknownDevice(device.to_string()))?;
+        let mut windows = slot.device.faults().to_vec();
+        windows.push(window);
+        let spec = FaultSpec { device: slot.device.name(), window };
+        slot.device.set_faults(windows).map_err(|message| BusFaultError::Unsupported { spec: spec.to_string(), message })
+    }
+
+    /// Every fault on the bus, device by device, in the order added.
+    pub fn faults(&self) -> Vec<FaultSpec> {
+        self.slots
+            .iter()
+            .flat_map(|s| s.device.faults().iter().map(|w| FaultSpec { device: s.device.name(), window: *w }))
+            .collect()
     }
 
     /// Starts recording every bus event (off by default: it grows with the run).
@@ -137,9 +147,9 @@ impl Bus {
         self.slots.iter_mut().find_map(|s| s.device.as_any_mut().downcast_mut::<D>())
     }
 
-    /// Name, 7-bit address and fault of every attached device.
-    pub fn devices(&self) -> impl Iterator<Item = (&'static str, u8, Fault)> + '_ {
-        self.slots.iter().map(|s| (s.device.name(), s.device.address(), s.fault))
+    /// Name, 7-bit address and fault timeline of every attached device.
+    pub fn devices(&self) -> impl Iterator<Item = (&'static str, u8, &[Window])> + '_ {
+        self.slots.iter().map(|s| (s.device.name(), s.device.address(), s.device.faults()))
     }
 
     fn record(&mut self, event: BusEvent) {
@@ -153,7 +163,7 @@ impl Bus {
     pub fn start(&mut self, sla: u8, now: Nanos) -> bool {
         let address = sla >> 1;
         let read = sla & 1 == 1;
-        self.selected = self.slots.iter().position(|s| s.device.address() == address && s.fault.answers(now));
+        self.selected = self.slots.iter().position(|s| s.device.address() == address);
         let acked = match self.selected {
             Some(i) => self.slots[i].device.start(read, now),
             None => false,
@@ -171,7 +181,7 @@ impl Bus {
     /// A data byte from the master. NACKed when no device is selected.
     pub fn write(&mut self, byte: u8, now: Nanos) -> bool {
         let acked = match self.selected {
-            Some(i) if self.slots[i].fault.answers(now) => self.slots[i].device.write(byte, now),
+            Some(i) => self.slots[i].device.write(byte, now),
             _ => false,
         };
         self.stats.bytes_written += 1;
@@ -183,7 +193,7 @@ impl Bus {
     /// pull-ups make it read 0xFF.
     pub fn read(&mut self, master_ack: bool, now: Nanos) -> u8 {
         let byte = match self.selected {
-            Some(i) if self.slots[i].fault.answers(now) => self.slots[i].device.read(master_ack, now),
+            Some(i) => self.slots[i].device.read(master_ack, now),
             _ => 0xFF,
         };
         self.stats.bytes_read += 1;

@@ -174,9 +174,13 @@ impl Hmc5883lModel {
         if self.locked() {
             return;
         }
-        let s = chip.track.at(t).raw;
+        let s = if chip.specific(crate::fault::Specific::Overflow, t) {
+            [OVERFLOW; 3]
+        } else {
+            chip.input_at(t).raw.map(|v| scale_axis(v, gain))
+        };
         for (r, v) in [(reg::DATA_X_MSB, s[0]), (reg::DATA_Z_MSB, s[2]), (reg::DATA_Y_MSB, s[1])] {
-            chip.regs.set_be16(r, scale_axis(v, gain) as u16);
+            chip.regs.set_be16(r, v as u16);
         }
         self.ready = true;
     }
@@ -198,6 +202,17 @@ impl Hmc5883lModel {
 impl RegisterDevice for Hmc5883lModel {
     type Sample = MagSample;
     const NAME: &'static str = "hmc5883l";
+    const INPUT_UNIT: &'static str = "Ga";
+    const INPUT_AXES: usize = 3;
+    const SPECIFIC_FAULTS: &'static [crate::fault::Specific] = &[crate::fault::Specific::Overflow];
+
+    /// The track's counts at the track gain (GAIN_LSB_PER_GAUSS[TRACK_GAIN] per gauss).
+    fn input_map(&self) -> Option<crate::fault::InputMap<MagSample>> {
+        let per_ga = f64::from(GAIN_LSB_PER_GAUSS[usize::from(TRACK_GAIN)]);
+        Some(std::sync::Arc::new(move |s: MagSample, d: [f64; 3]| MagSample {
+            raw: [0, 1, 2].map(|i| crate::fault::add_counts(s.raw[i], d[i], per_ga)),
+        }))
+    }
     const DATA_START: u8 = reg::DATA_X_MSB;
 
     /// The x, y, z counts the data registers hold.

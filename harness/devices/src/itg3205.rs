@@ -166,6 +166,16 @@ fn period(regs: &RegFile) -> Nanos {
 impl RegisterDevice for Itg3205Model {
     type Sample = GyroSample;
     const NAME: &'static str = "itg3205";
+    const INPUT_UNIT: &'static str = "°/s";
+    const INPUT_AXES: usize = 3;
+
+    /// The track's rate counts, 14.375 per °/s; the temperature is not an input.
+    fn input_map(&self) -> Option<crate::fault::InputMap<GyroSample>> {
+        Some(std::sync::Arc::new(|s: GyroSample, d: [f64; 3]| GyroSample {
+            temp: s.temp,
+            rate: [0, 1, 2].map(|i| crate::fault::add_counts(s.rate[i], d[i], 14.375)),
+        }))
+    }
     const DATA_START: u8 = reg::TEMP_OUT_H;
 
     fn output(regs: &RegFile) -> GyroSample {
@@ -191,7 +201,7 @@ impl RegisterDevice for Itg3205Model {
         self.checked_until = self.checked_until.max(now);
         if !regs.in_read_burst() {
             let sample = self.frozen.unwrap_or_else(|| {
-                let s = *chip.track.at(now);
+                let s = chip.faults.input_at(&chip.track, now);
                 let fs = fs_sel(regs.get(reg::DLPF_FS));
                 GyroSample { temp: s.temp, rate: s.rate.map(|r| scale_rate(r, fs)) }
             });

@@ -24,15 +24,22 @@ pub mod adxl345;
 pub mod bmp280;
 pub mod bus;
 pub mod device;
+pub mod fault;
+pub mod fault_spec;
 pub mod hmc5883l;
 pub mod itg3205;
 pub mod lidar_lite_v3;
 pub mod regs;
 pub mod track;
 
+#[cfg(test)]
+mod fault_tests;
+
 pub use adxl345::Adxl345;
 pub use bmp280::{Bmp280, Calibration};
-pub use bus::{Bus, BusEvent, Fault};
+pub use bus::{Bus, BusEvent, BusFaultError};
+pub use fault::{Fault, Kind as FaultKind, Specific, Window as FaultWindow};
+pub use fault_spec::{FaultEntry, FaultSpec, FaultSpecError, FaultSpecOrName, Faults, IntoFaultSpec};
 pub use device::{Chip, Emulated, RegisterDevice};
 pub use hmc5883l::Hmc5883l;
 pub use itg3205::Itg3205;
@@ -98,6 +105,10 @@ pub trait I2cDevice: Send + 'static {
     fn read(&mut self, master_ack: bool, now: Nanos) -> u8;
     /// STOP condition.
     fn stop(&mut self, now: Nanos);
+    /// Sets the device's fault timeline; an error names a kind it cannot do.
+    fn set_faults(&mut self, windows: Vec<fault::Window>) -> Result<(), String>;
+    /// The device's fault timeline.
+    fn faults(&self) -> &[fault::Window];
     /// For [`Bus::device`]: lets the owner get the concrete device back
     /// (written once, for every [`Emulated`] device).
     fn as_any(&self) -> &dyn std::any::Any;

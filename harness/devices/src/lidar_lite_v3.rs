@@ -43,6 +43,7 @@
 //!   MEASURE_DELAY, the correlation record, noise.
 
 use crate::device::{Chip, Emulated, RegisterDevice};
+use crate::fault::{InputMap, Specific};
 use crate::regs::{Protocol, RegFile, WriteMode};
 use crate::{LidarSample, Nanos, Track};
 
@@ -199,8 +200,9 @@ impl LidarLiteV3Model {
     }
 
     fn complete(chip: &mut Chip<LidarSample>, t: Nanos) {
+        let distance =
+            if chip.specific(Specific::Invalid, t) { INVALID_CM } else { chip.input_at(t).distance_cm };
         let regs = &mut chip.regs;
-        let distance = chip.track.at(t).distance_cm;
         let previous = regs.get_be16(reg::FULL_DELAY_HIGH);
         let velocity = (i32::from(distance) - i32::from(previous)).clamp(-128, 127) as i8;
         let valid = distance != INVALID_CM;
@@ -217,20 +219,38 @@ impl RegisterDevice for LidarLiteV3Model {
     type Sample = LidarSample;
     const NAME: &'static str = "lidar_lite_v3";
     const DATA_START: u8 = reg::FULL_DELAY_HIGH;
+    const INPUT_UNIT: &'static str = "cm";
+    const INPUT_AXES: usize = 1;
+    const SPECIFIC_FAULTS: &'static [Specific] = &[Specific::Busy, Specific::Invalid];
+
+    /// The distance in cm; an invalid reading (no return) stays invalid, and
+    /// a valid one stays above the invalid value.
+    fn input_map(&self) -> Option<InputMap<LidarSample>> {
+        Some(std::sync::Arc::new(|s: LidarSample, d: [f64; 3]| {
+            if s.distance_cm == INVALID_CM {
+                return s;
+            }
+            let cm = (f64::from(s.distance_cm) + d[0]).round().clamp(f64::from(INVALID_CM + 1), f64::from(u16::MAX));
+            LidarSample { distance_cm: cm as u16 }
+        }))
+    }
 
     fn output(regs: &RegFile) -> LidarSample {
         LidarSample { distance_cm: regs.get_be16(reg::FULL_DELAY_HIGH) }
     }
 
     fn update(&mut self, chip: &mut Chip<LidarSample>, now: Nanos) {
-        if !chip.regs.in_read_burst() {
+        // A busy fault holds a measurement back; it completes, with the
+        // sample of that moment, at the first look after the fault.
+        let stuck_busy = chip.specific(Specific::Busy, now);
+        if !chip.regs.in_read_burst() && !stuck_busy {
             if let Some(end) = self.busy_until.filter(|&end| end <= now) {
                 self.busy_until = None;
-                Self::complete(chip, end);
+                Self::complete(chip, if chip.specific(Specific::Busy, end) { now } else { end });
             }
         }
         let regs = &mut chip.regs;
-        let busy = if self.busy_until.is_some() { STATUS_BUSY } else { 0 };
+        let busy = if self.busy_until.is_some() || stuck_busy { STATUS_BUSY } else { 0 };
         let invalid = if regs.get_be16(reg::FULL_DELAY_HIGH) == INVALID_CM { STATUS_INVALID } else { 0 };
         regs.set(reg::STATUS, STATUS_HEALTH | busy | invalid);
     }

@@ -141,6 +141,15 @@ impl RegFile {
         self.pointer = r;
     }
 
+    /// Power on again from `power_on` (registers, pointer, between
+    /// transactions); the counters go on counting.
+    pub fn power_on(&mut self, power_on: &RegFile) {
+        let stats = self.stats;
+        *self = power_on.clone();
+        self.phase = Phase::Idle;
+        self.stats = stats;
+    }
+
     /// The counters.
     pub fn stats(&self) -> DeviceStats {
         self.stats

@@ -45,6 +45,13 @@ impl<T: Clone> Track<T> {
         &self.samples[i.saturating_sub(1)].1
     }
 
+    /// Time stamp of the sample [`Track::at`] gives for `t` (the first
+    /// sample's for a `t` before the track starts).
+    pub fn time_at(&self, t: Nanos) -> Nanos {
+        let i = self.samples.partition_point(|(ts, _)| *ts <= t);
+        self.samples[i.saturating_sub(1)].0
+    }
+
     /// Time of the first sample strictly after `t`, if there is one: the
     /// next time [`Track::at`] may change its answer.
     pub fn next_time_after(&self, t: Nanos) -> Option<Nanos> {

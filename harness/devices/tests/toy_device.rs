@@ -20,7 +20,7 @@ const CTRL_RESET: u8 = 0x80;
 const RESET_NS: Nanos = 1_000_000;
 
 /// The toy's register map and physics, and nothing else.
-#[derive(Default)]
+#[derive(Default, Clone)]
 struct Toy {
     new_data: bool,
     last_seen: Nanos,
@@ -103,7 +103,7 @@ fn a_toy_device_needs_only_its_registers_and_physics() {
     let track = Track::new(vec![(0, 2150), (5_000_000, -40)]).expect("valid track");
     let mut bus = Bus::new();
     bus.attach(toy(track));
-    assert_eq!(bus.devices().collect::<Vec<_>>(), vec![("toy", ADDR, Fault::None)]);
+    assert_eq!(bus.devices().collect::<Vec<_>>(), vec![("toy", ADDR, &[][..])]);
 
     // Probe, identity, unimplemented registers read 0 and ignore writes.
     assert!(write(&mut bus, &[], 0), "a zero-length write is ACKed");
