@@ -3,7 +3,6 @@
 use crate::checker::{CheckReport, Checker};
 use crate::source::{SampleSource, SourceError, TimeOrigin, Tracks};
 use crate::{F_CPU, MCU};
-use poda_devices::bus::Fault;
 use poda_devices::{
     adxl345::Adxl345, bmp280::Bmp280, hmc5883l::Hmc5883l, itg3205::Itg3205, lidar_lite_v3::LidarLiteV3, Bus, Nanos,
 };
@@ -18,8 +17,9 @@ pub struct RunConfig {
     pub elf: PathBuf,
     /// Virtual time to run for.
     pub duration_ns: Nanos,
-    /// Faults to apply, by device name (poda_proto::dev::NAMES).
-    pub faults: Vec<(String, Fault)>,
+    /// Faults to apply, by device name (poda_proto::dev::NAMES): specs
+    /// (poda_devices::fault_spec) or the (name, Fault) shorthand.
+    pub faults: poda_devices::Faults,
     /// Record every bus event (large; for debugging and tests).
     pub trace_bus: bool,
     /// Virtual time allowed from reset to the hello frame.
@@ -39,7 +39,7 @@ impl RunConfig {
         Self {
             elf,
             duration_ns,
-            faults: Vec::new(),
+            faults: poda_devices::Faults::default(),
             trace_bus: false,
             hello_budget_ns: 2_000_000_000,
             commands: Vec::new(),
@@ -106,8 +106,8 @@ pub enum RunError {
     Source(#[from] SourceError),
     #[error(transparent)]
     Sim(#[from] SimError),
-    #[error("unknown device {0:?} in a fault (known: adxl345, itg3205, hmc5883l, bmp280, lidar_lite_v3)")]
-    UnknownDevice(String),
+    #[error(transparent)]
+    Fault(poda_devices::BusFaultError),
     #[error("{0}")]
     Protocol(FrameError),
     #[error("the firmware sent a second hello frame at {t_s:.6} s: it reset mid-run")]
@@ -265,10 +265,8 @@ pub fn run_observed(
     observe: &mut dyn FnMut(&Received<Frame>) -> bool,
 ) -> Result<RunOutput, RunError> {
     let mut bus = platform_bus(aligned_tracks(&config.elf, source, config.eeprom.as_deref())?);
-    for (name, fault) in &config.faults {
-        if !bus.set_fault(name, *fault) {
-            return Err(RunError::UnknownDevice(name.clone()));
-        }
+    for f in config.faults.iter() {
+        bus.add_fault(&f.device, f.window).map_err(RunError::Fault)?;
     }
     if config.trace_bus {
         bus.enable_trace();

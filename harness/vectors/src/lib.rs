@@ -17,6 +17,7 @@
 
 pub mod calibration;
 pub mod expect;
+pub mod faults;
 pub mod fmath;
 pub mod generate;
 pub mod mcap_format;

@@ -67,6 +67,9 @@ pub struct Scenario {
     /// no bounds.
     #[serde(default, skip_serializing_if = "Expect::is_empty")]
     pub expect: Expect,
+    /// Sensor faults `hil run` puts on the bus (docs/faults.md); omitted: none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<poda_devices::FaultEntry>,
 }
 
 /// Sample rate of each track. Defaults: those of the built-in hover
@@ -540,6 +543,7 @@ pub fn hover(height_m: f64, duration_s: f64) -> Result<Scenario, ScenarioError> 
         world: World::default(),
         sensors: Sensors::default(),
         expect: Expect::default(),
+        faults: Vec::new(),
     };
     s.validate_as("built-in hover")?;
     Ok(s)
@@ -727,6 +731,7 @@ impl Scenario {
         self.validate_rates(&c, length)?;
         self.validate_world(&c)?;
         self.validate_sensors(&c)?;
+        crate::faults::validate(&self.faults, length).map_err(|e| c.fail(&e.field, e.message))?;
         if let Some((field, message)) = self.expect.invalid() {
             return Err(c.fail(&field, message));
         }

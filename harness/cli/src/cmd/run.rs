@@ -46,6 +46,11 @@ pub struct Args {
     /// Make a device stop answering from a virtual time on, e.g. `bmp280=5.0`. Repeatable.
     #[arg(long, value_name = "DEVICE=S")]
     silent_from: Vec<String>,
+    /// A sensor fault on the timeline, added to the vector's own
+    /// (docs/faults.md), e.g. `lidar_lite_v3:busy@30..40` or
+    /// `adxl345:noise@10..12,sigma=2.0`; times in seconds of virtual time. Repeatable.
+    #[arg(long = "fault", value_name = "DEVICE:KIND@START[..END][,PARAM=VALUE]")]
+    fault: Vec<poda_devices::FaultSpec>,
     /// The board's EEPROM image (4096 bytes): loaded at power-up (a new,
     /// erased board if the file does not exist yet) and saved at the end,
     /// as a real board keeps its EEPROM (calibration included).
@@ -225,11 +230,16 @@ fn print_report(json: bool, r: &Report) -> Result<()> {
             v["accuracy"] = serde_json::to_value(&a.accuracy)?;
             v["envelope"] = serde_json::to_value(&a.envelope)?;
         }
+        v["faults"] = serde_json::to_value(r.out.bus.faults())?;
         v["verdict"] = r.verdict.json();
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     print!("{}", r.summary.human());
+    let faults = r.out.bus.faults();
+    if !faults.is_empty() {
+        println!("  faults applied: {}", faults.iter().map(|f| f.to_string()).collect::<Vec<_>>().join(", "));
+    }
     println!(
         "  calibration: {}; the firmware says X from {}, LiDAR bias table from {}",
         r.calibration,
@@ -328,6 +338,15 @@ fn run_config(args: &Args, loaded: &Loaded) -> Result<(RunConfig, String)> {
         None => source.duration_ns(),
     };
     let mut config = RunConfig::new(elf, duration_ns);
+    // The vector's faults (its scenario's [[faults]]), then the command line's.
+    if let Some(entries) = loaded.scenario_json.as_ref().and_then(|j| j.get("faults")) {
+        let entries: Vec<poda_devices::FaultEntry> = serde_json::from_value(entries.clone())
+            .with_context(|| format!("{}: metadata: the scenario's faults", source.name()))?;
+        let specs = poda_devices::fault_spec::specs_of(&entries)
+            .with_context(|| format!("{}: metadata: the scenario's faults", source.name()))?;
+        config.faults.extend(specs);
+    }
+    config.faults.extend(args.fault.iter().copied());
     for name in &args.detach {
         config.faults.push((name.clone(), poda_devices::Fault::Detached));
     }
