@@ -411,7 +411,12 @@ impl std::str::FromStr for FaultSpec {
                 p.split_once('=').ok_or_else(|| err(p, format!("parameter {p:?} is not PARAM=VALUE")))?;
             e.set_param(name.trim(), value)?;
         }
-        e.spec()
+        // The times are the spec's START and END here, not TOML fields.
+        e.spec().map_err(|x| match x.field.as_str() {
+            "start_s" => FaultSpecError { field: "start".into(), ..x },
+            "end_s" => FaultSpecError { field: "end".into(), ..x },
+            _ => x,
+        })
     }
 }
 
@@ -549,10 +554,10 @@ mod tests {
         bad("adxl345:busy@30..40", "kind", "saturate");
         bad("lidar_lite_v3:busy@3x..40", "start", "\"3x\" is not a number of seconds");
         bad("lidar_lite_v3:busy@30..4o", "end", "\"4o\"");
-        bad("lidar_lite_v3:busy@40..30", "end_s", "the end, 30 s, is not after the start, 40 s");
-        bad("lidar_lite_v3:busy@30..30", "end_s", "not after");
-        bad("lidar_lite_v3:busy@-1", "start_s", "-1 s");
-        bad("lidar_lite_v3:busy@inf", "start_s", "inf s");
+        bad("lidar_lite_v3:busy@40..30", "end", "the end, 30 s, is not after the start, 40 s");
+        bad("lidar_lite_v3:busy@30..30", "end", "not after");
+        bad("lidar_lite_v3:busy@-1", "start", "-1 s");
+        bad("lidar_lite_v3:busy@inf", "start", "inf s");
         bad("adxl345:noise@10..12", "sigma", "a noise fault needs sigma");
         bad("adxl345:noise@10..12,sigma=0", "sigma", "above 0");
         bad("adxl345:noise@10..12,sigma=x", "sigma", "\"x\" is not a number");
