@@ -53,8 +53,8 @@ fn assert_unhealthy_in(out: &RunOutput, bit: u8, start: f64, end: f64, what: &st
         let inside = t >= start + 0.1 && t < end - 0.1;
         let outside = t < start - 0.1 || t >= end + 0.1;
         let is_bad = bad.contains(&t);
-        assert!(!(inside && !is_bad), "{what}: healthy at {t:.3} s, inside the window");
-        assert!(!(outside && is_bad), "{what}: unhealthy at {t:.3} s, outside the window");
+        assert!(!inside || is_bad, "{what}: healthy at {t:.3} s, inside the window");
+        assert!(!outside || !is_bad, "{what}: unhealthy at {t:.3} s, outside the window");
     }
     let n = bad.len() as f64;
     assert!(((end - start) * 10.0 - n).abs() <= 2.0, "{what}: {n} unhealthy ticks for a {} s window", end - start);

@@ -38,7 +38,10 @@ fn lidar_busy_on_the_landing_runs_to_the_end_checked() {
     let v = json(&out);
     assert_checked_clean(&out, &v);
     assert!(v["virtual_seconds"].as_f64().unwrap() >= 120.0, "to the end of the vector");
-    assert_eq!(v["faults"], serde_json::json!([{"device": "lidar_lite_v3", "kind": "busy", "start_s": 30.0, "end_s": 40.0}]));
+    assert_eq!(
+        v["faults"],
+        serde_json::json!([{"device": "lidar_lite_v3", "kind": "busy", "start_s": 30.0, "end_s": 40.0}])
+    );
     let lidar = v["devices"].as_array().unwrap().iter().find(|d| d["name"] == "lidar_lite_v3").unwrap();
     let missed = v["tick_frames"].as_u64().unwrap() - lidar["healthy_ticks"].as_u64().unwrap();
     assert!((98..=102).contains(&missed), "the LiDAR unhealthy for the 10 s window at 10 Hz: {missed} ticks");
@@ -126,6 +129,9 @@ fn a_vector_replays_with_its_scenarios_faults_and_the_command_lines() {
     let out = hil(&["gen", toml.to_str().unwrap(), "-o", mcap.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
-    assert!(err.contains(&format!("{}: faults[0].end_s: the end, 2.5 s, is not after the start, 3 s", toml.display())), "{err}");
+    assert!(
+        err.contains(&format!("{}: faults[0].end_s: the end, 2.5 s, is not after the start, 3 s", toml.display())),
+        "{err}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -307,7 +307,7 @@ impl RegisterDevice for Bmp280Model {
     /// firmware's compensation of the sample, the change added, inverted
     /// back at the sample's temperature); the temperature is not an input.
     fn input_map(&self) -> Option<InputMap<BaroSample>> {
-        let cal = self.calibration.clone();
+        let cal = self.calibration;
         Some(std::sync::Arc::new(move |s: BaroSample, d: [f64; 3]| {
             let (t_fine, _) = cal.compensate_t(s.adc_t);
             let p = f64::from(cal.compensate_p(s.adc_p, t_fine)) + d[0];

@@ -3,9 +3,9 @@
 //! and keeps each device's fault timeline ([`crate::fault`]; the device
 //! base acts on it).
 
+pub use crate::fault::Fault;
 use crate::fault::Window;
 use crate::fault_spec::FaultSpec;
-pub use crate::fault::Fault;
 use crate::{I2cDevice, Nanos};
 
 /// One thing that happened on the bus, for traces and counters.
@@ -72,7 +72,11 @@ impl std::fmt::Debug for Bus {
         f.debug_struct("Bus")
             .field(
                 "devices",
-                &self.slots.iter().map(|s| (s.device.name(), s.device.address(), s.device.faults())).collect::<Vec<_>>(),
+                &self
+                    .slots
+                    .iter()
+                    .map(|s| (s.device.name(), s.device.address(), s.device.faults()))
+                    .collect::<Vec<_>>(),
             )
             .field("stats", &self.stats)
             .finish()
@@ -112,7 +116,9 @@ impl Bus {
         let mut windows = slot.device.faults().to_vec();
         windows.push(window);
         let spec = FaultSpec { device: slot.device.name(), window };
-        slot.device.set_faults(windows).map_err(|message| BusFaultError::Unsupported { spec: spec.to_string(), message })
+        slot.device
+            .set_faults(windows)
+            .map_err(|message| BusFaultError::Unsupported { spec: spec.to_string(), message })
     }
 
     /// Every fault on the bus, device by device, in the order added.

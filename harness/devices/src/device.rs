@@ -226,11 +226,7 @@ impl<D: RegisterDevice> Emulated<D> {
         }
         let map = if windows.iter().any(|w| w.kind.is_physical()) { self.device.input_map() } else { None };
         self.chip.faults.set(windows, map);
-        self.power_on = self
-            .chip
-            .faults
-            .has_absent()
-            .then(|| Box::new((self.chip.regs.clone(), self.device.clone())));
+        self.power_on = self.chip.faults.has_absent().then(|| Box::new((self.chip.regs.clone(), self.device.clone())));
         self.unplugged = false;
         self.slow_since = None;
         Ok(())

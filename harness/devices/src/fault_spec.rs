@@ -153,9 +153,7 @@ impl FaultEntry {
 
     /// Sets parameter `name` from its text (the command-line form).
     fn set_param(&mut self, name: &str, value: &str) -> Result<(), FaultSpecError> {
-        let number = |v: &str| {
-            v.trim().parse::<f64>().map_err(|_| err(name, format!("{v:?} is not a number")))
-        };
+        let number = |v: &str| v.trim().parse::<f64>().map_err(|_| err(name, format!("{v:?} is not a number")));
         match name {
             "sigma" => self.sigma = Some(number(value)?),
             "step" => self.step = Some(number(value)?),
@@ -166,7 +164,10 @@ impl FaultEntry {
             "axis" => self.axis = Some(value.trim().to_string()),
             "seed" => {
                 self.seed = Some(
-                    value.trim().parse().map_err(|_| err(name, format!("{value:?} is not a whole number 0 or more")))?,
+                    value
+                        .trim()
+                        .parse()
+                        .map_err(|_| err(name, format!("{value:?} is not a whole number 0 or more")))?,
                 )
             }
             _ => return Err(unknown_param(&self.kind, name)),
@@ -362,7 +363,8 @@ impl std::fmt::Display for FaultSpec {
         if let Some(end) = e.end_s {
             write!(f, "..{end}")?;
         }
-        let numbers = [("sigma", e.sigma), ("step", e.step), ("rate", e.rate), ("size", e.size), ("width_ms", e.width_ms)];
+        let numbers =
+            [("sigma", e.sigma), ("step", e.step), ("rate", e.rate), ("size", e.size), ("width_ms", e.width_ms)];
         for (name, v) in numbers {
             if let Some(v) = v {
                 write!(f, ",{name}={v}")?;
@@ -390,8 +392,10 @@ impl std::str::FromStr for FaultSpec {
     fn from_str(text: &str) -> Result<Self, Self::Err> {
         let mut parts = text.split(',');
         let head = parts.next().unwrap_or_default();
-        let (device, rest) = head.split_once(':').ok_or_else(|| err("spec", format!("no ':' after the device: {FORM}")))?;
-        let (kind, times) = rest.split_once('@').ok_or_else(|| err("spec", format!("no '@START' after the kind: {FORM}")))?;
+        let (device, rest) =
+            head.split_once(':').ok_or_else(|| err("spec", format!("no ':' after the device: {FORM}")))?;
+        let (kind, times) =
+            rest.split_once('@').ok_or_else(|| err("spec", format!("no '@START' after the kind: {FORM}")))?;
         let parse_time = |what: &str, t: &str| {
             t.trim().parse::<f64>().map_err(|_| err(what, format!("{t:?} is not a number of seconds ({FORM})")))
         };
@@ -515,11 +519,7 @@ mod tests {
         assert_eq!(f.device, "lidar_lite_v3");
         assert_eq!(
             f.window,
-            Window {
-                kind: Kind::Specific(Specific::Busy),
-                start_ns: 30_000_000_000,
-                end_ns: Some(40_000_000_000)
-            }
+            Window { kind: Kind::Specific(Specific::Busy), start_ns: 30_000_000_000, end_ns: Some(40_000_000_000) }
         );
         assert_eq!(f.to_string(), "lidar_lite_v3:busy@30..40");
         let n = parse("adxl345:noise@10..12,sigma=2.0").expect("valid");

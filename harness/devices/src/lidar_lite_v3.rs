@@ -200,8 +200,7 @@ impl LidarLiteV3Model {
     }
 
     fn complete(chip: &mut Chip<LidarSample>, t: Nanos) {
-        let distance =
-            if chip.specific(Specific::Invalid, t) { INVALID_CM } else { chip.input_at(t).distance_cm };
+        let distance = if chip.specific(Specific::Invalid, t) { INVALID_CM } else { chip.input_at(t).distance_cm };
         let regs = &mut chip.regs;
         let previous = regs.get_be16(reg::FULL_DELAY_HIGH);
         let velocity = (i32::from(distance) - i32::from(previous)).clamp(-128, 127) as i8;

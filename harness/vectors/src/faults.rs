@@ -75,12 +75,16 @@ mod tests {
 
     #[test]
     fn errors_name_the_file_the_entry_and_the_field() {
-        let entry = |rest: &str| format!("[[faults]]\ndevice = \"lidar_lite_v3\"\nkind = \"busy\"\nstart_s = 3.0\n{rest}");
+        let entry =
+            |rest: &str| format!("[[faults]]\ndevice = \"lidar_lite_v3\"\nkind = \"busy\"\nstart_s = 3.0\n{rest}");
         let two = |rest: &str| format!("{}{}", entry(""), entry(rest));
         bad(&two("end_s = 2.0\n"), "faults[1].end_s: the end, 2 s, is not after the start, 3 s");
         bad(&entry("sigma = 1.0\n"), "faults[0].sigma: unknown parameter \"sigma\" for a busy fault");
         bad(&entry("").replace("lidar_lite_v3", "lidar"), "faults[0].device: unknown device \"lidar\"");
-        bad(&entry("").replace("busy", "saturate"), "faults[0].kind: unknown fault kind \"saturate\" for lidar_lite_v3");
+        bad(
+            &entry("").replace("busy", "saturate"),
+            "faults[0].kind: unknown fault kind \"saturate\" for lidar_lite_v3",
+        );
         bad(&entry("").replace("3.0", "25.0"), "faults[0].start_s: 25 s is not before the scenario's end, 20 s");
         bad(&entry("colour = 1\n"), "unknown field `colour`");
     }
