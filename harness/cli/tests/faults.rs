@@ -123,6 +123,18 @@ fn a_vector_replays_with_its_scenarios_faults_and_the_command_lines() {
     let missed = v["tick_frames"].as_u64().unwrap() - lidar["healthy_ticks"].as_u64().unwrap();
     assert!((8..=12).contains(&missed), "the vector's 1 s busy fault at 10 Hz: {missed} ticks");
 
+    // A recording of the run keeps every fault applied, and replays with them bit for bit.
+    let rec = dir.join("rec.mcap");
+    let out =
+        hil(&["run", mcap.to_str().unwrap(), "--fault", "bmp280:skipped@6..7", "--record", rec.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = hil(&["run", rec.to_str().unwrap(), "--json"]);
+    let replay = json(&out);
+    assert_checked_clean(&out, &replay);
+    assert_eq!(replay["faults"], v["faults"]);
+    assert_eq!(replay["replay"]["mismatch_count"], 0, "{}", replay["replay"]);
+    assert!(replay["replay"]["compared"].as_u64().unwrap() >= 70);
+
     // A bad entry: the file, the entry and the field are named.
     let bad = SCENARIO.replace("end_s = 4.0", "end_s = 2.5");
     std::fs::write(&toml, bad).unwrap();

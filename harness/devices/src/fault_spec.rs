@@ -316,9 +316,15 @@ fn seconds(ns: Nanos) -> f64 {
 
 impl From<FaultSpec> for FaultEntry {
     fn from(f: FaultSpec) -> Self {
-        let w = f.window;
+        entry(f.device, f.window)
+    }
+}
+
+/// The entry that writes `window` on `device`.
+fn entry(device: &str, w: Window) -> FaultEntry {
+    {
         let mut e = FaultEntry {
-            device: f.device.to_string(),
+            device: device.to_string(),
             kind: w.kind.name().to_string(),
             start_s: seconds(w.start_ns),
             end_s: w.end_ns.map(seconds),
@@ -436,6 +442,13 @@ pub trait IntoFaultSpec {
 pub struct FaultSpecOrName {
     pub device: String,
     pub window: Window,
+}
+
+impl FaultSpecOrName {
+    /// The fault as a `[[faults]]` entry.
+    pub fn entry(&self) -> FaultEntry {
+        entry(&self.device, self.window)
+    }
 }
 
 impl IntoFaultSpec for FaultSpec {

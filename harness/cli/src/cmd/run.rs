@@ -392,7 +392,16 @@ fn execute(args: &Args, config: &RunConfig, loaded: &Loaded, calibration: Option
     let _ = ctrlc::set_handler(move || s2.store(true, std::sync::atomic::Ordering::Relaxed));
     let mut recorder = match &args.record {
         Some(path) => {
-            let extra = RecordExtra { scenario: loaded.scenario_json.as_ref(), calibration };
+            // The faults applied (the vector's and the command line's) go
+            // into the recording's scenario, so it replays with them.
+            let faults: Vec<_> = config.faults.iter().map(|f| f.entry()).collect();
+            let scenario = loaded.scenario_json.clone().map(|mut j| {
+                if !faults.is_empty() && j.is_object() {
+                    j["faults"] = serde_json::json!(faults);
+                }
+                j
+            });
+            let extra = RecordExtra { scenario: scenario.as_ref(), calibration };
             Some(RunRecorder::create(path, &source.name(), &source.tracks()?, &loaded.truth.samples, &extra)?)
         }
         None => None,
