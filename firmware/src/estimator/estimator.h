@@ -183,6 +183,7 @@ typedef struct {
     float fl_pz[3];      /* vertical covariance {hh, hv, vv} */
     float fl_pxy[3];     /* horizontal covariance, shared by x and y */
     uint16_t fl_rejects; /* ranges rejected in a row */
+    uint16_t fl_unaided; /* ticks since the height last took a range (saturates) */
     uint16_t fl_still;   /* still ticks in a row (saturates at fl_still_n) */
     uint8_t fl_h_init;   /* the height has started from a range */
     int16_t fl_prev_accel[3]; /* last tick's raw accelerometer counts */
@@ -249,7 +250,8 @@ void flight_q(float q, float dt, float g0, float out[3]);
 void flight_pos_gain(float p[3], float sv, float floor, float k[2]);
 void flight_pos_update(float *pos, float *vel, const float k[2], float nu);
 void flight_zupt(est_state_t *s, const est_config_t *c);
-void flight_range(est_state_t *s, const est_config_t *c, float range, float cos_tilt);
+uint8_t flight_range(est_state_t *s, const est_config_t *c, float range, float cos_tilt);
+uint8_t flight_unaided(const est_state_t *s, const est_config_t *c);
 void flight_tilt(est_state_t *s, const est_config_t *c);
 uint8_t flight_calm(est_state_t *s, const int16_t raw[3], uint16_t counts);
 void flight_step(est_state_t *s, const est_config_t *c, const int16_t raw[3], uint8_t accel_ok, uint8_t range_ok,

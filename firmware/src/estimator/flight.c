@@ -13,7 +13,12 @@
  *   tilt-compensated; unused beyond the tilt limit), H = [1 0], R = fl_range_r;
  *   a range whose innovation nu has nu^2 > fl_gate_k2 S is rejected, and
  *   after fl_reinit_n rejections in a row (a real step in the surface, such
- *   as the GVI plate) the height restarts from the range.
+ *   as the GVI plate) the height restarts from the range. Once the height
+ *   has taken no range for fl_vel_tau (the LIDAR blind, out of range, turned
+ *   away, or a faulty sensor), it holds: the vertical velocity decays as the
+ *   horizontal one does (Gauss-Markov, no acceleration input), so the
+ *   height moves by at most about v tau instead of running away on the
+ *   accelerometer's slow errors, and its variance grows (flight_unaided).
  * Horizontal: x = [p, v] per axis (x forward, y left, world frame), driven
  *   by the world-frame acceleration, with a first-order Gauss-Markov
  *   velocity v_k = gm v_{k-1} + dt u, gm = 1 - dt/tau, p_k = p_{k-1} + dt v_k
@@ -43,6 +48,7 @@ void flight_init(est_state_t *s, const est_config_t *c)
     s->fl_h_init = 0;
     s->fl_rejects = 0;
     s->fl_still = 0;
+    s->fl_unaided = 0;
 }
 
 /* w = Rz(yaw) Ry(pitch) Rx(roll) a: body to world (Z-Y-X Euler angles),
@@ -158,11 +164,12 @@ void flight_zupt(est_state_t *s, const est_config_t *c)
         s->fl_pz[0] = s->fl_pz[0] + c->fl_qz[0];
 }
 
-/* The range as a height measurement: tilt limit, gate, re-initialisation. */
-void flight_range(est_state_t *s, const est_config_t *c, float range, float cos_tilt)
+/* The range as a height measurement: tilt limit, gate, re-initialisation.
+ * 1 when the height took the range (first, accepted or restarted from it). */
+uint8_t flight_range(est_state_t *s, const est_config_t *c, float range, float cos_tilt)
 {
     if (est_lt_pos(cos_tilt, c->fl_cos_tilt))
-        return;
+        return 0;
     float z = range * cos_tilt;
     float *p = s->fl_pz;
     if (!s->fl_h_init) {
@@ -172,7 +179,7 @@ void flight_range(est_state_t *s, const est_config_t *c, float range, float cos_
         p[1] = 0.0f;
         p[2] = c->kf_p0_vel;
         s->fl_h_init = 1;
-        return;
+        return 1;
     }
     float nu = z - s->pos[2];
     float sv = p[0] + c->fl_range_r;
@@ -183,8 +190,9 @@ void flight_range(est_state_t *s, const est_config_t *c, float range, float cos_
             p[0] = c->fl_range_r;
             p[1] = 0.0f;
             s->fl_rejects = 0;
+            return 1;
         }
-        return;
+        return 0;
     }
     s->fl_rejects = 0;
     /* the gain and the covariance depend on the covariance and the
@@ -204,6 +212,14 @@ void flight_range(est_state_t *s, const est_config_t *c, float range, float cos_
         est_memo_store(m, key, val);
     }
     flight_pos_update(&s->pos[2], &s->vel[2], k, nu);
+    return 1;
+}
+
+/* 1 once the height has taken no range for fl_vel_tau: it then holds
+ * (the float test only when a tick went without one). */
+uint8_t flight_unaided(const est_state_t *s, const est_config_t *c)
+{
+    return s->fl_unaided != 0 && !est_lt_pos((float)s->fl_unaided * c->dt, c->fl_vel_tau);
 }
 
 /* Roll and pitch corrected towards the accelerometer's gravity direction
@@ -273,7 +289,12 @@ void flight_step(est_state_t *s, const est_config_t *c, const int16_t raw[3], ui
             trig_sincos(s->att[2], &sc[4], &sc[5]);
             flight_rotate(sc, s->acc_f.x, w);
             /* vertical: starts at the first usable range */
-            if (s->fl_h_init) {
+            if (s->fl_h_init && flight_unaided(s, c)) {
+                /* no range for fl_vel_tau: the height holds */
+                s->vel[2] = c->fl_gm * s->vel[2];
+                s->pos[2] = s->pos[2] + dt * s->vel[2];
+                flight_cov_predict(s->fl_pz, c->fl_dtgm, c->fl_gm, c->fl_qz, c->var_floor);
+            } else if (s->fl_h_init) {
                 float u = w[2] - c->g;
                 s->vel[2] = s->vel[2] + dt * u;
                 s->pos[2] = s->pos[2] + dt * s->vel[2];
@@ -287,6 +308,8 @@ void flight_step(est_state_t *s, const est_config_t *c, const int16_t raw[3], ui
             flight_cov_predict(s->fl_pxy, c->fl_dtgm, c->fl_gm, c->fl_qxy, c->var_floor);
         }
     }
-    if (range_ok)
-        flight_range(s, c, range, sc[1] * sc[3]);
+    if (range_ok && flight_range(s, c, range, sc[1] * sc[3]))
+        s->fl_unaided = 0;
+    else if (s->fl_unaided < 0xFFFFu)
+        s->fl_unaided++;
 }

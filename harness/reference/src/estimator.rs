@@ -458,6 +458,8 @@ pub struct EstState {
     /// Flight: horizontal covariance, shared by x and y.
     pub fl_pxy: [f32; 3],
     pub fl_rejects: u16,
+    /// Flight: ticks since the height last took a range (saturates).
+    pub fl_unaided: u16,
     pub fl_still: u16,
     pub fl_h_init: bool,
     pub fl_prev_accel: [i16; 3],
@@ -658,6 +660,44 @@ mod tests {
         let pp = p + q;
         let k = pp / (pp + r);
         (1.0f32 - k) * pp
+    }
+
+    /// Flight profile, LiDAR gone for 10 s while the accelerometer reads a
+    /// vertical bias (z 8 counts high, ≈ 0.3 m/s², vibrating so no ZUPT):
+    /// dead reckoning alone would put the height ~15 m off; after
+    /// fl_vel_tau without a range the height holds (flight_unaided) and
+    /// its variance grows past what the landing flags accept.
+    #[test]
+    fn without_a_range_the_flight_height_holds() {
+        let all = dev::ACCEL | dev::GYRO | dev::LIDAR;
+        let mut e = Estimator::new(EstConfig::default_for(0.1));
+        let input = |k: u32, health: u8| {
+            let shake = if k % 2 == 0 { 20 } else { -20 };
+            EstInput { accel: [shake, -shake, 264 + shake], gyro: [0; 3], lidar_cm: 120, health }
+        };
+        for k in 0..100 {
+            e.step(&input(k, all));
+        }
+        let h0 = e.outputs().fused_h;
+        assert!((h0 - 1.2).abs() < 0.05, "{h0}");
+        for k in 100..200 {
+            e.step(&input(k, all & !dev::LIDAR));
+            if k == 108 {
+                assert!(!super::super::flight::flight_unaided(&e.state, &e.config), "dead reckoning for fl_vel_tau");
+            }
+        }
+        assert!(super::super::flight::flight_unaided(&e.state, &e.config));
+        let o = e.outputs();
+        // a τ²/2 dead-reckoned, then a τ² as the velocity decays: ≈ 0.45 m (15 m without the hold).
+        assert!((o.fused_h - h0).abs() < 1.0, "the height held: {} after {h0}", o.fused_h);
+        assert!(o.vel[2].abs() < 0.01, "the vertical velocity decayed: {}", o.vel[2]);
+        let hyst = e.config.hysteresis_m;
+        assert!(o.p_diag[2] > hyst * hyst, "the height is no longer known: P_hh {}", o.p_diag[2]);
+        // The range back: the height takes it again.
+        for k in 200..230 {
+            e.step(&input(k, all));
+        }
+        assert!((e.outputs().fused_h - 1.2).abs() < 0.05 && e.state.fl_unaided == 0);
     }
 
     #[test]

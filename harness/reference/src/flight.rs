@@ -16,6 +16,7 @@ pub fn flight_init(s: &mut EstState, c: &EstConfig) {
     s.fl_h_init = false;
     s.fl_rejects = 0;
     s.fl_still = 0;
+    s.fl_unaided = 0;
 }
 
 /// `flight_rotate`: w = Rz(yaw) Ry(pitch) Rx(roll) a, sc = [sφ, cφ, sθ, cθ, sψ, cψ].
@@ -106,10 +107,11 @@ pub fn flight_zupt(s: &mut EstState, c: &EstConfig) {
     }
 }
 
-/// `flight_range`: the range as a height measurement.
-pub fn flight_range(s: &mut EstState, c: &EstConfig, range: f32, cos_tilt: f32) {
+/// `flight_range`: the range as a height measurement; true when the
+/// height took it (first, accepted or restarted from it).
+pub fn flight_range(s: &mut EstState, c: &EstConfig, range: f32, cos_tilt: f32) -> bool {
     if est_lt_pos(cos_tilt, c.fl_cos_tilt) {
-        return;
+        return false;
     }
     let z = range * cos_tilt;
     if !s.fl_h_init {
@@ -117,7 +119,7 @@ pub fn flight_range(s: &mut EstState, c: &EstConfig, range: f32, cos_tilt: f32) 
         s.vel[2] = 0.0;
         s.fl_pz = [c.fl_range_r, 0.0, c.kf_p0_vel];
         s.fl_h_init = true;
-        return;
+        return true;
     }
     let nu = z - s.pos[2];
     let sv = s.fl_pz[0] + c.fl_range_r;
@@ -128,8 +130,9 @@ pub fn flight_range(s: &mut EstState, c: &EstConfig, range: f32, cos_tilt: f32) 
             s.fl_pz[0] = c.fl_range_r;
             s.fl_pz[1] = 0.0;
             s.fl_rejects = 0;
+            return true;
         }
-        return;
+        return false;
     }
     s.fl_rejects = 0;
     // the gain and the covariance depend on the covariance and the
@@ -149,6 +152,12 @@ pub fn flight_range(s: &mut EstState, c: &EstConfig, range: f32, cos_tilt: f32) 
     flight_pos_update(&mut h, &mut v, k, nu);
     s.pos[2] = h;
     s.vel[2] = v;
+    true
+}
+
+/// `flight_unaided`: the height has taken no range for fl_vel_tau.
+pub fn flight_unaided(s: &EstState, c: &EstConfig) -> bool {
+    s.fl_unaided != 0 && !est_lt_pos(f32::from(s.fl_unaided) * c.dt, c.fl_vel_tau)
 }
 
 /// `flight_tilt`: roll and pitch towards the accelerometer's gravity direction.
@@ -209,7 +218,12 @@ pub fn flight_step(s: &mut EstState, c: &EstConfig, raw: [i16; 3], accel_ok: boo
             sc[4] = s2;
             sc[5] = c2;
             let w = flight_rotate(&sc, &s.acc_f.x);
-            if s.fl_h_init {
+            if s.fl_h_init && flight_unaided(s, c) {
+                // no range for fl_vel_tau: the height holds
+                s.vel[2] = c.fl_gm * s.vel[2];
+                s.pos[2] = s.pos[2] + dt * s.vel[2];
+                flight_cov_predict(&mut s.fl_pz, c.fl_dtgm, c.fl_gm, &c.fl_qz, c.var_floor);
+            } else if s.fl_h_init {
                 let u = w[2] - c.g;
                 s.vel[2] = s.vel[2] + dt * u;
                 s.pos[2] = s.pos[2] + dt * s.vel[2];
@@ -222,7 +236,9 @@ pub fn flight_step(s: &mut EstState, c: &EstConfig, raw: [i16; 3], accel_ok: boo
             flight_cov_predict(&mut s.fl_pxy, c.fl_dtgm, c.fl_gm, &c.fl_qxy, c.var_floor);
         }
     }
-    if range_ok {
-        flight_range(s, c, range, sc[1] * sc[3]);
+    if range_ok && flight_range(s, c, range, sc[1] * sc[3]) {
+        s.fl_unaided = 0;
+    } else if s.fl_unaided < u16::MAX {
+        s.fl_unaided += 1;
     }
 }
