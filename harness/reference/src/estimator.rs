@@ -672,7 +672,7 @@ mod tests {
         let all = dev::ACCEL | dev::GYRO | dev::LIDAR;
         let mut e = Estimator::new(EstConfig::default_for(0.1));
         let input = |k: u32, health: u8| {
-            let shake = if k % 2 == 0 { 20 } else { -20 };
+            let shake = if k.is_multiple_of(2) { 20 } else { -20 };
             EstInput { accel: [shake, -shake, 264 + shake], gyro: [0; 3], lidar_cm: 120, health }
         };
         for k in 0..100 {

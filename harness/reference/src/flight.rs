@@ -238,7 +238,8 @@ pub fn flight_step(s: &mut EstState, c: &EstConfig, raw: [i16; 3], accel_ok: boo
     }
     if range_ok && flight_range(s, c, range, sc[1] * sc[3]) {
         s.fl_unaided = 0;
-    } else if s.fl_unaided < u16::MAX {
-        s.fl_unaided += 1;
+    } else {
+        // saturating, as the C's `if (fl_unaided < 0xFFFF) fl_unaided++`
+        s.fl_unaided = s.fl_unaided.saturating_add(1);
     }
 }
