@@ -143,3 +143,37 @@ fn a_bad_lidar_table_profile_or_flight_parameter_is_rejected() {
     assert_eq!(&host[0].lidar_bias_at_m[..3], &[0.3, 0.9, 1.2]);
     assert!(out.check.clean(), "{:#?}", out.check.first);
 }
+
+/// The firmware's `est_config_default` (estimator.c) and the reference's
+/// `EstConfig::default_for` (estimator.rs) are the same configuration,
+/// field for field and bit for bit, at both prebuilt tick rates: the first
+/// configuration frame of a fresh board is the default, and a value changed
+/// on one side alone fails here, naming the field.
+#[test]
+fn a_fresh_board_boots_with_the_reference_default_configuration() {
+    for hz in [10u32, 100] {
+        let elf = firmware::prebuilt(hz).expect("prebuilt firmware");
+        let out = run(&RunConfig::new(elf, 500_000_000), &Hover { duration_s: 0.5, ..Hover::default() }).expect("run");
+        let Some(got) = out.frames.iter().find_map(|f| if let Frame::Config(c) = &f.frame { Some(*c) } else { None })
+        else {
+            panic!("{hz} Hz: no configuration frame after the hello")
+        };
+        assert_eq!(got.source, config_source::DEFAULT, "{hz} Hz: a fresh board runs its default");
+        let mut want = EstConfig::default_for(1.0f32 / hz as f32).to_wire(got.effective_seq, config_source::DEFAULT);
+        want.lidar_bias_source = config_source::DEFAULT;
+        let (got_json, want_json) = (serde_json::to_value(got).unwrap(), serde_json::to_value(want).unwrap());
+        let differing: Vec<String> = want_json
+            .as_object()
+            .unwrap()
+            .iter()
+            .filter(|(k, v)| got_json.get(k.as_str()) != Some(*v))
+            .map(|(k, v)| format!("{k}: firmware {} reference {v}", got_json[k.as_str()]))
+            .collect();
+        assert!(differing.is_empty(), "{hz} Hz: the defaults differ:\n{}", differing.join("\n"));
+        assert_eq!(
+            Frame::Config(got).to_wire(),
+            Frame::Config(want).to_wire(),
+            "{hz} Hz: the same values, not the same bits"
+        );
+    }
+}

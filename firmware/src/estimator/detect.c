@@ -5,6 +5,7 @@
  * while it is known (height_ok): a height dead-reckoned without a range
  * raises no landing flag and clears those it had. */
 #include "estimator/estimator.h"
+#include "poda_proto.h"
 
 uint8_t detect_flag(uint8_t on, float value, float threshold, float hysteresis)
 {
@@ -16,12 +17,12 @@ uint8_t detect_flag(uint8_t on, float value, float threshold, float hysteresis)
 uint8_t detect_step(uint8_t flags, const est_config_t *c, float range, uint8_t range_valid, float height,
                     uint8_t height_ok)
 {
-    uint8_t out = flags & (uint8_t)~(EST_FLAG_OBSTACLE | EST_FLAG_LANDING_ZONE | EST_FLAG_TOUCHDOWN);
-    if (range_valid && detect_flag(flags & EST_FLAG_OBSTACLE, range, c->obstacle_m, c->hysteresis_m))
-        out |= EST_FLAG_OBSTACLE;
-    if (height_ok && detect_flag(flags & EST_FLAG_LANDING_ZONE, height, c->landing_m, c->hysteresis_m))
-        out |= EST_FLAG_LANDING_ZONE;
-    if (height_ok && detect_flag(flags & EST_FLAG_TOUCHDOWN, height, c->touchdown_m, c->hysteresis_m))
-        out |= EST_FLAG_TOUCHDOWN;
+    uint8_t out = flags & (uint8_t)~(PODA_EST_OBSTACLE | PODA_EST_LANDING_ZONE | PODA_EST_TOUCHDOWN);
+    if (range_valid && detect_flag(flags & PODA_EST_OBSTACLE, range, c->obstacle_m, c->hysteresis_m))
+        out |= PODA_EST_OBSTACLE;
+    if (height_ok && detect_flag(flags & PODA_EST_LANDING_ZONE, height, c->landing_m, c->hysteresis_m))
+        out |= PODA_EST_LANDING_ZONE;
+    if (height_ok && detect_flag(flags & PODA_EST_TOUCHDOWN, height, c->touchdown_m, c->hysteresis_m))
+        out |= PODA_EST_TOUCHDOWN;
     return out;
 }

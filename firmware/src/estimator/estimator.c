@@ -3,6 +3,13 @@
 #include "estimator/estimator.h"
 #include "poda_proto.h"
 
+/* estimator.h's constants are those of the generated protocol header
+ * (poda_proto.h, from harness/proto): a hand edit of either fails here. */
+_Static_assert(EST_PROFILE_PAPER == PODA_PROFILE_PAPER, "EST_PROFILE_PAPER is PODA_PROFILE_PAPER");
+_Static_assert(EST_PROFILE_FLIGHT == PODA_PROFILE_FLIGHT, "EST_PROFILE_FLIGHT is PODA_PROFILE_FLIGHT");
+_Static_assert(EST_LIDAR_BIAS_MAX == PODA_LIDAR_BIAS_MAX, "EST_LIDAR_BIAS_MAX is PODA_LIDAR_BIAS_MAX");
+_Static_assert(EST_STAGES == PODA_STAGE_DETECT + 1, "one cycle counter per PODA_STAGE_*");
+
 void est_config_default(est_config_t *c, float dt)
 {
     calib_default(c->x);
@@ -197,11 +204,11 @@ void est_step(est_state_t *s, const est_config_t *c, const est_input_t *in, est_
     uint8_t height_ok = c->profile == EST_PROFILE_PAPER ||
                         (s->fl_h_init && s->fl_pz[0] < c->hysteresis_m * c->hysteresis_m);
     uint8_t flags = detect_step(s->flags, c, s->range_f.x, s->range_f.init, s->fused_h, height_ok);
-    flags &= (uint8_t)~(EST_FLAG_GYRO_BIAS_READY | EST_FLAG_RANGE_VALID);
+    flags &= (uint8_t)~(PODA_EST_GYRO_BIAS_READY | PODA_EST_RANGE_VALID);
     if (s->gyro_n >= c->gyro_bias_n)
-        flags |= EST_FLAG_GYRO_BIAS_READY;
+        flags |= PODA_EST_GYRO_BIAS_READY;
     if (range_ok)
-        flags |= EST_FLAG_RANGE_VALID;
+        flags |= PODA_EST_RANGE_VALID;
     s->flags = flags;
     t1 = clock();
     stage_cycles[5] = (uint16_t)(t1 - t0);

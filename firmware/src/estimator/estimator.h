@@ -191,13 +191,8 @@ typedef struct {
     est_memo_t fl_pz_upd;  /* the vertical range update's (gain and covariance) */
 } est_state_t;
 
-/* flags */
-#define EST_FLAG_OBSTACLE 0x01u
-#define EST_FLAG_LANDING_ZONE 0x02u
-#define EST_FLAG_TOUCHDOWN 0x04u
-#define EST_FLAG_GYRO_BIAS_READY 0x08u
-#define EST_FLAG_RANGE_VALID 0x10u
-#define EST_FLAG_CALIBRATING 0x20u
+/* flags: the PODA_EST_* bits of poda_proto.h (generated from harness/proto,
+ * as poda_proto::est on the Rust side) */
 
 /* One tick's raw inputs (as in the tick frame). */
 typedef struct {

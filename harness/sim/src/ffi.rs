@@ -12,25 +12,24 @@ const fn ioctl_def(a: u8, b: u8, c: u8, d: u8) -> u32 {
     ((a as u32) << 24) | ((b as u32) << 16) | ((c as u32) << 8) | d as u32
 }
 
-// Enum values from sim_avr.h, avr_uart.h and avr_twi.h.
-const CPU_RUNNING: i32 = 2;
-const CPU_SLEEPING: i32 = 3;
-const CPU_DONE: i32 = 6;
-const CPU_CRASHED: i32 = 7;
-const UART_IRQ_INPUT: i32 = 0;
-const UART_IRQ_OUTPUT: i32 = 1;
-const UART_IRQ_OUT_XON: i32 = 2;
+// simavr's enum values as simavr-ffi exports them (sim_avr.h, avr_uart.h,
+// avr_twi.h), in the types the calls take.
+const CPU_RUNNING: i32 = sys::cpu_Running as i32;
+const CPU_SLEEPING: i32 = sys::cpu_Sleeping as i32;
+const CPU_DONE: i32 = sys::cpu_Done as i32;
+const CPU_CRASHED: i32 = sys::cpu_Crashed as i32;
+const UART_IRQ_INPUT: i32 = sys::UART_IRQ_INPUT as i32;
+const UART_IRQ_OUTPUT: i32 = sys::UART_IRQ_OUTPUT as i32;
+const UART_IRQ_OUT_XON: i32 = sys::UART_IRQ_OUT_XON as i32;
 /// simavr's UART receive FIFO holds 64 bytes; feed at most this many at once.
 const UART_FIFO_CHUNK: usize = 60;
-const UART_FLAG_POLL_SLEEP: u32 = 1 << 0;
-const UART_FLAG_STDIO: u32 = 1 << 1;
-const TWI_IRQ_INPUT: i32 = 0;
-const TWI_IRQ_OUTPUT: i32 = 1;
-const TWI_COND_START: u8 = 1 << 0;
-const TWI_COND_STOP: u8 = 1 << 1;
-const TWI_COND_ACK: u8 = 1 << 3;
-const TWI_COND_WRITE: u8 = 1 << 4;
-const TWI_COND_READ: u8 = 1 << 5;
+const TWI_IRQ_INPUT: i32 = sys::TWI_IRQ_INPUT as i32;
+const TWI_IRQ_OUTPUT: i32 = sys::TWI_IRQ_OUTPUT as i32;
+const TWI_COND_START: u8 = sys::TWI_COND_START as u8;
+const TWI_COND_STOP: u8 = sys::TWI_COND_STOP as u8;
+const TWI_COND_ACK: u8 = sys::TWI_COND_ACK as u8;
+const TWI_COND_WRITE: u8 = sys::TWI_COND_WRITE as u8;
+const TWI_COND_READ: u8 = sys::TWI_COND_READ as u8;
 
 /// What `avr_run` reported.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -51,8 +50,6 @@ extern "C" {
     ) -> i32;
 }
 
-const LOG_ERROR: i32 = 2;
-
 /// simavr's global logger, replaced: its default prints loader chatter to
 /// stdout (which belongs to `hil --json`) whatever the level. Errors still
 /// reach stderr; everything else is dropped.
@@ -62,7 +59,7 @@ unsafe extern "C" fn logger(
     format: *const std::ffi::c_char,
     ap: *mut sys::__va_list_tag,
 ) {
-    if level > LOG_ERROR || format.is_null() {
+    if level > sys::LOG_ERROR as i32 || format.is_null() {
         return;
     }
     let mut buf = [0 as std::ffi::c_char; 512];
@@ -100,7 +97,7 @@ pub(crate) struct RawAvr {
 // guards every call); nothing in it is tied to the creating thread.
 unsafe impl Send for RawAvr {}
 
-/// Checks that the bindings match the constants above (asserted in tests).
+/// Checks that the bindings pack a TWI message as `on_twi_message` unpacks it (asserted in tests).
 pub fn version_check() -> bool {
     // avr_twi_irq_msg packs (msg, addr, data) into bits 8.., 16.., 24..
     let v = unsafe { sys::avr_twi_irq_msg(0x12, 0x34, 0x56) };
@@ -131,7 +128,7 @@ impl RawAvr {
                 return Err(SimError::UnknownMcu(mcu.to_string()));
             }
             (*a).frequency = frequency;
-            (*a).set_log(0); // LOG_NONE: simavr would print to stdout, which belongs to `hil --json`; failures come back as SimError
+            (*a).set_log(sys::LOG_NONE as _); // simavr would print to stdout, which belongs to `hil --json`; failures come back as SimError
             sys::avr_load_firmware(a, &mut fw);
             (*a).sleep = Some(sleep_noop);
 
@@ -145,7 +142,7 @@ impl RawAvr {
             let mut flags: u32 = 0;
             let uart = b'0';
             sys::avr_ioctl(a, ioctl_def(b'u', b'a', b'g', uart), (&mut flags as *mut u32).cast());
-            flags &= !(UART_FLAG_STDIO | UART_FLAG_POLL_SLEEP);
+            flags &= !(sys::AVR_UART_FLAG_STDIO | sys::AVR_UART_FLAG_POLL_SLEEP);
             sys::avr_ioctl(a, ioctl_def(b'u', b'a', b's', uart), (&mut flags as *mut u32).cast());
             let uart_out = sys::avr_io_getirq(a, ioctl_def(b'u', b'a', b'r', uart), UART_IRQ_OUTPUT);
             if !uart_out.is_null() {
