@@ -59,7 +59,7 @@ clean:
 -include $(DEPS)
 
 # The float conformance program (firmware/conformance/floatconf.c, checked by
-# harness/runner/src/conformance.rs): compiled with the firmware's CFLAGS and
+# tests/float_conformance/conformance.rs): compiled with the firmware's CFLAGS and
 # linked like poda.elf, so it exercises the same float routines.
 #   make conformance          $(BUILD)/floatconf.elf
 conformance: $(BUILD)/floatconf.elf

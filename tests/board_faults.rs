@@ -4,6 +4,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use poda_hil::rng::TestRng;
 use poda_runner::bridge::{serve, BridgeConfig};
 use poda_runner::live::{live_loop, LiveOptions, LiveSession};
 use poda_runner::synthetic::Hover;
@@ -80,14 +81,11 @@ fn a_board_reset_mid_stream_is_reported_and_checking_resumes() {
 fn garbage_on_the_line_is_counted_and_every_intact_frame_checked() {
     let clean = stream(|_| {});
     let mut noisy = Vec::new();
-    let mut x: u32 = 12345;
+    let mut rng = TestRng(12345);
     for (i, chunk) in clean.chunks(97).enumerate() {
         noisy.extend_from_slice(chunk);
         if i > 20 && i % 5 == 0 {
-            for _ in 0..13 {
-                x = x.wrapping_mul(1_103_515_245).wrapping_add(12345);
-                noisy.push((x >> 16) as u8);
-            }
+            noisy.extend((0..13).map(|_| rng.next_u32() as u8));
         }
     }
     let o =

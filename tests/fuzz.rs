@@ -12,27 +12,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use poda_hil::rng::TestRng;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
-
-/// xorshift64*: a reproducible stream of choices.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        if n == 0 {
-            0
-        } else {
-            (self.next() % n as u64) as usize
-        }
-    }
-}
 
 /// Values that break parsers: boundaries, signs, NaN spellings, huge numbers.
 const TOKENS: &[&[u8]] = &[
@@ -62,7 +44,7 @@ const TOKENS: &[&[u8]] = &[
 ];
 
 /// One mutation of `input` (`other` for splicing).
-fn mutate(rng: &mut Rng, input: &mut Vec<u8>, other: &[u8]) {
+fn mutate(rng: &mut TestRng, input: &mut Vec<u8>, other: &[u8]) {
     let n = input.len();
     match rng.below(9) {
         0 if n > 0 => {
@@ -71,7 +53,7 @@ fn mutate(rng: &mut Rng, input: &mut Vec<u8>, other: &[u8]) {
         }
         1 if n > 0 => {
             let i = rng.below(n);
-            input[i] = rng.next() as u8;
+            input[i] = rng.next_u32() as u8;
         }
         2 if n > 0 => {
             let i = rng.below(n);
@@ -81,7 +63,7 @@ fn mutate(rng: &mut Rng, input: &mut Vec<u8>, other: &[u8]) {
             let i = rng.below(n + 1);
             let len = 1 + rng.below(8);
             for k in 0..len {
-                input.insert(i + k, rng.next() as u8);
+                input.insert(i + k, rng.next_u32() as u8);
             }
         }
         4 if n > 0 => {
@@ -113,7 +95,7 @@ fn mutate(rng: &mut Rng, input: &mut Vec<u8>, other: &[u8]) {
         8 if n > 0 => {
             input.truncate(rng.below(n));
         }
-        _ => input.push(rng.next() as u8),
+        _ => input.push(rng.next_u32() as u8),
     }
 }
 
@@ -121,7 +103,7 @@ fn mutate(rng: &mut Rng, input: &mut Vec<u8>, other: &[u8]) {
 fn fuzz(name: &str, seeds: &[Vec<u8>], execs: u64, seed: u64, target: impl Fn(&[u8])) -> (u64, usize) {
     let prev_hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
-    let mut rng = Rng(seed | 1);
+    let mut rng = TestRng(seed);
     let mut crashes = Vec::new();
     for i in 0..execs {
         let s = &seeds[rng.below(seeds.len())];

@@ -20,6 +20,7 @@
 use nalgebra::{
     Matrix3, Matrix3x4, Matrix3x6, Matrix4, Matrix4x6, Matrix6, Matrix6x3, Rotation3, Vector3, Vector4, Vector6,
 };
+use poda_hil::rng::TestRng;
 use poda_proto::dev;
 use poda_reference::calib::{classify, Calib6};
 use poda_reference::{EstConfig, EstInput, Estimator};
@@ -46,26 +47,11 @@ const HEALTHY: u8 = dev::ACCEL | dev::GYRO | dev::LIDAR;
 // ---------------------------------------------------------------------------
 // Deterministic inputs
 
-/// A 64-bit LCG (Knuth's MMIX constants), high bits out.
-struct Lcg(u64);
-
-impl Lcg {
-    fn next(&mut self) -> u32 {
-        self.0 = self.0.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
-        (self.0 >> 33) as u32
-    }
-
-    /// Uniform in lo..=hi.
-    fn int(&mut self, lo: i32, hi: i32) -> i32 {
-        lo + (self.next() % (hi - lo + 1) as u32) as i32
-    }
-}
-
 /// `n` ticks of a noisy hover: accelerometer counts around `mean` ± 12
 /// (256 counts = 1 g), gyro counts around a fixed bias ± 20 with a steady
 /// 2 °/s roll between ticks 100 and 200, LIDAR 100–150 cm, all healthy.
 fn random_inputs(n: usize, seed: u64, mean: [f64; 3]) -> Vec<EstInput> {
-    let mut r = Lcg(seed);
+    let mut r = TestRng(seed);
     (0..n)
         .map(|k| {
             let roll = if (100..200).contains(&k) { 29 } else { 0 };
@@ -1192,7 +1178,7 @@ impl Flight {
 /// ticks 100 and 200, the range 120 ± 3 cm with a 40 cm step from tick 250
 /// to 300 (the GVI plate) and an invalid reading every 37th tick.
 fn flight_inputs(n: usize, seed: u64, still: usize) -> Vec<EstInput> {
-    let mut r = Lcg(seed);
+    let mut r = TestRng(seed);
     (0..n)
         .map(|k| {
             let shake = if k < still { 1 } else { 24 };

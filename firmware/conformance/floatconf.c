@@ -5,7 +5,7 @@
  * operations, sqrtf, int<->float conversions, < and >, negation, fabsf, and
  * the bits of a few decimal literals) on pseudo-random operands from a
  * xorshift32 generator, and sends every result on USART0 (1 Mbaud, polled,
- * no interrupts). harness/runner/src/conformance.rs regenerates the same
+ * no interrupts). tests/float_conformance/conformance.rs regenerates the same
  * operands with the same generator, computes the same operations in Rust f32
  * and compares bit for bit: every generator and case function below has a
  * twin of the same name there, and the two must change together. Draw each
@@ -186,6 +186,26 @@ GEN static float gen_i16_range(uint32_t r) { return make(r, pick(sel(r), 123, 19
 
 /* ---- the cases ---- */
 
+/* The operands of a two-operand case (add, subtract, compare) by k = i & 3:
+ * both wide, both typical, wide and near it (or a itself when `same`),
+ * typical and near it. */
+static void gen_pair(uint8_t k, uint8_t same, float *a, float *b)
+{
+    if (k == 0) {
+        *a = gen_wide(rnd());
+        *b = gen_wide(rnd());
+    } else if (k == 1) {
+        *a = gen_typical(rnd());
+        *b = gen_typical(rnd());
+    } else if (k == 2) {
+        *a = gen_wide(rnd());
+        *b = same ? *a : gen_near(*a, rnd());
+    } else {
+        *a = gen_typical(rnd());
+        *b = gen_near(*a, rnd());
+    }
+}
+
 static uint32_t case_result(uint8_t id, uint16_t i)
 {
     uint8_t k = (uint8_t)(i & 3);
@@ -195,21 +215,9 @@ static uint32_t case_result(uint8_t id, uint16_t i)
         return f2u(LITERALS[i]);
     case OP_ADD:
     case OP_SUB:
-        if (k == 0) {
-            a = gen_wide(rnd());
-            b = gen_wide(rnd());
-        } else if (k == 1) {
-            a = gen_typical(rnd());
-            b = gen_typical(rnd());
-        } else if (k == 2) {
-            a = gen_wide(rnd());
-            b = gen_near(a, rnd());
-        } else {
-            a = gen_typical(rnd());
-            b = gen_near(a, rnd());
-            if ((i & 15) == 15) /* exact cancellation: the result is zero */
-                b = id == OP_ADD ? -a : a;
-        }
+        gen_pair(k, 0, &a, &b);
+        if (k == 3 && (i & 15) == 15) /* exact cancellation: the result is zero */
+            b = id == OP_ADD ? -a : a;
         return f2u(id == OP_ADD ? a + b : a - b);
     case OP_MUL:
     case OP_DIV:
@@ -255,19 +263,7 @@ static uint32_t case_result(uint8_t id, uint16_t i)
         return (uint16_t)(int16_t)a;
     case OP_LT:
     case OP_GT:
-        if (k == 0) {
-            a = gen_wide(rnd());
-            b = gen_wide(rnd());
-        } else if (k == 1) {
-            a = gen_typical(rnd());
-            b = gen_typical(rnd());
-        } else if (k == 2) {
-            a = gen_wide(rnd());
-            b = a; /* equal: both comparisons false */
-        } else {
-            a = gen_typical(rnd());
-            b = gen_near(a, rnd());
-        }
+        gen_pair(k, 1, &a, &b); /* k 2: equal, both comparisons false */
         return id == OP_LT ? (a < b) : (a > b);
     case OP_NEG:
         a = (k & 1) ? gen_typical(rnd()) : gen_wide(rnd());

@@ -34,7 +34,7 @@ fn main() {
     make(&firmware, &build, 10, &["INJECT=1"]);
     println!("cargo:rustc-env=PODA_ELF_INJECT={}", build.join("poda.elf").display());
 
-    // The float conformance program (firmware/conformance, see src/conformance.rs).
+    // The float conformance program (firmware/conformance, checked by tests/float_conformance).
     println!("cargo:rerun-if-changed={}", firmware.join("conformance").display());
     let build = out.join("fw-conformance");
     make_conformance(&firmware, &build);

@@ -1,6 +1,8 @@
 //! Shared helpers for the end-to-end tests in tests/: run the real
 //! firmware under simavr on the built-in hover scenario.
 
+pub mod rng;
+
 use poda_devices::Fault;
 use poda_runner::synthetic::Hover;
 use poda_runner::{firmware, run, RunConfig, RunOutput};

@@ -51,14 +51,11 @@ fn frames(dec: &mut Decoder) -> (Vec<Frame>, Vec<FrameError>) {
     (f, c)
 }
 
-/// A tiny deterministic generator for the damage.
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        self.0 >> 33
-    }
-}
+/// The tests' deterministic generator, for the damage.
+#[allow(dead_code)]
+#[path = "../../../tests/support/rng.rs"]
+mod rng;
+use rng::TestRng;
 
 #[test]
 fn round_trip_byte_by_byte() {
@@ -78,15 +75,15 @@ fn round_trip_byte_by_byte() {
 /// Damages some frames of a stream in one way; every undamaged frame must
 /// come out, every damaged one must be counted as corrupt (never decoded
 /// into a wrong frame).
-fn check_damage(name: &str, damage: impl Fn(&mut Vec<u8>, &mut Lcg)) {
-    let mut rng = Lcg(42);
+fn check_damage(name: &str, damage: impl Fn(&mut Vec<u8>, &mut TestRng)) {
+    let mut rng = TestRng(42);
     let mut wire = Vec::new();
     let mut intact = Vec::new();
     let mut damaged = 0;
     for seq in 0..400 {
         let f = tick(seq);
         let mut bytes = f.to_wire();
-        if rng.next().is_multiple_of(4) {
+        if rng.next_u32().is_multiple_of(4) {
             let before = bytes.clone();
             damage(&mut bytes, &mut rng);
             if bytes != before {
@@ -113,15 +110,15 @@ fn check_damage(name: &str, damage: impl Fn(&mut Vec<u8>, &mut Lcg)) {
 fn flipped_bits() {
     check_damage("flipped bits", |b, rng| {
         // Flip one bit of a byte before the delimiter.
-        let i = (rng.next() as usize) % (b.len() - 1);
-        b[i] ^= 1 << (rng.next() % 8);
+        let i = (rng.next_u32() as usize) % (b.len() - 1);
+        b[i] ^= 1 << (rng.next_u32() % 8);
     });
 }
 
 #[test]
 fn dropped_bytes() {
     check_damage("dropped bytes", |b, rng| {
-        let i = (rng.next() as usize) % (b.len() - 1);
+        let i = (rng.next_u32() as usize) % (b.len() - 1);
         b.remove(i);
     });
 }
@@ -143,13 +140,13 @@ fn dropped_delimiter_loses_only_the_two_frames_it_joined() {
 
 #[test]
 fn garbage_between_frames() {
-    let mut rng = Lcg(7);
+    let mut rng = TestRng(7);
     let mut wire = Vec::new();
     let sent: Vec<Frame> = (0..200).map(tick).collect();
     for f in &sent {
         wire.extend_from_slice(&f.to_wire());
-        let n = rng.next() % 40;
-        wire.extend((0..n).map(|_| rng.next() as u8 | 1)); // no zeros inside the garbage...
+        let n = rng.next_u32() % 40;
+        wire.extend((0..n).map(|_| rng.next_u32() as u8 | 1)); // no zeros inside the garbage...
         wire.push(0); // ...then a zero, as line noise ends
     }
     let mut dec = Decoder::new();

@@ -23,6 +23,12 @@ pub fn inject_elf() -> PathBuf {
     PathBuf::from(env!("PODA_ELF_INJECT"))
 }
 
+/// The float conformance program (firmware/conformance/floatconf.c, built
+/// with the firmware's flags; checked by tests/float_conformance).
+pub fn floatconf_elf() -> PathBuf {
+    PathBuf::from(env!("PODA_FLOATCONF_ELF"))
+}
+
 /// The default firmware: 10 Hz, as in the paper.
 pub fn default_elf() -> PathBuf {
     PathBuf::from(env!("PODA_ELF_10HZ"))

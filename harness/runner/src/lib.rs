@@ -11,7 +11,6 @@ pub mod accuracy;
 pub mod bench;
 pub mod bridge;
 pub mod checker;
-pub mod conformance;
 pub mod eeprom;
 pub mod firmware;
 pub mod inject;

@@ -18,16 +18,12 @@
 //!
 //! The stream format is described at the top of the C file.
 
-use crate::{F_CPU, MCU};
+use poda_runner::checker::ulp_distance;
+use poda_runner::{F_CPU, MCU};
 use poda_sim::{Avr, SimError, Stop};
 use std::fmt;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant};
-
-/// The conformance ELF the build script made.
-pub fn elf() -> PathBuf {
-    PathBuf::from(env!("PODA_FLOATCONF_ELF"))
-}
 
 /// First bytes of the stream.
 pub const MAGIC: [u8; 4] = *b"PFC1";
@@ -69,31 +65,8 @@ pub enum ResultKind {
 }
 
 impl Op {
-    pub const ALL: [Op; 16] = [
-        Op::Literal,
-        Op::Add,
-        Op::Sub,
-        Op::Mul,
-        Op::Div,
-        Op::MulAdd,
-        Op::Sqrt,
-        Op::I16ToF,
-        Op::U16ToF,
-        Op::I32ToF,
-        Op::FToI32,
-        Op::FToI16,
-        Op::Lt,
-        Op::Gt,
-        Op::Neg,
-        Op::Fabs,
-    ];
-
     pub fn id(self) -> u8 {
         self as u8
-    }
-
-    pub fn from_id(id: u8) -> Option<Op> {
-        Op::ALL.into_iter().find(|op| op.id() == id)
     }
 
     pub fn name(self) -> &'static str {
@@ -292,6 +265,26 @@ fn f32_case(operands: &[f32], result: f32) -> Case {
     Case { operands: operands.iter().map(|&v| Operand::F32(v)).collect(), result: result.to_bits() }
 }
 
+/// The operands of a two-operand case (add, subtract, compare) by
+/// k = i & 3, as `gen_pair` in floatconf.c draws them.
+fn gen_pair(k: u16, same: bool, rng: &mut Rng) -> (f32, f32) {
+    let (a, b);
+    if k == 0 {
+        a = gen_wide(rng.rnd());
+        b = gen_wide(rng.rnd());
+    } else if k == 1 {
+        a = gen_typical(rng.rnd());
+        b = gen_typical(rng.rnd());
+    } else if k == 2 {
+        a = gen_wide(rng.rnd());
+        b = if same { a } else { gen_near(a, rng.rnd()) };
+    } else {
+        a = gen_typical(rng.rnd());
+        b = gen_near(a, rng.rnd());
+    }
+    (a, b)
+}
+
 /// Case `i` of `op`, drawing its operands from `rng` exactly as the C
 /// program does.
 pub fn case(op: Op, i: u16, rng: &mut Rng) -> Case {
@@ -299,22 +292,9 @@ pub fn case(op: Op, i: u16, rng: &mut Rng) -> Case {
     match op {
         Op::Literal => Case { operands: vec![Operand::Literal(i as usize)], result: LITERALS[i as usize].to_bits() },
         Op::Add | Op::Sub => {
-            let (a, mut b);
-            if k == 0 {
-                a = gen_wide(rng.rnd());
-                b = gen_wide(rng.rnd());
-            } else if k == 1 {
-                a = gen_typical(rng.rnd());
-                b = gen_typical(rng.rnd());
-            } else if k == 2 {
-                a = gen_wide(rng.rnd());
-                b = gen_near(a, rng.rnd());
-            } else {
-                a = gen_typical(rng.rnd());
-                b = gen_near(a, rng.rnd());
-                if i & 15 == 15 {
-                    b = if op == Op::Add { -a } else { a };
-                }
+            let (a, mut b) = gen_pair(k, false, rng);
+            if k == 3 && i & 15 == 15 {
+                b = if op == Op::Add { -a } else { a };
             }
             f32_case(&[a, b], if op == Op::Add { a + b } else { a - b })
         }
@@ -371,20 +351,7 @@ pub fn case(op: Op, i: u16, rng: &mut Rng) -> Case {
             Case { operands: vec![Operand::F32(a)], result: u32::from((a as i16) as u16) }
         }
         Op::Lt | Op::Gt => {
-            let (a, b);
-            if k == 0 {
-                a = gen_wide(rng.rnd());
-                b = gen_wide(rng.rnd());
-            } else if k == 1 {
-                a = gen_typical(rng.rnd());
-                b = gen_typical(rng.rnd());
-            } else if k == 2 {
-                a = gen_wide(rng.rnd());
-                b = a;
-            } else {
-                a = gen_typical(rng.rnd());
-                b = gen_near(a, rng.rnd());
-            }
+            let (a, b) = gen_pair(k, true, rng);
             let r = if op == Op::Lt { a < b } else { a > b };
             Case { operands: vec![Operand::F32(a), Operand::F32(b)], result: u32::from(r) }
         }
@@ -524,16 +491,16 @@ fn show(op: Op, bits: u32) -> String {
     }
 }
 
-/// Signed distance in ulps between two f32 bit patterns (as ordered ints).
+/// Signed distance in ulps from the Rust result to the AVR result (the
+/// checker's [`ulp_distance`], negative when the AVR's is the smaller).
 pub fn ulp_diff(avr: u32, rust: u32) -> i64 {
-    fn ordered(b: u32) -> i64 {
-        if b & 0x8000_0000 != 0 {
-            -i64::from(b & 0x7FFF_FFFF)
-        } else {
-            i64::from(b)
-        }
+    let (a, r) = (f32::from_bits(avr), f32::from_bits(rust));
+    let d = i64::try_from(ulp_distance(a, r)).unwrap_or(i64::MAX);
+    if a < r {
+        -d
+    } else {
+        d
     }
-    ordered(avr) - ordered(rust)
 }
 
 /// Per-op counts.

@@ -3,16 +3,18 @@
 //! f32 +, -, *, /, a*b+c, sqrtf, int<->float conversions, <, >, negation and
 //! fabsf on pseudo-random operands on the simulated ATmega2560; the host
 //! regenerates the operands and checks every result bit for bit against
-//! Rust f32 (poda_runner::conformance). A toolchain change that breaks
+//! Rust f32 (the `conformance` module beside this file). A toolchain change that breaks
 //! "AVR float == host f32" (shared/DESIGN.md §4) fails here.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use poda_runner::conformance::{self, OPS};
+mod conformance;
+
+use conformance::OPS;
 
 #[test]
 fn avr_f32_matches_host_f32_bit_for_bit() {
-    let (cap, report) = match conformance::run(&conformance::elf()) {
+    let (cap, report) = match conformance::run(&poda_runner::firmware::floatconf_elf()) {
         Ok(r) => r,
         Err(e) => panic!("float conformance run failed: {e}"),
     };
