@@ -310,39 +310,72 @@ struct Collect {
     truth: Vec<TruthSample>,
 }
 
-/// Reads a vector from its bytes (`path` names it in errors).
+/// Reads a vector from its bytes (`path` names it in errors): the file's
+/// integrity first, then every record in order, then the tracks.
 pub fn read_bytes(bytes: &[u8], path: &Path) -> Result<Vector, VectorError> {
-    let p = || path.to_path_buf();
+    let unchecked = check_integrity(bytes, path)?;
+    let records = mcap::read::ChunkFlattener::new_with_options(bytes, mcap::read::Options::ValidateChunkCrcs.into())
+        .map_err(|e| VectorError::Corrupt { path: path.to_path_buf(), reason: e.to_string() })?;
+    let mut reader = Reader::new(path);
+    for record in records {
+        let record = record.map_err(|e| VectorError::CorruptAt {
+            path: path.to_path_buf(),
+            index: reader.messages,
+            reason: e.to_string(),
+        })?;
+        reader.record(record)?;
+    }
+    reader.finish(unchecked)
+}
+
+/// The summary, footer, data and chunk checks before anything is read:
+/// Ok(true) when the file carries no CRC at all (legal, but unchecked).
+fn check_integrity(bytes: &[u8], path: &Path) -> Result<bool, VectorError> {
+    let corrupt = |reason: String| VectorError::Corrupt { path: path.to_path_buf(), reason };
     // The summary and footer must be there: a truncated file is corrupt
     // (a recording cut by an unplug is finished by its writer).
-    let footer = match mcap::read::footer(bytes) {
-        Ok(f) => f,
-        Err(e) => return Err(VectorError::Corrupt { path: p(), reason: format!("{e} (truncated?)") }),
-    };
-    let data_crc =
-        check_data_crc(bytes, footer.summary_start).map_err(|reason| VectorError::Corrupt { path: p(), reason })?;
-    let chunks_crc = check_chunks(bytes).map_err(|reason| VectorError::Corrupt { path: p(), reason })?;
-    let unchecked = !data_crc && !chunks_crc;
-    let records = mcap::read::ChunkFlattener::new_with_options(bytes, mcap::read::Options::ValidateChunkCrcs.into())
-        .map_err(|e| VectorError::Corrupt { path: p(), reason: e.to_string() })?;
-    let mut schemas: BTreeMap<u16, (String, String)> = BTreeMap::new();
-    let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
-    let mut meta: Option<BTreeMap<String, String>> = None;
-    let mut c = Collect::default();
-    let mut messages = 0u64;
-    let mut other = BTreeMap::new();
-    let mut telemetry: BTreeMap<String, Vec<(Nanos, serde_json::Value)>> = BTreeMap::new();
-    for record in records {
-        let record =
-            record.map_err(|e| VectorError::CorruptAt { path: p(), index: messages, reason: e.to_string() })?;
+    let footer = mcap::read::footer(bytes).map_err(|e| corrupt(format!("{e} (truncated?)")))?;
+    let data_crc = check_data_crc(bytes, footer.summary_start).map_err(corrupt)?;
+    let chunks_crc = check_chunks(bytes).map_err(corrupt)?;
+    Ok(!data_crc && !chunks_crc)
+}
+
+/// What [`read_bytes`] has read so far.
+struct Reader<'a> {
+    path: &'a Path,
+    schemas: BTreeMap<u16, (String, String)>,
+    channels: BTreeMap<u16, ChannelInfo>,
+    meta: Option<BTreeMap<String, String>>,
+    collect: Collect,
+    /// Messages read, on every channel.
+    messages: u64,
+    other: BTreeMap<String, u64>,
+    telemetry: BTreeMap<String, Vec<(Nanos, serde_json::Value)>>,
+}
+
+impl<'a> Reader<'a> {
+    fn new(path: &'a Path) -> Self {
+        Reader {
+            path,
+            schemas: BTreeMap::new(),
+            channels: BTreeMap::new(),
+            meta: None,
+            collect: Collect::default(),
+            messages: 0,
+            other: BTreeMap::new(),
+            telemetry: BTreeMap::new(),
+        }
+    }
+
+    fn record(&mut self, record: mcap::records::Record<'_>) -> Result<(), VectorError> {
         match record {
             mcap::records::Record::Schema { header, .. } => {
-                schemas.insert(header.id, (header.name.clone(), header.encoding.clone()));
+                self.schemas.insert(header.id, (header.name.clone(), header.encoding.clone()));
             }
             mcap::records::Record::Channel(ch) => {
                 // The summary section repeats channel records: keep the first.
-                let (schema, encoding) = schemas.get(&ch.schema_id).cloned().unwrap_or_default();
-                channels.entry(ch.id).or_insert(ChannelInfo {
+                let (schema, encoding) = self.schemas.get(&ch.schema_id).cloned().unwrap_or_default();
+                self.channels.entry(ch.id).or_insert(ChannelInfo {
                     topic: ch.topic.clone(),
                     schema,
                     encoding,
@@ -350,79 +383,95 @@ pub fn read_bytes(bytes: &[u8], path: &Path) -> Result<Vector, VectorError> {
                     last_t: None,
                 });
             }
-            mcap::records::Record::Metadata(m) if m.name == METADATA_NAME => meta = Some(m.metadata),
-            mcap::records::Record::Message { header, data } => {
-                let Some(ch) = channels.get_mut(&header.channel_id) else {
-                    return Err(VectorError::CorruptAt {
-                        path: p(),
-                        index: messages,
-                        reason: format!("message on channel id {} that was never declared", header.channel_id),
-                    });
-                };
-                messages += 1;
-                let index = ch.count;
-                ch.count += 1;
-                if let Some(prev) = ch.last_t {
-                    if header.log_time < prev {
-                        return Err(VectorError::Backwards {
-                            path: p(),
-                            topic: ch.topic.clone(),
-                            index,
-                            t_ns: header.log_time,
-                            prev_ns: prev,
-                        });
-                    }
-                }
-                if header.log_time > MAX_TIME_NS {
-                    return Err(VectorError::CorruptAt {
-                        path: p(),
-                        index: messages - 1,
-                        reason: format!(
-                            "{} message {index} is stamped {} ns ({:.0} h): vectors are limited to {} h",
-                            ch.topic,
-                            header.log_time,
-                            header.log_time as f64 / 3.6e12,
-                            MAX_TIME_NS / 3_600_000_000_000
-                        ),
-                    });
-                }
-                ch.last_t = Some(header.log_time);
-                if ch.topic.starts_with("/telemetry/") {
-                    let v: serde_json::Value = parse_json(path, ch, index, &data)?;
-                    telemetry.entry(ch.topic.clone()).or_default().push((header.log_time, v));
-                }
-                decode_message(path, ch, index, header.log_time, &data, &mut c, &mut other)?;
-            }
+            mcap::records::Record::Metadata(m) if m.name == METADATA_NAME => self.meta = Some(m.metadata),
+            mcap::records::Record::Message { header, data } => self.message(&header, &data)?,
             _ => {}
         }
-    }
-    let meta = parse_meta(path, meta.ok_or_else(|| VectorError::NoMetadata { path: p() })?)?;
-    let track = |topic: &str| -> Result<(), VectorError> {
-        let Some(ch) = channels.values().find(|ch| ch.topic == topic) else {
-            return Err(VectorError::MissingChannel { path: p(), topic: topic.into() });
-        };
-        if ch.count == 0 {
-            return Err(VectorError::EmptyChannel { path: p(), topic: topic.into() });
-        }
         Ok(())
-    };
-    for topic in SENSOR_TOPICS {
-        track(topic)?;
     }
-    let mk = |topic: &str, e: poda_devices::TrackError| VectorError::BadMessage {
-        path: p(),
-        topic: topic.into(),
-        index: 0,
-        reason: e.to_string(),
-    };
-    let tracks = Tracks {
-        accel: Track::new(c.accel).map_err(|e| mk(SENSOR_TOPICS[0], e))?,
-        gyro: Track::new(c.gyro).map_err(|e| mk(SENSOR_TOPICS[1], e))?,
-        mag: Track::new(c.mag).map_err(|e| mk(SENSOR_TOPICS[2], e))?,
-        baro: Track::new(c.baro).map_err(|e| mk(SENSOR_TOPICS[3], e))?,
-        lidar: Track::new(c.lidar).map_err(|e| mk(SENSOR_TOPICS[4], e))?,
-    };
-    Ok(Vector { meta, tracks, truth: c.truth, other_channels: other, telemetry, unchecked })
+
+    /// A message: on a declared channel, stamped in order and in range,
+    /// then decoded into its track (or kept as telemetry, or counted).
+    fn message(&mut self, header: &mcap::records::MessageHeader, data: &[u8]) -> Result<(), VectorError> {
+        let path = self.path;
+        let Some(ch) = self.channels.get_mut(&header.channel_id) else {
+            return Err(VectorError::CorruptAt {
+                path: path.to_path_buf(),
+                index: self.messages,
+                reason: format!("message on channel id {} that was never declared", header.channel_id),
+            });
+        };
+        self.messages += 1;
+        let index = ch.count;
+        ch.count += 1;
+        check_time(path, ch, index, self.messages - 1, header.log_time)?;
+        ch.last_t = Some(header.log_time);
+        if ch.topic.starts_with("/telemetry/") {
+            let v: serde_json::Value = parse_json(path, ch, index, data)?;
+            self.telemetry.entry(ch.topic.clone()).or_default().push((header.log_time, v));
+        }
+        decode_message(path, ch, index, header.log_time, data, &mut self.collect, &mut self.other)
+    }
+
+    /// The metadata and the five sensor tracks, each present and not empty.
+    fn finish(self, unchecked: bool) -> Result<Vector, VectorError> {
+        let path = self.path;
+        let p = || path.to_path_buf();
+        let meta = parse_meta(path, self.meta.ok_or_else(|| VectorError::NoMetadata { path: p() })?)?;
+        for topic in SENSOR_TOPICS {
+            let Some(ch) = self.channels.values().find(|ch| ch.topic == topic) else {
+                return Err(VectorError::MissingChannel { path: p(), topic: topic.into() });
+            };
+            if ch.count == 0 {
+                return Err(VectorError::EmptyChannel { path: p(), topic: topic.into() });
+            }
+        }
+        let mk = |topic: &str, e: poda_devices::TrackError| VectorError::BadMessage {
+            path: p(),
+            topic: topic.into(),
+            index: 0,
+            reason: e.to_string(),
+        };
+        let c = self.collect;
+        let tracks = Tracks {
+            accel: Track::new(c.accel).map_err(|e| mk(SENSOR_TOPICS[0], e))?,
+            gyro: Track::new(c.gyro).map_err(|e| mk(SENSOR_TOPICS[1], e))?,
+            mag: Track::new(c.mag).map_err(|e| mk(SENSOR_TOPICS[2], e))?,
+            baro: Track::new(c.baro).map_err(|e| mk(SENSOR_TOPICS[3], e))?,
+            lidar: Track::new(c.lidar).map_err(|e| mk(SENSOR_TOPICS[4], e))?,
+        };
+        Ok(Vector { meta, tracks, truth: c.truth, other_channels: self.other, telemetry: self.telemetry, unchecked })
+    }
+}
+
+/// A message's log time: not before the channel's previous one, and within
+/// [`MAX_TIME_NS`]. `index` counts on the channel, `message` in the file.
+fn check_time(path: &Path, ch: &ChannelInfo, index: u64, message: u64, t: Nanos) -> Result<(), VectorError> {
+    if let Some(prev) = ch.last_t {
+        if t < prev {
+            return Err(VectorError::Backwards {
+                path: path.to_path_buf(),
+                topic: ch.topic.clone(),
+                index,
+                t_ns: t,
+                prev_ns: prev,
+            });
+        }
+    }
+    if t > MAX_TIME_NS {
+        return Err(VectorError::CorruptAt {
+            path: path.to_path_buf(),
+            index: message,
+            reason: format!(
+                "{} message {index} is stamped {} ns ({:.0} h): vectors are limited to {} h",
+                ch.topic,
+                t,
+                t as f64 / 3.6e12,
+                MAX_TIME_NS / 3_600_000_000_000
+            ),
+        });
+    }
+    Ok(())
 }
 
 /// No message may be stamped later than this (24 h): a vector's length
