@@ -36,6 +36,36 @@ fn inside(len: usize, off: u32, size: u32) -> bool {
 
 /// Checks `bytes` as an AVR ELF file; the error says what is wrong.
 pub fn check(bytes: &[u8]) -> Result<ElfInfo, String> {
+    let h = header(bytes)?;
+    check_segments(bytes, &h)?;
+    if h.shnum == 0 {
+        return Ok(ElfInfo::default());
+    }
+    let sections = sections(bytes, &h)?;
+    symbols(bytes, &sections)
+}
+
+/// A header field (the error names where the file was cut).
+fn field16(bytes: &[u8], o: usize) -> Result<u16, String> {
+    u16_at(bytes, o).ok_or_else(|| format!("header cut at byte {o}"))
+}
+
+fn field32(bytes: &[u8], o: usize) -> Result<u32, String> {
+    u32_at(bytes, o).ok_or_else(|| format!("header cut at byte {o}"))
+}
+
+/// What the ELF header says about the program and section headers.
+struct Header {
+    phoff: u32,
+    phnum: u16,
+    shoff: u32,
+    shentsize: u16,
+    shnum: u16,
+}
+
+/// The ELF header: the magic, 32-bit little-endian, for the AVR, with
+/// program headers inside the file.
+fn header(bytes: &[u8]) -> Result<Header, String> {
     let len = bytes.len();
     if len < 52 {
         return Err(format!("{len} bytes: too short for an ELF header (52 bytes)"));
@@ -46,14 +76,14 @@ pub fn check(bytes: &[u8]) -> Result<ElfInfo, String> {
     if bytes[4] != 1 || bytes[5] != 1 {
         return Err("not a 32-bit little-endian ELF (the AVR's kind)".into());
     }
-    let r16 = |o| u16_at(bytes, o).ok_or_else(|| format!("header cut at byte {o}"));
-    let r32 = |o| u32_at(bytes, o).ok_or_else(|| format!("header cut at byte {o}"));
-    let machine = r16(18)?;
+    let machine = field16(bytes, 18)?;
     if machine != EM_AVR {
         return Err(format!("an ELF for machine {machine}, not for the AVR (83)"));
     }
-    let (phoff, shoff) = (r32(28)?, r32(32)?);
-    let (phentsize, phnum, shentsize, shnum) = (r16(42)?, r16(44)?, r16(46)?, r16(48)?);
+    let (phoff, shoff) = (field32(bytes, 28)?, field32(bytes, 32)?);
+    let phentsize = field16(bytes, 42)?;
+    let phnum = field16(bytes, 44)?;
+    let (shentsize, shnum) = (field16(bytes, 46)?, field16(bytes, 48)?);
     if phnum == 0 {
         return Err("no program headers: nothing to load".into());
     }
@@ -62,48 +92,62 @@ pub fn check(bytes: &[u8]) -> Result<ElfInfo, String> {
             "program headers ({phnum} at byte {phoff}) run past the end of the file ({len} bytes): truncated?"
         ));
     }
-    for i in 0..usize::from(phnum) {
-        let p = phoff as usize + i * 32;
-        let (off, filesz) = (r32(p + 4)?, r32(p + 16)?);
+    Ok(Header { phoff, phnum, shoff, shentsize, shnum })
+}
+
+/// Every segment's bytes inside the file.
+fn check_segments(bytes: &[u8], h: &Header) -> Result<(), String> {
+    let len = bytes.len();
+    for i in 0..usize::from(h.phnum) {
+        let p = h.phoff as usize + i * 32;
+        let (off, filesz) = (field32(bytes, p + 4)?, field32(bytes, p + 16)?);
         if !inside(len, off, filesz) {
             return Err(format!(
                 "segment {i} ({filesz} bytes at byte {off}) runs past the end of the file ({len} bytes): truncated?"
             ));
         }
     }
-    let mut info = ElfInfo::default();
-    if shnum == 0 {
-        return Ok(info);
-    }
-    if shentsize != 40 || !inside(len, shoff, u32::from(shnum) * 40) {
+    Ok(())
+}
+
+/// The section headers (type, offset, size, link), each section's bytes
+/// inside the file (but for NOBITS ones).
+fn sections(bytes: &[u8], h: &Header) -> Result<Vec<(u32, u32, u32, u32)>, String> {
+    let (len, shoff, shnum) = (bytes.len(), h.shoff, h.shnum);
+    if h.shentsize != 40 || !inside(len, shoff, u32::from(shnum) * 40) {
         return Err(format!(
             "section headers ({shnum} at byte {shoff}) run past the end of the file ({len} bytes): truncated?"
         ));
     }
-    let section = |i: usize| -> Result<(u32, u32, u32, u32), String> {
-        let s = shoff as usize + i * 40;
-        Ok((r32(s + 4)?, r32(s + 16)?, r32(s + 20)?, r32(s + 24)?))
-    };
+    let mut out = Vec::with_capacity(usize::from(shnum));
     for i in 0..usize::from(shnum) {
-        let (kind, off, size, _) = section(i)?;
+        let s = shoff as usize + i * 40;
+        let (kind, off, size, link) =
+            (field32(bytes, s + 4)?, field32(bytes, s + 16)?, field32(bytes, s + 20)?, field32(bytes, s + 24)?);
         if kind != SHT_NOBITS && !inside(len, off, size) {
             return Err(format!(
                 "section {i} ({size} bytes at byte {off}) runs past the end of the file ({len} bytes): truncated?"
             ));
         }
+        out.push((kind, off, size, link));
     }
-    for i in 0..usize::from(shnum) {
-        let (kind, off, size, link) = section(i)?;
-        if kind != SHT_SYMTAB || link as usize >= usize::from(shnum) {
+    Ok(out)
+}
+
+/// The heap symbols of every symbol table.
+fn symbols(bytes: &[u8], sections: &[(u32, u32, u32, u32)]) -> Result<ElfInfo, String> {
+    let mut info = ElfInfo::default();
+    for &(kind, off, size, link) in sections {
+        if kind != SHT_SYMTAB || link as usize >= sections.len() {
             continue;
         }
-        let (_, str_off, str_size, _) = section(link as usize)?;
+        let (_, str_off, str_size, _) = sections[link as usize];
         let Some(strtab) = bytes.get(str_off as usize..(str_off as usize).saturating_add(str_size as usize)) else {
             continue;
         };
         for k in 0..(size / 16) as usize {
             let e = off as usize + k * 16;
-            let (name, value) = (r32(e)?, r32(e + 4)?);
+            let (name, value) = (field32(bytes, e)?, field32(bytes, e + 4)?);
             let Some(rest) = strtab.get(name as usize..) else { continue };
             let name = rest.split(|&c| c == 0).next().unwrap_or_default();
             let data = |v: u32| (v >= DATA_OFFSET).then(|| (v - DATA_OFFSET) as u16);
