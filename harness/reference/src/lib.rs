@@ -19,6 +19,7 @@
 //! | estimator/fusion.c      | [`fusion`]                  |
 //! | estimator/detect.c      | [`detect`]                  |
 //! | estimator/estimator.c   | [`estimator`]               |
+//! | config_store.c (config) | [`config_store`]            |
 
 // The reference mirrors the C line for line, so that a reader can hold the
 // two side by side: index loops, `x = x + y` and `!(a > b)` are kept as the
@@ -27,6 +28,7 @@
 
 pub mod attitude;
 pub mod calib;
+pub mod config_store;
 pub mod detect;
 pub mod estimator;
 pub mod flight;
