@@ -109,6 +109,38 @@ impl LowPass {
     }
 }
 
+/// The gyro bias as the paper takes it, the mean of the first `n` samples
+/// (at rest), then the attitude integrated from the bias-corrected rates.
+#[derive(Clone, Debug)]
+struct GyroBias {
+    n: u32,
+    sum: Vector3<f64>,
+    count: u32,
+    bias: Option<Vector3<f64>>,
+}
+
+impl GyroBias {
+    fn new(n: u32) -> Self {
+        GyroBias { n, sum: Vector3::zeros(), count: 0, bias: None }
+    }
+
+    /// One healthy gyro sample: into the mean until the bias is known, then
+    /// into `att` over `dt`.
+    fn step(&mut self, inp: &EstInput, att: &mut Vector3<f64>, dt: f64) {
+        let raw = Vector3::from(inp.gyro.map(f64::from));
+        match self.bias {
+            None => {
+                self.sum += raw;
+                self.count += 1;
+                if self.count == self.n {
+                    self.bias = Some(self.sum / f64::from(self.count));
+                }
+            }
+            Some(bias) => *att += (raw - bias) * GYRO_RAD_PER_COUNT * dt,
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 struct Textbook {
     variant: Variant,
@@ -123,7 +155,6 @@ struct Textbook {
     kf_r: f64,
     sigma2_lidar: f64,
     sigma2_acc: f64,
-    gyro_bias_n: u32,
     /// Eq. (6).
     a: Matrix6<f64>,
     b: Matrix6x3<f64>,
@@ -135,9 +166,7 @@ struct Textbook {
     /// One independent filter per axis, each with its own variance.
     acc_f: [LowPass; 3],
     range_f: LowPass,
-    gyro_sum: Vector3<f64>,
-    gyro_n: u32,
-    bias: Option<Vector3<f64>>,
+    gyro: GyroBias,
     att: Vector3<f64>,
     /// [x y z vx vy vz]ᵀ and its 6×6 covariance.
     x: Vector6<f64>,
@@ -179,7 +208,6 @@ impl Textbook {
             kf_r: f(c.kf_r),
             sigma2_lidar: f(c.sigma2_lidar),
             sigma2_acc: f(c.sigma2_acc),
-            gyro_bias_n: u32::from(c.gyro_bias_n) - u32::from(variant == Variant::GyroBiasOffByOne),
             a,
             b,
             h,
@@ -187,9 +215,7 @@ impl Textbook {
             acc_cal: Vector3::zeros(),
             acc_f: [LowPass::default(); 3],
             range_f: LowPass::default(),
-            gyro_sum: Vector3::zeros(),
-            gyro_n: 0,
-            bias: None,
+            gyro: GyroBias::new(u32::from(c.gyro_bias_n) - u32::from(variant == Variant::GyroBiasOffByOne)),
             att: Vector3::zeros(),
             x: Vector6::zeros(),
             p: Matrix6::from_diagonal(&Vector6::new(pp, pp, pp, pv, pv, pv)),
@@ -219,17 +245,7 @@ impl Textbook {
             self.z_l = Some(z);
         }
         if inp.health & dev::GYRO != 0 {
-            let raw = Vector3::from(inp.gyro.map(f64::from));
-            match self.bias {
-                None => {
-                    self.gyro_sum += raw;
-                    self.gyro_n += 1;
-                    if self.gyro_n == self.gyro_bias_n {
-                        self.bias = Some(self.gyro_sum / f64::from(self.gyro_n));
-                    }
-                }
-                Some(bias) => self.att += (raw - bias) * GYRO_RAD_PER_COUNT * self.dt,
-            }
+            self.gyro.step(inp, &mut self.att, self.dt);
         }
         if accel_ok {
             self.kf_step();
@@ -378,7 +394,7 @@ impl Budget {
             self.z_l = e_z;
         }
         if inp.health & dev::GYRO != 0 {
-            match (before.bias, tb.bias) {
+            match (before.gyro.bias, tb.gyro.bias) {
                 (None, Some(bias)) => self.bias = bias.map(|b| EPS * b.abs()).into(),
                 (Some(bias), _) => {
                     for i in 0..3 {
@@ -964,7 +980,6 @@ struct Flight {
     acc_q: f64,
     acc_r: f64,
     table: Vec<(f64, f64)>,
-    gyro_bias_n: u32,
     fl_q: f64,
     fl_hq: f64,
     fl_r: f64,
@@ -981,9 +996,7 @@ struct Flight {
     // state
     acc_cal: Vector3<f64>,
     acc_f: [LowPass; 3],
-    gyro_sum: Vector3<f64>,
-    gyro_n: u32,
-    bias: Option<Vector3<f64>>,
+    gyro: GyroBias,
     att: Vector3<f64>,
     /// [h, v_z] and its covariance.
     z: Vector2<f64>,
@@ -1010,7 +1023,6 @@ impl Flight {
             acc_q: f(c.acc_f.q),
             acc_r: f(c.acc_f.r),
             table,
-            gyro_bias_n: u32::from(c.gyro_bias_n),
             fl_q: f(c.fl_acc_q),
             fl_hq: f(c.fl_hacc_q),
             fl_r: f(c.fl_range_r),
@@ -1026,9 +1038,7 @@ impl Flight {
             p0_vel: f(c.kf_p0_vel),
             acc_cal: Vector3::zeros(),
             acc_f: [LowPass::default(); 3],
-            gyro_sum: Vector3::zeros(),
-            gyro_n: 0,
-            bias: None,
+            gyro: GyroBias::new(u32::from(c.gyro_bias_n)),
             att: Vector3::zeros(),
             z: Vector2::zeros(),
             pz: Matrix2::new(f(c.fl_range_r), 0.0, 0.0, f(c.kf_p0_vel)),
@@ -1081,19 +1091,9 @@ impl Flight {
         let range_ok = inp.health & dev::LIDAR != 0 && inp.lidar_cm > 1;
         let range = self.corrected(f64::from(inp.lidar_cm) / 100.0);
         if inp.health & dev::GYRO != 0 {
-            let raw = Vector3::from(inp.gyro.map(f64::from));
-            match self.bias {
-                None => {
-                    self.gyro_sum += raw;
-                    self.gyro_n += 1;
-                    if self.gyro_n == self.gyro_bias_n {
-                        self.bias = Some(self.gyro_sum / f64::from(self.gyro_n));
-                    }
-                }
-                Some(bias) => self.att += (raw - bias) * GYRO_RAD_PER_COUNT * dt,
-            }
+            self.gyro.step(inp, &mut self.att, dt);
         }
-        if accel_ok && self.bias.is_some() && self.acc_cal[2] > g / 2.0 {
+        if accel_ok && self.gyro.bias.is_some() && self.acc_cal[2] > g / 2.0 {
             let k = dt / self.att_tau;
             let a = self.acc_cal;
             self.att[0] += k * (a[1] / a[2] - self.att[0]);
