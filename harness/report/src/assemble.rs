@@ -16,9 +16,10 @@ use crate::document::{self, RunReport};
 use crate::figures::{self, Content, Figure, Line, MapPanel, Panel};
 use crate::limit::LimitRun;
 use crate::mapping::{self, Source};
-use crate::series::RunData;
+use crate::series::{RunData, Series};
 use crate::ReportError;
 use poda_proto::Tick;
+use poda_vectors::TruthSample;
 use std::path::Path;
 
 fn xy<F: Fn(usize, &Tick) -> Option<f64>>(run: &RunData, t: &[f64], f: F) -> Vec<(f64, f64)> {
@@ -47,29 +48,84 @@ fn double_integrated(run: &RunData, axis: usize) -> Vec<f64> {
 
 /// The figures of one run.
 pub fn figures_for(run: &RunData, limit: Option<&LimitRun>) -> Vec<Figure> {
-    let s = run.series();
-    let t = &s.t;
-    let name = &run.label;
+    let c = Common::new(run);
     let mut out = Vec::new();
-    let truth0 = s.truth.iter().flatten().next().copied();
-    let truth_rel = |axis: usize| -> Vec<(f64, f64)> {
-        s.truth
-            .iter()
-            .enumerate()
-            .filter_map(|(k, v)| v.zip(truth0).map(|(v, o)| (t[k], v.pos[axis] - o.pos[axis])))
-            .collect()
-    };
-    let truth_h: Vec<(f64, f64)> = s.truth_h.iter().enumerate().filter_map(|(k, v)| v.map(|v| (t[k], v))).collect();
-    let truth_range: Vec<(f64, f64)> =
-        s.truth.iter().enumerate().filter_map(|(k, v)| v.and_then(|v| v.range_m).map(|r| (t[k], r))).collect();
-    let fused = xy(run, t, |_, tk| Some(f64::from(tk.fused_h)));
-    let raw_lidar = xy(run, t, |_, tk| lidar_m(tk));
     // Every run with a LIDAR: the height against the truth and the limit.
     if let Some(l) = limit {
+        out.push(c.height_figure(l));
+    }
+    if run.has_stations() {
+        out.push(c.fig10a());
+        out.push(c.fig10b());
+        out.extend(c.fig11());
+        out.push(c.fig12());
+    }
+    out.extend(c.flight_figure());
+    out
+}
+
+/// What the figures of one run share: its time axis, its truth and the
+/// firmware's height.
+struct Common<'a> {
+    run: &'a RunData,
+    s: Series,
+    name: &'a str,
+    truth0: Option<TruthSample>,
+    truth_h: Vec<(f64, f64)>,
+    fused: Vec<(f64, f64)>,
+    raw_lidar: Vec<(f64, f64)>,
+}
+
+/// Degrees per radian.
+const DEG: f64 = 180.0 / std::f64::consts::PI;
+
+impl<'a> Common<'a> {
+    fn new(run: &'a RunData) -> Self {
+        let s = run.series();
+        let truth0 = s.truth.iter().flatten().next().copied();
+        let truth_h = s.truth_h.iter().enumerate().filter_map(|(k, v)| v.map(|v| (s.t[k], v))).collect();
+        let fused = xy(run, &s.t, |_, tk| Some(f64::from(tk.fused_h)));
+        let raw_lidar = xy(run, &s.t, |_, tk| lidar_m(tk));
+        Common { run, s, name: &run.label, truth0, truth_h, fused, raw_lidar }
+    }
+
+    /// A tick field against time.
+    fn xy<F: Fn(usize, &Tick) -> Option<f64>>(&self, f: F) -> Vec<(f64, f64)> {
+        xy(self.run, &self.s.t, f)
+    }
+
+    /// The true position on one axis, from the first truth sample.
+    fn truth_rel(&self, axis: usize) -> Vec<(f64, f64)> {
+        let t = &self.s.t;
+        self.s
+            .truth
+            .iter()
+            .enumerate()
+            .filter_map(|(k, v)| v.zip(self.truth0).map(|(v, o)| (t[k], v.pos[axis] - o.pos[axis])))
+            .collect()
+    }
+
+    /// The height: truth, raw LiDAR and the firmware's fused_h.
+    fn height_panel(&self, title: &str) -> Panel {
+        Panel::new(
+            title,
+            "t (s)",
+            "height (m)",
+            vec![
+                Line::new("truth", self.truth_h.clone()),
+                Line::dots("raw LiDAR", self.raw_lidar.clone()),
+                Line::new("estimate (fused_h)", self.fused.clone()),
+            ],
+        )
+    }
+
+    /// The height against the truth and the achievable limit.
+    fn height_figure(&self, l: &LimitRun) -> Figure {
+        let (s, t, name) = (&self.s, &self.s.t, self.name);
         let mut lines = vec![
-            Line::new("truth", truth_h.clone()),
-            Line::dots("raw LiDAR", raw_lidar.clone()),
-            Line::new("firmware fused_h", fused.clone()),
+            Line::new("truth", self.truth_h.clone()),
+            Line::dots("raw LiDAR", self.raw_lidar.clone()),
+            Line::new("firmware fused_h", self.fused.clone()),
             Line::new("limit filter", t.iter().copied().zip(l.filtered_h.iter().copied()).collect()),
             Line::new("limit smoother", t.iter().copied().zip(l.smoothed_h.iter().copied()).collect()),
         ];
@@ -77,8 +133,8 @@ pub fn figures_for(run: &RunData, limit: Option<&LimitRun>) -> Vec<Figure> {
         let err = |v: &[f64]| -> Vec<(f64, f64)> {
             v.iter().zip(&s.truth_h).enumerate().filter_map(|(k, (e, h))| h.map(|h| (t[k], (e - h) * 100.0))).collect()
         };
-        let fw: Vec<f64> = run.ticks.iter().map(|(_, tk)| f64::from(tk.fused_h)).collect();
-        out.push(Figure {
+        let fw: Vec<f64> = self.run.ticks.iter().map(|(_, tk)| f64::from(tk.fused_h)).collect();
+        Figure {
             stem: format!("height-{name}"),
             caption: format!("{name}: height above the surface below, firmware against the achievable limit"),
             content: Content::Charts(vec![
@@ -94,12 +150,15 @@ pub fn figures_for(run: &RunData, limit: Option<&LimitRun>) -> Vec<Figure> {
                     ],
                 ),
             ]),
-        });
+        }
     }
-    let deg = 180.0 / std::f64::consts::PI;
-    let kind = run.mission_kind().unwrap_or("");
-    if run.has_stations() {
-        out.push(Figure {
+
+    /// Fig. 10a: raw and filtered LiDAR distances.
+    fn fig10a(&self) -> Figure {
+        let (t, name) = (&self.s.t, self.name);
+        let truth_range: Vec<(f64, f64)> =
+            self.s.truth.iter().enumerate().filter_map(|(k, v)| v.and_then(|v| v.range_m).map(|r| (t[k], r))).collect();
+        Figure {
             stem: format!("fig10a-{name}"),
             caption: format!("Fig. 10a ({name}): landing with hovering stations, raw and filtered LiDAR distances"),
             content: Content::Charts(vec![Panel::new(
@@ -107,36 +166,42 @@ pub fn figures_for(run: &RunData, limit: Option<&LimitRun>) -> Vec<Figure> {
                 "t (s)",
                 "range (m)",
                 vec![
-                    Line::new("true range", truth_range.clone()),
-                    Line::dots("raw", raw_lidar.clone()),
-                    Line::new("filtered (range_f)", xy(run, t, |_, tk| Some(f64::from(tk.range_f)))),
+                    Line::new("true range", truth_range),
+                    Line::dots("raw", self.raw_lidar.clone()),
+                    Line::new("filtered (range_f)", self.xy(|_, tk| Some(f64::from(tk.range_f)))),
                 ],
             )]),
-        });
-        let att = |i: usize| xy(run, t, move |_, tk| Some(f64::from(tk.att[i]) * deg));
+        }
+    }
+
+    /// Fig. 10b: roll and pitch, truth and firmware.
+    fn fig10b(&self) -> Figure {
+        let (t, name) = (&self.s.t, self.name);
+        let att = |i: usize| self.xy(move |_, tk| Some(f64::from(tk.att[i]) * DEG));
         let tatt = |i: usize| -> Vec<(f64, f64)> {
-            s.truth.iter().enumerate().filter_map(|(k, v)| v.map(|v| (t[k], v.att[i] * deg))).collect()
+            self.s.truth.iter().enumerate().filter_map(|(k, v)| v.map(|v| (t[k], v.att[i] * DEG))).collect()
         };
-        out.push(Figure {
+        let panel = |i: usize, label: &str| {
+            Panel::new(
+                label,
+                "t (s)",
+                &format!("{label} (deg)"),
+                vec![Line::new("truth", tatt(i)), Line::new("firmware", att(i))],
+            )
+        };
+        Figure {
             stem: format!("fig10b-{name}"),
             caption: format!("Fig. 10b ({name}): attitude (pitch and roll) from the calibrated gyro"),
-            content: Content::Charts(vec![
-                Panel::new(
-                    "roll",
-                    "t (s)",
-                    "roll (deg)",
-                    vec![Line::new("truth", tatt(0)), Line::new("firmware", att(0))],
-                ),
-                Panel::new(
-                    "pitch",
-                    "t (s)",
-                    "pitch (deg)",
-                    vec![Line::new("truth", tatt(1)), Line::new("firmware", att(1))],
-                ),
-            ]),
-        });
-        for (axis, letter, fig) in [(0, "x", "11a"), (1, "y", "11b")] {
-            out.push(Figure {
+            content: Content::Charts(vec![panel(0, "roll"), panel(1, "pitch")]),
+        }
+    }
+
+    /// Fig. 11a/b: raw and filtered a_x, a_y.
+    fn fig11(&self) -> Vec<Figure> {
+        let name = self.name;
+        [(0, "x", "11a"), (1, "y", "11b")]
+            .into_iter()
+            .map(|(axis, letter, fig)| Figure {
                 stem: format!("fig{fig}-{name}"),
                 caption: format!("Fig. {fig} ({name}): raw and filtered {letter}-component of the acceleration"),
                 content: Content::Charts(vec![Panel::new(
@@ -144,32 +209,35 @@ pub fn figures_for(run: &RunData, limit: Option<&LimitRun>) -> Vec<Figure> {
                     "t (s)",
                     "m/s²",
                     vec![
-                        Line::new("raw (acc_cal)", xy(run, t, |_, tk| Some(f64::from(tk.acc_cal[axis])))),
-                        Line::new("filtered (acc_f)", xy(run, t, |_, tk| Some(f64::from(tk.acc_f[axis])))),
+                        Line::new("raw (acc_cal)", self.xy(|_, tk| Some(f64::from(tk.acc_cal[axis])))),
+                        Line::new("filtered (acc_f)", self.xy(|_, tk| Some(f64::from(tk.acc_f[axis])))),
                     ],
                 )]),
-            });
-        }
+            })
+            .collect()
+    }
+
+    /// Fig. 12: the landing path, truth / raw double integration / estimate.
+    fn fig12(&self) -> Figure {
+        let (run, t, name) = (self.run, &self.s.t, self.name);
         let raw_x = double_integrated(run, 0);
         let raw_y = double_integrated(run, 1);
         let path = |label: &str, x: Vec<f64>, y: Vec<f64>| Line::new(label, x.into_iter().zip(y).collect());
         let runaway = |label: &str, x: Vec<f64>, y: Vec<f64>| Line::runaway(label, x.into_iter().zip(y).collect());
-        let est_x: Vec<f64> = run.ticks.iter().map(|(_, tk)| f64::from(tk.pos[0])).collect();
-        let est_y: Vec<f64> = run.ticks.iter().map(|(_, tk)| f64::from(tk.pos[1])).collect();
-        let tr_x: Vec<f64> = truth_rel(0).into_iter().map(|p| p.1).collect();
-        let tr_y: Vec<f64> = truth_rel(1).into_iter().map(|p| p.1).collect();
+        let est = |axis: usize| -> Vec<f64> { run.ticks.iter().map(|(_, tk)| f64::from(tk.pos[axis])).collect() };
+        let tr = |axis: usize| -> Vec<f64> { self.truth_rel(axis).into_iter().map(|p| p.1).collect() };
         let mut plan = Panel::new(
             "landing path, plan view (from the first tick)",
             "x (m)",
             "y (m)",
             vec![
-                path("truth", tr_x, tr_y),
+                path("truth", tr(0), tr(1)),
                 runaway("raw double integration", raw_x.clone(), raw_y.clone()),
-                path("estimate (KF)", est_x, est_y),
+                path("estimate (KF)", est(0), est(1)),
             ],
         );
         plan.equal_axes = false;
-        out.push(Figure {
+        Figure {
             stem: format!("fig12-{name}"),
             caption: format!(
                 "Fig. 12 ({name}): landing path, truth / raw data (double integration, raw LiDAR) / estimate"
@@ -181,62 +249,42 @@ pub fn figures_for(run: &RunData, limit: Option<&LimitRun>) -> Vec<Figure> {
                     "t (s)",
                     "x (m)",
                     vec![
-                        Line::new("truth", truth_rel(0)),
+                        Line::new("truth", self.truth_rel(0)),
                         Line::runaway("raw double integration", t.iter().copied().zip(raw_x).collect()),
-                        Line::new("estimate (KF)", xy(run, t, |_, tk| Some(f64::from(tk.pos[0])))),
+                        Line::new("estimate (KF)", self.xy(|_, tk| Some(f64::from(tk.pos[0])))),
                     ],
                 ),
-                Panel::new(
-                    "z",
-                    "t (s)",
-                    "height (m)",
-                    vec![
-                        Line::new("truth", truth_h.clone()),
-                        Line::dots("raw LiDAR", raw_lidar.clone()),
-                        Line::new("estimate (fused_h)", fused.clone()),
-                    ],
-                ),
+                self.height_panel("z"),
             ]),
-        });
+        }
     }
-    let flight_fig = match kind {
-        "take_off" => Some(("13", "take-off and climb to 150 cm: raw data and KF-based position estimate")),
-        "random_flight" => Some(("14", "a 3-min flight with random manoeuvres")),
-        "landing" if !run.has_stations() => Some(("15", "landing from 150 cm to the ground")),
-        _ => None,
-    };
-    if let Some((fig, what)) = flight_fig {
+
+    /// Figs. 13-15 by the mission: height, x and y against the truth.
+    fn flight_figure(&self) -> Option<Figure> {
+        let name = self.name;
+        let (fig, what) = match self.run.mission_kind().unwrap_or("") {
+            "take_off" => ("13", "take-off and climb to 150 cm: raw data and KF-based position estimate"),
+            "random_flight" => ("14", "a 3-min flight with random manoeuvres"),
+            "landing" if !self.run.has_stations() => ("15", "landing from 150 cm to the ground"),
+            _ => return None,
+        };
         let panel = |axis: usize, label: &str| {
             Panel::new(
                 label,
                 "t (s)",
                 &format!("{label} (m)"),
                 vec![
-                    Line::new("truth", truth_rel(axis)),
-                    Line::new("estimate (KF)", xy(run, t, move |_, tk| Some(f64::from(tk.pos[axis])))),
+                    Line::new("truth", self.truth_rel(axis)),
+                    Line::new("estimate (KF)", self.xy(move |_, tk| Some(f64::from(tk.pos[axis])))),
                 ],
             )
         };
-        out.push(Figure {
+        Some(Figure {
             stem: format!("fig{fig}-{name}"),
             caption: format!("Fig. {fig} ({name}): {what}"),
-            content: Content::Charts(vec![
-                Panel::new(
-                    "height",
-                    "t (s)",
-                    "height (m)",
-                    vec![
-                        Line::new("truth", truth_h.clone()),
-                        Line::dots("raw LiDAR", raw_lidar.clone()),
-                        Line::new("estimate (fused_h)", fused.clone()),
-                    ],
-                ),
-                panel(0, "x"),
-                panel(1, "y"),
-            ]),
-        });
+            content: Content::Charts(vec![self.height_panel("height"), panel(0, "x"), panel(1, "y")]),
+        })
     }
-    out
 }
 
 /// The map figure of a GVI run.

@@ -6,6 +6,7 @@
 //! .ttf file.
 
 use crate::ReportError;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
@@ -202,6 +203,17 @@ where
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
         }
     }
+    draw_legend(&mut chart, stem)
+}
+
+/// The legend of a chart's lines, top right.
+fn draw_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    stem: &str,
+) -> Result<(), ReportError>
+where
+    DB::ErrorType: 'static,
+{
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
@@ -274,14 +286,7 @@ where
         }
     }
     if !m.outlines.is_empty() {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 12))
-            .draw()
-            .map_err(err(stem))?;
+        draw_legend(&mut chart, stem)?;
     }
     // The colour bar.
     let mut cb = ChartBuilder::on(&bar)

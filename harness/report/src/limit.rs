@@ -211,7 +211,38 @@ pub fn estimate(model: &NoiseModel, ticks: &[TickInput], tick_hz: f64, lag: usiz
     }
     let n = ticks.len();
     let dt = 1.0 / tick_hz;
-    // Attitude from the gyro (z-y-x Euler rates), and the vertical acceleration.
+    let v = vertical(model, ticks, dt);
+    let meas = measurements(model, ticks, &v.tilt, lag);
+    let Some(first) = meas.iter().position(Option::is_some) else { return Err(LimitError::NoLidar(n)) };
+    let a_m = M3::new(1.0, dt, 0.5 * dt * dt, 0.0, 1.0, dt, 0.0, 0.0, 1.0);
+    let f = forward(&v, &meas, first, lag, dt, &a_m);
+    let (filtered_h, filtered_sd): (Vec<f64>, Vec<f64>) = f.causal.iter().copied().unzip();
+    let xs = smooth(&f, first, &a_m);
+    let smoothed_h = (0..n).map(|k| xs[k][0] - f.surface[k]).collect();
+    let smoothed_z = xs.iter().map(|x| x[0]).collect();
+    let measured_h = meas.iter().map(|m| m.map(|(y, _)| y)).collect();
+    Ok(LimitRun {
+        filtered_h,
+        filtered_sd,
+        smoothed_h,
+        smoothed_z,
+        surface: f.surface,
+        measured_h,
+        steps: f.steps,
+        tilt: v.tilt,
+    })
+}
+
+/// Per tick: roll and pitch, the vertical acceleration and its variance.
+struct Vertical {
+    tilt: Vec<[f64; 2]>,
+    acc_z: Vec<f64>,
+    acc_var: Vec<f64>,
+}
+
+/// Attitude from the gyro (z-y-x Euler rates), and the vertical acceleration.
+fn vertical(model: &NoiseModel, ticks: &[TickInput], dt: f64) -> Vertical {
+    let n = ticks.len();
     let mut att = [0.0f64; 3];
     let blend = (dt / TILT_TAU_S).min(1.0);
     let mut tilt = Vec::with_capacity(n);
@@ -237,8 +268,13 @@ pub fn estimate(model: &NoiseModel, ticks: &[TickInput], tick_hz: f64, lag: usiz
         att[1] += (q * cf - r * sf) * dt;
         att[2] += (q * sf + r * cf) / ct * dt;
     }
-    // Measurement j: the reading of tick j + lag, which measured the height at tick j.
-    let meas: Vec<Option<(f64, f64)>> = (0..n)
+    Vertical { tilt, acc_z, acc_var }
+}
+
+/// Measurement j: the reading of tick j + lag, which measured the height
+/// at tick j (tilt-compensated, with its variance).
+fn measurements(model: &NoiseModel, ticks: &[TickInput], tilt: &[[f64; 2]], lag: usize) -> Vec<Option<(f64, f64)>> {
+    (0..ticks.len())
         .map(|j| {
             let t = ticks.get(j + lag)?;
             if !t.lidar_ok {
@@ -249,34 +285,50 @@ pub fn estimate(model: &NoiseModel, ticks: &[TickInput], tick_hz: f64, lag: usiz
             let c = roll.cos() * pitch.cos();
             Some((r * c, var * c * c))
         })
-        .collect();
-    let Some(first) = meas.iter().position(Option::is_some) else { return Err(LimitError::NoLidar(n)) };
+        .collect()
+}
+
+/// The forward pass: predictions and updates at every tick, the causal
+/// height and its σ, the surface elevation and where it stepped.
+struct Forward {
+    xp: Vec<V3>,
+    pp: Vec<M3>,
+    xf: Vec<V3>,
+    pf: Vec<M3>,
+    causal: Vec<(f64, f64)>,
+    surface: Vec<f64>,
+    steps: Vec<usize>,
+}
+
+fn forward(v: &Vertical, meas: &[Option<(f64, f64)>], first: usize, lag: usize, dt: f64, a_m: &M3) -> Forward {
+    let n = meas.len();
     let (z0, var0) = meas[first].unwrap_or_default();
-    let a_m = M3::new(1.0, dt, 0.5 * dt * dt, 0.0, 1.0, dt, 0.0, 0.0, 1.0);
     let g = V3::new(dt * dt * dt / 6.0, 0.5 * dt * dt, dt);
     let q = g * g.transpose() * JERK_MS3.powi(2);
     let mut x = V3::new(z0, 0.0, 0.0);
     let mut p = M3::from_diagonal(&V3::new(var0, 0.25, 1.0));
     let mut s = 0.0; // elevation of the surface below, relative to the first one
-    let mut xp_all = vec![V3::zeros(); n];
-    let mut pp_all = vec![M3::zeros(); n];
-    let mut xf_all = vec![V3::zeros(); n];
-    let mut pf_all = vec![M3::zeros(); n];
-    let mut causal = vec![(0.0, 0.0); n];
-    let mut surface = vec![0.0; n];
-    let mut steps = Vec::new();
+    let mut f = Forward {
+        xp: vec![V3::zeros(); n],
+        pp: vec![M3::zeros(); n],
+        xf: vec![V3::zeros(); n],
+        pf: vec![M3::zeros(); n],
+        causal: vec![(0.0, 0.0); n],
+        surface: vec![0.0; n],
+        steps: Vec::new(),
+    };
     for k in 0..n {
         if k > first {
             x = a_m * x;
             p = a_m * p * a_m.transpose() + q;
         }
-        xp_all[k] = x;
-        pp_all[k] = p;
+        f.xp[k] = x;
+        f.pp[k] = p;
         if k >= first {
             // The accelerometer measures the vertical acceleration.
-            update(&mut x, &mut p, 2, acc_z[k], acc_var[k]);
+            update(&mut x, &mut p, 2, v.acc_z[k], v.acc_var[k]);
             if lag == 1 {
-                causal[k] = (x[0] - s, p[(0, 0)].max(0.0).sqrt());
+                f.causal[k] = (x[0] - s, p[(0, 0)].max(0.0).sqrt());
             }
             if let Some((y, r)) = meas[k] {
                 let nu = y - (x[0] - s);
@@ -284,31 +336,32 @@ pub fn estimate(model: &NoiseModel, ticks: &[TickInput], tick_hz: f64, lag: usiz
                 if nu * nu > STEP_SIGMAS * STEP_SIGMAS * sv && nu.abs() > STEP_MIN_M {
                     // A new surface under the sensor: its elevation moves by -nu.
                     s -= nu;
-                    steps.push(k);
+                    f.steps.push(k);
                 } else {
                     update(&mut x, &mut p, 0, y + s, r);
                 }
             }
             if lag == 0 {
-                causal[k] = (x[0] - s, p[(0, 0)].max(0.0).sqrt());
+                f.causal[k] = (x[0] - s, p[(0, 0)].max(0.0).sqrt());
             }
         }
-        xf_all[k] = x;
-        pf_all[k] = p;
-        surface[k] = s;
+        f.xf[k] = x;
+        f.pf[k] = p;
+        f.surface[k] = s;
     }
-    let (filtered_h, filtered_sd): (Vec<f64>, Vec<f64>) = causal.into_iter().unzip();
-    // RTS: x_s(k) = x_f(k) + C (x_s(k+1) - x_p(k+1)), C = P_f A^T P_p(k+1)^-1.
-    let mut xs = xf_all.clone();
+    f
+}
+
+/// RTS: x_s(k) = x_f(k) + C (x_s(k+1) - x_p(k+1)), C = P_f A^T P_p(k+1)^-1.
+fn smooth(f: &Forward, first: usize, a_m: &M3) -> Vec<V3> {
+    let n = f.xf.len();
+    let mut xs = f.xf.clone();
     for k in (first..n.saturating_sub(1)).rev() {
-        let inv = pp_all[k + 1].try_inverse().unwrap_or_else(M3::zeros);
-        let c = pf_all[k] * a_m.transpose() * inv;
-        xs[k] = xf_all[k] + c * (xs[k + 1] - xp_all[k + 1]);
+        let inv = f.pp[k + 1].try_inverse().unwrap_or_else(M3::zeros);
+        let c = f.pf[k] * a_m.transpose() * inv;
+        xs[k] = f.xf[k] + c * (xs[k + 1] - f.xp[k + 1]);
     }
-    let smoothed_h = (0..n).map(|k| xs[k][0] - surface[k]).collect();
-    let smoothed_z = xs.iter().map(|x| x[0]).collect();
-    let measured_h = meas.iter().map(|m| m.map(|(y, _)| y)).collect();
-    Ok(LimitRun { filtered_h, filtered_sd, smoothed_h, smoothed_z, surface, measured_h, steps, tilt })
+    xs
 }
 
 /// RMS of `est − truth` over the ticks where both exist (None if none).

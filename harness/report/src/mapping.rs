@@ -186,7 +186,35 @@ pub fn map(run: &RunData, limit: &LimitRun, plate: &Aabb, source: Source) -> Map
     let floor = median(pts.iter().zip(&on_plate).filter(|(_, &o)| !o).map(|(p, _)| p.z).collect());
     let top = median(pts.iter().zip(&on_plate).filter(|(_, &o)| o).map(|(p, _)| p.z).collect());
     let plate_height = floor.zip(top).map(|(f, t)| t - f);
-    // The plate points' extent (2 % and 98 % quantiles): which edge a crossing is at.
+    let crossings = edge_crossings(&pts, &on_plate, plate_extent(&pts, &on_plate));
+    let names = ["x_min", "x_max", "y_min", "y_max"];
+    let truth = [plate.min_m[0], plate.max_m[0], plate.min_m[1], plate.max_m[1]];
+    let edges = (0..4)
+        .map(|i| {
+            let found = median(crossings[i].clone());
+            Edge {
+                name: names[i],
+                true_m: truth[i],
+                found_m: found,
+                error_m: found.map(|f| f - truth[i]),
+                crossings: crossings[i].len(),
+            }
+        })
+        .collect();
+    MapResult {
+        source,
+        points: pts.len(),
+        plate_height_true_m: true_h,
+        plate_height_m: plate_height,
+        plate_height_error_m: plate_height.map(|h| h - true_h),
+        edges,
+        cells: grid_cells(&pts, floor.unwrap_or(0.0)),
+    }
+}
+
+/// The plate points' extent (2 % and 98 % quantiles of x and y): which
+/// edge a crossing is at.
+fn plate_extent(pts: &[Point], on_plate: &[bool]) -> Option<[f64; 4]> {
     let quantile = |mut v: Vec<f64>, q: f64| -> Option<f64> {
         if v.is_empty() {
             return None;
@@ -194,17 +222,19 @@ pub fn map(run: &RunData, limit: &LimitRun, plate: &Aabb, source: Source) -> Map
         v.sort_by(f64::total_cmp);
         Some(v[((v.len() - 1) as f64 * q).round() as usize])
     };
-    let plate_x: Vec<f64> = pts.iter().zip(&on_plate).filter(|(_, &o)| o).map(|(p, _)| p.x).collect();
-    let plate_y: Vec<f64> = pts.iter().zip(&on_plate).filter(|(_, &o)| o).map(|(p, _)| p.y).collect();
-    let extent = (|| {
-        Some([
-            quantile(plate_x.clone(), 0.02)?,
-            quantile(plate_x.clone(), 0.98)?,
-            quantile(plate_y.clone(), 0.02)?,
-            quantile(plate_y.clone(), 0.98)?,
-        ])
-    })();
-    // Crossings between consecutive readings of different levels.
+    let plate_x: Vec<f64> = pts.iter().zip(on_plate).filter(|(_, &o)| o).map(|(p, _)| p.x).collect();
+    let plate_y: Vec<f64> = pts.iter().zip(on_plate).filter(|(_, &o)| o).map(|(p, _)| p.y).collect();
+    Some([
+        quantile(plate_x.clone(), 0.02)?,
+        quantile(plate_x, 0.98)?,
+        quantile(plate_y.clone(), 0.02)?,
+        quantile(plate_y, 0.98)?,
+    ])
+}
+
+/// Crossings between consecutive readings of different levels, by edge
+/// (x_min, x_max, y_min, y_max): where each was, m.
+fn edge_crossings(pts: &[Point], on_plate: &[bool], extent: Option<[f64; 4]>) -> [Vec<f64>; 4] {
     let mut crossings: [Vec<f64>; 4] = Default::default();
     for w in 0..pts.len().saturating_sub(1) {
         let (a, b) = (pts[w], pts[w + 1]);
@@ -238,40 +268,19 @@ pub fn map(run: &RunData, limit: &LimitRun, plate: &Aabb, source: Source) -> Map
         let (edge, v) = if along_x { (ex, mx) } else { (ey, my) };
         crossings[edge].push(v);
     }
-    let names = ["x_min", "x_max", "y_min", "y_max"];
-    let truth = [plate.min_m[0], plate.max_m[0], plate.min_m[1], plate.max_m[1]];
-    let edges = (0..4)
-        .map(|i| {
-            let found = median(crossings[i].clone());
-            Edge {
-                name: names[i],
-                true_m: truth[i],
-                found_m: found,
-                error_m: found.map(|f| f - truth[i]),
-                crossings: crossings[i].len(),
-            }
-        })
-        .collect();
-    // The grid: mean elevation above the floor level per cell.
-    let base = floor.unwrap_or(0.0);
+    crossings
+}
+
+/// The grid: mean elevation above the floor level (`base`) per cell.
+fn grid_cells(pts: &[Point], base: f64) -> Vec<([f64; 2], f64)> {
     let mut grid: std::collections::BTreeMap<(i64, i64), (f64, usize)> = Default::default();
-    for p in &pts {
+    for p in pts {
         let key = ((p.x / CELL_M).floor() as i64, (p.y / CELL_M).floor() as i64);
         let e = grid.entry(key).or_insert((0.0, 0));
         e.0 += p.z - base;
         e.1 += 1;
     }
-    let cells =
-        grid.into_iter().map(|((i, j), (s, n))| ([i as f64 * CELL_M, j as f64 * CELL_M], s / n as f64)).collect();
-    MapResult {
-        source,
-        points: pts.len(),
-        plate_height_true_m: true_h,
-        plate_height_m: plate_height,
-        plate_height_error_m: plate_height.map(|h| h - true_h),
-        edges,
-        cells,
-    }
+    grid.into_iter().map(|((i, j), (s, n))| ([i as f64 * CELL_M, j as f64 * CELL_M], s / n as f64)).collect()
 }
 
 #[cfg(test)]
