@@ -75,7 +75,31 @@ fn report_on_vectors_and_a_recording_writes_every_figure_and_the_runs_metrics() 
     ] {
         assert!(stems.iter().any(|s| s == want), "{want} missing from {stems:?}");
     }
-    for stem in &stems {
+    check_figure_files(&report_dir, &stems);
+    let md = check_documents(&report_dir, &stems);
+
+    check_table1_and_limit_rows(&md, &runs[0]);
+    // The limit: the smoother (offline) is no worse than the causal filter,
+    // and both are far below the raw LiDAR's error on these runs.
+    for r in runs {
+        let l = &r["limit"];
+        let (f, s) = (l["limit_filter_rms_m"].as_f64().unwrap(), l["limit_smoother_rms_m"].as_f64().unwrap());
+        assert!(s <= f && f < 0.06, "{}: filter {f} smoother {s}", r["run"]);
+    }
+    // The GVI map from an external position: the plate's height within
+    // 1 cm and the edges it crossed within 5 cm of the world file.
+    let ext = runs[1]["maps"].as_array().unwrap().iter().find(|m| m["source"] == "external").unwrap();
+    assert!(ext["plate_height_error_m"].as_f64().unwrap().abs() < 0.01, "{ext}");
+    let found: Vec<&serde_json::Value> =
+        ext["edges"].as_array().unwrap().iter().filter(|e| !e["error_m"].is_null()).collect();
+    assert!(found.len() >= 2, "{ext}");
+    assert!(found.iter().all(|e| e["error_m"].as_f64().unwrap().abs() < 0.05), "{ext}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Each figure as PNG (its size in the IHDR) and SVG (an svg root, labels).
+fn check_figure_files(report_dir: &Path, stems: &[String]) {
+    for stem in stems {
         let png = std::fs::read(report_dir.join(format!("{stem}.png"))).unwrap();
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{stem}.png");
         // IHDR: the image's size.
@@ -93,21 +117,31 @@ fn report_on_vectors_and_a_recording_writes_every_figure_and_the_runs_metrics() 
         assert!(svg.contains("<svg") && svg.trim_end().ends_with("</svg>"), "{stem}.svg");
         assert!(svg.matches("<text").count() >= 5, "{stem}.svg has no labels");
     }
+}
+
+/// report.md shows every figure; report.html holds them inline and loads
+/// nothing. Returns report.md.
+fn check_documents(report_dir: &Path, stems: &[String]) -> String {
     let md = std::fs::read_to_string(report_dir.join("report.md")).unwrap();
     let html = std::fs::read_to_string(report_dir.join("report.html")).unwrap();
-    for stem in &stems {
+    for stem in stems {
         assert!(md.contains(&format!("({stem}.png)")), "report.md does not show {stem}");
     }
     // Self-contained: every figure inline, nothing fetched.
     assert_eq!(html.matches("<figure><svg").count(), stems.len());
     assert!(!html.contains("src=\"http") && !html.contains("<script"), "report.html loads something");
+    md
+}
 
+/// Table 1's rows and the limit table's firmware RMS of landing-2min (the
+/// report's run `landing`) are its accuracy metrics.
+fn check_table1_and_limit_rows(md: &str, landing: &serde_json::Value) {
     // Table 1's numbers are the accuracy metrics of the same runs: those of
     // `hil run --json` when it has them, and in any case the ones the
     // report printed in its own --json (the same poda_runner::accuracy).
     let run_json: serde_json::Value =
         serde_json::from_slice(&hil(&["run", &vector("landing-2min.mcap"), "--json"]).stdout).unwrap();
-    let mut sources = vec![runs[0]["accuracy"].clone()];
+    let mut sources = vec![landing["accuracy"].clone()];
     if run_json.get("accuracy").is_some() {
         sources.push(run_json["accuracy"].clone());
     }
@@ -145,22 +179,6 @@ fn report_on_vectors_and_a_recording_writes_every_figure_and_the_runs_metrics() 
         let rms_cm = acc["fused_h"]["rms"].as_f64().unwrap() * 100.0;
         assert_eq!(limit_row[3].parse::<f64>().ok(), shown(&serde_json::json!(rms_cm)), "{limit_row:?}");
     }
-    // The limit: the smoother (offline) is no worse than the causal filter,
-    // and both are far below the raw LiDAR's error on these runs.
-    for r in runs {
-        let l = &r["limit"];
-        let (f, s) = (l["limit_filter_rms_m"].as_f64().unwrap(), l["limit_smoother_rms_m"].as_f64().unwrap());
-        assert!(s <= f && f < 0.06, "{}: filter {f} smoother {s}", r["run"]);
-    }
-    // The GVI map from an external position: the plate's height within
-    // 1 cm and the edges it crossed within 5 cm of the world file.
-    let ext = runs[1]["maps"].as_array().unwrap().iter().find(|m| m["source"] == "external").unwrap();
-    assert!(ext["plate_height_error_m"].as_f64().unwrap().abs() < 0.01, "{ext}");
-    let found: Vec<&serde_json::Value> =
-        ext["edges"].as_array().unwrap().iter().filter(|e| !e["error_m"].is_null()).collect();
-    assert!(found.len() >= 2, "{ext}");
-    assert!(found.iter().all(|e| e["error_m"].as_f64().unwrap().abs() < 0.05), "{ext}");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
