@@ -14,7 +14,7 @@
 use anyhow::{bail, Context, Result};
 use poda_proto::{dev, Config, Frame, StartCalibration};
 use poda_runner::vector::VectorSource;
-use poda_runner::{eeprom, firmware, run, RunConfig, RunOutput, SampleSource};
+use poda_runner::{eeprom, run, RunConfig, RunOutput, SampleSource};
 use poda_vectors::calibration::{self as cal, Station};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -49,12 +49,9 @@ pub(crate) struct Board {
     /// Baud rate of the board's serial line.
     #[arg(long, default_value_t = 1_000_000)]
     baud: u32,
-    /// Tick rate of the prebuilt firmware to use (simulated board).
-    #[arg(long, default_value_t = 10, value_name = "HZ")]
-    tick_hz: u32,
-    /// Run this firmware ELF instead of the prebuilt one (simulated board).
-    #[arg(long, value_name = "PATH")]
-    elf: Option<PathBuf>,
+    // The simulated board's firmware (--tick-hz, --elf).
+    #[command(flatten)]
+    firmware: super::FirmwareArgs,
     /// Print one JSON object instead of the human report.
     #[arg(long)]
     json: bool,
@@ -117,12 +114,7 @@ impl Board {
         self.json
     }
     fn elf(&self) -> Result<PathBuf> {
-        match &self.elf {
-            Some(p) => Ok(p.clone()),
-            None => firmware::prebuilt(self.tick_hz).with_context(|| {
-                format!("no prebuilt firmware at {} Hz (have 10 and 100); build one and pass --elf", self.tick_hz)
-            }),
-        }
+        self.firmware.elf()
     }
     fn vector(&self) -> Result<VectorSource> {
         let p = self.vector.as_ref().context("a vector (or --port) is needed")?;

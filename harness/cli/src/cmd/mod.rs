@@ -22,6 +22,32 @@ pub fn seconds(s: &str) -> Result<f64, String> {
     Ok(v)
 }
 
+/// Which firmware a simulated board runs: `--tick-hz` picks a prebuilt one,
+/// `--elf` any other.
+#[derive(clap::Args)]
+pub struct FirmwareArgs {
+    /// Tick rate of the prebuilt firmware to simulate (10 or 100 Hz).
+    #[arg(long, default_value_t = 10, value_name = "HZ")]
+    pub tick_hz: u32,
+    /// Simulate this firmware ELF instead of the prebuilt one.
+    #[arg(long, value_name = "PATH")]
+    pub elf: Option<std::path::PathBuf>,
+}
+
+impl FirmwareArgs {
+    /// The ELF: `--elf` if given, else the prebuilt one at `--tick-hz` (an
+    /// error says which rates there are and what to do).
+    pub fn elf(&self) -> anyhow::Result<std::path::PathBuf> {
+        use anyhow::Context;
+        match &self.elf {
+            Some(p) => Ok(p.clone()),
+            None => poda_runner::firmware::prebuilt(self.tick_hz).with_context(|| {
+                format!("no prebuilt firmware at {} Hz (have 10 and 100); build one and pass --elf", self.tick_hz)
+            }),
+        }
+    }
+}
+
 /// Checks that a recording can be written there before anything runs.
 pub fn check_output_path(path: &std::path::Path, inputs: &[&std::path::Path]) -> anyhow::Result<()> {
     let same = |a: &std::path::Path, b: &std::path::Path| match (a.canonicalize(), b.canonicalize()) {

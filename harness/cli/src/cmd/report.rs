@@ -10,7 +10,7 @@ use poda_proto::Tick;
 use poda_report::series::{read_time_ns, RunData};
 use poda_runner::accuracy::{self, Truth};
 use poda_runner::vector::VectorSource;
-use poda_runner::{firmware, run, RunConfig, SampleSource};
+use poda_runner::{run, RunConfig, SampleSource};
 use poda_vectors::scenario::Scenario;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -23,12 +23,9 @@ pub struct Args {
     /// Directory for report.md, report.html and the figures (created if needed).
     #[arg(short = 'o', long = "out", value_name = "DIR")]
     out: PathBuf,
-    /// Tick rate of the prebuilt firmware to run vectors on (10 or 100 Hz).
-    #[arg(long, default_value_t = 10, value_name = "HZ")]
-    tick_hz: u32,
-    /// Run vectors on this firmware ELF instead of the prebuilt one.
-    #[arg(long, value_name = "PATH")]
-    elf: Option<PathBuf>,
+    // The firmware vectors run on (--tick-hz, --elf).
+    #[command(flatten)]
+    firmware: super::FirmwareArgs,
     /// Print the report's numbers (limit, maps) as one JSON object on stdout.
     #[arg(long)]
     json: bool,
@@ -145,12 +142,7 @@ fn load(
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
-    let elf = match &args.elf {
-        Some(p) => p.clone(),
-        None => firmware::prebuilt(args.tick_hz).with_context(|| {
-            format!("no prebuilt firmware at {} Hz (have 10 and 100); build one and pass --elf", args.tick_hz)
-        })?,
-    };
+    let elf = args.firmware.elf()?;
     let total = args.inputs.len();
     let progress = |step: usize, msg: &str| eprintln!("[{step}/{total}] {msg}");
     let profiles: Vec<Option<super::run::Profile>> =
@@ -159,7 +151,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     for (i, path) in args.inputs.iter().enumerate() {
         let mut seen = std::collections::BTreeSet::new();
         for &p in &profiles {
-            let run = load(path, &elf, args.tick_hz, p, profiles.len() > 1, &mut |m| progress(i + 1, m))?;
+            let run = load(path, &elf, args.firmware.tick_hz, p, profiles.len() > 1, &mut |m| progress(i + 1, m))?;
             // A recording is read once, whatever the profiles.
             if seen.insert(run.label.clone()) {
                 runs.push(run);
