@@ -1,11 +1,31 @@
-//! The built-in synthetic source: the quadcopter hovering at a fixed height
-//! with sensor noise at the paper's and the datasheets' levels. Enough to
-//! drive the firmware end to end before vectors exist.
+//! The built-in synthetic sources. [`builtin_hover`] is the hover of `hil
+//! run` and `hil sim` without a vector: the generator's hover scenario
+//! (`poda_vectors::scenario::hover`), with its truth and world. [`Hover`]
+//! is the older, simpler model the end-to-end tests, their snapshots and
+//! `hil bench` are pinned to: the quadcopter hovering at a fixed height
+//! with sensor noise at the paper's and the datasheets' levels.
 
 use crate::noise::Rng;
 use crate::source::{SampleSource, SourceError, Tracks};
+use crate::vector::VectorSource;
 use poda_devices::bmp280::Calibration;
 use poda_devices::{AccelSample, BaroSample, GyroSample, LidarSample, MagSample, Nanos, Track};
+use std::path::PathBuf;
+
+/// The built-in hover: the generator's hover scenario at `height_m` for
+/// `duration_s`, generated from `seed`, as a vector in memory named for
+/// messages ("built-in hover at 1.2 m, seed 1"). Errors name the value out
+/// of range.
+pub fn builtin_hover(height_m: f64, duration_s: f64, seed: u64) -> Result<VectorSource, SourceError> {
+    let name = format!("built-in hover at {height_m} m, seed {seed}");
+    let invalid = |message: String| SourceError::Invalid { source_name: name.clone(), message };
+    let scenario = poda_vectors::scenario::hover(height_m, duration_s).map_err(|e| invalid(e.to_string()))?;
+    let generated = poda_vectors::generate::generate(&scenario, seed).map_err(|e| invalid(e.to_string()))?;
+    let path = PathBuf::from(&name);
+    let bytes = poda_vectors::mcap_format::synthetic_bytes(&generated).map_err(|e| invalid(e.to_string()))?;
+    let vector = poda_vectors::mcap_format::read_bytes(&bytes, &path).map_err(|e| invalid(e.to_string()))?;
+    Ok(VectorSource { path, vector })
+}
 
 /// ADXL345 full resolution: 3.9 mg per count.
 pub const ACCEL_G_PER_COUNT: f64 = 0.0039;

@@ -5,7 +5,7 @@
 
 use anyhow::{bail, Context, Result};
 use poda_runner::bridge::{serve, BridgeConfig};
-use poda_runner::synthetic::Hover;
+use poda_runner::synthetic::builtin_hover;
 use poda_runner::vector::VectorSource;
 use poda_runner::{firmware, SampleSource};
 use serialport::SerialPort;
@@ -18,7 +18,7 @@ use std::time::Duration;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// A vector (MCAP) for the emulated sensors; without one, the built-in hover.
+    /// A vector (MCAP) for the emulated sensors; without one, the built-in hover at 1.2 m (as `hil run`).
     vector: Option<PathBuf>,
     /// The firmware to run (default: the PODA firmware at --tick-hz).
     #[arg(long, value_name = "PATH")]
@@ -42,7 +42,7 @@ pub struct Args {
     /// virtual board stops, as a real board keeps its EEPROM.
     #[arg(long, value_name = "FILE")]
     eeprom: Option<PathBuf>,
-    /// Without --eeprom, a vector's board boots with the vector's
+    /// Without --eeprom, a vector's board (the built-in hover's too) boots with the vector's
     /// calibration in its EEPROM; this boots a fresh board instead.
     #[arg(long)]
     uncalibrated: bool,
@@ -59,20 +59,14 @@ pub fn main(args: Args) -> Result<ExitCode> {
         None => firmware::prebuilt(args.tick_hz)
             .with_context(|| format!("no prebuilt firmware at {} Hz (have 10 and 100)", args.tick_hz))?,
     };
-    let mut calibration = None;
-    let (source, default_len): (Box<dyn SampleSource>, Option<u64>) = match &args.vector {
-        Some(p) => {
-            let v = VectorSource::open(p)?;
-            calibration = v.calibration().filter(|_| !args.uncalibrated);
-            let d = v.duration_ns();
-            (Box::new(v), Some(d))
-        }
-        None => {
-            // The hover's tracks are made up front: ten minutes unless asked for more.
-            let d = args.duration.unwrap_or(600.0);
-            (Box::new(Hover { duration_s: d, ..Hover::default() }), Some((d * 1e9) as u64))
-        }
+    // The built-in hover is a vector like any other (the one `hil run` uses):
+    // its tracks are made up front, ten minutes unless asked for more.
+    let source = match &args.vector {
+        Some(p) => VectorSource::open(p)?,
+        None => builtin_hover(1.2, args.duration.unwrap_or(600.0), 1)?,
     };
+    let calibration = source.calibration().filter(|_| !args.uncalibrated);
+    let default_len = Some(source.duration_ns());
     let eeprom = match &args.eeprom {
         Some(p) => poda_runner::eeprom::read_file(p)?,
         None => calibration.as_ref().map(poda_runner::eeprom::calibration_image),
@@ -96,15 +90,15 @@ pub fn main(args: Args) -> Result<ExitCode> {
         let mut input = master.try_clone_native().context("cloning the pty")?;
         input.set_timeout(Duration::from_millis(0)).ok();
         master.set_timeout(Duration::from_millis(100)).ok();
-        let end = serve(&config, source.as_ref(), &mut master, Some(&mut input), &should_stop);
+        let end = serve(&config, &source, &mut master, Some(&mut input), &should_stop);
         drop(slave);
         end?
     } else {
         match args.uart_out.as_deref() {
-            Some("-") | None => serve(&config, source.as_ref(), &mut std::io::stdout().lock(), None, &should_stop)?,
+            Some("-") | None => serve(&config, &source, &mut std::io::stdout().lock(), None, &should_stop)?,
             Some(file) => {
                 let mut f = std::fs::File::create(file).with_context(|| format!("creating {file}"))?;
-                serve(&config, source.as_ref(), &mut f, None, &should_stop)?
+                serve(&config, &source, &mut f, None, &should_stop)?
             }
         }
     };
