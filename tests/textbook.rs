@@ -747,14 +747,11 @@ fn abs<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> nalg
     m.map(f64::abs)
 }
 
-#[test]
-fn six_position_calibration_matches_eq3_and_recovers_the_known_parameters() {
-    const N: u16 = 1024; // a power of two: sum / N is exact in f32
-    const SETTLE: u16 = 5;
-    let known = Known::new();
-    let x_known = known.x();
-
-    // Position p = 2·axis + (1 if gravity is along −axis) reads a_c = ±e_axis.
+/// Feeds `cal` the six positions of the known sensor: `settle` + 1 samples
+/// to settle, then `n` integer samples whose sum is round(mean × n), so the
+/// mean is reproduced to 1/(2n) count. Returns A (position p = 2·axis + (1
+/// if gravity is along −axis) reads a_c = ±e_axis) and the sums.
+fn six_positions(known: &Known, cal: &mut Calib6, n: u16, settle: u16) -> (Matrix3x6<f64>, [[i32; 3]; 6]) {
     let ac = Matrix3x6::from_fn(|i, p| {
         if i == p / 2 {
             if p % 2 == 0 {
@@ -766,31 +763,42 @@ fn six_position_calibration_matches_eq3_and_recovers_the_known_parameters() {
             0.0
         }
     });
-    let mut cal = Calib6::start(N, SETTLE);
     let mut sums = [[0i32; 3]; 6];
     let mut done = false;
     for (p, sum) in sums.iter_mut().enumerate() {
         let mean = known.raw_for(&ac.column(p).into_owned());
         // Integer samples whose sum over N is round(mean × N): the mean is
         // reproduced to 1/(2N) count.
-        let target = [0, 1, 2].map(|j| (mean[j] * f64::from(N)).round() as i32);
+        let target = [0, 1, 2].map(|j| (mean[j] * f64::from(n)).round() as i32);
         *sum = target;
         let sample = |t: i32| {
             [0, 1, 2].map(|j| {
-                (target[j].div_euclid(i32::from(N)) + i32::from(t < target[j].rem_euclid(i32::from(N)))) as i16
+                (target[j].div_euclid(i32::from(n)) + i32::from(t < target[j].rem_euclid(i32::from(n)))) as i16
             })
         };
-        for _ in 0..=SETTLE {
+        for _ in 0..=settle {
             assert!(!cal.add(sample(0)), "complete too early");
         }
-        for t in 0..i32::from(N) {
+        for t in 0..i32::from(n) {
             let raw = sample(t);
             assert_eq!(usize::from(classify(raw)), p, "sample {raw:?} of position {p}");
             done = cal.add(raw);
         }
-        assert_eq!((cal.sum[p], cal.count[p]), (target, N), "position {p} accumulated other samples");
+        assert_eq!((cal.sum[p], cal.count[p]), (target, n), "position {p} accumulated other samples");
     }
     assert!(done, "the six positions are complete");
+    (ac, sums)
+}
+
+#[test]
+fn six_position_calibration_matches_eq3_and_recovers_the_known_parameters() {
+    const N: u16 = 1024; // a power of two: sum / N is exact in f32
+    const SETTLE: u16 = 5;
+    let known = Known::new();
+    let x_known = known.x();
+
+    let mut cal = Calib6::start(N, SETTLE);
+    let (ac, sums) = six_positions(&known, &mut cal, N, SETTLE);
 
     // Eq. (3) with full matrices: U (4×6) the mean raw samples with a 1.
     let u = Matrix4x6::from_fn(|j, p| if j == 3 { 1.0 } else { f64::from(sums[p][j]) / f64::from(N) });
@@ -1100,73 +1108,80 @@ impl Flight {
             self.att[1] += k * (-a[0] / a[2] - self.att[1]);
         }
         if accel_ok {
-            let calm = self.prev.is_some_and(|p| {
-                (0..3).all(|i| (i32::from(inp.accel[i]) - i32::from(p[i])).abs() <= self.still_counts)
-            });
-            self.prev = Some(inp.accel);
-            let still = calm && (self.acc_cal.norm_squared() - g * g).abs() < self.still_a2;
-            self.still = if still { (self.still + 1).min(self.still_n) } else { 0 };
-            if self.still >= self.still_n {
-                // At rest: the velocities are zero, known to zupt_r.
-                for (x, p) in
-                    [(&mut self.z, &mut self.pz)].into_iter().chain(self.xy.iter_mut().zip(self.pxy.iter_mut()))
-                {
-                    x[1] = 0.0;
-                    p[(0, 1)] = 0.0;
-                    p[(1, 0)] = 0.0;
-                    p[(1, 1)] = self.zupt_r;
-                }
-                // The height keeps its process noise, (B q B^T)(0, 0) = q dt^4.
-                if self.h_init {
-                    self.pz[(0, 0)] += self.fl_q * dt * dt * dt * dt;
-                }
-            } else {
-                let rot = Rotation3::from_euler_angles(self.att[0], self.att[1], self.att[2]);
-                let af = Vector3::new(self.acc_f[0].x, self.acc_f[1].x, self.acc_f[2].x);
-                let w = rot * af;
-                let gm = if self.variant == FlightVariant::NoVelocityDecay { 1.0 } else { 1.0 - dt / self.tau };
-                let b = Vector2::new(dt * dt, dt);
-                if self.h_init {
-                    let u = if self.variant == FlightVariant::GravityNotRemoved { w[2] } else { w[2] - g };
-                    let a = Matrix2::new(1.0, dt, 0.0, 1.0);
-                    self.z = a * self.z + b * u;
-                    self.pz = a * self.pz * a.transpose() + b * self.fl_q * b.transpose();
-                }
-                let a = Matrix2::new(1.0, dt * gm, 0.0, gm);
-                for i in 0..2 {
-                    self.xy[i] = a * self.xy[i] + b * w[i];
-                    self.pxy[i] = a * self.pxy[i] * a.transpose() + b * self.fl_hq * b.transpose();
-                }
-            }
+            self.motion(inp);
         }
         if range_ok {
-            let ct = if self.variant == FlightVariant::NoTiltCompensation {
-                1.0
+            self.range_update(range);
+        }
+    }
+
+    /// An accelerometer tick after the prefilter: still (a ZUPT) or moving
+    /// (the height and x-y predictions from the world-frame acceleration).
+    fn motion(&mut self, inp: &EstInput) {
+        let (dt, g) = (self.dt, self.g);
+        let calm = self
+            .prev
+            .is_some_and(|p| (0..3).all(|i| (i32::from(inp.accel[i]) - i32::from(p[i])).abs() <= self.still_counts));
+        self.prev = Some(inp.accel);
+        let still = calm && (self.acc_cal.norm_squared() - g * g).abs() < self.still_a2;
+        self.still = if still { (self.still + 1).min(self.still_n) } else { 0 };
+        if self.still >= self.still_n {
+            // At rest: the velocities are zero, known to zupt_r.
+            for (x, p) in [(&mut self.z, &mut self.pz)].into_iter().chain(self.xy.iter_mut().zip(self.pxy.iter_mut())) {
+                x[1] = 0.0;
+                p[(0, 1)] = 0.0;
+                p[(1, 0)] = 0.0;
+                p[(1, 1)] = self.zupt_r;
+            }
+            // The height keeps its process noise, (B q B^T)(0, 0) = q dt^4.
+            if self.h_init {
+                self.pz[(0, 0)] += self.fl_q * dt * dt * dt * dt;
+            }
+        } else {
+            let rot = Rotation3::from_euler_angles(self.att[0], self.att[1], self.att[2]);
+            let af = Vector3::new(self.acc_f[0].x, self.acc_f[1].x, self.acc_f[2].x);
+            let w = rot * af;
+            let gm = if self.variant == FlightVariant::NoVelocityDecay { 1.0 } else { 1.0 - dt / self.tau };
+            let b = Vector2::new(dt * dt, dt);
+            if self.h_init {
+                let u = if self.variant == FlightVariant::GravityNotRemoved { w[2] } else { w[2] - g };
+                let a = Matrix2::new(1.0, dt, 0.0, 1.0);
+                self.z = a * self.z + b * u;
+                self.pz = a * self.pz * a.transpose() + b * self.fl_q * b.transpose();
+            }
+            let a = Matrix2::new(1.0, dt * gm, 0.0, gm);
+            for i in 0..2 {
+                self.xy[i] = a * self.xy[i] + b * w[i];
+                self.pxy[i] = a * self.pxy[i] * a.transpose() + b * self.fl_hq * b.transpose();
+            }
+        }
+    }
+
+    /// A valid range: the tilt-compensated height measurement, gated.
+    fn range_update(&mut self, range: f64) {
+        let ct =
+            if self.variant == FlightVariant::NoTiltCompensation { 1.0 } else { self.att[0].cos() * self.att[1].cos() };
+        if self.att[0].cos() * self.att[1].cos() >= self.cos_tilt {
+            let y = range * ct;
+            if !self.h_init {
+                self.z = Vector2::new(y, 0.0);
+                self.pz = Matrix2::new(self.fl_r, 0.0, 0.0, self.p0_vel);
+                self.h_init = true;
             } else {
-                self.att[0].cos() * self.att[1].cos()
-            };
-            if self.att[0].cos() * self.att[1].cos() >= self.cos_tilt {
-                let y = range * ct;
-                if !self.h_init {
-                    self.z = Vector2::new(y, 0.0);
-                    self.pz = Matrix2::new(self.fl_r, 0.0, 0.0, self.p0_vel);
-                    self.h_init = true;
-                } else {
-                    let nu = y - self.z[0];
-                    let s = self.pz[(0, 0)] + self.fl_r;
-                    if nu * nu > self.gate_k2 * s {
-                        self.rejects += 1;
-                        if self.rejects >= self.reinit_n {
-                            self.z[0] = y;
-                            self.pz[(0, 0)] = self.fl_r;
-                            self.pz[(0, 1)] = 0.0;
-                            self.pz[(1, 0)] = 0.0;
-                            self.rejects = 0;
-                        }
-                    } else {
+                let nu = y - self.z[0];
+                let s = self.pz[(0, 0)] + self.fl_r;
+                if nu * nu > self.gate_k2 * s {
+                    self.rejects += 1;
+                    if self.rejects >= self.reinit_n {
+                        self.z[0] = y;
+                        self.pz[(0, 0)] = self.fl_r;
+                        self.pz[(0, 1)] = 0.0;
+                        self.pz[(1, 0)] = 0.0;
                         self.rejects = 0;
-                        Self::update(&mut self.z, &mut self.pz, Vector2::new(1.0, 0.0), y, self.fl_r);
                     }
+                } else {
+                    self.rejects = 0;
+                    Self::update(&mut self.z, &mut self.pz, Vector2::new(1.0, 0.0), y, self.fl_r);
                 }
             }
         }
