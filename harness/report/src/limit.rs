@@ -317,7 +317,7 @@ fn forward(v: &Vertical, meas: &[Option<(f64, f64)>], first: usize, lag: usize, 
         surface: vec![0.0; n],
         steps: Vec::new(),
     };
-    for k in 0..n {
+    for (k, m) in meas.iter().enumerate() {
         if k > first {
             x = a_m * x;
             p = a_m * p * a_m.transpose() + q;
@@ -330,7 +330,7 @@ fn forward(v: &Vertical, meas: &[Option<(f64, f64)>], first: usize, lag: usize, 
             if lag == 1 {
                 f.causal[k] = (x[0] - s, p[(0, 0)].max(0.0).sqrt());
             }
-            if let Some((y, r)) = meas[k] {
+            if let Some((y, r)) = *m {
                 let nu = y - (x[0] - s);
                 let sv = p[(0, 0)] + r;
                 if nu * nu > STEP_SIGMAS * STEP_SIGMAS * sv && nu.abs() > STEP_MIN_M {
