@@ -20,6 +20,7 @@
 //! | estimator/detect.c      | [`detect`]                  |
 //! | estimator/estimator.c   | [`estimator`]               |
 //! | config_store.c (config) | [`config_store`]            |
+//! | main.c (calibration)    | [`main_calib`]              |
 
 // The reference mirrors the C line for line, so that a reader can hold the
 // two side by side: index loops, `x = x + y` and `!(a > b)` are kept as the
@@ -36,6 +37,7 @@ pub mod fusion;
 pub mod kf1d;
 pub mod kf6;
 pub mod lidar;
+pub mod main_calib;
 pub mod trig;
 
 pub use estimator::{EstConfig, EstInput, EstState, Estimator};
