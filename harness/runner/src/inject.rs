@@ -31,6 +31,51 @@ pub fn frames(tracks: &Tracks, tick_hz: u32, n: usize) -> Vec<Inject> {
         .collect()
 }
 
+/// What one read of the board's output gave.
+enum Input {
+    /// The stream ended (a note says when).
+    Closed,
+    /// Reading failed: the message.
+    Failed(String),
+    /// This many tick frames (answers) arrived (0 on a timeout).
+    Answers(u64),
+}
+
+/// One read of the board's output, fed to `session`; a version mismatch is
+/// an error, a reset a note.
+fn take_input(
+    input: &mut dyn Read,
+    buf: &mut [u8],
+    session: &mut LiveSession,
+    started: Instant,
+    opts: &LiveOptions,
+    notes: &mut Vec<String>,
+) -> Result<Input, LiveError> {
+    match input.read(buf) {
+        Ok(0) => {
+            notes.push(format!("{}: the stream ended after {:.1} s", opts.name, started.elapsed().as_secs_f64()));
+            Ok(Input::Closed)
+        }
+        Ok(n) => {
+            let before = session.stats().tick_frames;
+            for e in session.push(&buf[..n], started.elapsed().as_nanos() as u64) {
+                match e {
+                    LiveEvent::VersionMismatch(error) => {
+                        return Err(LiveError::Version { name: opts.name.clone(), error })
+                    }
+                    LiveEvent::Hello { reset: true, .. } => notes.push(format!("{}: the board reset", opts.name)),
+                    LiveEvent::Hello { .. } => {}
+                }
+            }
+            Ok(Input::Answers(session.stats().tick_frames - before))
+        }
+        Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted) => {
+            Ok(Input::Answers(0))
+        }
+        Err(e) => Ok(Input::Failed(format!("{}: {e}", opts.name))),
+    }
+}
+
 /// Sends `injects` one at a time, each after the board's answer to the one
 /// before, feeding everything that comes back to `session`, until all are
 /// answered, `stop` says so or `opts.duration` is up. Fails if the board
@@ -87,33 +132,20 @@ pub fn inject_loop(
                 Some(format!("{}: no tick frame within {answer_timeout:?} of inject {}", opts.name, next - 1));
             break;
         }
-        match input.read(&mut buf) {
-            Ok(0) => {
-                notes.push(format!("{}: the stream ended after {:.1} s", opts.name, started.elapsed().as_secs_f64()));
+        match take_input(input, &mut buf, &mut session, started, opts, &mut notes)? {
+            Input::Closed => {
                 closed = true;
                 break;
             }
-            Ok(n) => {
-                let before = session.stats().tick_frames;
-                for e in session.push(&buf[..n], started.elapsed().as_nanos() as u64) {
-                    match e {
-                        LiveEvent::VersionMismatch(error) => {
-                            return Err(LiveError::Version { name: opts.name.clone(), error })
-                        }
-                        LiveEvent::Hello { reset: true, .. } => notes.push(format!("{}: the board reset", opts.name)),
-                        LiveEvent::Hello { .. } => {}
-                    }
-                }
-                let got = session.stats().tick_frames - before;
+            Input::Failed(e) => {
+                stream_error = Some(e);
+                break;
+            }
+            Input::Answers(got) => {
                 if got > 0 && session.hello().is_some() {
                     answered += got;
                     waiting = false;
                 }
-            }
-            Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted) => {}
-            Err(e) => {
-                stream_error = Some(format!("{}: {e}", opts.name));
-                break;
             }
         }
     }

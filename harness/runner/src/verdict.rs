@@ -336,12 +336,22 @@ pub const LIVE_STALL_MIN_NS: u64 = 2_000_000_000;
 /// end). `paced` is false for an injection session, whose ticks come at
 /// the host's pace, not the board's clock.
 pub fn of_live(o: &crate::live::LiveOutcome, paced: bool) -> Verdict {
-    use serde_json::json;
     let report = o.session.check();
     let s = o.session.stats();
     let mut v = Verdict::new(report.ticks_checked);
     checker_findings(&mut v, report);
-    let name = &o.name;
+    line_findings(&mut v, &o.name, &s);
+    let end_ns = o.elapsed.as_nanos() as u64;
+    board_findings(&mut v, o, paced, &s, end_ns);
+    stream_findings(&mut v, o, end_ns);
+    v.close();
+    v
+}
+
+/// The line's findings: corrupt blocks, ticks missing or out of order,
+/// ticks the firmware flagged late.
+fn line_findings(v: &mut Verdict, name: &str, s: &crate::session::SessionStats) {
+    use serde_json::json;
     if s.corrupt_frames > 0 {
         v.finding(
             rule::CORRUPT_FRAMES,
@@ -366,46 +376,22 @@ pub fn of_live(o: &crate::live::LiveOutcome, paced: bool) -> Verdict {
             json!({"late_ticks": s.late_ticks}),
         );
     }
-    let end_ns = o.elapsed.as_nanos() as u64;
+}
+
+/// The board's findings: no hello; for a paced session, a stall or fewer
+/// ticks than the time since the latest boot implies.
+fn board_findings(
+    v: &mut Verdict,
+    o: &crate::live::LiveOutcome,
+    paced: bool,
+    s: &crate::session::SessionStats,
+    end_ns: u64,
+) {
+    use serde_json::json;
+    let name = &o.name;
     match (o.session.hello(), s.hello_ns) {
         (Some(h), Some(hello_ns)) if paced => {
-            let period = s.period_ns.max(1);
-            let last = s.last_frame_ns.unwrap_or(hello_ns);
-            let (start, gap) = if end_ns.saturating_sub(last) > s.longest_silence.1 {
-                (last, end_ns.saturating_sub(last))
-            } else {
-                s.longest_silence
-            };
-            let limit = (STALL_PERIODS * period).max(LIVE_STALL_MIN_NS);
-            if gap > limit {
-                v.finding(
-                    rule::STALL,
-                    format!(
-                        "{name}: no frame for {:.1} s from {:.1} s on ({} tick periods at {} Hz): the board stalled",
-                        gap as f64 / 1e9,
-                        start as f64 / 1e9,
-                        gap / period,
-                        h.tick_hz
-                    ),
-                    json!({"silence_ns": gap, "from_ns": start, "tick_hz": h.tick_hz}),
-                );
-            } else {
-                // Since the latest boot (a reset loses the ticks of its boot).
-                let boot = s.boot_ns.unwrap_or(hello_ns);
-                let expected = expected_ticks(end_ns.saturating_sub(boot), period);
-                let got = s.boot_ticks;
-                if got + 5 + expected / 10 < expected {
-                    v.finding(
-                        rule::FEW_TICKS,
-                        format!(
-                            "{name}: {got} tick frames in {:.1} s after the hello, where {expected} were due at {} Hz",
-                            end_ns.saturating_sub(boot) as f64 / 1e9,
-                            h.tick_hz
-                        ),
-                        json!({"ticks": got, "expected": expected}),
-                    );
-                }
-            }
+            pace_findings(v, name, &h, s, hello_ns, end_ns);
         }
         (Some(_), _) => {}
         (None, _) => {
@@ -422,6 +408,62 @@ pub fn of_live(o: &crate::live::LiveOutcome, paced: bool) -> Verdict {
             );
         }
     }
+}
+
+/// A paced session's longest silence against the stall limit, else its
+/// tick count since the latest boot against the time.
+fn pace_findings(
+    v: &mut Verdict,
+    name: &str,
+    h: &poda_proto::Hello,
+    s: &crate::session::SessionStats,
+    hello_ns: u64,
+    end_ns: u64,
+) {
+    use serde_json::json;
+    let period = s.period_ns.max(1);
+    let last = s.last_frame_ns.unwrap_or(hello_ns);
+    let (start, gap) = if end_ns.saturating_sub(last) > s.longest_silence.1 {
+        (last, end_ns.saturating_sub(last))
+    } else {
+        s.longest_silence
+    };
+    let limit = (STALL_PERIODS * period).max(LIVE_STALL_MIN_NS);
+    if gap > limit {
+        v.finding(
+            rule::STALL,
+            format!(
+                "{name}: no frame for {:.1} s from {:.1} s on ({} tick periods at {} Hz): the board stalled",
+                gap as f64 / 1e9,
+                start as f64 / 1e9,
+                gap / period,
+                h.tick_hz
+            ),
+            json!({"silence_ns": gap, "from_ns": start, "tick_hz": h.tick_hz}),
+        );
+    } else {
+        // Since the latest boot (a reset loses the ticks of its boot).
+        let boot = s.boot_ns.unwrap_or(hello_ns);
+        let expected = expected_ticks(end_ns.saturating_sub(boot), period);
+        let got = s.boot_ticks;
+        if got + 5 + expected / 10 < expected {
+            v.finding(
+                rule::FEW_TICKS,
+                format!(
+                    "{name}: {got} tick frames in {:.1} s after the hello, where {expected} were due at {} Hz",
+                    end_ns.saturating_sub(boot) as f64 / 1e9,
+                    h.tick_hz
+                ),
+                json!({"ticks": got, "expected": expected}),
+            );
+        }
+    }
+}
+
+/// The stream's findings: it failed, or the peer closed it.
+fn stream_findings(v: &mut Verdict, o: &crate::live::LiveOutcome, end_ns: u64) {
+    use serde_json::json;
+    let name = &o.name;
     if let Some(e) = &o.stream_error {
         v.could_not_run(rule::STREAM_LOST, e.clone(), json!({"after_ns": end_ns}));
     } else if o.closed {
@@ -431,8 +473,6 @@ pub fn of_live(o: &crate::live::LiveOutcome, paced: bool) -> Verdict {
             json!({"after_ns": end_ns}),
         );
     }
-    v.close();
-    v
 }
 
 #[cfg(test)]
