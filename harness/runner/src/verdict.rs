@@ -391,7 +391,7 @@ fn board_findings(
     let name = &o.name;
     match (o.session.hello(), s.hello_ns) {
         (Some(h), Some(hello_ns)) if paced => {
-            pace_findings(v, name, &h, s, hello_ns, end_ns);
+            pace_findings(v, name, h, s, hello_ns, end_ns);
         }
         (Some(_), _) => {}
         (None, _) => {
