@@ -96,6 +96,7 @@ pub fn hover(height_m: f64, duration_s: f64) -> Result<Scenario, ScenarioError> 
         world: World::default(),
         sensors: Sensors::default(),
         expect: Expect::default(),
+        faults: Vec::new(),
     };
     s.validate_as("built-in hover")?;
     Ok(s)

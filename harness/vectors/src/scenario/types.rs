@@ -34,6 +34,9 @@ pub struct Scenario {
     /// no bounds.
     #[serde(default, skip_serializing_if = "Expect::is_empty")]
     pub expect: Expect,
+    /// Sensor faults `hil run` puts on the bus (docs/faults.md); omitted: none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<poda_devices::FaultEntry>,
 }
 
 /// Sample rate of each track. Defaults: those of the built-in hover

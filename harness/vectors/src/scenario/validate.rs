@@ -126,6 +126,7 @@ impl Scenario {
         self.validate_rates(&c, length)?;
         self.validate_world(&c)?;
         self.validate_sensors(&c)?;
+        crate::faults::validate(&self.faults, length).map_err(|e| c.fail(&e.field, e.message))?;
         if let Some((field, message)) = self.expect.invalid() {
             return Err(c.fail(&field, message));
         }
