@@ -20,6 +20,7 @@
 use nalgebra::{
     Matrix3, Matrix3x4, Matrix3x6, Matrix4, Matrix4x6, Matrix6, Matrix6x3, Rotation3, Vector3, Vector4, Vector6,
 };
+use poda_hil::rng::TestRng;
 use poda_proto::dev;
 use poda_reference::calib::{classify, Calib6};
 use poda_reference::{EstConfig, EstInput, Estimator};
@@ -46,26 +47,11 @@ const HEALTHY: u8 = dev::ACCEL | dev::GYRO | dev::LIDAR;
 // ---------------------------------------------------------------------------
 // Deterministic inputs
 
-/// A 64-bit LCG (Knuth's MMIX constants), high bits out.
-struct Lcg(u64);
-
-impl Lcg {
-    fn next(&mut self) -> u32 {
-        self.0 = self.0.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
-        (self.0 >> 33) as u32
-    }
-
-    /// Uniform in lo..=hi.
-    fn int(&mut self, lo: i32, hi: i32) -> i32 {
-        lo + (self.next() % (hi - lo + 1) as u32) as i32
-    }
-}
-
 /// `n` ticks of a noisy hover: accelerometer counts around `mean` ± 12
 /// (256 counts = 1 g), gyro counts around a fixed bias ± 20 with a steady
 /// 2 °/s roll between ticks 100 and 200, LIDAR 100–150 cm, all healthy.
 fn random_inputs(n: usize, seed: u64, mean: [f64; 3]) -> Vec<EstInput> {
-    let mut r = Lcg(seed);
+    let mut r = TestRng(seed);
     (0..n)
         .map(|k| {
             let roll = if (100..200).contains(&k) { 29 } else { 0 };
@@ -123,6 +109,38 @@ impl LowPass {
     }
 }
 
+/// The gyro bias as the paper takes it, the mean of the first `n` samples
+/// (at rest), then the attitude integrated from the bias-corrected rates.
+#[derive(Clone, Debug)]
+struct GyroBias {
+    n: u32,
+    sum: Vector3<f64>,
+    count: u32,
+    bias: Option<Vector3<f64>>,
+}
+
+impl GyroBias {
+    fn new(n: u32) -> Self {
+        GyroBias { n, sum: Vector3::zeros(), count: 0, bias: None }
+    }
+
+    /// One healthy gyro sample: into the mean until the bias is known, then
+    /// into `att` over `dt`.
+    fn step(&mut self, inp: &EstInput, att: &mut Vector3<f64>, dt: f64) {
+        let raw = Vector3::from(inp.gyro.map(f64::from));
+        match self.bias {
+            None => {
+                self.sum += raw;
+                self.count += 1;
+                if self.count == self.n {
+                    self.bias = Some(self.sum / f64::from(self.count));
+                }
+            }
+            Some(bias) => *att += (raw - bias) * GYRO_RAD_PER_COUNT * dt,
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 struct Textbook {
     variant: Variant,
@@ -137,7 +155,6 @@ struct Textbook {
     kf_r: f64,
     sigma2_lidar: f64,
     sigma2_acc: f64,
-    gyro_bias_n: u32,
     /// Eq. (6).
     a: Matrix6<f64>,
     b: Matrix6x3<f64>,
@@ -149,9 +166,7 @@ struct Textbook {
     /// One independent filter per axis, each with its own variance.
     acc_f: [LowPass; 3],
     range_f: LowPass,
-    gyro_sum: Vector3<f64>,
-    gyro_n: u32,
-    bias: Option<Vector3<f64>>,
+    gyro: GyroBias,
     att: Vector3<f64>,
     /// [x y z vx vy vz]ᵀ and its 6×6 covariance.
     x: Vector6<f64>,
@@ -193,7 +208,6 @@ impl Textbook {
             kf_r: f(c.kf_r),
             sigma2_lidar: f(c.sigma2_lidar),
             sigma2_acc: f(c.sigma2_acc),
-            gyro_bias_n: u32::from(c.gyro_bias_n) - u32::from(variant == Variant::GyroBiasOffByOne),
             a,
             b,
             h,
@@ -201,9 +215,7 @@ impl Textbook {
             acc_cal: Vector3::zeros(),
             acc_f: [LowPass::default(); 3],
             range_f: LowPass::default(),
-            gyro_sum: Vector3::zeros(),
-            gyro_n: 0,
-            bias: None,
+            gyro: GyroBias::new(u32::from(c.gyro_bias_n) - u32::from(variant == Variant::GyroBiasOffByOne)),
             att: Vector3::zeros(),
             x: Vector6::zeros(),
             p: Matrix6::from_diagonal(&Vector6::new(pp, pp, pp, pv, pv, pv)),
@@ -233,17 +245,7 @@ impl Textbook {
             self.z_l = Some(z);
         }
         if inp.health & dev::GYRO != 0 {
-            let raw = Vector3::from(inp.gyro.map(f64::from));
-            match self.bias {
-                None => {
-                    self.gyro_sum += raw;
-                    self.gyro_n += 1;
-                    if self.gyro_n == self.gyro_bias_n {
-                        self.bias = Some(self.gyro_sum / f64::from(self.gyro_n));
-                    }
-                }
-                Some(bias) => self.att += (raw - bias) * GYRO_RAD_PER_COUNT * self.dt,
-            }
+            self.gyro.step(inp, &mut self.att, self.dt);
         }
         if accel_ok {
             self.kf_step();
@@ -392,7 +394,7 @@ impl Budget {
             self.z_l = e_z;
         }
         if inp.health & dev::GYRO != 0 {
-            match (before.bias, tb.bias) {
+            match (before.gyro.bias, tb.gyro.bias) {
                 (None, Some(bias)) => self.bias = bias.map(|b| EPS * b.abs()).into(),
                 (Some(bias), _) => {
                     for i in 0..3 {
@@ -745,14 +747,11 @@ fn abs<const R: usize, const C: usize>(m: &nalgebra::SMatrix<f64, R, C>) -> nalg
     m.map(f64::abs)
 }
 
-#[test]
-fn six_position_calibration_matches_eq3_and_recovers_the_known_parameters() {
-    const N: u16 = 1024; // a power of two: sum / N is exact in f32
-    const SETTLE: u16 = 5;
-    let known = Known::new();
-    let x_known = known.x();
-
-    // Position p = 2·axis + (1 if gravity is along −axis) reads a_c = ±e_axis.
+/// Feeds `cal` the six positions of the known sensor: `settle` + 1 samples
+/// to settle, then `n` integer samples whose sum is round(mean × n), so the
+/// mean is reproduced to 1/(2n) count. Returns A (position p = 2·axis + (1
+/// if gravity is along −axis) reads a_c = ±e_axis) and the sums.
+fn six_positions(known: &Known, cal: &mut Calib6, n: u16, settle: u16) -> (Matrix3x6<f64>, [[i32; 3]; 6]) {
     let ac = Matrix3x6::from_fn(|i, p| {
         if i == p / 2 {
             if p % 2 == 0 {
@@ -764,31 +763,42 @@ fn six_position_calibration_matches_eq3_and_recovers_the_known_parameters() {
             0.0
         }
     });
-    let mut cal = Calib6::start(N, SETTLE);
     let mut sums = [[0i32; 3]; 6];
     let mut done = false;
     for (p, sum) in sums.iter_mut().enumerate() {
         let mean = known.raw_for(&ac.column(p).into_owned());
         // Integer samples whose sum over N is round(mean × N): the mean is
         // reproduced to 1/(2N) count.
-        let target = [0, 1, 2].map(|j| (mean[j] * f64::from(N)).round() as i32);
+        let target = [0, 1, 2].map(|j| (mean[j] * f64::from(n)).round() as i32);
         *sum = target;
         let sample = |t: i32| {
             [0, 1, 2].map(|j| {
-                (target[j].div_euclid(i32::from(N)) + i32::from(t < target[j].rem_euclid(i32::from(N)))) as i16
+                (target[j].div_euclid(i32::from(n)) + i32::from(t < target[j].rem_euclid(i32::from(n)))) as i16
             })
         };
-        for _ in 0..=SETTLE {
+        for _ in 0..=settle {
             assert!(!cal.add(sample(0)), "complete too early");
         }
-        for t in 0..i32::from(N) {
+        for t in 0..i32::from(n) {
             let raw = sample(t);
             assert_eq!(usize::from(classify(raw)), p, "sample {raw:?} of position {p}");
             done = cal.add(raw);
         }
-        assert_eq!((cal.sum[p], cal.count[p]), (target, N), "position {p} accumulated other samples");
+        assert_eq!((cal.sum[p], cal.count[p]), (target, n), "position {p} accumulated other samples");
     }
     assert!(done, "the six positions are complete");
+    (ac, sums)
+}
+
+#[test]
+fn six_position_calibration_matches_eq3_and_recovers_the_known_parameters() {
+    const N: u16 = 1024; // a power of two: sum / N is exact in f32
+    const SETTLE: u16 = 5;
+    let known = Known::new();
+    let x_known = known.x();
+
+    let mut cal = Calib6::start(N, SETTLE);
+    let (ac, sums) = six_positions(&known, &mut cal, N, SETTLE);
 
     // Eq. (3) with full matrices: U (4×6) the mean raw samples with a 1.
     let u = Matrix4x6::from_fn(|j, p| if j == 3 { 1.0 } else { f64::from(sums[p][j]) / f64::from(N) });
@@ -978,7 +988,6 @@ struct Flight {
     acc_q: f64,
     acc_r: f64,
     table: Vec<(f64, f64)>,
-    gyro_bias_n: u32,
     fl_q: f64,
     fl_hq: f64,
     fl_r: f64,
@@ -995,9 +1004,7 @@ struct Flight {
     // state
     acc_cal: Vector3<f64>,
     acc_f: [LowPass; 3],
-    gyro_sum: Vector3<f64>,
-    gyro_n: u32,
-    bias: Option<Vector3<f64>>,
+    gyro: GyroBias,
     att: Vector3<f64>,
     /// [h, v_z] and its covariance.
     z: Vector2<f64>,
@@ -1024,7 +1031,6 @@ impl Flight {
             acc_q: f(c.acc_f.q),
             acc_r: f(c.acc_f.r),
             table,
-            gyro_bias_n: u32::from(c.gyro_bias_n),
             fl_q: f(c.fl_acc_q),
             fl_hq: f(c.fl_hacc_q),
             fl_r: f(c.fl_range_r),
@@ -1040,9 +1046,7 @@ impl Flight {
             p0_vel: f(c.kf_p0_vel),
             acc_cal: Vector3::zeros(),
             acc_f: [LowPass::default(); 3],
-            gyro_sum: Vector3::zeros(),
-            gyro_n: 0,
-            bias: None,
+            gyro: GyroBias::new(u32::from(c.gyro_bias_n)),
             att: Vector3::zeros(),
             z: Vector2::zeros(),
             pz: Matrix2::new(f(c.fl_range_r), 0.0, 0.0, f(c.kf_p0_vel)),
@@ -1095,92 +1099,89 @@ impl Flight {
         let range_ok = inp.health & dev::LIDAR != 0 && inp.lidar_cm > 1;
         let range = self.corrected(f64::from(inp.lidar_cm) / 100.0);
         if inp.health & dev::GYRO != 0 {
-            let raw = Vector3::from(inp.gyro.map(f64::from));
-            match self.bias {
-                None => {
-                    self.gyro_sum += raw;
-                    self.gyro_n += 1;
-                    if self.gyro_n == self.gyro_bias_n {
-                        self.bias = Some(self.gyro_sum / f64::from(self.gyro_n));
-                    }
-                }
-                Some(bias) => self.att += (raw - bias) * GYRO_RAD_PER_COUNT * dt,
-            }
+            self.gyro.step(inp, &mut self.att, dt);
         }
-        if accel_ok && self.bias.is_some() && self.acc_cal[2] > g / 2.0 {
+        if accel_ok && self.gyro.bias.is_some() && self.acc_cal[2] > g / 2.0 {
             let k = dt / self.att_tau;
             let a = self.acc_cal;
             self.att[0] += k * (a[1] / a[2] - self.att[0]);
             self.att[1] += k * (-a[0] / a[2] - self.att[1]);
         }
         if accel_ok {
-            let calm = self.prev.is_some_and(|p| {
-                (0..3).all(|i| (i32::from(inp.accel[i]) - i32::from(p[i])).abs() <= self.still_counts)
-            });
-            self.prev = Some(inp.accel);
-            let still = calm && (self.acc_cal.norm_squared() - g * g).abs() < self.still_a2;
-            self.still = if still { (self.still + 1).min(self.still_n) } else { 0 };
-            if self.still >= self.still_n {
-                // At rest: the velocities are zero, known to zupt_r.
-                for (x, p) in
-                    [(&mut self.z, &mut self.pz)].into_iter().chain(self.xy.iter_mut().zip(self.pxy.iter_mut()))
-                {
-                    x[1] = 0.0;
-                    p[(0, 1)] = 0.0;
-                    p[(1, 0)] = 0.0;
-                    p[(1, 1)] = self.zupt_r;
-                }
-                // The height keeps its process noise, (B q B^T)(0, 0) = q dt^4.
-                if self.h_init {
-                    self.pz[(0, 0)] += self.fl_q * dt * dt * dt * dt;
-                }
-            } else {
-                let rot = Rotation3::from_euler_angles(self.att[0], self.att[1], self.att[2]);
-                let af = Vector3::new(self.acc_f[0].x, self.acc_f[1].x, self.acc_f[2].x);
-                let w = rot * af;
-                let gm = if self.variant == FlightVariant::NoVelocityDecay { 1.0 } else { 1.0 - dt / self.tau };
-                let b = Vector2::new(dt * dt, dt);
-                if self.h_init {
-                    let u = if self.variant == FlightVariant::GravityNotRemoved { w[2] } else { w[2] - g };
-                    let a = Matrix2::new(1.0, dt, 0.0, 1.0);
-                    self.z = a * self.z + b * u;
-                    self.pz = a * self.pz * a.transpose() + b * self.fl_q * b.transpose();
-                }
-                let a = Matrix2::new(1.0, dt * gm, 0.0, gm);
-                for i in 0..2 {
-                    self.xy[i] = a * self.xy[i] + b * w[i];
-                    self.pxy[i] = a * self.pxy[i] * a.transpose() + b * self.fl_hq * b.transpose();
-                }
-            }
+            self.motion(inp);
         }
         if range_ok {
-            let ct = if self.variant == FlightVariant::NoTiltCompensation {
-                1.0
+            self.range_update(range);
+        }
+    }
+
+    /// An accelerometer tick after the prefilter: still (a ZUPT) or moving
+    /// (the height and x-y predictions from the world-frame acceleration).
+    fn motion(&mut self, inp: &EstInput) {
+        let (dt, g) = (self.dt, self.g);
+        let calm = self
+            .prev
+            .is_some_and(|p| (0..3).all(|i| (i32::from(inp.accel[i]) - i32::from(p[i])).abs() <= self.still_counts));
+        self.prev = Some(inp.accel);
+        let still = calm && (self.acc_cal.norm_squared() - g * g).abs() < self.still_a2;
+        self.still = if still { (self.still + 1).min(self.still_n) } else { 0 };
+        if self.still >= self.still_n {
+            // At rest: the velocities are zero, known to zupt_r.
+            for (x, p) in [(&mut self.z, &mut self.pz)].into_iter().chain(self.xy.iter_mut().zip(self.pxy.iter_mut())) {
+                x[1] = 0.0;
+                p[(0, 1)] = 0.0;
+                p[(1, 0)] = 0.0;
+                p[(1, 1)] = self.zupt_r;
+            }
+            // The height keeps its process noise, (B q B^T)(0, 0) = q dt^4.
+            if self.h_init {
+                self.pz[(0, 0)] += self.fl_q * dt * dt * dt * dt;
+            }
+        } else {
+            let rot = Rotation3::from_euler_angles(self.att[0], self.att[1], self.att[2]);
+            let af = Vector3::new(self.acc_f[0].x, self.acc_f[1].x, self.acc_f[2].x);
+            let w = rot * af;
+            let gm = if self.variant == FlightVariant::NoVelocityDecay { 1.0 } else { 1.0 - dt / self.tau };
+            let b = Vector2::new(dt * dt, dt);
+            if self.h_init {
+                let u = if self.variant == FlightVariant::GravityNotRemoved { w[2] } else { w[2] - g };
+                let a = Matrix2::new(1.0, dt, 0.0, 1.0);
+                self.z = a * self.z + b * u;
+                self.pz = a * self.pz * a.transpose() + b * self.fl_q * b.transpose();
+            }
+            let a = Matrix2::new(1.0, dt * gm, 0.0, gm);
+            for i in 0..2 {
+                self.xy[i] = a * self.xy[i] + b * w[i];
+                self.pxy[i] = a * self.pxy[i] * a.transpose() + b * self.fl_hq * b.transpose();
+            }
+        }
+    }
+
+    /// A valid range: the tilt-compensated height measurement, gated.
+    fn range_update(&mut self, range: f64) {
+        let ct =
+            if self.variant == FlightVariant::NoTiltCompensation { 1.0 } else { self.att[0].cos() * self.att[1].cos() };
+        if self.att[0].cos() * self.att[1].cos() >= self.cos_tilt {
+            let y = range * ct;
+            if !self.h_init {
+                self.z = Vector2::new(y, 0.0);
+                self.pz = Matrix2::new(self.fl_r, 0.0, 0.0, self.p0_vel);
+                self.h_init = true;
             } else {
-                self.att[0].cos() * self.att[1].cos()
-            };
-            if self.att[0].cos() * self.att[1].cos() >= self.cos_tilt {
-                let y = range * ct;
-                if !self.h_init {
-                    self.z = Vector2::new(y, 0.0);
-                    self.pz = Matrix2::new(self.fl_r, 0.0, 0.0, self.p0_vel);
-                    self.h_init = true;
-                } else {
-                    let nu = y - self.z[0];
-                    let s = self.pz[(0, 0)] + self.fl_r;
-                    if nu * nu > self.gate_k2 * s {
-                        self.rejects += 1;
-                        if self.rejects >= self.reinit_n {
-                            self.z[0] = y;
-                            self.pz[(0, 0)] = self.fl_r;
-                            self.pz[(0, 1)] = 0.0;
-                            self.pz[(1, 0)] = 0.0;
-                            self.rejects = 0;
-                        }
-                    } else {
+                let nu = y - self.z[0];
+                let s = self.pz[(0, 0)] + self.fl_r;
+                if nu * nu > self.gate_k2 * s {
+                    self.rejects += 1;
+                    if self.rejects >= self.reinit_n {
+                        self.z[0] = y;
+                        self.pz[(0, 0)] = self.fl_r;
+                        self.pz[(0, 1)] = 0.0;
+                        self.pz[(1, 0)] = 0.0;
                         self.rejects = 0;
-                        Self::update(&mut self.z, &mut self.pz, Vector2::new(1.0, 0.0), y, self.fl_r);
                     }
+                } else {
+                    self.rejects = 0;
+                    Self::update(&mut self.z, &mut self.pz, Vector2::new(1.0, 0.0), y, self.fl_r);
                 }
             }
         }
@@ -1192,7 +1193,7 @@ impl Flight {
 /// ticks 100 and 200, the range 120 ± 3 cm with a 40 cm step from tick 250
 /// to 300 (the GVI plate) and an invalid reading every 37th tick.
 fn flight_inputs(n: usize, seed: u64, still: usize) -> Vec<EstInput> {
-    let mut r = Lcg(seed);
+    let mut r = TestRng(seed);
     (0..n)
         .map(|k| {
             let shake = if k < still { 1 } else { 24 };

@@ -19,6 +19,7 @@
 //! | estimator/fusion.c      | [`fusion`]                  |
 //! | estimator/detect.c      | [`detect`]                  |
 //! | estimator/estimator.c   | [`estimator`]               |
+//! | config_store.c (config) | [`config_store`]            |
 //! | main.c (calibration)    | [`main_calib`]              |
 
 // The reference mirrors the C line for line, so that a reader can hold the
@@ -28,6 +29,7 @@
 
 pub mod attitude;
 pub mod calib;
+pub mod config_store;
 pub mod detect;
 pub mod estimator;
 pub mod flight;
