@@ -128,6 +128,25 @@ static uint32_t no_clock(void)
     return 0;
 }
 
+/* Stage 6 of est_step: the detection flags and the status bits.
+ * The height is known under the paper profile always (Eq. 13 as
+ * written), under the flight profile while its standard deviation is
+ * within the hysteresis band (P_hh < hysteresis^2): with the LIDAR
+ * blind (turned away from the floor, out of range) the dead-reckoned
+ * height soon is not, and raises no landing flag. */
+static void est_flags_step(est_state_t *s, const est_config_t *c, uint8_t range_ok)
+{
+    uint8_t height_ok = c->profile == EST_PROFILE_PAPER ||
+                        (s->fl_h_init && s->fl_pz[0] < c->hysteresis_m * c->hysteresis_m);
+    uint8_t flags = detect_step(s->flags, c, s->range_f.x, s->range_f.init, s->fused_h, height_ok);
+    flags &= (uint8_t)~(PODA_EST_GYRO_BIAS_READY | PODA_EST_RANGE_VALID);
+    if (s->gyro_n >= c->gyro_bias_n)
+        flags |= PODA_EST_GYRO_BIAS_READY;
+    if (range_ok)
+        flags |= PODA_EST_RANGE_VALID;
+    s->flags = flags;
+}
+
 void est_step(est_state_t *s, const est_config_t *c, const est_input_t *in, est_clock_t clock,
               uint16_t stage_cycles[EST_STAGES])
 {
@@ -196,20 +215,7 @@ void est_step(est_state_t *s, const est_config_t *c, const est_input_t *in, est_
     t0 = t1;
 
     /* 6. detection */
-    /* The height is known under the paper profile always (Eq. 13 as
-     * written), under the flight profile while its standard deviation is
-     * within the hysteresis band (P_hh < hysteresis^2): with the LIDAR
-     * blind (turned away from the floor, out of range) the dead-reckoned
-     * height soon is not, and raises no landing flag. */
-    uint8_t height_ok = c->profile == EST_PROFILE_PAPER ||
-                        (s->fl_h_init && s->fl_pz[0] < c->hysteresis_m * c->hysteresis_m);
-    uint8_t flags = detect_step(s->flags, c, s->range_f.x, s->range_f.init, s->fused_h, height_ok);
-    flags &= (uint8_t)~(PODA_EST_GYRO_BIAS_READY | PODA_EST_RANGE_VALID);
-    if (s->gyro_n >= c->gyro_bias_n)
-        flags |= PODA_EST_GYRO_BIAS_READY;
-    if (range_ok)
-        flags |= PODA_EST_RANGE_VALID;
-    s->flags = flags;
+    est_flags_step(s, c, range_ok);
     t1 = clock();
     stage_cycles[5] = (uint16_t)(t1 - t0);
 }

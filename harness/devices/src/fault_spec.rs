@@ -189,6 +189,18 @@ impl FaultEntry {
                 format!("unknown fault kind {:?} for {} (its kinds: {})", self.kind, dev.name, kinds.join(", ")),
             ));
         }
+        let (start_ns, end_ns) = self.times()?;
+        self.check_params()?;
+        let axis = self.axis(dev)?;
+        let kind = match specific {
+            Some(s) => Kind::Specific(s),
+            None => self.generic_kind(dev, axis)?,
+        };
+        Ok(FaultSpec { device: dev.name, window: Window { kind, start_ns, end_ns } })
+    }
+
+    /// The window's start and end, ns; the end after the start.
+    fn times(&self) -> Result<(Nanos, Option<Nanos>), FaultSpecError> {
         let start_ns = time_ns("start_s", self.start_s)?;
         let end_ns = match self.end_s {
             Some(e) => {
@@ -200,6 +212,11 @@ impl FaultEntry {
             }
             None => None,
         };
+        Ok((start_ns, end_ns))
+    }
+
+    /// Every parameter given is one the kind takes, and every one it needs is given.
+    fn check_params(&self) -> Result<(), FaultSpecError> {
         let takes = params_of(&self.kind);
         for p in self.given() {
             if !takes.iter().any(|(t, _)| *t == p) {
@@ -211,52 +228,56 @@ impl FaultEntry {
                 return Err(err(p, format!("a {} fault needs {p} (it takes: {})", self.kind, param_list(&self.kind))));
             }
         }
-        let axis = self.axis(dev)?;
+        Ok(())
+    }
+
+    /// A generic kind with its parameters checked (the name is one of [`Kind::GENERIC`]).
+    fn generic_kind(&self, dev: &DeviceInfo, axis: Option<usize>) -> Result<Kind, FaultSpecError> {
         let seed = self.seed.unwrap_or(DEFAULT_SEED);
-        let kind = match (specific, self.kind.as_str()) {
-            (Some(s), _) => Kind::Specific(s),
-            (None, "nack") => Kind::Nack,
-            (None, "nack_data") => Kind::NackData,
-            (None, "absent") => Kind::Absent,
-            (None, "silent") => Kind::Silent,
-            (None, "stuck") => Kind::Stuck,
-            (None, "dropout") => Kind::Dropout,
-            (None, "slow") => {
+        Ok(match self.kind.as_str() {
+            "nack" => Kind::Nack,
+            "nack_data" => Kind::NackData,
+            "absent" => Kind::Absent,
+            "silent" => Kind::Silent,
+            "stuck" => Kind::Stuck,
+            "dropout" => Kind::Dropout,
+            "slow" => {
                 let d = self.delay_ms.unwrap_or(DEFAULT_SLOW_DELAY_MS);
                 positive("delay_ms", d, 10_000.0, "ms")?;
                 Kind::Slow { delay_ns: (d * 1e6).round() as Nanos }
             }
-            (None, "noise") => {
+            "noise" => {
                 let sigma = self.sigma.unwrap_or_default();
                 positive("sigma", sigma, 1e9, dev.unit)?;
                 Kind::Noise { sigma, axis, seed }
             }
-            (None, "bias") => {
+            "bias" => {
                 let step = self.step.unwrap_or_default();
                 finite("step", step, dev.unit)?;
                 Kind::Bias { step, axis }
             }
-            (None, _) => {
-                // spike, the last generic kind.
-                let rate = self.rate.unwrap_or_default();
-                positive("rate", rate, 10_000.0, "Hz")?;
-                let size = self.size.unwrap_or_default();
-                finite("size", size, dev.unit)?;
-                let width = self.width_ms.unwrap_or(DEFAULT_SPIKE_WIDTH_MS);
-                positive("width_ms", width, 1e6, "ms")?;
-                if width * rate >= 1000.0 {
-                    return Err(err(
-                        "width_ms",
-                        format!(
-                            "{width} ms spikes at {rate} Hz would overlap: the width must be below 1/rate = {} ms",
-                            1000.0 / rate
-                        ),
-                    ));
-                }
-                Kind::Spike { rate_hz: rate, size, width_ns: (width * 1e6).round() as Nanos, axis, seed }
-            }
-        };
-        Ok(FaultSpec { device: dev.name, window: Window { kind, start_ns, end_ns } })
+            _ => self.spike(dev, axis, seed)?,
+        })
+    }
+
+    /// spike, the last generic kind: rate, size and a width below 1/rate.
+    fn spike(&self, dev: &DeviceInfo, axis: Option<usize>, seed: u64) -> Result<Kind, FaultSpecError> {
+        let rate = self.rate.unwrap_or_default();
+        positive("rate", rate, 10_000.0, "Hz")?;
+        let size = self.size.unwrap_or_default();
+        finite("size", size, dev.unit)?;
+        let width = self.width_ms.unwrap_or(DEFAULT_SPIKE_WIDTH_MS);
+        positive("width_ms", width, 1e6, "ms")?;
+        if width * rate >= 1000.0 {
+            return Err(err(
+                "width_ms",
+                format!(
+                    "{width} ms spikes at {rate} Hz would overlap: the width must be below 1/rate = {} ms",
+                    1000.0 / rate
+                ),
+            ));
+        }
+        Ok(Kind::Spike { rate_hz: rate, size, width_ns: (width * 1e6).round() as Nanos, axis, seed })
     }
 
     fn axis(&self, dev: &DeviceInfo) -> Result<Option<usize>, FaultSpecError> {

@@ -362,18 +362,7 @@ impl Estimator {
             s.fused_h = s.pos[2];
         }
         // 6. detection
-        // The height is known under the paper profile always, under the
-        // flight profile while P_hh < hysteresis^2 (estimator.c).
-        let height_ok = c.profile == profile::PAPER || (s.fl_h_init && s.fl_pz[0] < c.hysteresis_m * c.hysteresis_m);
-        let mut flags = detect_step(s.flags, c, s.range_f.x, s.range_f.init, s.fused_h, height_ok);
-        flags &= !(est::GYRO_BIAS_READY | est::RANGE_VALID);
-        if s.gyro_n >= c.gyro_bias_n {
-            flags |= est::GYRO_BIAS_READY;
-        }
-        if range_ok {
-            flags |= est::RANGE_VALID;
-        }
-        s.flags = flags;
+        est_flags_step(s, c, range_ok);
     }
 
     /// The estimate fields of a tick frame, as this estimator has them now
@@ -449,6 +438,22 @@ impl Outputs {
         ];
         groups.into_iter().flat_map(|(name, vals)| vals.iter().enumerate().map(move |(i, v)| (name, i, *v)))
     }
+}
+
+/// `est_flags_step`: stage 6 of `est_step`, the detection flags and the
+/// status bits. The height is known under the paper profile always, under
+/// the flight profile while P_hh < hysteresis^2 (estimator.c).
+fn est_flags_step(s: &mut EstState, c: &EstConfig, range_ok: bool) {
+    let height_ok = c.profile == profile::PAPER || (s.fl_h_init && s.fl_pz[0] < c.hysteresis_m * c.hysteresis_m);
+    let mut flags = detect_step(s.flags, c, s.range_f.x, s.range_f.init, s.fused_h, height_ok);
+    flags &= !(est::GYRO_BIAS_READY | est::RANGE_VALID);
+    if s.gyro_n >= c.gyro_bias_n {
+        flags |= est::GYRO_BIAS_READY;
+    }
+    if range_ok {
+        flags |= est::RANGE_VALID;
+    }
+    s.flags = flags;
 }
 
 #[cfg(test)]
