@@ -5,7 +5,7 @@
 use crate::{cobs, Frame, FrameError, MAX_BODY};
 
 /// Largest COBS block that can hold a valid frame.
-const MAX_ENCODED: usize = MAX_BODY + 3 + MAX_BODY / 254 + 2;
+pub const MAX_ENCODED: usize = MAX_BODY + 3 + MAX_BODY / 254 + 2;
 
 /// Something the decoder found in the stream.
 // A frame (the Config frame, with its LIDAR bias table, is ~300 bytes) is

@@ -27,12 +27,7 @@ pub fn c_header() -> String {
         );
     }
     let _ = writeln!(w);
-    for (name, bit) in [
-        ("TWI_TIMEOUT", status::TWI_TIMEOUT),
-        ("OVERRUN", status::OVERRUN),
-        ("TX_STALL", status::TX_STALL),
-        ("CMD_REJECTED", status::CMD_REJECTED),
-    ] {
+    for (name, bit, _) in status::TABLE {
         let _ = writeln!(w, "#define PODA_STATUS_{name} 0x{bit:02X}u");
     }
     let _ = writeln!(w, "#define PODA_CMD_SET_CONFIG 0x{:02X}u /* body: poda_config_t */", crate::SET_CONFIG);
@@ -40,25 +35,13 @@ pub fn c_header() -> String {
     for (i, name) in crate::est::STAGES.iter().enumerate() {
         let _ = writeln!(w, "#define PODA_STAGE_{} {i}u", name.to_ascii_uppercase());
     }
-    for (name, bit) in [
-        ("OBSTACLE", crate::est::OBSTACLE),
-        ("LANDING_ZONE", crate::est::LANDING_ZONE),
-        ("TOUCHDOWN", crate::est::TOUCHDOWN),
-        ("GYRO_BIAS_READY", crate::est::GYRO_BIAS_READY),
-        ("RANGE_VALID", crate::est::RANGE_VALID),
-        ("CALIBRATING", crate::est::CALIBRATING),
-    ] {
+    for (name, bit, _) in crate::est::TABLE {
         let _ = writeln!(w, "#define PODA_EST_{name} 0x{bit:02X}u");
     }
-    for (name, v) in [
-        ("DEFAULT", crate::config_source::DEFAULT),
-        ("EEPROM", crate::config_source::EEPROM),
-        ("SIX_POSITION", crate::config_source::SIX_POSITION),
-        ("HOST", crate::config_source::HOST),
-    ] {
+    for (name, v, _) in crate::config_source::TABLE {
         let _ = writeln!(w, "#define PODA_CONFIG_SOURCE_{name} {v}u");
     }
-    for (name, v) in [("PAPER", crate::profile::PAPER), ("FLIGHT", crate::profile::FLIGHT)] {
+    for (name, v, _) in crate::profile::TABLE {
         let _ = writeln!(w, "#define PODA_PROFILE_{name} {v}u");
     }
     let _ = writeln!(w, "#define PODA_LIDAR_BIAS_MAX {}u", crate::LIDAR_BIAS_MAX);
@@ -86,21 +69,105 @@ fn write_layout(w: &mut String, l: &LayoutDesc) {
     let _ = writeln!(w, "_Static_assert(sizeof({}) == {}, \"{} layout\");", l.c_name, l.size, l.c_name);
 }
 
-/// The field tables of docs/protocol.md (a test keeps the doc in step).
+/// Where the generated part of docs/protocol.md begins and ends.
+pub const DOC_BEGIN: &str = "<!-- generated from harness/proto: cargo run -p poda-proto --example gen_header -- --doc -->\n";
+pub const DOC_END: &str = "<!-- end of the generated part -->\n";
+
+/// Longest a frame of `body` bytes can be on the wire: COBS of type, body
+/// and CRC (one code byte per started run of 254 bytes, one more at the
+/// end), then the zero delimiter.
+pub fn wire_max(body: usize) -> usize {
+    let raw = 1 + body + 2;
+    raw + raw / 254 + 1 + 1
+}
+
+/// The generated part of docs/protocol.md: the version and sizes, every
+/// frame layout, the commands and what answers them, and every bit and
+/// value table (a test keeps the doc in step).
 pub fn markdown_tables() -> String {
     let mut s = String::new();
+    let w = &mut s;
+    let _ = writeln!(w, "### Version and sizes\n");
+    let _ = writeln!(w, "- Protocol version: **{PROTO_VERSION}** (the Hello frame's `proto_version`).");
+    let _ = writeln!(
+        w,
+        "- A frame's *size* below is its body only: the type byte before it and the 2-byte CRC after it are not \
+         counted. Before COBS a frame is 1 + size + 2 bytes; COBS adds at most 1 + ⌊(1 + size + 2) / 254⌋ code \
+         bytes, then comes the zero delimiter."
+    );
+    let largest = LAYOUTS.iter().map(|l| l.size).max().unwrap_or(0);
+    let _ = writeln!(
+        w,
+        "- Largest body: {largest} bytes (Config, and SetConfig), so the longest frame on the wire is {} bytes with its \
+         delimiter. `poda_proto::Decoder` reports any block of more than {} bytes between zeros as corrupt \
+         (room for a {MAX_BODY}-byte body); the firmware rejects a command longer than its buffer.\n",
+        wire_max(largest),
+        crate::decoder::MAX_ENCODED
+    );
+    let _ = writeln!(w, "| frame | type | direction | size (body) | type + body + CRC | on the wire, at most |");
+    let _ = writeln!(w, "|---|---|---|---:|---:|---:|");
+    let mut rows: Vec<(&str, u8, usize)> = LAYOUTS.iter().map(|l| (l.name, l.type_byte, l.size)).collect();
+    rows.push(("SetConfig", crate::SET_CONFIG, crate::Config::SIZE));
+    rows.sort_by_key(|r| r.1);
+    for (name, ty, size) in rows {
+        let dir = if ty & 0x80 != 0 { "host → firmware" } else { "firmware → host" };
+        let _ = writeln!(w, "| {name} | 0x{ty:02X} | {dir} | {size} | {} | {} |", size + 3, wire_max(size));
+    }
+    let _ = writeln!(w);
     for l in LAYOUTS {
-        let _ = writeln!(s, "### {} (type 0x{:02X}, {} bytes)\n", l.name, l.type_byte, l.size);
-        let _ = writeln!(s, "{}\n", l.doc.trim());
-        let _ = writeln!(s, "| offset | field | C type | meaning |");
-        let _ = writeln!(s, "|---:|---|---|---|");
+        let _ = writeln!(w, "### {} (type 0x{:02X}, {} bytes)\n", l.name, l.type_byte, l.size);
+        let _ = writeln!(w, "{}\n", l.doc.trim());
+        let _ = writeln!(w, "| offset | field | C type | meaning |");
+        let _ = writeln!(w, "|---:|---|---|---|");
         for f in l.fields {
             let ty = if f.count > 1 { format!("{}[{}]", f.c_type, f.count) } else { f.c_type.to_string() };
-            let _ = writeln!(s, "| {} | `{}` | `{}` | {} |", f.offset, f.name, ty, f.doc.trim());
+            let _ = writeln!(w, "| {} | `{}` | `{}` | {} |", f.offset, f.name, ty, f.doc.trim());
         }
-        let _ = writeln!(s);
+        let _ = writeln!(w);
+        if l.type_byte == crate::Config::TYPE {
+            let _ = writeln!(w, "### SetConfig (type 0x{:02X}, {} bytes)\n", crate::SET_CONFIG, l.size);
+            let _ = writeln!(
+                w,
+                "Host → firmware: replaces the estimator configuration from the next tick on. The body is the \
+                 Config layout above, field for field; the firmware ignores `effective_seq` and `source`.\n"
+            );
+        }
     }
+    let _ = writeln!(w, "### Commands and their answers\n");
+    let _ = writeln!(w, "| type | command | body | what answers it |");
+    let _ = writeln!(w, "|---|---|---|---|");
+    for (ty, name, body, answer) in crate::COMMANDS {
+        let _ = writeln!(w, "| 0x{ty:02X} | {name} | {body} | {answer} |");
+    }
+    let _ = writeln!(w);
+    let _ = writeln!(w, "### dev:: bits (Hello `present`, Tick `health`, Inject `health`)\n");
+    let _ = writeln!(w, "| bit | value | device | 7-bit I²C address |");
+    let _ = writeln!(w, "|---:|---|---|---|");
+    for (i, name) in dev::NAMES.iter().enumerate() {
+        let _ = writeln!(w, "| {i} | 0x{:02X} | {name} | 0x{:02X} |", 1u8 << i, dev::ADDRESSES[i]);
+    }
+    let _ = writeln!(w);
+    bit_table(w, "status:: bits (Tick `status`)", "value", &status::TABLE);
+    bit_table(w, "est:: flags (Tick `est_flags`)", "value", &crate::est::TABLE);
+    bit_table(
+        w,
+        "config_source:: values (Hello `calib_source`, `lidar_bias_source`; Config `source`, `lidar_bias_source`)",
+        "value",
+        &crate::config_source::TABLE,
+    );
+    bit_table(w, "profile:: values (Config `profile`)", "value", &crate::profile::TABLE);
+    bit_table(w, "reset_cause bits (Hello `reset_cause`: the MCUSR register at boot)", "value", &crate::reset_cause::TABLE);
     s
+}
+
+fn bit_table(w: &mut String, title: &str, col: &str, rows: &[(&str, u8, &str)]) {
+    let _ = writeln!(w, "### {title}\n");
+    let _ = writeln!(w, "| name | {col} | meaning |");
+    let _ = writeln!(w, "|---|---|---|");
+    for (name, v, doc) in rows {
+        let _ = writeln!(w, "| {name} | 0x{v:02X} | {doc} |");
+    }
+    let _ = writeln!(w);
 }
 
 /// A JSON schema for a frame layout as `serde_json` writes the Rust struct

@@ -50,6 +50,17 @@ pub mod status {
     pub const TX_STALL: u8 = 1 << 2;
     /// A host command was rejected since the last tick (bad CRC, COBS, type or length).
     pub const CMD_REJECTED: u8 = 1 << 3;
+    /// Every bit: C name, value, meaning (the header and docs/protocol.md are generated from it).
+    pub const TABLE: [(&str, u8, &str); 4] = [
+        ("TWI_TIMEOUT", TWI_TIMEOUT, "A TWI status poll hit its bound this tick (bus stuck or no answer)."),
+        ("OVERRUN", OVERRUN, "The previous step overran its tick period (or a tick was missed)."),
+        ("TX_STALL", TX_STALL, "The telemetry buffer was full when the previous frame was sent and the firmware had to wait."),
+        (
+            "CMD_REJECTED",
+            CMD_REJECTED,
+            "A host command was rejected since the last tick: bad COBS, bad CRC, unknown type, wrong body length, longer than the command buffer, or a SetConfig whose values are invalid.",
+        ),
+    ];
 }
 
 frame! {
@@ -272,6 +283,13 @@ pub mod config_source {
     pub const SIX_POSITION: u8 = 2;
     /// Set by the host.
     pub const HOST: u8 = 3;
+    /// Every value: C name, value, meaning.
+    pub const TABLE: [(&str, u8, &str); 4] = [
+        ("DEFAULT", DEFAULT, "X: the nominal 3.9 mg/LSB, no offsets. LiDAR bias table: none."),
+        ("EEPROM", EEPROM, "Loaded from EEPROM at boot."),
+        ("SIX_POSITION", SIX_POSITION, "X solved by the six-position calibration (StartCalibration)."),
+        ("HOST", HOST, "Set by the host (SetConfig)."),
+    ];
 }
 
 /// Values of [`Config::profile`].
@@ -282,6 +300,11 @@ pub mod profile {
     pub const FLIGHT: u8 = 1;
     /// Names, by value.
     pub const NAMES: [&str; 2] = ["paper", "flight"];
+    /// Every value: C name, value, meaning.
+    pub const TABLE: [(&str, u8, &str); 2] = [
+        ("PAPER", PAPER, "The paper's filter read literally, Eqs. (4)-(13)."),
+        ("FLIGHT", FLIGHT, "The well-posed flight filter (the default)."),
+    ];
 }
 
 /// Largest LiDAR bias table ([`Config::lidar_bias_n`]).
@@ -295,6 +318,19 @@ pub mod est {
     pub const GYRO_BIAS_READY: u8 = 0x08;
     pub const RANGE_VALID: u8 = 0x10;
     pub const CALIBRATING: u8 = 0x20;
+    /// Every flag: C name, value, meaning.
+    pub const TABLE: [(&str, u8, &str); 6] = [
+        ("OBSTACLE", OBSTACLE, "The pre-filtered range fell below `obstacle_m`; clears when it is above `obstacle_m` + `hysteresis_m`."),
+        ("LANDING_ZONE", LANDING_ZONE, "The fused height fell below `landing_m`; clears above `landing_m` + `hysteresis_m` (flight profile: only while the height is known)."),
+        ("TOUCHDOWN", TOUCHDOWN, "The fused height fell below `touchdown_m`; clears above `touchdown_m` + `hysteresis_m` (flight profile: only while the height is known)."),
+        ("GYRO_BIAS_READY", GYRO_BIAS_READY, "`gyro_bias_n` gyro samples have been averaged into the gyro bias."),
+        ("RANGE_VALID", RANGE_VALID, "This tick's LiDAR read succeeded (health) with a distance above 1 cm."),
+        (
+            "CALIBRATING",
+            CALIBRATING,
+            "A six-position calibration is collecting and this tick's accelerometer sample was offered to it: the only sign of its progress until the CalResult frame.",
+        ),
+    ];
     /// Names of the estimator stages, in the order of [`super::Tick::stage_cycles`].
     pub const STAGES: [&str; 6] = ["calib", "prefilter", "attitude", "kf6", "fusion", "detect"];
 }
@@ -333,6 +369,53 @@ frame! {
 
 /// The only accepted [`Reset::magic`].
 pub const RESET_MAGIC: u8 = 0xA5;
+
+/// Bits of [`Hello::reset_cause`]: the ATmega2560's MCUSR at boot
+/// (datasheet §12.5.1); the firmware clears MCUSR after reading it.
+pub mod reset_cause {
+    pub const PORF: u8 = 1 << 0;
+    pub const EXTRF: u8 = 1 << 1;
+    pub const BORF: u8 = 1 << 2;
+    pub const WDRF: u8 = 1 << 3;
+    pub const JTRF: u8 = 1 << 4;
+    /// Every bit: MCUSR name, value, meaning.
+    pub const TABLE: [(&str, u8, &str); 5] = [
+        ("PORF", PORF, "Power-on reset."),
+        ("EXTRF", EXTRF, "External reset: the RESET pin (on an Arduino, DTR toggled by opening the USB serial port)."),
+        ("BORF", BORF, "Brown-out reset."),
+        ("WDRF", WDRF, "Watchdog reset: what a Reset command with the right magic causes."),
+        ("JTRF", JTRF, "JTAG reset."),
+    ];
+}
+
+/// Host → firmware commands and what the firmware answers to each:
+/// type byte, name, body, answer (docs/protocol.md is generated from it).
+pub const COMMANDS: [(u8, &str, &str, &str); 4] = [
+    (
+        SET_CONFIG,
+        "SetConfig",
+        "a Config body (292 bytes, the Config layout; `effective_seq` and `source` are ignored)",
+        "If every value is valid: the configuration is used from the next tick on, X and the LiDAR bias table are stored in EEPROM, and a Config frame answers with `effective_seq` = that tick's `seq`, `source` = HOST and `lidar_bias_source` = HOST (DEFAULT when `lidar_bias_n` is 0). If a value is invalid (a non-finite X, a non-positive variance, `profile` > 1, `gyro_bias_n` = 0, a bad bias table): nothing changes, no Config frame, and the next tick frame has status CMD_REJECTED.",
+    ),
+    (
+        StartCalibration::TYPE,
+        "StartCalibration",
+        "StartCalibration",
+        "No immediate answer. While it collects, tick frames have the est flag CALIBRATING (the only sign of progress: there is no progress frame). When every position has `n` samples: a CalResult frame, then (if `ok`) a Config frame with `source` = SIX_POSITION.",
+    ),
+    (
+        Reset::TYPE,
+        "Reset",
+        "Reset",
+        "With `magic` = 0xA5: the firmware flushes its output and a watchdog reset follows within about 15 ms; the board boots again and sends a zero byte, a Hello frame (`reset_cause` has WDRF) and a Config frame (`effective_seq` 0), and tick `seq` restarts at 0. Any other magic is ignored silently: no reset, no status bit.",
+    ),
+    (
+        Inject::TYPE,
+        "Inject",
+        "Inject",
+        "Injection builds (Hello `mode` = 1) only: the firmware runs one step on the values and answers with that step's Tick frame. A sensor build rejects it (status CMD_REJECTED).",
+    ),
+];
 
 /// A decoded frame.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]

@@ -22,10 +22,58 @@ fn committed_c_header_matches_the_rust_layouts() {
 #[test]
 fn protocol_doc_has_the_current_tables() {
     let doc = std::fs::read_to_string(repo("docs/protocol.md")).expect("docs/protocol.md");
+    let (begin, end) = (poda_proto::header::DOC_BEGIN, poda_proto::header::DOC_END);
+    let a = doc.find(begin).expect("docs/protocol.md has the generated part's begin marker") + begin.len();
+    let b = doc.find(end).expect("docs/protocol.md has the generated part's end marker");
     assert!(
-        doc.contains(&poda_proto::markdown_tables()),
-        "docs/protocol.md field tables are stale: regenerate with `cargo run -p poda-proto --example gen_header -- --doc`"
+        doc[a..b].trim_start_matches('\n') == poda_proto::markdown_tables(),
+        "docs/protocol.md generated part is stale: regenerate with `cargo run -p poda-proto --example gen_header -- --doc`"
     );
+}
+
+#[test]
+fn protocol_doc_covers_every_frame_command_and_table() {
+    let gen = poda_proto::markdown_tables();
+    for l in poda_proto::LAYOUTS {
+        assert!(gen.contains(&format!("### {} (type 0x{:02X}, {} bytes)", l.name, l.type_byte, l.size)), "{}", l.name);
+    }
+    assert!(gen.contains(&format!("### SetConfig (type 0x{:02X}, {} bytes)", poda_proto::SET_CONFIG, poda_proto::Config::SIZE)));
+    assert!(gen.contains(&format!("Protocol version: **{}**", poda_proto::PROTO_VERSION)));
+    for (ty, name, _, _) in poda_proto::COMMANDS {
+        assert!(gen.contains(&format!("| 0x{ty:02X} | {name} |")), "command {name}");
+    }
+    let tables: [&[(&str, u8, &str)]; 5] = [
+        &poda_proto::status::TABLE,
+        &poda_proto::est::TABLE,
+        &poda_proto::config_source::TABLE,
+        &poda_proto::profile::TABLE,
+        &poda_proto::reset_cause::TABLE,
+    ];
+    for t in tables {
+        for (name, v, _) in t {
+            assert!(gen.contains(&format!("| {name} | 0x{v:02X} |")), "{name}");
+        }
+    }
+    for (i, name) in poda_proto::dev::NAMES.iter().enumerate() {
+        assert!(gen.contains(&format!("| {i} | 0x{:02X} | {name} |", 1u8 << i)), "{name}");
+    }
+    // Every command the firmware accepts is documented with its answer.
+    let types: Vec<u8> = poda_proto::COMMANDS.iter().map(|c| c.0).collect();
+    let host_layouts = poda_proto::LAYOUTS.iter().filter(|l| l.type_byte & 0x80 != 0).map(|l| l.type_byte);
+    for t in host_layouts.chain([poda_proto::SET_CONFIG]) {
+        assert!(types.contains(&t), "command 0x{t:02X} has no entry in COMMANDS");
+    }
+}
+
+#[test]
+fn wire_max_is_what_cobs_gives_for_a_body_without_zeros() {
+    for l in poda_proto::LAYOUTS {
+        let mut raw = vec![l.type_byte];
+        raw.extend(std::iter::repeat_n(0x55u8, l.size));
+        raw.extend([0x55, 0x55]);
+        let enc = poda_proto::cobs::encode(&raw);
+        assert_eq!(enc.len() + 1, poda_proto::header::wire_max(l.size), "{}", l.name);
+    }
 }
 
 #[test]
