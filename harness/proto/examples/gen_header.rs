@@ -17,7 +17,10 @@ fn main() -> std::io::Result<()> {
             )));
         };
         if b < a {
-            return Err(std::io::Error::other(format!("{}: the end marker comes before the begin marker", doc_path.display())));
+            return Err(std::io::Error::other(format!(
+                "{}: the end marker comes before the begin marker",
+                doc_path.display()
+            )));
         }
         let new = format!("{}{begin}\n{}{end}{}", &doc[..a], poda_proto::markdown_tables(), &doc[b + end.len()..]);
         std::fs::write(&doc_path, new)?;

@@ -70,12 +70,13 @@ fn write_layout(w: &mut String, l: &LayoutDesc) {
 }
 
 /// Where the generated part of docs/protocol.md begins and ends.
-pub const DOC_BEGIN: &str = "<!-- generated from harness/proto: cargo run -p poda-proto --example gen_header -- --doc -->\n";
+pub const DOC_BEGIN: &str =
+    "<!-- generated from harness/proto: cargo run -p poda-proto --example gen_header -- --doc -->\n";
 pub const DOC_END: &str = "<!-- end of the generated part -->\n";
 
 /// Longest a frame of `body` bytes can be on the wire: COBS of type, body
-/// and CRC (one code byte per started run of 254 bytes, one more at the
-/// end), then the zero delimiter.
+/// and CRC (one code byte per full run of 254 bytes, plus one), then the
+/// zero delimiter.
 pub fn wire_max(body: usize) -> usize {
     let raw = 1 + body + 2;
     raw + raw / 254 + 1 + 1
@@ -156,7 +157,12 @@ pub fn markdown_tables() -> String {
         &crate::config_source::TABLE,
     );
     bit_table(w, "profile:: values (Config `profile`)", "value", &crate::profile::TABLE);
-    bit_table(w, "reset_cause bits (Hello `reset_cause`: the MCUSR register at boot)", "value", &crate::reset_cause::TABLE);
+    bit_table(
+        w,
+        "reset_cause bits (Hello `reset_cause`: the MCUSR register at boot)",
+        "value",
+        &crate::reset_cause::TABLE,
+    );
     s
 }
 

@@ -37,7 +37,11 @@ fn protocol_doc_covers_every_frame_command_and_table() {
     for l in poda_proto::LAYOUTS {
         assert!(gen.contains(&format!("### {} (type 0x{:02X}, {} bytes)", l.name, l.type_byte, l.size)), "{}", l.name);
     }
-    assert!(gen.contains(&format!("### SetConfig (type 0x{:02X}, {} bytes)", poda_proto::SET_CONFIG, poda_proto::Config::SIZE)));
+    assert!(gen.contains(&format!(
+        "### SetConfig (type 0x{:02X}, {} bytes)",
+        poda_proto::SET_CONFIG,
+        poda_proto::Config::SIZE
+    )));
     assert!(gen.contains(&format!("Protocol version: **{}**", poda_proto::PROTO_VERSION)));
     for (ty, name, _, _) in poda_proto::COMMANDS {
         assert!(gen.contains(&format!("| 0x{ty:02X} | {name} |")), "command {name}");
