@@ -54,7 +54,7 @@ def load_protocol(path):
     section, kind = None, None
     with open(path, encoding="utf-8") as f:
         for line in f:
-            m = re.match(r"^### (\w+) \(type 0x([0-9A-Fa-f]{2}), (\d+) bytes\)", line)
+            m = re.match(r"^### (\w+) \(type 0x([0-9A-Fa-f]{2}), (\d+) bytes?\)", line)
             if m:
                 name, ty, size = m.group(1), int(m.group(2), 16), int(m.group(3))
                 section, kind = (ty, name, size), "layout"

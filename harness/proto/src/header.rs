@@ -116,17 +116,17 @@ pub fn markdown_tables() -> String {
     }
     let _ = writeln!(w);
     for l in LAYOUTS {
-        let _ = writeln!(w, "### {} (type 0x{:02X}, {} bytes)\n", l.name, l.type_byte, l.size);
+        let _ = writeln!(w, "{}\n", heading(l.name, l.type_byte, l.size));
         let _ = writeln!(w, "{}\n", l.doc.trim());
         let _ = writeln!(w, "| offset | field | C type | meaning |");
         let _ = writeln!(w, "|---:|---|---|---|");
         for f in l.fields {
             let ty = if f.count > 1 { format!("{}[{}]", f.c_type, f.count) } else { f.c_type.to_string() };
-            let _ = writeln!(w, "| {} | `{}` | `{}` | {} |", f.offset, f.name, ty, f.doc.trim());
+            let _ = writeln!(w, "| {} | `{}` | `{}` | {} |", f.offset, f.name, ty, cell(f.doc.trim()));
         }
         let _ = writeln!(w);
         if l.type_byte == crate::Config::TYPE {
-            let _ = writeln!(w, "### SetConfig (type 0x{:02X}, {} bytes)\n", crate::SET_CONFIG, l.size);
+            let _ = writeln!(w, "{}\n", heading("SetConfig", crate::SET_CONFIG, l.size));
             let _ = writeln!(
                 w,
                 "Host → firmware: replaces the estimator configuration from the next tick on. The body is the \
@@ -138,7 +138,7 @@ pub fn markdown_tables() -> String {
     let _ = writeln!(w, "| type | command | body | what answers it |");
     let _ = writeln!(w, "|---|---|---|---|");
     for (ty, name, body, answer) in crate::COMMANDS {
-        let _ = writeln!(w, "| 0x{ty:02X} | {name} | {body} | {answer} |");
+        let _ = writeln!(w, "| 0x{ty:02X} | {name} | {} | {} |", cell(body), cell(answer));
     }
     let _ = writeln!(w);
     let _ = writeln!(w, "### dev:: bits (Hello `present`, Tick `health`, Inject `health`)\n");
@@ -166,12 +166,22 @@ pub fn markdown_tables() -> String {
     s
 }
 
+/// A layout's heading in docs/protocol.md: name, type byte, body size.
+pub fn heading(name: &str, type_byte: u8, size: usize) -> String {
+    format!("### {name} (type 0x{type_byte:02X}, {size} byte{})", if size == 1 { "" } else { "s" })
+}
+
+/// Text for a Markdown table cell: a `|` would end the cell.
+fn cell(text: &str) -> String {
+    text.replace('|', "\\|")
+}
+
 fn bit_table(w: &mut String, title: &str, col: &str, rows: &[(&str, u8, &str)]) {
     let _ = writeln!(w, "### {title}\n");
     let _ = writeln!(w, "| name | {col} | meaning |");
     let _ = writeln!(w, "|---|---|---|");
     for (name, v, doc) in rows {
-        let _ = writeln!(w, "| {name} | 0x{v:02X} | {doc} |");
+        let _ = writeln!(w, "| {name} | 0x{v:02X} | {} |", cell(doc));
     }
     let _ = writeln!(w);
 }

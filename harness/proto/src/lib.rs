@@ -394,25 +394,25 @@ pub const COMMANDS: [(u8, &str, &str, &str); 4] = [
     (
         SET_CONFIG,
         "SetConfig",
-        "a Config body (292 bytes, the Config layout; `effective_seq` and `source` are ignored)",
-        "If every value is valid: the configuration is used from the next tick on, X and the LiDAR bias table are stored in EEPROM, and a Config frame answers with `effective_seq` = that tick's `seq`, `source` = HOST and `lidar_bias_source` = HOST (DEFAULT when `lidar_bias_n` is 0). If a value is invalid (a non-finite X, a non-positive variance, `profile` > 1, `gyro_bias_n` = 0, a bad bias table): nothing changes, no Config frame, and the next tick frame has status CMD_REJECTED.",
+        "the Config layout (`effective_seq` and `source` are ignored)",
+        "If every value is valid: the configuration is used from the next tick on, X and the LiDAR bias table are stored in EEPROM, and a Config frame answers with `effective_seq` = that tick's `seq`, `source` = HOST and `lidar_bias_source` = HOST (DEFAULT when `lidar_bias_n` is 0). If a value is invalid (a non-finite X, a non-positive variance, `profile` > 1, `gyro_bias_n` = 0, a bad bias table or flight parameter): nothing changes, no Config frame, and the next tick frame has status CMD_REJECTED.",
     ),
     (
         StartCalibration::TYPE,
         "StartCalibration",
-        "StartCalibration",
+        "the StartCalibration layout",
         "No immediate answer. While it collects, tick frames have the est flag CALIBRATING (the only sign of progress: there is no progress frame). When every position has `n` samples: a CalResult frame, then (if `ok`) a Config frame with `source` = SIX_POSITION.",
     ),
     (
         Reset::TYPE,
         "Reset",
-        "Reset",
+        "the Reset layout",
         "With `magic` = 0xA5: the firmware flushes its output and a watchdog reset follows within about 15 ms; the board boots again and sends a zero byte, a Hello frame (`reset_cause` has WDRF) and a Config frame (`effective_seq` 0), and tick `seq` restarts at 0. Any other magic is ignored silently: no reset, no status bit.",
     ),
     (
         Inject::TYPE,
         "Inject",
-        "Inject",
+        "the Inject layout",
         "Injection builds (Hello `mode` = 1) only: the firmware runs one step on the values and answers with that step's Tick frame. A sensor build rejects it (status CMD_REJECTED).",
     ),
 ];

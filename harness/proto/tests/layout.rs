@@ -35,13 +35,9 @@ fn protocol_doc_has_the_current_tables() {
 fn protocol_doc_covers_every_frame_command_and_table() {
     let gen = poda_proto::markdown_tables();
     for l in poda_proto::LAYOUTS {
-        assert!(gen.contains(&format!("### {} (type 0x{:02X}, {} bytes)", l.name, l.type_byte, l.size)), "{}", l.name);
+        assert!(gen.contains(&poda_proto::header::heading(l.name, l.type_byte, l.size)), "{}", l.name);
     }
-    assert!(gen.contains(&format!(
-        "### SetConfig (type 0x{:02X}, {} bytes)",
-        poda_proto::SET_CONFIG,
-        poda_proto::Config::SIZE
-    )));
+    assert!(gen.contains(&poda_proto::header::heading("SetConfig", poda_proto::SET_CONFIG, poda_proto::Config::SIZE)));
     assert!(gen.contains(&format!("Protocol version: **{}**", poda_proto::PROTO_VERSION)));
     for (ty, name, _, _) in poda_proto::COMMANDS {
         assert!(gen.contains(&format!("| 0x{ty:02X} | {name} |")), "command {name}");
