@@ -7,6 +7,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use poda_proto::config_source;
 use poda_runner::vector::VectorSource;
 use poda_runner::{eeprom, firmware, run, RunConfig, RunOutput, SampleSource};
@@ -193,18 +195,7 @@ struct VirtualBoard {
 
 impl VirtualBoard {
     fn start(args: &[&str]) -> Self {
-        use std::io::BufRead;
-        let mut child = Command::new(env!("CARGO_BIN_EXE_hil"))
-            .arg("sim")
-            .args(args)
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .expect("hil sim");
-        let mut line = String::new();
-        std::io::BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
-        let path = line.trim().to_string();
-        assert!(path.starts_with("/dev/"), "hil sim printed {line:?}");
+        let (child, path) = common::sim_pty(args);
         Self { child, path }
     }
 

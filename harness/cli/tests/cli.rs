@@ -2,6 +2,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::process::Command;
 
 fn hil(args: &[&str]) -> std::process::Output {
@@ -59,17 +61,7 @@ fn bad_arguments_are_clear_errors_not_panics() {
 /// `hil board --port <path printed by hil sim --pty> --json`: frames, 0 divergences.
 #[test]
 fn board_checks_a_virtual_board_on_the_pty_that_sim_printed() {
-    use std::io::BufRead;
-    let mut sim = Command::new(env!("CARGO_BIN_EXE_hil"))
-        .args(["sim", "--pty", "--duration", "60", "--speed", "4"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .expect("hil sim");
-    let mut line = String::new();
-    std::io::BufReader::new(sim.stdout.take().unwrap()).read_line(&mut line).unwrap();
-    let path = line.trim().to_string();
-    assert!(path.starts_with("/dev/"), "hil sim printed {line:?}");
+    let (mut sim, path) = common::sim_pty(&["--pty", "--duration", "60", "--speed", "4"]);
     let out = hil(&["board", "--port", &path, "--duration", "3", "--json"]);
     let _ = sim.kill();
     let _ = sim.wait();
@@ -302,23 +294,28 @@ fn bad_envelopes_and_set_fields_are_errors_naming_the_key() {
 
 #[test]
 fn a_recording_interrupted_by_ctrl_c_is_a_valid_mcap() {
-    use std::io::BufRead;
-    let mut sim = Command::new(env!("CARGO_BIN_EXE_hil"))
-        .args(["sim", "--pty", "--duration", "60", "--speed", "2"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut line = String::new();
-    std::io::BufReader::new(sim.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let (mut sim, pty) = common::sim_pty(&["--pty", "--duration", "60", "--speed", "2"]);
     let rec = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("ctrl-c.mcap");
     let mut record = Command::new(env!("CARGO_BIN_EXE_hil"))
-        .args(["record", "--port", line.trim(), "-o", rec.to_str().unwrap()])
+        .args(["record", "--port", &pty, "-o", rec.to_str().unwrap()])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_secs(4));
+    // Interrupt once ticks are being recorded (the recorder flushes every
+    // ten ticks, about 1 kB each), waiting on the file with a generous bound
+    // rather than a fixed sleep: first the header and schemas, then 20 kB more.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    let size = || std::fs::metadata(&rec).map_or(0, |m| m.len());
+    let wait_for = |done: &dyn Fn(u64) -> bool| {
+        while !done(size()) {
+            assert!(std::time::Instant::now() < deadline, "hil record wrote {} bytes in 120 s", size());
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+    };
+    wait_for(&|n| n > 0);
+    let start = size();
+    wait_for(&|n| n >= start + 20_000);
     let _ = Command::new("kill").args(["-INT", &record.id().to_string()]).status();
     let status = record.wait().unwrap();
     let _ = sim.kill();

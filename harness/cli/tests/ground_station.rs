@@ -5,9 +5,11 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use poda_proto::{config_source, reset_cause, status};
 use serde_json::Value;
-use std::io::{BufRead, Read};
+use std::io::Read;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -44,16 +46,7 @@ fn u(v: &Value, k: &str) -> u64 {
 #[test]
 fn the_docs_ground_station_talks_to_a_virtual_board() {
     require_python_with_pyserial();
-    let mut sim = Command::new(env!("CARGO_BIN_EXE_hil"))
-        .args(["sim", "--pty", "--duration", "600", "--speed", "2"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("hil sim");
-    let mut line = String::new();
-    std::io::BufReader::new(sim.stdout.take().unwrap()).read_line(&mut line).unwrap();
-    let path = line.trim().to_string();
-    assert!(path.starts_with("/dev/"), "hil sim printed {line:?}");
+    let (mut sim, path) = common::sim_pty(&["--pty", "--duration", "600", "--speed", "2"]);
 
     let mut gs = Command::new("python3")
         .arg(repo("docs/ground_station.py"))

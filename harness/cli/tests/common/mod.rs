@@ -1,0 +1,25 @@
+//! Helpers shared by the `hil` end-to-end tests (each test file is its own
+//! crate and takes this module with `mod common;`).
+
+#![allow(dead_code)]
+
+use std::io::BufRead;
+use std::process::{Child, Command, Stdio};
+
+/// Starts `hil sim <args>` (the args include `--pty`) and reads the
+/// pseudo-terminal path it prints first: the virtual board and where to
+/// reach it.
+pub fn sim_pty(args: &[&str]) -> (Child, String) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hil"))
+        .arg("sim")
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("hil sim");
+    let mut line = String::new();
+    std::io::BufReader::new(child.stdout.take().expect("piped stdout")).read_line(&mut line).expect("hil sim's output");
+    let path = line.trim().to_string();
+    assert!(path.starts_with("/dev/"), "hil sim printed {line:?}");
+    (child, path)
+}
