@@ -37,6 +37,15 @@ fn lidar_busy_on_the_landing_runs_to_the_end_checked() {
     let out = hil(&["run", path.to_str().unwrap(), "--fault", "lidar_lite_v3:busy@30..40", "--json"]);
     let v = json(&out);
     assert_checked_clean(&out, &v);
+    // Issue 10's "Must show": exit 0. The envelope judges the estimates
+    // outside the fault and its 5 s of recovery (the flight height holds
+    // after 1 s without a range); inside, they are reported on their own.
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    let d = &v["accuracy"]["during_faults"];
+    assert_eq!(d["windows_s"], serde_json::json!([[30.000000000000004, 45.0]]), "{d}");
+    assert!(d["ticks"].as_u64().unwrap() >= 148, "{d}");
+    let max = d["fused_h"]["max_abs"].as_f64().unwrap();
+    assert!(max > 0.02 && max < 0.5, "the height held within 0.5 m through 10 s without the LiDAR: {d}");
     assert!(v["virtual_seconds"].as_f64().unwrap() >= 120.0, "to the end of the vector");
     assert_eq!(
         v["faults"],

@@ -61,6 +61,9 @@ expect_table! {
     /// noise model (`hil report`, docs/accuracy.md). Measured by `hil run`
     /// on a synthetic vector with a height truth.
     fused_h_limit_ratio,
+    /// Largest |fused height error| while a fault is applied and for
+    /// `FAULT_RECOVERY_S` after it, cm (the other metrics leave those ticks out).
+    fault_fused_h_abs_max_cm,
     /// Largest |fused-height bias| at any hovering station, cm.
     station_fused_h_bias_cm,
     /// Largest variance of range_f at any hovering station, cm² (Table 1).
@@ -130,7 +133,7 @@ mod tests {
         assert!(Expect::default().is_empty());
         let err = toml::from_str::<Expect>("fused_h_rms = 2.0").expect_err("unknown key").to_string();
         assert!(err.contains("fused_h_rms"), "{err}");
-        assert_eq!(Expect::NAMES.len(), 23);
+        assert_eq!(Expect::NAMES.len(), 24);
         assert!(Expect::NAMES.contains(&"landing_zone_latency_s"));
     }
 

@@ -360,7 +360,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     }
     let summary = Summary::of(out, loaded.source.name());
     let mut accuracy = (!loaded.truth.samples.is_empty())
-        .then(|| AccuracyReport::of_run(out, &loaded.truth, loaded.envelope.as_ref()));
+        .then(|| AccuracyReport::of_run(out, &fault_free(&loaded.truth, &config.faults), loaded.envelope.as_ref()));
     let limit = Limit::of_run(&loaded, out, accuracy.as_mut());
     let mut record_error = run.record_error;
     if let (Some(r), Some(path)) = (run.recorder, &args.record) {
@@ -392,6 +392,22 @@ pub fn main(args: Args) -> Result<ExitCode> {
         }
     }
     Ok(ExitCode::from(verdict.exit_code()))
+}
+
+/// The truth with every fault window and its recovery left out: the
+/// envelope judges the estimates outside them; inside, they are reported
+/// on their own (`accuracy.during_faults`, bounded by the `[expect]` key
+/// `fault_fused_h_abs_max_cm`).
+fn fault_free(truth: &Truth, faults: &poda_devices::Faults) -> Truth {
+    if faults.is_empty() {
+        return truth.clone();
+    }
+    let recovery = (poda_runner::accuracy::FAULT_RECOVERY_S * 1e9) as u64;
+    let windows = faults
+        .iter()
+        .map(|f| (f.window.start_ns, f.window.end_ns.map_or(u64::MAX, |e| e.saturating_add(recovery))))
+        .collect();
+    truth.clone().excluding(windows)
 }
 
 /// The run's configuration from the arguments: firmware, duration, faults,

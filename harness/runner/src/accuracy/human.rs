@@ -52,6 +52,28 @@ impl Accuracy {
             "    |vel| max {:.3} m/s (true speed max {:.3} m/s); horizontal error max {:.3} m",
             self.vel_abs_max_ms, self.truth_speed_max_ms, self.pos_xy_abs_max_m
         );
+        if let Some(d) = &self.during_faults {
+            let spans: Vec<String> = d
+                .windows_s
+                .iter()
+                .map(|(a, b)| match b {
+                    Some(b) => format!("{a:.1}-{b:.1} s"),
+                    None => format!("{a:.1} s-end"),
+                })
+                .collect();
+            let _ = match d.fused_h {
+                Some(e) => writeln!(
+                    s,
+                    "    faults applied ({}; with {} s of recovery; left out of everything above and below): {} ticks, fused_h rms {:.2} cm, max {:.2} cm",
+                    spans.join(", "),
+                    super::FAULT_RECOVERY_S,
+                    d.ticks,
+                    e.rms * 100.0,
+                    e.max_abs * 100.0
+                ),
+                None => writeln!(s, "    faults applied ({}): no truth height there", spans.join(", ")),
+            };
+        }
         if !self.stations.is_empty() {
             let _ = writeln!(
                 s,

@@ -75,6 +75,25 @@ pub struct Truth {
     pub height_m: Vec<Option<f64>>,
     /// Whether the heights are known (a scenario was given).
     pub has_height: bool,
+    /// Spans of virtual time (ns, [start, end)) not compared: a fault
+    /// applied and its recovery ([`Truth::excluding`]). The estimates there
+    /// are judged on their own ([`Accuracy::during_faults`]).
+    pub excluded: Vec<(Nanos, Nanos)>,
+}
+
+/// How long after a fault window the estimates still count as recovering
+/// (not compared with the run's envelope), s: the same settling a station
+/// is given.
+pub const FAULT_RECOVERY_S: f64 = 5.0;
+
+/// The fused height while faults were applied (and for their recovery).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DuringFaults {
+    /// The excluded spans, s of virtual time (end None: to the end of the run).
+    pub windows_s: Vec<(f64, Option<f64>)>,
+    /// Ticks in them with a truth.
+    pub ticks: u64,
+    pub fused_h: Option<ErrorStats>,
 }
 
 impl Truth {
@@ -88,12 +107,32 @@ impl Truth {
             }
             None => vec![None; samples.len()],
         };
-        Self { samples, height_m, has_height: scenario.is_some() }
+        Self { samples, height_m, has_height: scenario.is_some(), excluded: Vec::new() }
+    }
+
+    /// The same truth with the spans `windows` (virtual ns, [start, end))
+    /// left out of the comparison: the ticks there are not compared and
+    /// count only in [`Accuracy::during_faults`].
+    pub fn excluding(mut self, windows: Vec<(Nanos, Nanos)>) -> Self {
+        self.excluded = windows;
+        self
+    }
+
+    pub fn is_excluded(&self, t_ns: Nanos) -> bool {
+        self.excluded.iter().any(|&(a, b)| t_ns >= a && t_ns < b)
     }
 
     /// The truth at `t_ns`, linearly interpolated (angles the short way
-    /// round); None outside the samples.
+    /// round); None outside the samples and in an excluded span.
     pub fn at(&self, t_ns: Nanos) -> Option<TruthAt> {
+        if self.is_excluded(t_ns) {
+            return None;
+        }
+        self.at_any(t_ns)
+    }
+
+    /// [`Truth::at`], excluded spans included.
+    pub fn at_any(&self, t_ns: Nanos) -> Option<TruthAt> {
         let s = &self.samples;
         let j = s.partition_point(|x| x.t_ns <= t_ns);
         if j == 0 {
@@ -263,6 +302,10 @@ pub struct Accuracy {
     pub fused_h: Option<ErrorStats>,
     /// The hovering stations, in time order (the rows of Table 1).
     pub stations: Vec<Station>,
+    /// The fused height in the spans the truth excludes (faults applied and
+    /// their recovery), None when it excludes none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub during_faults: Option<DuringFaults>,
     /// `fused_h`'s RMS as a ratio to the achievable limit's (the causal
     /// limit filter of `poda_report::limit`), when the caller computed it
     /// ([`AccuracyReport::set_limit_ratio`]); this crate cannot.
@@ -441,8 +484,33 @@ pub fn compute(ticks: &[Tick], times_ns: &[Nanos], truth: &Truth, configs: &[Con
         stations: stations::find(truth, options).into_iter().filter_map(|w| stations::row(w, &aligned)).collect(),
         flags: flags::reports(&aligned, truth.has_height, options),
         fused_h_limit_ratio: None,
+        during_faults: during_faults(ticks, times_ns, truth),
         options: *options,
     }
+}
+
+/// The fused height against the truth in the truth's excluded spans.
+fn during_faults(ticks: &[Tick], times_ns: &[Nanos], truth: &Truth) -> Option<DuringFaults> {
+    if truth.excluded.is_empty() {
+        return None;
+    }
+    let mut fused_h = Errors::default();
+    let mut n = 0;
+    for (t, &t_ns) in ticks.iter().zip(times_ns) {
+        if !truth.is_excluded(t_ns) {
+            continue;
+        }
+        if let Some(h) = truth.at_any(t_ns).and_then(|tr| tr.height_m) {
+            fused_h.add(f64::from(t.fused_h) - h, t_ns);
+            n += 1;
+        }
+    }
+    let s = |ns: Nanos| ns as f64 * 1e-9;
+    Some(DuringFaults {
+        windows_s: truth.excluded.iter().map(|&(a, b)| (s(a), (b != Nanos::MAX).then(|| s(b)))).collect(),
+        ticks: n,
+        fused_h: fused_h.stats(),
+    })
 }
 
 #[cfg(test)]

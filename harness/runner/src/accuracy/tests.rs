@@ -23,7 +23,7 @@ fn truth(end_s: f64, f: impl Fn(f64) -> ([f64; 3], [f64; 3])) -> Truth {
         })
         .collect();
     let height_m = samples.iter().map(|s| Some(s.pos[2])).collect();
-    Truth { samples, height_m, has_height: true }
+    Truth { samples, height_m, has_height: true, excluded: Vec::new() }
 }
 
 /// Ticks at 10 Hz from 0 to `end_s`, each made by `f(k, t_s, &mut tick)`
@@ -291,6 +291,9 @@ fn every_expect_key_is_a_metric() {
     // The limit ratio is the caller's to compute (poda_report; hil run does).
     assert_eq!(envelope::metric(&a, "fused_h_limit_ratio"), None);
     a.fused_h_limit_ratio = Some(1.2);
+    // The during-faults metrics need a run with faults (the excluded spans).
+    assert_eq!(envelope::metric(&a, "fault_fused_h_abs_max_cm"), None);
+    a.during_faults = Some(DuringFaults { windows_s: vec![(1.0, Some(2.0))], ticks: 10, fused_h: a.fused_h });
     for name in Expect::NAMES {
         assert!(envelope::metric(&a, name).is_some(), "{name} is not measured on a run that has everything");
     }
@@ -314,4 +317,26 @@ fn envelope_from_metadata_json_names_a_bad_key() {
     let neg = serde_json::json!({ "expect": { "misses": -1.0 } });
     let e = Envelope::from_scenario_json(&neg).unwrap_err().to_string();
     assert!(e.contains("expect.misses"), "{e}");
+}
+
+/// A fault window left out: the ticks inside are not compared (the run's
+/// fused-height error stays that of the good ticks) and are judged on
+/// their own in `during_faults`.
+#[test]
+fn excluded_spans_are_judged_on_their_own() {
+    let tr = truth(10.0, |_| ([0.0, 0.0, 1.0], [0.0; 3]));
+    // 2 cm high everywhere, 50 cm high from 4 s to before 6 s.
+    let (tk, times) = ticks(10.0, |_, ts, t| t.fused_h = if (4.0..6.0).contains(&ts) { 1.5 } else { 1.02 });
+    let all = compute(&tk, &times, &tr, &[config()], &Options::default());
+    assert!(all.during_faults.is_none());
+    assert!(close(all.fused_h.unwrap().max_abs, 0.5, 1e-6));
+    let tr = tr.excluding(vec![(4 * S, 6 * S)]);
+    assert!(tr.at(5 * S).is_none() && tr.at_any(5 * S).is_some() && tr.at(6 * S).is_some());
+    let a = compute(&tk, &times, &tr, &[config()], &Options::default());
+    assert_eq!(a.ticks_compared, 101 - 20);
+    assert!(close(a.fused_h.unwrap().max_abs, 0.02, 1e-6), "{:?}", a.fused_h);
+    let d = a.during_faults.clone().expect("judged on their own");
+    assert_eq!((d.ticks, d.windows_s.clone()), (20, vec![(4.0, Some(6.0))]));
+    assert!(close(d.fused_h.unwrap().max_abs, 0.5, 1e-6));
+    assert!(close(envelope::metric(&a, "fault_fused_h_abs_max_cm").unwrap(), 50.0, 1e-4));
 }
