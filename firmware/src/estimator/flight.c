@@ -289,16 +289,18 @@ void flight_step(est_state_t *s, const est_config_t *c, const int16_t raw[3], ui
             trig_sincos(s->att[2], &sc[4], &sc[5]);
             flight_rotate(sc, s->acc_f.x, w);
             /* vertical: starts at the first usable range */
-            if (s->fl_h_init && flight_unaided(s, c)) {
-                /* no range for fl_vel_tau: the height holds */
-                s->vel[2] = c->fl_gm * s->vel[2];
-                s->pos[2] = s->pos[2] + dt * s->vel[2];
-                flight_cov_predict(s->fl_pz, c->fl_dtgm, c->fl_gm, c->fl_qz, c->var_floor);
-            } else if (s->fl_h_init) {
-                float u = w[2] - c->g;
-                s->vel[2] = s->vel[2] + dt * u;
-                s->pos[2] = s->pos[2] + dt * s->vel[2];
-                flight_cov_predict_cv_memo(&s->fl_pz_pred, s->fl_pz, dt, c->fl_qz, c->var_floor);
+            if (s->fl_h_init) {
+                if (flight_unaided(s, c)) {
+                    /* no range for fl_vel_tau: the height holds */
+                    s->vel[2] = c->fl_gm * s->vel[2];
+                    s->pos[2] = s->pos[2] + dt * s->vel[2];
+                    flight_cov_predict(s->fl_pz, c->fl_dtgm, c->fl_gm, c->fl_qz, c->var_floor);
+                } else {
+                    float u = w[2] - c->g;
+                    s->vel[2] = s->vel[2] + dt * u;
+                    s->pos[2] = s->pos[2] + dt * s->vel[2];
+                    flight_cov_predict_cv_memo(&s->fl_pz_pred, s->fl_pz, dt, c->fl_qz, c->var_floor);
+                }
             }
             /* horizontal, Gauss-Markov velocity, semi-implicit Euler */
             for (uint8_t i = 0; i < 2; i++) {

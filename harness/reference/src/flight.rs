@@ -218,16 +218,18 @@ pub fn flight_step(s: &mut EstState, c: &EstConfig, raw: [i16; 3], accel_ok: boo
             sc[4] = s2;
             sc[5] = c2;
             let w = flight_rotate(&sc, &s.acc_f.x);
-            if s.fl_h_init && flight_unaided(s, c) {
-                // no range for fl_vel_tau: the height holds
-                s.vel[2] = c.fl_gm * s.vel[2];
-                s.pos[2] = s.pos[2] + dt * s.vel[2];
-                flight_cov_predict(&mut s.fl_pz, c.fl_dtgm, c.fl_gm, &c.fl_qz, c.var_floor);
-            } else if s.fl_h_init {
-                let u = w[2] - c.g;
-                s.vel[2] = s.vel[2] + dt * u;
-                s.pos[2] = s.pos[2] + dt * s.vel[2];
-                flight_cov_predict_cv_memo(&mut s.fl_pz_pred, &mut s.fl_pz, dt, &c.fl_qz, c.var_floor);
+            if s.fl_h_init {
+                if flight_unaided(s, c) {
+                    // no range for fl_vel_tau: the height holds
+                    s.vel[2] = c.fl_gm * s.vel[2];
+                    s.pos[2] = s.pos[2] + dt * s.vel[2];
+                    flight_cov_predict(&mut s.fl_pz, c.fl_dtgm, c.fl_gm, &c.fl_qz, c.var_floor);
+                } else {
+                    let u = w[2] - c.g;
+                    s.vel[2] = s.vel[2] + dt * u;
+                    s.pos[2] = s.pos[2] + dt * s.vel[2];
+                    flight_cov_predict_cv_memo(&mut s.fl_pz_pred, &mut s.fl_pz, dt, &c.fl_qz, c.var_floor);
+                }
             }
             for i in 0..2 {
                 s.vel[i] = c.fl_gm * s.vel[i] + dt * w[i];

@@ -359,7 +359,7 @@ pub fn write_report(
         progress(&format!("{}: limit filter and smoother", run.label));
         let (limit, limit_note) = match run.limit() {
             // The board turns through six orientations: the LiDAR does not see one surface below it.
-            _ if run.mission_kind() == Some("six_position") => (
+            _ if !run.is_height_mission() => (
                 None,
                 Some(
                     "not a height mission (six-position calibration: the LiDAR is turned away from the floor)"

@@ -133,7 +133,7 @@ impl RunData {
     /// synthetic vector), is no height mission (the six-position
     /// calibration turns the LiDAR away from the floor) or has no truth height.
     pub fn limit_of(&self) -> Result<Option<LimitSummary>, limit::LimitError> {
-        if self.mission_kind() == Some("six_position") {
+        if !self.is_height_mission() {
             return Ok(None);
         }
         match self.limit() {
@@ -223,6 +223,13 @@ impl RunData {
                 Some((f("from_s")?, f("to_s")?, f("height_m")?))
             })
             .collect()
+    }
+
+    /// Whether the LiDAR looks at one surface below it throughout, so the
+    /// limit applies: not the six-position calibration, which turns the
+    /// board through six orientations.
+    pub fn is_height_mission(&self) -> bool {
+        self.mission_kind() != Some("six_position")
     }
 
     /// The mission kind ("landing", "gvi", ...), if known.
