@@ -65,6 +65,9 @@ fn the_human_summary_lists_the_faults() {
         "{text}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
+    // The accelerometer's window and its 5 s of recovery are judged on their
+    // own; the barometer, which the estimator does not read, excludes nothing.
+    assert!(text.contains("    during the faults (1.0-7.0 s; with 5 s of recovery;"), "{text}");
 }
 
 #[test]

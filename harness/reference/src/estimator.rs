@@ -271,6 +271,10 @@ pub struct EstState {
     pub fl_pz_upd: EstMemo,
 }
 
+/// The devices whose readings the estimator takes (`est_input_t`'s fields):
+/// the magnetometer and the barometer are read and sent, not estimated from.
+pub const EST_INPUT_DEVICES: u8 = dev::ACCEL | dev::GYRO | dev::LIDAR;
+
 /// `est_input_t`: one tick's raw inputs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub struct EstInput {

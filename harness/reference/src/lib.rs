@@ -40,4 +40,4 @@ pub mod lidar;
 pub mod main_calib;
 pub mod trig;
 
-pub use estimator::{EstConfig, EstInput, EstState, Estimator};
+pub use estimator::{EstConfig, EstInput, EstState, Estimator, EST_INPUT_DEVICES};

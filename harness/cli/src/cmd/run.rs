@@ -394,19 +394,27 @@ pub fn main(args: Args) -> Result<ExitCode> {
     Ok(ExitCode::from(verdict.exit_code()))
 }
 
-/// The truth with every fault window and its recovery left out: the
-/// envelope judges the estimates outside them; inside, they are reported
-/// on their own (`accuracy.during_faults`, bounded by the `[expect]` key
-/// `fault_fused_h_abs_max_cm`).
+/// The truth with the window (and recovery) of every fault on a device the
+/// estimator reads left out: the envelope judges the estimates outside
+/// them; inside, they are reported on their own (`accuracy.during_faults`,
+/// bounded by the `[expect]` key `fault_fused_h_abs_max_cm`). A fault on the
+/// magnetometer or the barometer leaves the estimate judged throughout.
 fn fault_free(truth: &Truth, faults: &poda_devices::Faults) -> Truth {
-    if faults.is_empty() {
-        return truth.clone();
-    }
     let recovery = (poda_runner::accuracy::FAULT_RECOVERY_S * 1e9) as u64;
-    let windows = faults
+    let estimated = |name: &str| {
+        poda_proto::dev::NAMES
+            .iter()
+            .position(|n| *n == name)
+            .is_some_and(|i| poda_reference::EST_INPUT_DEVICES & (1 << i) != 0)
+    };
+    let windows: Vec<_> = faults
         .iter()
+        .filter(|f| estimated(&f.device))
         .map(|f| (f.window.start_ns, f.window.end_ns.map_or(u64::MAX, |e| e.saturating_add(recovery))))
         .collect();
+    if windows.is_empty() {
+        return truth.clone();
+    }
     truth.clone().excluding(windows)
 }
 

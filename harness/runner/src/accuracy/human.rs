@@ -64,14 +64,14 @@ impl Accuracy {
             let _ = match d.fused_h {
                 Some(e) => writeln!(
                     s,
-                    "    faults applied ({}; with {} s of recovery; left out of everything above and below): {} ticks, fused_h rms {:.2} cm, max {:.2} cm",
+                    "    during the faults ({}; with {} s of recovery; left out of everything above and below): {} ticks, fused_h rms {:.2} cm, max {:.2} cm",
                     spans.join(", "),
                     super::FAULT_RECOVERY_S,
                     d.ticks,
                     e.rms * 100.0,
                     e.max_abs * 100.0
                 ),
-                None => writeln!(s, "    faults applied ({}): no truth height there", spans.join(", ")),
+                None => writeln!(s, "    during the faults ({}): no truth height there", spans.join(", ")),
             };
         }
         if !self.stations.is_empty() {
