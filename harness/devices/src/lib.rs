@@ -51,13 +51,18 @@ pub use track::{Served, Track, TrackError, Tracks};
 pub type Nanos = u64;
 
 /// One raw accelerometer sample, in ADXL345 counts (full resolution, 3.9 mg/LSB).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
+#[schemars(title = "poda.AccelSample", description = "ADXL345 x/y/z counts, full resolution (3.9 mg/LSB)")]
 pub struct AccelSample {
     pub raw: [i16; 3],
 }
 
 /// One raw gyro sample: ITG-3205 temperature and x/y/z rate counts (14.375 LSB per °/s).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
+#[schemars(
+    title = "poda.GyroSample",
+    description = "ITG-3205 temperature counts (T = 35 + (temp + 13200) / 280 degC) and x/y/z rate counts (14.375 LSB per deg/s)"
+)]
 pub struct GyroSample {
     pub temp: i16,
     pub rate: [i16; 3],
@@ -65,22 +70,29 @@ pub struct GyroSample {
 
 /// One raw magnetometer sample in HMC5883L counts, in x, y, z order
 /// (the device itself places them X, Z, Y in its registers).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
+#[schemars(title = "poda.MagSample", description = "HMC5883L x/y/z counts at 1090 LSB/Ga (-4096 = overflow)")]
 pub struct MagSample {
+    #[schemars(inner(range(min = -4096, max = 2047)))]
     pub raw: [i16; 3],
 }
 
 /// One raw barometer sample: the 20-bit uncompensated BMP280 temperature and pressure.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
+#[schemars(title = "poda.BaroSample", description = "BMP280 20-bit uncompensated temperature and pressure")]
 pub struct BaroSample {
+    #[schemars(range(max = 1_048_575))]
     pub adc_t: u32,
+    #[schemars(range(max = 1_048_575))]
     pub adc_p: u32,
 }
 
 /// One LIDAR-Lite v3 measurement: distance in cm as the device reports it
 /// (1 cm for an invalid measurement).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
+#[schemars(title = "poda.LidarSample", description = "LIDAR-Lite v3 distance in cm (1 = invalid measurement)")]
 pub struct LidarSample {
+    #[schemars(range(max = 4000))]
     pub distance_cm: u16,
 }
 

@@ -276,7 +276,7 @@ pub struct EstState {
 pub const EST_INPUT_DEVICES: u8 = dev::ACCEL | dev::GYRO | dev::LIDAR;
 
 /// `est_input_t`: one tick's raw inputs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, schemars::JsonSchema)]
 pub struct EstInput {
     pub accel: [i16; 3],
     pub gyro: [i16; 3],

@@ -17,7 +17,8 @@ use serde::Serialize;
 use std::collections::VecDeque;
 
 /// One field of one frame on which firmware and reference disagree.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
+#[schemars(title = "poda.Divergence")]
 pub struct Divergence {
     /// Tick sequence number (or the CalResult that followed it).
     pub seq: u32,
@@ -74,7 +75,7 @@ impl std::fmt::Display for Divergence {
 }
 
 /// What cannot be checked at all (as opposed to a divergence).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, schemars::JsonSchema, thiserror::Error)]
 pub enum CheckError {
     #[error("tick {seq} arrived before any config frame: the reference cannot start")]
     NoConfig { seq: u32 },
@@ -108,7 +109,8 @@ pub fn same_bits(a: f32, b: f32) -> bool {
 }
 
 /// The checker's counters and findings.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, schemars::JsonSchema)]
+#[schemars(title = "poda.CheckReport")]
 pub struct CheckReport {
     pub ticks_checked: u64,
     /// Ticks with at least one divergent field.

@@ -147,6 +147,7 @@ pub fn compare_replay(recorded: &[poda_proto::Tick], replay: &[crate::Received<p
 
 /// The channels a recording adds (defined with every other channel in
 /// `poda_vectors::topics`).
+use poda_vectors::foxglove_data as fx;
 pub use poda_vectors::topics::{ACCURACY_TOPIC, CHECK_SUMMARY_TOPIC, DIVERGENCE_TOPIC, TELEMETRY_TOPICS};
 
 /// A recording being written, run or board: the file, the telemetry
@@ -155,6 +156,9 @@ pub use poda_vectors::topics::{ACCURACY_TOPIC, CHECK_SUMMARY_TOPIC, DIVERGENCE_T
 pub(crate) struct Recording {
     pub w: VectorWriter<std::io::BufWriter<std::fs::File>>,
     ticks: u64,
+    /// Where the estimate's origin is in the world frame (the truth's first
+    /// x, y; 0 without a truth), for its Foxglove pose.
+    origin: [f64; 3],
 }
 
 impl Recording {
@@ -162,20 +166,31 @@ impl Recording {
     pub fn create(path: &Path) -> Result<Self, VectorError> {
         let file =
             std::fs::File::create(path).map_err(|source| VectorError::Io { path: path.to_path_buf(), source })?;
-        Ok(Self { w: VectorWriter::new(std::io::BufWriter::new(file), path)?, ticks: 0 })
+        Ok(Self { w: VectorWriter::new(std::io::BufWriter::new(file), path)?, ticks: 0, origin: [0.0; 3] })
     }
 
-    /// Declares the telemetry channels.
+    /// Declares the telemetry channels, and the estimate's Foxglove pose
+    /// and transform (`poda_vectors::foxglove_data`).
     pub fn add_telemetry_channels(&mut self) -> Result<(), VectorError> {
         for (topic, name, schema) in topics::telemetry_channels() {
             self.w.add_channel(topic, &name, &schema)?;
         }
-        Ok(())
+        self.w.add_foxglove_channel::<fx::messages::PoseInFrame>(fx::ESTIMATE_POSE_TOPIC)?;
+        self.w.add_foxglove_channel::<fx::messages::FrameTransform>(fx::ESTIMATE_TF_TOPIC)
+    }
+
+    /// The estimate's pose in the world frame of a tick (its x, y moved to
+    /// the truth's start, z the height the estimator keeps).
+    fn estimate(&mut self, t: &poda_proto::Tick, t_ns: Nanos) -> Result<(), VectorError> {
+        let pos = [0, 1, 2].map(|i| (f64::from(t.pos[i]) + self.origin[i]) as f32);
+        let (pose, tf) = fx::estimate_pose(t_ns, pos, t.att);
+        self.w.write_foxglove(fx::ESTIMATE_POSE_TOPIC, t_ns, &pose)?;
+        self.w.write_foxglove(fx::ESTIMATE_TF_TOPIC, t_ns, &tf)
     }
 
     /// Declares a channel of `poda_vectors::topics`.
     pub fn add(&mut self, c: &Channel) -> Result<(), VectorError> {
-        self.w.add_channel(c.topic, c.schema_name, c.schema)
+        self.w.add_channel(c.topic, &c.schema_name, &c.schema)
     }
 
     /// Writes a frame from the firmware on its telemetry channel (the
@@ -184,7 +199,10 @@ impl Recording {
         match f {
             Frame::Hello(h) => self.w.write_json(topics::HELLO_TOPIC, t_ns, h),
             Frame::Config(c) => self.w.write_json(topics::CONFIG_TOPIC, t_ns, c),
-            Frame::Tick(t) => self.w.write_json(topics::TICK_TOPIC, t_ns, t),
+            Frame::Tick(t) => {
+                self.w.write_json(topics::TICK_TOPIC, t_ns, t)?;
+                self.estimate(t, t_ns)
+            }
             Frame::CalResult(r) => self.w.write_json(topics::CAL_RESULT_TOPIC, t_ns, r),
             Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => Ok(()),
         }
@@ -278,8 +296,15 @@ impl RunRecorder {
             .transpose()?;
         let mut rec = Recording::create(path)?;
         rec.w.write_tracks(tracks)?;
-        if !truth.is_empty() {
+        if let Some(first) = truth.first() {
             rec.w.write_truth(truth)?;
+            let world = with
+                .scenario
+                .and_then(|v| serde_json::from_value::<poda_vectors::scenario::Scenario>(v.clone()).ok())
+                .map(|s| s.world_with_objects())
+                .unwrap_or_default();
+            rec.w.write_foxglove_truth(truth, tracks, &world)?;
+            rec.origin = [first.pos[0], first.pos[1], 0.0];
         }
         rec.add_telemetry_channels()?;
         rec.w.flush()?;
@@ -336,14 +361,14 @@ impl RunRecorder {
     pub fn finish(mut self, out: &RunOutput, accuracy: Option<&AccuracyReport>) -> Result<(), VectorError> {
         self.meta(Some(&out.hello.frame))?;
         let rec = &mut self.rec;
-        rec.add(&topics::DIVERGENCE_CHANNEL)?;
+        rec.add(&Channel::of::<crate::checker::Divergence>(DIVERGENCE_TOPIC))?;
         for d in &out.check.first {
             rec.w.write_json(DIVERGENCE_TOPIC, d.t_ns, d)?;
         }
-        rec.add(&topics::CHECK_SUMMARY_CHANNEL)?;
+        rec.add(&Channel::of::<crate::checker::CheckReport>(CHECK_SUMMARY_TOPIC))?;
         rec.w.write_json(CHECK_SUMMARY_TOPIC, out.virtual_ns, &out.check)?;
         if let Some(a) = accuracy {
-            rec.add(&topics::ACCURACY_CHANNEL)?;
+            rec.add(&Channel::of::<AccuracyReport>(ACCURACY_TOPIC))?;
             rec.w.write_json(ACCURACY_TOPIC, out.virtual_ns, a)?;
         }
         self.rec.w.finish()?;
@@ -456,5 +481,28 @@ impl TickRecorder {
             Some(e) => Err(e),
             None => end,
         }
+    }
+}
+
+#[cfg(test)]
+mod schema_tests {
+    use super::*;
+
+    /// Every field a `/check/summary` message carries is in its schema
+    /// (the hand-written schema listed 3 of 7).
+    #[test]
+    fn the_check_schemas_list_every_field_they_serialise() {
+        let c = Channel::of::<crate::checker::CheckReport>(CHECK_SUMMARY_TOPIC);
+        assert_eq!(c.schema_name, "poda.CheckReport");
+        let schema: serde_json::Value = serde_json::from_str(&c.schema).unwrap();
+        let msg = serde_json::to_value(crate::checker::CheckReport::default()).unwrap();
+        let props = schema["properties"].as_object().expect("properties");
+        for key in msg.as_object().unwrap().keys() {
+            assert!(props.contains_key(key), "{key} missing from {}", c.schema);
+        }
+        assert!(props.len() >= 7, "{}", c.schema);
+        let a = Channel::of::<AccuracyReport>(ACCURACY_TOPIC);
+        assert_eq!(a.schema_name, "poda.AccuracyReport");
+        assert!(a.schema.contains("fused_h") && a.schema.contains("stations"), "{}", a.schema);
     }
 }

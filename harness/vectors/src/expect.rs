@@ -21,7 +21,7 @@
 macro_rules! expect_table {
     ($($(#[doc = $doc:expr])+ $name:ident,)+) => {
         /// The `[expect]` table of a scenario. See the module documentation.
-        #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+        #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
         #[serde(deny_unknown_fields)]
         pub struct Expect {
             $(

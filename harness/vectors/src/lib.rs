@@ -20,6 +20,7 @@ pub mod calibration;
 pub mod expect;
 pub mod faults;
 pub mod fmath;
+pub mod foxglove_data;
 pub mod generate;
 pub mod mcap_format;
 pub mod models;
@@ -37,7 +38,11 @@ pub const GENERATOR_VERSION: &str = concat!("poda-vectors ", env!("CARGO_PKG_VER
 /// The true state at one instant of a synthetic vector. World frame: x
 /// forward (north), y left (west), z up, metres; attitude roll, pitch, yaw
 /// in radians (z-y-x Euler angles, body to world).
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize, schemars::JsonSchema)]
+#[schemars(
+    title = "poda.Truth",
+    description = "True state: world frame x forward, y left, z up (m); roll/pitch/yaw (rad); acceleration in the world frame (m/s^2); range along the LIDAR axis to the first surface (m, null if none within 40 m)"
+)]
 pub struct TruthSample {
     pub t_ns: u64,
     /// Position, m.

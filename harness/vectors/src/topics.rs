@@ -1,6 +1,9 @@
 //! Every channel a vector or a run recording carries: its topic, schema
 //! name and JSON schema, defined here once for the writer, the reader and
-//! the recorders (docs/vectors.md).
+//! the recorders (docs/vectors.md). The JSON schemas come from the message
+//! types (`schemars`), never from hand-written strings; the `/check/...`
+//! channels' types live in the runner, which builds them with
+//! [`Channel::of`]. Foxglove's own schemas: [`crate::foxglove_data`].
 //!
 //! - `/sensor/...`: the five devices' raw values (what the emulated devices serve);
 //! - `/truth`: the true state of a synthetic vector;
@@ -10,11 +13,22 @@
 use poda_proto::{json_schema, CalResult, Config, Frame, Hello, Tick};
 
 /// A JSON channel: topic, schema name and JSON schema.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Channel {
     pub topic: &'static str,
-    pub schema_name: &'static str,
-    pub schema: &'static str,
+    pub schema_name: String,
+    pub schema: String,
+}
+
+impl Channel {
+    /// The channel of messages of type `T` on `topic`: its schema from the
+    /// type, named by the schema's title (`poda.…`).
+    pub fn of<T: schemars::JsonSchema>(topic: &'static str) -> Self {
+        let schema = schema_of::<T>();
+        let v: serde_json::Value = serde_json::from_str(&schema).expect("a schema is JSON");
+        let schema_name = v["title"].as_str().map(str::to_string).unwrap_or_else(|| T::schema_name().into_owned());
+        Self { topic, schema_name, schema }
+    }
 }
 
 /// The five sensor topics, in `poda_proto::dev` order.
@@ -22,23 +36,28 @@ pub const SENSOR_TOPICS: [&str; 5] =
     ["/sensor/adxl345", "/sensor/itg3205", "/sensor/hmc5883l", "/sensor/bmp280", "/sensor/lidar_lite_v3"];
 pub const TRUTH_TOPIC: &str = "/truth";
 
-pub const ACCEL_SCHEMA: &str = r#"{"title":"poda.AccelSample","description":"ADXL345 x/y/z counts, full resolution (3.9 mg/LSB)","type":"object","properties":{"raw":{"type":"array","items":{"type":"integer","minimum":-32768,"maximum":32767},"minItems":3,"maxItems":3}},"required":["raw"]}"#;
-pub const GYRO_SCHEMA: &str = r#"{"title":"poda.GyroSample","description":"ITG-3205 temperature counts (T = 35 + (temp + 13200) / 280 degC) and x/y/z rate counts (14.375 LSB per deg/s)","type":"object","properties":{"temp":{"type":"integer","minimum":-32768,"maximum":32767},"rate":{"type":"array","items":{"type":"integer","minimum":-32768,"maximum":32767},"minItems":3,"maxItems":3}},"required":["temp","rate"]}"#;
-pub const MAG_SCHEMA: &str = r#"{"title":"poda.MagSample","description":"HMC5883L x/y/z counts at 1090 LSB/Ga (-4096 = overflow)","type":"object","properties":{"raw":{"type":"array","items":{"type":"integer","minimum":-4096,"maximum":2047},"minItems":3,"maxItems":3}},"required":["raw"]}"#;
-pub const BARO_SCHEMA: &str = r#"{"title":"poda.BaroSample","description":"BMP280 20-bit uncompensated temperature and pressure","type":"object","properties":{"adc_t":{"type":"integer","minimum":0,"maximum":1048575},"adc_p":{"type":"integer","minimum":0,"maximum":1048575}},"required":["adc_t","adc_p"]}"#;
-pub const LIDAR_SCHEMA: &str = r#"{"title":"poda.LidarSample","description":"LIDAR-Lite v3 distance in cm (1 = invalid measurement)","type":"object","properties":{"distance_cm":{"type":"integer","minimum":0,"maximum":4000}},"required":["distance_cm"]}"#;
-pub const TRUTH_SCHEMA: &str = r#"{"title":"poda.Truth","description":"True state: world frame x forward, y left, z up (m); roll/pitch/yaw (rad); acceleration in the world frame (m/s^2); range along the LIDAR axis to the first surface (m, null if none within 40 m)","type":"object","properties":{"t_ns":{"type":"integer"},"pos":{"type":"array","items":{"type":"number"}},"vel":{"type":"array","items":{"type":"number"}},"att":{"type":"array","items":{"type":"number"}},"acc":{"type":"array","items":{"type":"number"}},"range_m":{"type":["number","null"]}},"required":["t_ns","pos","vel","att","acc"]}"#;
+/// The JSON schema of a channel's message type, from the type itself
+/// (`schemars`), compact JSON.
+pub fn schema_of<T: schemars::JsonSchema>() -> String {
+    serde_json::to_string(&schemars::schema_for!(T)).expect("a schema serialises")
+}
 
 /// The five sensor channels every vector has, in `poda_proto::dev` order.
-pub const SENSOR_CHANNELS: [Channel; 5] = [
-    Channel { topic: SENSOR_TOPICS[0], schema_name: "poda.AccelSample", schema: ACCEL_SCHEMA },
-    Channel { topic: SENSOR_TOPICS[1], schema_name: "poda.GyroSample", schema: GYRO_SCHEMA },
-    Channel { topic: SENSOR_TOPICS[2], schema_name: "poda.MagSample", schema: MAG_SCHEMA },
-    Channel { topic: SENSOR_TOPICS[3], schema_name: "poda.BaroSample", schema: BARO_SCHEMA },
-    Channel { topic: SENSOR_TOPICS[4], schema_name: "poda.LidarSample", schema: LIDAR_SCHEMA },
-];
+pub fn sensor_channels() -> [Channel; 5] {
+    use poda_devices::{AccelSample, BaroSample, GyroSample, LidarSample, MagSample};
+    [
+        Channel::of::<AccelSample>(SENSOR_TOPICS[0]),
+        Channel::of::<GyroSample>(SENSOR_TOPICS[1]),
+        Channel::of::<MagSample>(SENSOR_TOPICS[2]),
+        Channel::of::<BaroSample>(SENSOR_TOPICS[3]),
+        Channel::of::<LidarSample>(SENSOR_TOPICS[4]),
+    ]
+}
+
 /// The truth channel of a synthetic vector.
-pub const TRUTH_CHANNEL: Channel = Channel { topic: TRUTH_TOPIC, schema_name: "poda.Truth", schema: TRUTH_SCHEMA };
+pub fn truth_channel() -> Channel {
+    Channel::of::<crate::TruthSample>(TRUTH_TOPIC)
+}
 
 /// Units of every channel, recorded in the metadata.
 pub const UNITS: &str = r#"{"/sensor/adxl345":"counts (3.9 mg/LSB)","/sensor/itg3205":"temp counts; rate counts (14.375 LSB per deg/s)","/sensor/hmc5883l":"counts (1090 LSB/Ga)","/sensor/bmp280":"20-bit raw","/sensor/lidar_lite_v3":"cm","/truth":"m, m/s, rad, m/s^2, m","log_time":"ns from the start of the vector"}"#;
@@ -85,22 +104,6 @@ pub const CHECK_SUMMARY_TOPIC: &str = "/check/summary";
 /// The estimates against the truth and the envelope's verdict (docs/accuracy.md).
 pub const ACCURACY_TOPIC: &str = "/check/accuracy";
 
-pub const DIVERGENCE_CHANNEL: Channel = Channel {
-    topic: DIVERGENCE_TOPIC,
-    schema_name: "poda.Divergence",
-    schema: r#"{"title":"poda.Divergence","description":"An estimate field where firmware and reference differ","type":"object","properties":{"seq":{"type":"integer"},"t_ns":{"type":"integer"},"field":{"type":"string"},"firmware":{"type":"number"},"reference":{"type":"number"},"firmware_bits":{"type":"integer"},"reference_bits":{"type":"integer"},"ulps":{"type":"integer"}}}"#,
-};
-pub const CHECK_SUMMARY_CHANNEL: Channel = Channel {
-    topic: CHECK_SUMMARY_TOPIC,
-    schema_name: "poda.CheckReport",
-    schema: r#"{"title":"poda.CheckReport","description":"The checker's counters at the end of the run","type":"object","properties":{"ticks_checked":{"type":"integer"},"divergent_ticks":{"type":"integer"},"divergences":{"type":"integer"}}}"#,
-};
-pub const ACCURACY_CHANNEL: Channel = Channel {
-    topic: ACCURACY_TOPIC,
-    schema_name: "poda.AccuracyReport",
-    schema: r#"{"title":"poda.AccuracyReport","description":"The estimates against the truth at the end of the run (docs/accuracy.md): per-estimate RMS/bias/max error, hovering stations (Table 1 rows), detection flags; and the [expect] envelope's verdict","type":"object","properties":{"accuracy":{"type":"object","properties":{"ticks_compared":{"type":"integer"},"pos":{"type":"object"},"vel":{"type":"object"},"att":{"type":"object"},"range_f":{"type":["object","null"]},"fused_h":{"type":["object","null"]},"stations":{"type":"array"},"flags":{"type":"array"}}},"envelope":{"type":["object","null"],"properties":{"bounds":{"type":"object"},"exceeded":{"type":"array"},"not_measured":{"type":"array"}}}},"required":["accuracy"]}"#,
-};
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -117,15 +120,10 @@ mod tests {
 
     #[test]
     fn each_schema_is_json_titled_with_its_name() {
-        let all = SENSOR_CHANNELS.into_iter().chain([
-            TRUTH_CHANNEL,
-            DIVERGENCE_CHANNEL,
-            CHECK_SUMMARY_CHANNEL,
-            ACCURACY_CHANNEL,
-        ]);
-        for c in all {
-            let v: serde_json::Value = serde_json::from_str(c.schema).unwrap();
-            assert_eq!(v["title"], c.schema_name, "{}", c.topic);
+        for c in sensor_channels().into_iter().chain([truth_channel()]) {
+            let v: serde_json::Value = serde_json::from_str(&c.schema).unwrap();
+            assert_eq!(v["title"], c.schema_name.as_str(), "{}", c.topic);
+            assert!(c.schema_name.starts_with("poda."), "{}", c.topic);
         }
         for (topic, name, schema) in telemetry_channels() {
             let v: serde_json::Value = serde_json::from_str(&schema).unwrap();

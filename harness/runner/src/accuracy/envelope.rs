@@ -13,13 +13,13 @@ use poda_vectors::expect::Expect;
 use serde::Serialize;
 
 /// A scenario's bounds.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Envelope {
     pub expect: Expect,
 }
 
 /// One bound a run exceeded.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Exceeded {
     pub metric: &'static str,
     /// The run's value (None: infinite, a flag missed a crossing).
@@ -46,7 +46,7 @@ fn fmt_value(v: f64) -> String {
 }
 
 /// The outcome of an envelope check, as `hil run` reports it.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct EnvelopeVerdict {
     pub bounds: Expect,
     pub exceeded: Vec<Exceeded>,

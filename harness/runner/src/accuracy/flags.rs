@@ -26,7 +26,7 @@ use poda_proto::{est, Config};
 use serde::Serialize;
 
 /// One flag against the truth.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct FlagReport {
     /// "obstacle", "landing_zone", "touchdown".
     pub flag: &'static str,

@@ -33,7 +33,7 @@ use poda_vectors::TruthSample;
 use serde::Serialize;
 
 /// How stations are found and what counts as a false alarm.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Options {
     /// The truth is still while |velocity| is below this, m/s.
     pub still_vel_ms: f64,
@@ -87,7 +87,7 @@ pub struct Truth {
 pub const FAULT_RECOVERY_S: f64 = 5.0;
 
 /// The fused height while faults were applied (and for their recovery).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct DuringFaults {
     /// The excluded spans, s of virtual time (end None: to the end of the run).
     pub windows_s: Vec<(f64, Option<f64>)>,
@@ -192,7 +192,7 @@ pub fn wrap(a: f64) -> f64 {
 }
 
 /// RMS, bias (mean) and largest |error| of one estimate.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct ErrorStats {
     /// Ticks compared.
     pub n: u64,
@@ -239,7 +239,7 @@ impl Errors {
 }
 
 /// Three axes of one estimate.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Xyz {
     pub x: Option<ErrorStats>,
     pub y: Option<ErrorStats>,
@@ -247,7 +247,7 @@ pub struct Xyz {
 }
 
 /// Roll, pitch and yaw errors, rad.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Rpy {
     pub roll: Option<ErrorStats>,
     pub pitch: Option<ErrorStats>,
@@ -255,7 +255,7 @@ pub struct Rpy {
 }
 
 /// What pos[2] is compared with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum PosZ {
     /// The KF's vertical displacement since the first tick (the paper profile).
@@ -277,7 +277,7 @@ pub fn pos_z_meaning(config: &Config) -> PosZ {
 
 /// The estimates against the truth. Lengths in m, angles in rad, unless a
 /// field name says otherwise.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Accuracy {
     /// Ticks the truth covers (the others are not compared).
     pub ticks_compared: u64,
@@ -318,7 +318,8 @@ pub struct Accuracy {
 
 /// The accuracy of a run and, when its scenario sets one, the envelope's
 /// verdict: what `hil run` prints, puts in `--json` and records.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
+#[schemars(title = "poda.AccuracyReport")]
 pub struct AccuracyReport {
     pub accuracy: Accuracy,
     pub envelope: Option<EnvelopeVerdict>,

@@ -59,7 +59,7 @@ pub fn find(truth: &Truth, o: &Options) -> Vec<Window> {
 }
 
 /// One hovering station: a row of Table 1 and its fused-height error.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, schemars::JsonSchema)]
 pub struct Station {
     /// The window used (after the settling), s.
     pub from_s: f64,

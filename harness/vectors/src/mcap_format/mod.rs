@@ -10,12 +10,16 @@
 //!   recorded), scenario (all its parameters, as JSON), seed, generator
 //!   version, units.
 //! - Messages are JSON with a JSON schema per channel, so Foxglove opens a
-//!   vector and plots any field. Chunks are zstd-compressed.
+//!   vector and plots any field; beside them, `/foxglove/...` channels in
+//!   Foxglove's own protobuf schemas (truth transform and pose, the LIDAR
+//!   beam, the world's scene: [`crate::foxglove_data`]) for its 3D panel.
+//!   Chunks are zstd-compressed.
 //!
 //! Writing is deterministic: the same data gives the same bytes. Reading
 //! checks everything a corrupt or hand-edited file can get wrong and names
 //! the file, the channel and the message index in its errors.
 
+use crate::foxglove_data::{self, Encode};
 use crate::{Tracks, TruthSample, GENERATOR_VERSION};
 use poda_devices::Nanos;
 use serde::Serialize;
@@ -31,7 +35,7 @@ pub const METADATA_NAME: &str = "poda.vector";
 /// Metadata key of the calibration a vector carries (JSON, [`crate::calibration::Calibration`]).
 pub const CALIBRATION_KEY: &str = "calibration";
 
-use crate::topics::{SENSOR_CHANNELS, TRUTH_CHANNEL, UNITS};
+use crate::topics::{sensor_channels, truth_channel, UNITS};
 pub use crate::topics::{SENSOR_TOPICS, TRUTH_TOPIC};
 
 mod read;
@@ -149,8 +153,8 @@ impl<W: Write + Seek> VectorWriter<W> {
             .chunk_size(Some(256 * 1024));
         let w = opts.create(out).map_err(|e| werr(path, e))?;
         let mut me = Self { w, channels: BTreeMap::new(), path: path.to_path_buf() };
-        for c in SENSOR_CHANNELS {
-            me.add_channel(c.topic, c.schema_name, c.schema)?;
+        for c in sensor_channels() {
+            me.add_channel(c.topic, &c.schema_name, &c.schema)?;
         }
         Ok(me)
     }
@@ -166,16 +170,77 @@ impl<W: Write + Seek> VectorWriter<W> {
         Ok(())
     }
 
+    /// Adds a channel of one of Foxglove's well-known schemas (protobuf,
+    /// [`crate::foxglove_data`]; idempotent per topic).
+    pub fn add_foxglove_channel<T: Encode>(&mut self, topic: &str) -> Result<(), VectorError> {
+        if self.channels.contains_key(topic) {
+            return Ok(());
+        }
+        let Some(schema) = T::get_schema() else {
+            return Err(werr(&self.path, format!("channel {topic}: the message type has no schema")));
+        };
+        let sid = self.w.add_schema(&schema.name, &schema.encoding, &schema.data).map_err(|e| werr(&self.path, e))?;
+        let cid = self
+            .w
+            .add_channel(sid, topic, &T::get_message_encoding(), &BTreeMap::new())
+            .map_err(|e| werr(&self.path, e))?;
+        self.channels.insert(topic.to_string(), (cid, 0));
+        Ok(())
+    }
+
+    /// Writes one Foxglove message on a channel added before.
+    pub fn write_foxglove<T: Encode>(&mut self, topic: &str, t_ns: Nanos, msg: &T) -> Result<(), VectorError> {
+        let data = foxglove_data::encode(msg).map_err(|e| werr(&self.path, format!("channel {topic}: {e}")))?;
+        self.write_raw(topic, t_ns, &data)
+    }
+
+    /// Writes the Foxglove channels of a synthetic vector: the truth's
+    /// transform and pose, the LIDAR's beam at each truth time (its latest
+    /// raw reading), and the world's scene ([`crate::foxglove_data`]).
+    pub fn write_foxglove_truth(
+        &mut self,
+        truth: &[TruthSample],
+        tracks: &Tracks,
+        world: &crate::world::World,
+    ) -> Result<(), VectorError> {
+        use foxglove::messages::{FrameTransform, LaserScan, PoseInFrame, SceneUpdate};
+        self.add_foxglove_channel::<SceneUpdate>(foxglove_data::SCENE_TOPIC)?;
+        self.add_foxglove_channel::<FrameTransform>(foxglove_data::TF_TOPIC)?;
+        self.add_foxglove_channel::<PoseInFrame>(foxglove_data::TRUTH_POSE_TOPIC)?;
+        self.add_foxglove_channel::<LaserScan>(foxglove_data::LIDAR_TOPIC)?;
+        self.write_foxglove(foxglove_data::SCENE_TOPIC, 0, &foxglove_data::scene(world))?;
+        let lidar = tracks.lidar.samples();
+        let mut next = 0;
+        for s in truth {
+            let (tf, pose) = foxglove_data::truth_messages(s);
+            self.write_foxglove(foxglove_data::TF_TOPIC, s.t_ns, &tf)?;
+            self.write_foxglove(foxglove_data::TRUTH_POSE_TOPIC, s.t_ns, &pose)?;
+            while next < lidar.len() && lidar[next].0 <= s.t_ns {
+                next += 1;
+            }
+            if next > 0 {
+                let cm = lidar[next - 1].1.distance_cm;
+                let scan = foxglove_data::lidar_scan(s.t_ns, f64::from(cm) / 100.0);
+                self.write_foxglove(foxglove_data::LIDAR_TOPIC, s.t_ns, &scan)?;
+            }
+        }
+        Ok(())
+    }
+
     /// Writes one JSON message on a channel added before.
     pub fn write_json<T: Serialize>(&mut self, topic: &str, t_ns: Nanos, value: &T) -> Result<(), VectorError> {
+        let data = serde_json::to_vec(value).map_err(|e| werr(&self.path, e))?;
+        self.write_raw(topic, t_ns, &data)
+    }
+
+    fn write_raw(&mut self, topic: &str, t_ns: Nanos, data: &[u8]) -> Result<(), VectorError> {
         let Some((cid, seq)) = self.channels.get_mut(topic) else {
             return Err(werr(&self.path, format!("channel {topic} was not added")));
         };
-        let data = serde_json::to_vec(value).map_err(|e| werr(&self.path, e))?;
         let header =
             mcap::records::MessageHeader { channel_id: *cid, sequence: *seq, log_time: t_ns, publish_time: t_ns };
         *seq += 1;
-        self.w.write_to_known_channel(&header, &data).map_err(|e| werr(&self.path, e))
+        self.w.write_to_known_channel(&header, data).map_err(|e| werr(&self.path, e))
     }
 
     /// Writes every sample of every track.
@@ -200,7 +265,8 @@ impl<W: Write + Seek> VectorWriter<W> {
 
     /// Writes the truth channel.
     pub fn write_truth(&mut self, truth: &[TruthSample]) -> Result<(), VectorError> {
-        self.add_channel(TRUTH_CHANNEL.topic, TRUTH_CHANNEL.schema_name, TRUTH_CHANNEL.schema)?;
+        let c = truth_channel();
+        self.add_channel(c.topic, &c.schema_name, &c.schema)?;
         for s in truth {
             self.write_json(TRUTH_TOPIC, s.t_ns, s)?;
         }
@@ -261,6 +327,7 @@ pub fn synthetic_bytes(generated: &crate::Generated) -> Result<Vec<u8>, VectorEr
     })?;
     w.write_tracks(&generated.tracks)?;
     w.write_truth(&generated.truth)?;
+    w.write_foxglove_truth(&generated.truth, &generated.tracks, &generated.scenario.world_with_objects())?;
     Ok(w.finish()?.into_inner())
 }
 
