@@ -34,3 +34,20 @@ fn awake_cycles_are_counted_apart_from_sleep() {
     // At 10 Hz the CPU sleeps most of the time.
     assert!(out.awake_cycles * 5 < out.cycles, "awake {} of {}", out.awake_cycles, out.cycles);
 }
+
+#[test]
+fn the_250_hz_build_keeps_its_period_with_telemetry() {
+    // The TICK_HZ=250 build, the whole pipeline (five sensors read, the
+    // estimator, a tick frame each tick): every tick on time (no OVERRUN,
+    // 4 ms apart) and bit-exact with the reference.
+    let out = poda_hil::run_hover(250, 10.0, &[]);
+    assert_eq!(out.hello.frame.tick_hz, 250);
+    assert!(out.ticks.len() >= 2490, "{} ticks in 10 s", out.ticks.len());
+    let overruns = out.ticks.iter().filter(|t| t.frame.status & poda_proto::status::OVERRUN != 0).count();
+    assert_eq!(overruns, 0, "ticks that overran their 4 ms period");
+    for w in out.ticks.windows(2) {
+        assert_eq!(w[1].frame.t_us - w[0].frame.t_us, 4_000, "tick {}", w[1].frame.seq);
+    }
+    assert_eq!(out.ticks.last().map(|t| t.frame.health), Some(0x1F), "every sensor healthy");
+    assert!(out.check.ticks_checked >= 2490 && out.check.clean(), "{:?}", out.check.first);
+}

@@ -7,7 +7,7 @@ use std::process::Command;
 
 /// Tick-rate variants built ahead of time; others are built on demand by
 /// `poda_runner::firmware::build_variant`.
-const VARIANTS: &[u32] = &[10, 100];
+const VARIANTS: &[u32] = &[10, 100, 250];
 
 fn main() {
     let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR"));

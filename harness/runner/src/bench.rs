@@ -94,10 +94,14 @@ pub struct BenchReport {
     pub rtf_landing_10hz: f64,
     /// The hover at 100 Hz.
     pub rtf_hover_100hz: f64,
+    /// The hover at 250 Hz (the TICK_HZ=250 build, telemetry included).
+    pub rtf_hover_250hz: f64,
     /// Cycles the CPU was awake per tick (everything but SLEEP), 10 Hz landing.
     pub awake_cycles_per_tick: f64,
     /// The same at 100 Hz (hover).
     pub awake_cycles_per_tick_100hz: f64,
+    /// The same at 250 Hz (hover).
+    pub awake_cycles_per_tick_250hz: f64,
     pub step_cycles_max: u32,
     pub estimator_cycles_max: u32,
     /// Max cycles per estimator stage, in poda_proto::est::STAGES order.
@@ -118,6 +122,11 @@ pub struct BenchReport {
     /// Ticks of the landing run that overran their period (status OVERRUN).
     pub overruns_landing_10hz: u64,
     pub overruns_hover_100hz: u64,
+    pub overruns_250hz: u64,
+    /// Fields of the 250 Hz hover where the firmware and the reference disagree.
+    pub divergences_250hz: u64,
+    /// Tick frames of the 250 Hz hover (`hover_s` × 250 when none was lost).
+    pub ticks_250hz: u64,
     pub targets: Vec<Target>,
 }
 
@@ -141,8 +150,13 @@ impl BenchReport {
         let _ = writeln!(s, "  RTF hover 100 Hz        {:>10.1}x", self.rtf_hover_100hz);
         let _ = writeln!(
             s,
-            "  awake cycles / tick     {:>10.0}   (100 Hz: {:.0})",
-            self.awake_cycles_per_tick, self.awake_cycles_per_tick_100hz
+            "  RTF hover 250 Hz        {:>10.1}x   ({} ticks, {} divergences)",
+            self.rtf_hover_250hz, self.ticks_250hz, self.divergences_250hz
+        );
+        let _ = writeln!(
+            s,
+            "  awake cycles / tick     {:>10.0}   (100 Hz: {:.0}; 250 Hz: {:.0})",
+            self.awake_cycles_per_tick, self.awake_cycles_per_tick_100hz, self.awake_cycles_per_tick_250hz
         );
         let _ = writeln!(s, "  step cycles max         {:>10}", self.step_cycles_max);
         let _ = writeln!(s, "  estimator cycles max    {:>10}", self.estimator_cycles_max);
@@ -161,8 +175,8 @@ impl BenchReport {
         );
         let _ = writeln!(
             s,
-            "  overruns                {:>10}   (landing 10 Hz; hover 100 Hz: {})",
-            self.overruns_landing_10hz, self.overruns_hover_100hz
+            "  overruns                {:>10}   (landing 10 Hz; hover 100 Hz: {}; 250 Hz: {})",
+            self.overruns_landing_10hz, self.overruns_hover_100hz, self.overruns_250hz
         );
         let _ = writeln!(s, "targets:");
         for t in &self.targets {
@@ -217,6 +231,22 @@ fn harness_vs_bare(elf: &Path, opts: &BenchOptions) -> Result<(f64, f64), BenchE
         bare.push(started.elapsed().as_secs_f64());
     }
     Ok((median(harness), median(bare)))
+}
+
+/// The hover at `hz` for `hover_s`, `repeats` times: the median real-time
+/// factor and the last run.
+fn hover_rtf(elf: &Path, hz: u32, opts: &BenchOptions) -> Result<(f64, RunOutput), BenchError> {
+    let hover = Hover { duration_s: opts.hover_s, ..Hover::default() };
+    let cfg = RunConfig::new(elf.to_path_buf(), (opts.hover_s * 1e9) as u64);
+    let mut rtf = Vec::new();
+    let mut last = None;
+    for _ in 0..opts.repeats.max(1) {
+        let out = run_named(&format!("hover at {hz} Hz"), &cfg, &hover)?;
+        rtf.push(out.virtual_ns as f64 / 1e9 / out.wall.as_secs_f64());
+        last = Some(out);
+    }
+    let Some(out) = last else { unreachable!("at least one repeat") };
+    Ok((median(rtf), out))
 }
 
 /// Awake cycles per tick over a run: everything the CPU did between
@@ -352,6 +382,95 @@ fn campaign_wall(elf: &Path, opts: &BenchOptions, threads: usize) -> Result<f64,
     Ok(started.elapsed().as_secs_f64())
 }
 
+/// Function symbols of an AVR ELF (byte address, size, name) from
+/// `avr-nm`, sorted by address.
+pub fn elf_functions(elf: &Path) -> Result<Vec<(u32, u32, String)>, BenchError> {
+    let err = |message: String| BenchError::Size { elf: elf.to_path_buf(), tool: "avr-nm", message };
+    let out = Command::new("avr-nm")
+        .args(["-S", "-n", "--defined-only"])
+        .arg(elf)
+        .output()
+        .map_err(|e| err(e.to_string()))?;
+    if !out.status.success() {
+        return Err(err(String::from_utf8_lossy(&out.stderr).trim().to_string()));
+    }
+    let mut f = parse_functions(&String::from_utf8_lossy(&out.stdout));
+    f.sort();
+    Ok(f)
+}
+
+/// Parses `avr-nm -S` lines (`addr size type name`): the code symbols.
+pub fn parse_functions(text: &str) -> Vec<(u32, u32, String)> {
+    text.lines()
+        .filter_map(|line| {
+            let mut it = line.split_whitespace();
+            let (addr, size, kind, name) = (it.next()?, it.next()?, it.next()?, it.next()?);
+            if !matches!(kind, "T" | "t" | "W" | "w") {
+                return None;
+            }
+            let addr = u32::from_str_radix(addr, 16).ok()?;
+            let size = u32::from_str_radix(size, 16).ok()?;
+            (addr < 0x80_0000 && size > 0).then(|| (addr, size, name.to_string()))
+        })
+        .collect()
+}
+
+/// The ATmega2560's interrupt vectors the firmware uses, by number.
+fn vector_name(name: &str) -> Option<&'static str> {
+    Some(match name.strip_prefix("__vector_")?.parse::<u32>().ok()? {
+        17 => "ISR TIMER1_COMPA (tick)",
+        25 => "ISR USART0_RX",
+        26 => "ISR USART0_UDRE",
+        35 => "ISR TIMER3_OVF (cycle counter)",
+        39 => "ISR TWI",
+        47 => "ISR TIMER5_COMPA (TWI bound)",
+        _ => return None,
+    })
+}
+
+/// Awake cycles per tick by firmware function (exact, simulated): the
+/// hover at `elf`'s rate for `seconds`, every instruction's cycles charged
+/// to the function its PC lies in (the sleeps left out), divided by the
+/// ticks. Sorted, largest first.
+pub fn awake_profile(elf: &Path, seconds: f64) -> Result<Vec<(String, f64)>, BenchError> {
+    let functions = elf_functions(elf)?;
+    let what = "the awake profile";
+    let run_err = |source: RunError| BenchError::Run { what: what.to_string(), source };
+    let source = Hover { duration_s: seconds, ..Hover::default() };
+    let tracks = crate::run::aligned_tracks(elf, &source, None).map_err(run_err)?;
+    let mut avr = crate::run::power_up(elf, crate::run::platform_bus(tracks), None).map_err(run_err)?;
+    let end = poda_sim::ns_to_cycles((seconds * 1e9) as u64, F_CPU);
+    let mut by_fn = vec![0u64; functions.len() + 1];
+    let mut session = crate::session::Session::at_boot();
+    while avr.cycle() < end {
+        let (pc, c0, s0) = (avr.pc(), avr.cycle(), avr.slept_cycles());
+        avr.run_bare(1).map_err(|e| run_err(RunError::Sim(e)))?;
+        let awake = (avr.cycle() - c0).saturating_sub(avr.slept_cycles() - s0);
+        let i = functions.partition_point(|f| f.0 <= pc);
+        let slot = match i.checked_sub(1) {
+            Some(k) if pc < functions[k].0 + functions[k].1 => k,
+            _ => functions.len(),
+        };
+        by_fn[slot] += awake;
+        if !avr.uart_output().is_empty() {
+            let bytes = avr.take_uart_output();
+            session.push(&bytes, avr.time_ns());
+        }
+    }
+    let ticks = session.frames().iter().filter(|f| matches!(f.frame, poda_proto::Frame::Tick(_))).count().max(1);
+    let mut out: Vec<(String, f64)> = by_fn
+        .iter()
+        .enumerate()
+        .filter(|(_, &c)| c > 0)
+        .map(|(i, &c)| {
+            let name = functions.get(i).map_or("(outside any symbol)", |f| f.2.as_str());
+            (vector_name(name).map_or_else(|| name.to_string(), str::to_string), c as f64 / ticks as f64)
+        })
+        .collect();
+    out.sort_by(|a, b| b.1.total_cmp(&a.1));
+    Ok(out)
+}
+
 /// The committed 2-min landing vector.
 pub fn landing_vector() -> PathBuf {
     firmware::source_dir().join("../vectors/landing-2min.mcap")
@@ -379,17 +498,8 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
     let Some(landing_out) = last else { unreachable!("at least one repeat") };
     let rtf_landing_10hz = median(rtf);
 
-    let hover = Hover { duration_s: opts.hover_s, ..Hover::default() };
-    let cfg100 = RunConfig::new(elf100.clone(), (opts.hover_s * 1e9) as u64);
-    let mut rtf = Vec::new();
-    let mut last = None;
-    for _ in 0..opts.repeats.max(1) {
-        let out = run_named("hover at 100 Hz", &cfg100, &hover)?;
-        rtf.push(out.virtual_ns as f64 / 1e9 / out.wall.as_secs_f64());
-        last = Some(out);
-    }
-    let Some(hover_out) = last else { unreachable!("at least one repeat") };
-    let rtf_hover_100hz = median(rtf);
+    let (rtf_hover_100hz, hover_out) = hover_rtf(&elf100, 100, opts)?;
+    let (rtf_hover_250hz, hover250_out) = hover_rtf(&elf_for(250)?, 250, opts)?;
 
     let cycles = crate::summary::StepCycles::of(&landing_out.ticks);
     let max = |s: Option<crate::summary::CycleStats>| s.map(|s| s.max).unwrap_or(0);
@@ -408,6 +518,11 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
         rtf_hover_100hz,
         awake_cycles_per_tick: awake_per_tick(&landing_out),
         awake_cycles_per_tick_100hz: awake_per_tick(&hover_out),
+        awake_cycles_per_tick_250hz: awake_per_tick(&hover250_out),
+        rtf_hover_250hz,
+        overruns_250hz: overruns(&hover250_out),
+        divergences_250hz: hover250_out.check.divergences,
+        ticks_250hz: hover250_out.ticks.len() as u64,
         step_cycles_max: max(cycles.step),
         estimator_cycles_max: max(cycles.estimator),
         stage_cycles_max: cycles.stages.iter().map(|(n, s)| (n.clone(), max(*s))).collect(),
@@ -439,6 +554,8 @@ pub fn targets(r: &BenchReport) -> Vec<Target> {
         at_most("sram_static+stack_bytes", (r.sram_static_bytes + r.stack_high_water_bytes) as f64, 4096.0),
         at_most("flash_bytes", r.flash_bytes as f64, 48.0 * 1024.0),
         at_most("overruns", (r.overruns_landing_10hz + r.overruns_hover_100hz) as f64, 0.0),
+        at_most("overruns_250hz", r.overruns_250hz as f64, 0.0),
+        at_most("divergences_250hz", r.divergences_250hz as f64, 0.0),
     ];
     if r.campaign_threads >= 2 {
         t.push(at_least("campaign_speedup", r.campaign_speedup, 1.8));

@@ -13,6 +13,7 @@ pub fn prebuilt(tick_hz: u32) -> Option<PathBuf> {
     match tick_hz {
         10 => Some(PathBuf::from(env!("PODA_ELF_10HZ"))),
         100 => Some(PathBuf::from(env!("PODA_ELF_100HZ"))),
+        250 => Some(PathBuf::from(env!("PODA_ELF_250HZ"))),
         _ => None,
     }
 }

@@ -22,6 +22,13 @@ pub struct Args {
     /// Independent runs in the campaign-throughput figure.
     #[arg(long, default_value_t = 8, value_name = "N")]
     campaign_runs: usize,
+    /// Print only the awake profile instead: awake cycles per tick by
+    /// firmware function, over a 10 s hover at this tick rate (exact).
+    #[arg(long, value_name = "HZ")]
+    profile: Option<u32>,
+    /// With --profile: this ELF instead of the prebuilt one (built at that rate).
+    #[arg(long, value_name = "PATH", requires = "profile")]
+    elf: Option<std::path::PathBuf>,
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
@@ -30,6 +37,24 @@ pub fn main(args: Args) -> Result<ExitCode> {
     }
     if !(args.hover_seconds >= 1.0 && args.hover_seconds <= 3600.0) {
         bail!("--hover-seconds must be between 1 and 3600, got {}", args.hover_seconds);
+    }
+    if let Some(hz) = args.profile {
+        let elf = match args.elf {
+            Some(elf) => elf,
+            None => poda_runner::firmware::prebuilt(hz)
+                .ok_or_else(|| anyhow::anyhow!("--profile {hz}: no prebuilt firmware at {hz} Hz (10, 100, 250)"))?,
+        };
+        let profile = poda_runner::bench::awake_profile(&elf, 10.0)?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&profile)?);
+        } else {
+            let total: f64 = profile.iter().map(|p| p.1).sum();
+            println!("awake cycles per tick by function, 10 s hover at {hz} Hz (boot included): {total:.0}");
+            for (name, c) in &profile {
+                println!("  {name:<40} {c:>10.0}");
+            }
+        }
+        return Ok(ExitCode::SUCCESS);
     }
     let opts = BenchOptions { repeats: args.repeats, hover_s: args.hover_seconds, campaign_runs: args.campaign_runs };
     if !args.json {
