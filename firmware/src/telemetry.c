@@ -64,19 +64,20 @@ _Static_assert(sizeof(poda_config_t) <= CMD_BODY_MAX, "commands fit the command 
 
 /* One pass over type, body and CRC: each byte goes into the CRC and
  * straight into the COBS encoder (the same blocks as encoding the whole raw
- * frame afterwards, without a copy of it). */
+ * frame afterwards, without a copy of it). `code_p` is the current block's
+ * code byte, `o` the next free byte, `code` the block's length + 1. */
 #define COBS_PUT(x)                                                                                                   \
     do {                                                                                                               \
         uint8_t v_ = (x);                                                                                              \
         if (v_ == 0) {                                                                                                 \
-            enc[code_at] = code;                                                                                       \
-            code_at = out++;                                                                                           \
+            *code_p = code;                                                                                            \
+            code_p = o++;                                                                                              \
             code = 1;                                                                                                  \
         } else {                                                                                                       \
-            enc[out++] = v_;                                                                                           \
+            *o++ = v_;                                                                                                 \
             if (++code == 0xFF) {                                                                                      \
-                enc[code_at] = code;                                                                                   \
-                code_at = out++;                                                                                       \
+                *code_p = code;                                                                                        \
+                code_p = o++;                                                                                          \
                 code = 1;                                                                                              \
             }                                                                                                          \
         }                                                                                                              \
@@ -87,21 +88,29 @@ uint8_t telemetry_send(uint8_t type, const void *body, uint16_t n)
     static uint8_t enc[RAW_MAX + RAW_MAX / 254u + 2u];
     if (n + 3u > RAW_MAX)
         return 0;
-    uint16_t out = 1, code_at = 0;
+    uint8_t *code_p = enc, *o = enc + 1;
     uint8_t code = 1;
     uint16_t crc = crc_byte(0xFFFFu, type);
     COBS_PUT(type);
     const uint8_t *b = (const uint8_t *)body;
-    for (uint16_t i = 0; i < n; i++) {
-        uint8_t v = b[i];
+    const uint8_t *end = b + n;
+    while (b != end) { /* COBS_PUT, laid out for the compiler */
+        uint8_t v = *b++;
         crc = crc_byte(crc, v);
-        COBS_PUT(v);
+        if (v) {
+            *o++ = v;
+            if (++code != 0xFF)
+                continue;
+        }
+        *code_p = code;
+        code_p = o++;
+        code = 1;
     }
     COBS_PUT((uint8_t)crc);
     COBS_PUT((uint8_t)(crc >> 8));
-    enc[code_at] = code;
-    enc[out++] = 0;
-    return uart_write(enc, out);
+    *code_p = code;
+    *o++ = 0;
+    return uart_write(enc, (uint16_t)(o - enc));
 }
 
 /* Host commands: COBS blocks ended by 0x00, with the same CRC. */

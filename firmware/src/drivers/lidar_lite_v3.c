@@ -7,6 +7,18 @@
  * bias-corrected measurement takes. */
 #define LIDAR_POLL_BOUND 150u
 
+/* The measurement started at the end of each read. A bias-corrected one
+ * (0x04) takes ~4.5 ms; where the tick period is shorter (TICK_HZ = 250:
+ * 4 ms) it would still be busy at the next read, so there the plain
+ * acquisition (0x03, ~3.7 ms) is used, with a bias correction once every
+ * 100 measurements as the LIDAR-Lite v3 manual recommends. */
+#if TICK_HZ > 200
+static uint8_t lidar_acq_count;
+#define LIDAR_ACQ_COMMAND (lidar_acq_count++ % 100u == 0 ? 0x04 : 0x03)
+#else
+#define LIDAR_ACQ_COMMAND 0x04
+#endif
+
 uint8_t lidar_init(uint8_t *status)
 {
     *status = 0;
@@ -44,7 +56,7 @@ uint8_t lidar_read(uint16_t *cm, uint8_t *status)
             return 0;
         *cm = (uint16_t)(((uint16_t)b[0] << 8) | b[1]);
     }
-    if (twi_write_reg(LIDAR_ADDR, 0x00, 0x04) != TWI_OK)
+    if (twi_write_reg(LIDAR_ADDR, 0x00, LIDAR_ACQ_COMMAND) != TWI_OK)
         return 0;
     return ok;
 }

@@ -2,13 +2,16 @@
  * = 12 with prescaler 1.
  *
  * The calls keep their blocking shape (one transaction each), but the CPU
- * does not spin on TWINT while the bus moves a byte (9 SCL periods, 360
- * CPU cycles at 400 kHz): each step is started with TWIE set and the CPU
- * SLEEPs (idle mode, in which the TWI runs) until the TWI interrupt. The
- * interrupt records the status and clears TWIE (writing TWINT as 0, which
- * leaves the flag set, so the bus stays held until the next step is
- * written); it does not re-enter, as a level-triggered TWI interrupt would
- * while TWINT is set.
+ * does not spin on TWINT while the bus moves a byte (9 SCL periods, 360 CPU
+ * cycles at 400 kHz): the caller starts the transaction (START, with TWIE
+ * set) and SLEEPs (idle mode, in which the TWI runs); the TWI interrupt
+ * takes each status and writes the next step itself (address, data byte,
+ * ACK or NACK for the next byte read, STOP), so the bus waits only for the
+ * handler, not for the main code to wake. The outcome is the same as
+ * polling each status in turn: the same steps, the same checks and the
+ * same twi_result_t for each status. Every interrupt either clears TWINT
+ * (the next step) or sends STOP, so the level-triggered TWI interrupt does
+ * not re-enter.
  *
  * Bound: every transaction (START to STOP) has a deadline on Timer5 (CTC,
  * clk/8: one count = 8 CPU cycles = 0.5 us), TWI_POLL_BOUND counts per byte
@@ -36,10 +39,19 @@
 /* The STOP condition takes a few SCL periods and raises no interrupt: a
  * short bounded poll (iterations). */
 #define TWI_STOP_BOUND 2000u
+/* The transaction is still under way (not a twi_result_t). */
+#define TWI_BUSY 0xFFu
+
+#define TWCR_GO (_BV(TWINT) | _BV(TWEN) | _BV(TWIE))
 
 volatile uint16_t twi_timeouts;
-static volatile uint8_t twi_status; /* TW_STATUS at the latest interrupt */
-static volatile uint8_t twi_event;  /* an interrupt came since the step was started */
+/* The transaction the interrupt runs: SLA+R/W, the next byte to write or
+ * read into, how many are left; its result (TWI_BUSY until the interrupt
+ * has sent STOP). */
+static uint8_t t_sla;
+static uint8_t *t_buf;
+static uint8_t t_left;
+static volatile uint8_t t_result;
 static volatile uint8_t twi_expired; /* the transaction's deadline passed */
 
 void twi_init(void)
@@ -53,11 +65,66 @@ void twi_init(void)
     TIMSK5 = _BV(OCIE5A);
 }
 
+/* Ends the transaction: STOP, and the result for the caller. */
+static inline void t_done(uint8_t result)
+{
+    TWCR = _BV(TWINT) | _BV(TWEN) | _BV(TWSTO);
+    t_result = result;
+}
+
 ISR(TWI_vect)
 {
-    twi_status = TW_STATUS;
-    twi_event = 1;
-    TWCR = _BV(TWEN);
+    switch (TW_STATUS) {
+    case TW_START:
+    case TW_REP_START:
+        TWDR = t_sla;
+        TWCR = TWCR_GO; /* TWSTA cleared */
+        return;
+    case TW_MT_SLA_ACK:
+    case TW_MT_DATA_ACK:
+        if (t_left) {
+            t_left--;
+            TWDR = *t_buf++;
+            TWCR = TWCR_GO;
+        } else {
+            t_done(TWI_OK);
+        }
+        return;
+    case TW_MT_SLA_NACK:
+    case TW_MR_SLA_NACK:
+        t_done(TWI_NACK_ADDR);
+        return;
+    case TW_MT_DATA_NACK:
+        t_done(TWI_NACK_DATA);
+        return;
+    case TW_MR_SLA_ACK:
+        if (!t_left)
+            t_done(TWI_OK);
+        else /* ACK every byte but the last */
+            TWCR = (uint8_t)(TWCR_GO | (t_left > 1 ? _BV(TWEA) : 0));
+        return;
+    case TW_MR_DATA_ACK:
+        if (t_left > 1) { /* an ACK was expected */
+            *t_buf++ = TWDR;
+            t_left--;
+            TWCR = (uint8_t)(TWCR_GO | (t_left > 1 ? _BV(TWEA) : 0));
+        } else {
+            t_done(TWI_BUS_ERROR);
+        }
+        return;
+    case TW_MR_DATA_NACK:
+        if (t_left == 1) { /* the last byte, NACKed by us */
+            *t_buf = TWDR;
+            t_left = 0;
+            t_done(TWI_OK);
+        } else {
+            t_done(TWI_BUS_ERROR);
+        }
+        return;
+    default: /* a START that did not happen, arbitration lost, a bus error */
+        t_done(TWI_BUS_ERROR);
+        return;
+    }
 }
 
 ISR(TIMER5_COMPA_vect)
@@ -79,25 +146,28 @@ static void twi_deadline(uint8_t bytes)
 
 static void twi_reset(void)
 {
-    TCCR5B = 0;
     TWCR = 0;
     TWCR = _BV(TWEN);
-    twi_event = 0;
     twi_timeouts++;
 }
 
-/* Starts a step (TWCR with TWINT, TWEN and TWIE) and sleeps until its
- * interrupt; returns the status code, or 0xFF when the deadline passed. */
-static uint8_t twi_step(uint8_t twcr)
+/* Runs one transaction to its STOP, sleeping while the interrupt moves it. */
+static twi_result_t twi_run(uint8_t sla, uint8_t *buf, uint8_t n)
 {
-    twi_event = 0;
-    TWCR = (uint8_t)(twcr | _BV(TWINT) | _BV(TWEN) | _BV(TWIE));
+    t_sla = sla;
+    t_buf = buf;
+    t_left = n;
+    t_result = TWI_BUSY;
+    twi_deadline(n);
+    __asm volatile("" ::: "memory"); /* the transaction is in memory before the interrupt can run */
+    TWCR = TWCR_GO | _BV(TWSTA);
     cli();
-    while (!twi_event) {
+    while (t_result == TWI_BUSY) {
         if (twi_expired) {
             sei();
+            TCCR5B = 0;
             twi_reset();
-            return 0xFF;
+            return TWI_TIMEOUT;
         }
         sleep_enable();
         sei(); /* the instruction after SEI runs before any interrupt */
@@ -106,80 +176,26 @@ static uint8_t twi_step(uint8_t twcr)
         cli();
     }
     sei();
-    return twi_status;
-}
-
-static void twi_stop(void)
-{
     TCCR5B = 0;
-    TWCR = _BV(TWINT) | _BV(TWEN) | _BV(TWSTO);
-    uint16_t n = TWI_STOP_BOUND;
+    uint16_t k = TWI_STOP_BOUND;
     while (TWCR & _BV(TWSTO)) {
-        if (--n == 0) {
+        if (--k == 0) {
             twi_reset();
-            return;
+            break;
         }
     }
-}
-
-/* START and SLA+R/W, with the deadline for `bytes` more bytes. */
-static twi_result_t twi_begin(uint8_t addr7, uint8_t read, uint8_t bytes)
-{
-    twi_deadline(bytes);
-    uint8_t s = twi_step(_BV(TWSTA));
-    if (s == 0xFF)
-        return TWI_TIMEOUT;
-    if (s != TW_START && s != TW_REP_START) {
-        twi_stop();
-        return TWI_BUS_ERROR;
-    }
-    TWDR = (uint8_t)(addr7 << 1) | (read ? 1 : 0);
-    s = twi_step(0);
-    if (s == 0xFF)
-        return TWI_TIMEOUT;
-    if (s == (read ? TW_MR_SLA_ACK : TW_MT_SLA_ACK))
-        return TWI_OK;
-    twi_stop();
-    return (s == TW_MT_SLA_NACK || s == TW_MR_SLA_NACK) ? TWI_NACK_ADDR : TWI_BUS_ERROR;
+    return (twi_result_t)t_result;
 }
 
 twi_result_t twi_write(uint8_t addr7, const uint8_t *data, uint8_t n)
 {
-    twi_result_t r = twi_begin(addr7, 0, n);
-    if (r != TWI_OK)
-        return r;
-    for (uint8_t i = 0; i < n; i++) {
-        TWDR = data[i];
-        uint8_t s = twi_step(0);
-        if (s == 0xFF)
-            return TWI_TIMEOUT;
-        if (s != TW_MT_DATA_ACK) {
-            twi_stop();
-            return s == TW_MT_DATA_NACK ? TWI_NACK_DATA : TWI_BUS_ERROR;
-        }
-    }
-    twi_stop();
-    return TWI_OK;
+    /* The interrupt only reads through t_buf in a write. */
+    return twi_run((uint8_t)(addr7 << 1), (uint8_t *)data, n);
 }
 
 twi_result_t twi_read(uint8_t addr7, uint8_t *data, uint8_t n)
 {
-    twi_result_t r = twi_begin(addr7, 1, n);
-    if (r != TWI_OK)
-        return r;
-    for (uint8_t i = 0; i < n; i++) {
-        uint8_t last = (uint8_t)(i + 1 == n);
-        uint8_t s = twi_step(last ? 0 : _BV(TWEA));
-        if (s == 0xFF)
-            return TWI_TIMEOUT;
-        if (s != (last ? TW_MR_DATA_NACK : TW_MR_DATA_ACK)) {
-            twi_stop();
-            return TWI_BUS_ERROR;
-        }
-        data[i] = TWDR;
-    }
-    twi_stop();
-    return TWI_OK;
+    return twi_run((uint8_t)((addr7 << 1) | 1), data, n);
 }
 
 twi_result_t twi_write_reg(uint8_t addr7, uint8_t reg, uint8_t value)

@@ -428,11 +428,21 @@ fn vector_name(name: &str) -> Option<&'static str> {
     })
 }
 
+/// Where the awake cycles go: [`awake_profile`].
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct AwakeProfile {
+    /// Awake cycles per tick by function, largest first.
+    pub functions: Vec<(String, f64)>,
+    pub ticks: u64,
+    /// Ticks with status OVERRUN.
+    pub overruns: u64,
+}
+
 /// Awake cycles per tick by firmware function (exact, simulated): the
 /// hover at `elf`'s rate for `seconds`, every instruction's cycles charged
 /// to the function its PC lies in (the sleeps left out), divided by the
-/// ticks. Sorted, largest first.
-pub fn awake_profile(elf: &Path, seconds: f64) -> Result<Vec<(String, f64)>, BenchError> {
+/// ticks (boot included).
+pub fn awake_profile(elf: &Path, seconds: f64) -> Result<AwakeProfile, BenchError> {
     let functions = elf_functions(elf)?;
     let what = "the awake profile";
     let run_err = |source: RunError| BenchError::Run { what: what.to_string(), source };
@@ -457,7 +467,16 @@ pub fn awake_profile(elf: &Path, seconds: f64) -> Result<Vec<(String, f64)>, Ben
             session.push(&bytes, avr.time_ns());
         }
     }
-    let ticks = session.frames().iter().filter(|f| matches!(f.frame, poda_proto::Frame::Tick(_))).count().max(1);
+    let tick_frames: Vec<_> = session
+        .frames()
+        .iter()
+        .filter_map(|f| match &f.frame {
+            poda_proto::Frame::Tick(t) => Some(t.status),
+            _ => None,
+        })
+        .collect();
+    let overruns = tick_frames.iter().filter(|&&s| s & poda_proto::status::OVERRUN != 0).count() as u64;
+    let ticks = tick_frames.len().max(1);
     let mut out: Vec<(String, f64)> = by_fn
         .iter()
         .enumerate()
@@ -468,7 +487,7 @@ pub fn awake_profile(elf: &Path, seconds: f64) -> Result<Vec<(String, f64)>, Ben
         })
         .collect();
     out.sort_by(|a, b| b.1.total_cmp(&a.1));
-    Ok(out)
+    Ok(AwakeProfile { functions: out, ticks: tick_frames.len() as u64, overruns })
 }
 
 /// The committed 2-min landing vector.

@@ -91,6 +91,8 @@ pub(crate) struct RawAvr {
     avr: NonNull<sys::avr_t>,
     shared: Box<Shared>,
     twi_input: *mut sys::avr_irq_t,
+    /// SPL:SPH in the data space, for the per-instruction stack check.
+    sp_bytes: Option<NonNull<[u8; 2]>>,
 }
 
 // The avr_t is used from one thread at a time (we own it, and &mut self
@@ -160,7 +162,12 @@ impl RawAvr {
             // TWI: messages from the master go to our bus; answers go back in.
             let twi_out = sys::avr_io_getirq(a, ioctl_def(b't', b'w', b'i', 0), TWI_IRQ_OUTPUT);
             let twi_input = sys::avr_io_getirq(a, ioctl_def(b't', b'w', b'i', 0), TWI_IRQ_INPUT);
-            let mut raw = RawAvr { avr, shared, twi_input };
+            let sp_bytes = if (*a).ramend > 0x5E && !(*a).data.is_null() {
+                NonNull::new((*a).data.add(0x5D).cast::<[u8; 2]>())
+            } else {
+                None
+            };
+            let mut raw = RawAvr { avr, shared, twi_input, sp_bytes };
             raw.shared.twi_avr = a;
             if !twi_out.is_null() && !twi_input.is_null() {
                 raw.shared.twi_input = twi_input;
@@ -242,6 +249,20 @@ impl RawAvr {
                 return None;
             }
             Some(*(*a).data.add(usize::from(addr)))
+        }
+    }
+
+    /// The stack pointer, read straight from the data space (SPL at
+    /// 0x5D, SPH at 0x5E; every MCU simavr knows has them there and a
+    /// data space far larger). Falls back to [`RawAvr::sp`] when the data
+    /// space is not there.
+    #[inline(always)]
+    pub(crate) fn sp_fast(&self) -> u16 {
+        match self.sp_bytes {
+            // SAFETY: sp_bytes points into avr->data, allocated by avr_init
+            // for ramend + 1 > 0x5E bytes and never reallocated while we own the avr_t.
+            Some(p) => u16::from_le_bytes(unsafe { p.as_ptr().read_unaligned() }),
+            None => self.sp(),
         }
     }
 

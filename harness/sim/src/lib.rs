@@ -60,6 +60,9 @@ pub struct Avr {
     /// The stack check is armed once SP has been set above the limit
     /// (the C runtime's start-up sets it).
     stack_armed: bool,
+    /// The limit when it cannot move (no malloc linked: the end of the
+    /// static data), for the check after every instruction.
+    fixed_limit: Option<u16>,
 }
 
 /// First SRAM address of the ATmega2560 (below: registers and I/O).
@@ -77,7 +80,8 @@ impl Avr {
     pub fn load(mcu: &str, frequency: u32, elf: &Path) -> Result<Self, SimError> {
         let info = std::fs::read(elf).ok().and_then(|b| elf::check(&b).ok()).unwrap_or_default();
         let raw = ffi::RawAvr::new(mcu, frequency, elf)?;
-        Ok(Self { raw, elf: info, stack_armed: false })
+        let fixed_limit = if info.brkval.is_none() { info.heap_start } else { None };
+        Ok(Self { raw, elf: info, stack_armed: false, fixed_limit })
     }
 
     /// Stack pointer.
@@ -100,8 +104,20 @@ impl Avr {
         }
     }
 
-    #[inline]
+    /// The stack check after each instruction: one load and a compare
+    /// while the stack is above a fixed limit, else [`Avr::check_stack_full`].
+    #[inline(always)]
     fn check_stack(&mut self) -> Result<(), SimError> {
+        if let (true, Some(limit)) = (self.stack_armed, self.fixed_limit) {
+            if self.raw.sp_fast() >= limit {
+                return Ok(());
+            }
+        }
+        self.check_stack_full()
+    }
+
+    #[inline(never)]
+    fn check_stack_full(&mut self) -> Result<(), SimError> {
         let sp = self.raw.sp();
         // SP points at the next free byte: a push stored at `limit - 1` or below is in the data.
         let (limit, what) = match self.elf.heap_start {

@@ -48,9 +48,12 @@ pub fn main(args: Args) -> Result<ExitCode> {
         if args.json {
             println!("{}", serde_json::to_string_pretty(&profile)?);
         } else {
-            let total: f64 = profile.iter().map(|p| p.1).sum();
-            println!("awake cycles per tick by function, 10 s hover at {hz} Hz (boot included): {total:.0}");
-            for (name, c) in &profile {
+            let total: f64 = profile.functions.iter().map(|p| p.1).sum();
+            println!(
+                "awake cycles per tick by function, 10 s hover at {hz} Hz (boot included): {total:.0}; {} ticks, {} overran",
+                profile.ticks, profile.overruns
+            );
+            for (name, c) in &profile.functions {
                 println!("  {name:<40} {c:>10.0}");
             }
         }
