@@ -103,17 +103,18 @@ void idle_ms(uint16_t ms)
         idle_until_interrupt();
 }
 
+/* Between ticks the CPU wakes once per telemetry byte (the UDRE
+ * interrupt): the loop keeps SE set and costs a check and a SLEEP a wake. */
 void wait_tick(void)
 {
+    sleep_enable();
     for (;;) {
         cli();
-        if (ticks_pending) {
-            sei();
-            return;
-        }
-        sleep_enable();
-        sei();
+        if (ticks_pending)
+            break;
+        sei(); /* the instruction after SEI runs before any interrupt */
         sleep_cpu();
-        sleep_disable();
     }
+    sei();
+    sleep_disable();
 }

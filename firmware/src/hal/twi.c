@@ -161,21 +161,22 @@ static twi_result_t twi_run(uint8_t sla, uint8_t *buf, uint8_t n)
     twi_deadline(n);
     __asm volatile("" ::: "memory"); /* the transaction is in memory before the interrupt can run */
     TWCR = TWCR_GO | _BV(TWSTA);
+    sleep_enable();
     cli();
     while (t_result == TWI_BUSY) {
         if (twi_expired) {
             sei();
+            sleep_disable();
             TCCR5B = 0;
             twi_reset();
             return TWI_TIMEOUT;
         }
-        sleep_enable();
         sei(); /* the instruction after SEI runs before any interrupt */
         sleep_cpu();
-        sleep_disable();
         cli();
     }
     sei();
+    sleep_disable();
     TCCR5B = 0;
     uint16_t k = TWI_STOP_BOUND;
     while (TWCR & _BV(TWSTO)) {

@@ -597,6 +597,22 @@ mod tests {
     }
 
     #[test]
+    fn avr_nm_output_gives_the_code_symbols() {
+        let text = "000000e4 00000004 T __ctors_end\n00001b60 00000128 T telemetry_send\n0000219e 0000009c T __vector_39\n00800ccd 00000001 b ticks_pending\n00000000 W __heap_end\n";
+        let f = parse_functions(text);
+        assert_eq!(
+            f,
+            vec![
+                (0xe4, 4, "__ctors_end".to_string()),
+                (0x1b60, 0x128, "telemetry_send".to_string()),
+                (0x219e, 0x9c, "__vector_39".to_string()),
+            ]
+        );
+        assert_eq!(vector_name("__vector_39"), Some("ISR TWI"));
+        assert_eq!(vector_name("__vector_1"), None);
+    }
+
+    #[test]
     fn the_high_water_mark_is_the_lowest_unpainted_byte() {
         let mut mem = vec![0u8; RAMEND + 1];
         let end = 0x961;
