@@ -1,24 +1,147 @@
-/* TWI master, polled, 400 kHz: TWBR = (F_CPU / 400 kHz - 16) / 2 = 12 with
- * prescaler 1. Every wait on TWINT is bounded (TWI_POLL_BOUND iterations,
- * a few hundred microseconds, far above the 9 SCL periods a byte takes);
- * on a timeout the peripheral is disabled and re-enabled, which releases
- * the bus lines, and the caller gets TWI_TIMEOUT. */
+/* TWI master, interrupt-driven, 400 kHz: TWBR = (F_CPU / 400 kHz - 16) / 2
+ * = 12 with prescaler 1.
+ *
+ * The calls keep their blocking shape (one transaction each), but the CPU
+ * does not spin on TWINT while the bus moves a byte (9 SCL periods, 360 CPU
+ * cycles at 400 kHz): the caller starts the transaction (START, with TWIE
+ * set) and SLEEPs (idle mode, in which the TWI runs); the TWI interrupt
+ * takes each status and writes the next step itself (address, data byte,
+ * ACK or NACK for the next byte read, STOP), so the bus waits only for the
+ * handler, not for the main code to wake. The outcome is the same as
+ * polling each status in turn: the same steps, the same checks and the
+ * same twi_result_t for each status. Every interrupt either clears TWINT
+ * (the next step) or sends STOP, so the level-triggered TWI interrupt does
+ * not re-enter.
+ *
+ * Bound: every transaction (START to STOP) has a deadline on Timer5 (CTC,
+ * clk/8: one count = 8 CPU cycles = 0.5 us), TWI_POLL_BOUND counts per byte
+ * on the bus (address and data bytes, one more for the START): the
+ * compare interrupt wakes the CPU at the deadline even when the TWI never
+ * interrupts (a bus held low, a slave stretching SCL for ever). Then the
+ * peripheral is disabled and re-enabled, which releases the bus lines, and
+ * the caller gets TWI_TIMEOUT. With the default bound (2000 counts, 1 ms a
+ * byte) a 26-byte read may take 27 ms; it takes 0.6 ms at 400 kHz. */
 #include "hal/twi.h"
+#include <avr/interrupt.h>
 #include <avr/io.h>
+#include <avr/sleep.h>
 #include <util/twi.h>
 
 #define TWI_FREQ 400000UL
 #ifndef TWI_POLL_BOUND
 #define TWI_POLL_BOUND 2000u
 #endif
+#if TWI_POLL_BOUND < 1 || TWI_POLL_BOUND > 32767
+#error "TWI_POLL_BOUND is counts of Timer5 at clk/8 per byte, 1..32767"
+#endif
+/* Bytes beyond which the deadline is clamped to the 16-bit timer's range. */
+#define TWI_BOUND_BYTES (0xFFFFu / TWI_POLL_BOUND)
+/* The STOP condition takes a few SCL periods and raises no interrupt: a
+ * short bounded poll (iterations). */
+#define TWI_STOP_BOUND 2000u
+/* The transaction is still under way (not a twi_result_t). */
+#define TWI_BUSY 0xFFu
+
+#define TWCR_GO (_BV(TWINT) | _BV(TWEN) | _BV(TWIE))
 
 volatile uint16_t twi_timeouts;
+/* The transaction the interrupt runs: SLA+R/W, the next byte to write or
+ * read into, how many are left; its result (TWI_BUSY until the interrupt
+ * has sent STOP). */
+static uint8_t t_sla;
+static uint8_t *t_buf;
+static uint8_t t_left;
+static volatile uint8_t t_result;
+static volatile uint8_t twi_expired; /* the transaction's deadline passed */
 
 void twi_init(void)
 {
     TWSR = 0; /* prescaler 1 */
     TWBR = (uint8_t)((F_CPU / TWI_FREQ - 16) / 2);
     TWCR = _BV(TWEN);
+    /* Timer5: the transactions' deadline, stopped until one begins. */
+    TCCR5B = 0;
+    TCCR5A = 0;
+    TIMSK5 = _BV(OCIE5A);
+}
+
+/* Ends the transaction: STOP, and the result for the caller. */
+static inline void t_done(uint8_t result)
+{
+    TWCR = _BV(TWINT) | _BV(TWEN) | _BV(TWSTO);
+    t_result = result;
+}
+
+ISR(TWI_vect)
+{
+    switch (TW_STATUS) {
+    case TW_START:
+    case TW_REP_START:
+        TWDR = t_sla;
+        TWCR = TWCR_GO; /* TWSTA cleared */
+        return;
+    case TW_MT_SLA_ACK:
+    case TW_MT_DATA_ACK:
+        if (t_left) {
+            t_left--;
+            TWDR = *t_buf++;
+            TWCR = TWCR_GO;
+        } else {
+            t_done(TWI_OK);
+        }
+        return;
+    case TW_MT_SLA_NACK:
+    case TW_MR_SLA_NACK:
+        t_done(TWI_NACK_ADDR);
+        return;
+    case TW_MT_DATA_NACK:
+        t_done(TWI_NACK_DATA);
+        return;
+    case TW_MR_SLA_ACK:
+        if (!t_left)
+            t_done(TWI_OK);
+        else /* ACK every byte but the last */
+            TWCR = (uint8_t)(TWCR_GO | (t_left > 1 ? _BV(TWEA) : 0));
+        return;
+    case TW_MR_DATA_ACK:
+        if (t_left > 1) { /* an ACK was expected */
+            *t_buf++ = TWDR;
+            t_left--;
+            TWCR = (uint8_t)(TWCR_GO | (t_left > 1 ? _BV(TWEA) : 0));
+        } else {
+            t_done(TWI_BUS_ERROR);
+        }
+        return;
+    case TW_MR_DATA_NACK:
+        if (t_left == 1) { /* the last byte, NACKed by us */
+            *t_buf = TWDR;
+            t_left = 0;
+            t_done(TWI_OK);
+        } else {
+            t_done(TWI_BUS_ERROR);
+        }
+        return;
+    default: /* a START that did not happen, arbitration lost, a bus error */
+        t_done(TWI_BUS_ERROR);
+        return;
+    }
+}
+
+ISR(TIMER5_COMPA_vect)
+{
+    TCCR5B = 0;
+    twi_expired = 1;
+}
+
+/* Arms the deadline for a transaction moving `bytes` bytes after START. */
+static void twi_deadline(uint8_t bytes)
+{
+    uint16_t b = (uint16_t)bytes + 2u;
+    OCR5A = b >= TWI_BOUND_BYTES ? 0xFFFFu : (uint16_t)(b * TWI_POLL_BOUND);
+    TCNT5 = 0;
+    TIFR5 = _BV(OCF5A);
+    twi_expired = 0;
+    TCCR5B = _BV(WGM52) | _BV(CS51); /* CTC on OCR5A, clk/8 */
 }
 
 static void twi_reset(void)
@@ -28,92 +151,52 @@ static void twi_reset(void)
     twi_timeouts++;
 }
 
-/* Waits for TWINT; returns the status code, or 0xFF on timeout. */
-static uint8_t twi_wait(void)
+/* Runs one transaction to its STOP, sleeping while the interrupt moves it. */
+static twi_result_t twi_run(uint8_t sla, uint8_t *buf, uint8_t n)
 {
-    uint16_t n = TWI_POLL_BOUND;
-    while (!(TWCR & _BV(TWINT))) {
-        if (--n == 0) {
+    t_sla = sla;
+    t_buf = buf;
+    t_left = n;
+    t_result = TWI_BUSY;
+    twi_deadline(n);
+    __asm volatile("" ::: "memory"); /* the transaction is in memory before the interrupt can run */
+    TWCR = TWCR_GO | _BV(TWSTA);
+    sleep_enable();
+    cli();
+    while (t_result == TWI_BUSY) {
+        if (twi_expired) {
+            sei();
+            sleep_disable();
+            TCCR5B = 0;
             twi_reset();
-            return 0xFF;
+            return TWI_TIMEOUT;
         }
+        sei(); /* the instruction after SEI runs before any interrupt */
+        sleep_cpu();
+        cli();
     }
-    return TW_STATUS;
-}
-
-static void twi_stop(void)
-{
-    TWCR = _BV(TWINT) | _BV(TWEN) | _BV(TWSTO);
-    uint16_t n = TWI_POLL_BOUND;
+    sei();
+    sleep_disable();
+    TCCR5B = 0;
+    uint16_t k = TWI_STOP_BOUND;
     while (TWCR & _BV(TWSTO)) {
-        if (--n == 0) {
+        if (--k == 0) {
             twi_reset();
-            return;
+            break;
         }
     }
-}
-
-/* START (or repeated START) and SLA+R/W. */
-static twi_result_t twi_begin(uint8_t addr7, uint8_t read)
-{
-    TWCR = _BV(TWINT) | _BV(TWEN) | _BV(TWSTA);
-    uint8_t s = twi_wait();
-    if (s == 0xFF)
-        return TWI_TIMEOUT;
-    if (s != TW_START && s != TW_REP_START) {
-        twi_stop();
-        return TWI_BUS_ERROR;
-    }
-    TWDR = (uint8_t)(addr7 << 1) | (read ? 1 : 0);
-    TWCR = _BV(TWINT) | _BV(TWEN);
-    s = twi_wait();
-    if (s == 0xFF)
-        return TWI_TIMEOUT;
-    if (s == (read ? TW_MR_SLA_ACK : TW_MT_SLA_ACK))
-        return TWI_OK;
-    twi_stop();
-    return (s == TW_MT_SLA_NACK || s == TW_MR_SLA_NACK) ? TWI_NACK_ADDR : TWI_BUS_ERROR;
+    return (twi_result_t)t_result;
 }
 
 twi_result_t twi_write(uint8_t addr7, const uint8_t *data, uint8_t n)
 {
-    twi_result_t r = twi_begin(addr7, 0);
-    if (r != TWI_OK)
-        return r;
-    for (uint8_t i = 0; i < n; i++) {
-        TWDR = data[i];
-        TWCR = _BV(TWINT) | _BV(TWEN);
-        uint8_t s = twi_wait();
-        if (s == 0xFF)
-            return TWI_TIMEOUT;
-        if (s != TW_MT_DATA_ACK) {
-            twi_stop();
-            return s == TW_MT_DATA_NACK ? TWI_NACK_DATA : TWI_BUS_ERROR;
-        }
-    }
-    twi_stop();
-    return TWI_OK;
+    /* The interrupt only reads through t_buf in a write. */
+    return twi_run((uint8_t)(addr7 << 1), (uint8_t *)data, n);
 }
 
 twi_result_t twi_read(uint8_t addr7, uint8_t *data, uint8_t n)
 {
-    twi_result_t r = twi_begin(addr7, 1);
-    if (r != TWI_OK)
-        return r;
-    for (uint8_t i = 0; i < n; i++) {
-        uint8_t last = (uint8_t)(i + 1 == n);
-        TWCR = _BV(TWINT) | _BV(TWEN) | (last ? 0 : _BV(TWEA));
-        uint8_t s = twi_wait();
-        if (s == 0xFF)
-            return TWI_TIMEOUT;
-        if (s != (last ? TW_MR_DATA_NACK : TW_MR_DATA_ACK)) {
-            twi_stop();
-            return TWI_BUS_ERROR;
-        }
-        data[i] = TWDR;
-    }
-    twi_stop();
-    return TWI_OK;
+    return twi_run((uint8_t)((addr7 << 1) | 1), data, n);
 }
 
 twi_result_t twi_write_reg(uint8_t addr7, uint8_t reg, uint8_t value)
