@@ -94,13 +94,20 @@ fn garbage_on_the_line_is_counted_and_every_intact_frame_checked() {
     let stats = o.session.stats();
     assert!(stats.corrupt_frames > 10, "{stats:?}");
     let report = o.session.finish().unwrap();
-    // Frames hit by noise are lost, so the checker stops at the first gap
-    // (and says so, once); everything it checked agrees.
+    // Frames hit by noise are lost: the checker reports each gap and
+    // resumes from the next State frame; everything it checked agrees.
     assert_eq!(report.divergences, 0, "{:#?}", report.first);
-    assert!(report.ticks_checked >= 10, "{}", report.ticks_checked);
-    assert!(matches!(report.errors[..], [poda_runner::checker::CheckError::Gap { .. }]), "{:?}", report.errors);
-    // Frames after the noise still decode: more ticks arrived than were checked.
-    assert!(stats.tick_frames > report.ticks_checked + 20, "{stats:?}");
+    assert!(report.errors.is_empty(), "{:?}", report.errors);
+    assert!(report.gaps.len() >= 5, "{:?}", report.gaps);
+    assert!(report.gaps_resumed(), "{:#?}", report.gaps);
+    assert!(report.states_checked > 0, "State frames in step are checked too: {report:?}");
+    // Every received tick is checked or counted unchecked after a gap.
+    assert_eq!(report.ticks_checked + report.ticks_unchecked, report.ticks_received, "{report:?}");
+    assert_eq!(report.ticks_received, stats.tick_frames);
+    assert_eq!(report.ticks_lost, stats.missing_ticks);
+    // A burst every 485 bytes hits most State frames (twice a tick frame's
+    // length): a lossy line, but every gap resumed.
+    assert!(report.ticks_checked >= 10, "{report:?}");
 }
 
 #[test]

@@ -6,7 +6,7 @@
 
 #include <stdint.h>
 
-#define PODA_PROTO_VERSION 4u
+#define PODA_PROTO_VERSION 5u
 #define PODA_MAX_BODY 512u
 
 #define PODA_DEV_ACCEL 0x01u /* adxl345 @ 0x53 */
@@ -149,6 +149,49 @@ typedef struct __attribute__((packed)) {
     float x[12]; /* @75 The solved X, row-major 3×4. */
 } poda_cal_result_t;
 _Static_assert(sizeof(poda_cal_result_t) == 123, "poda_cal_result_t layout");
+
+/* Every STATE_EVERY ticks, after that tick's frame: the estimator's whole state as it stands after the tick `seq` (est_state_t, field for field, without its memo tables, which hold results the covariance and the configuration determine), and the six-position calibration's accumulators. A host that lost frames loads its reference from it and checks on from tick `seq` + 1. */
+#define PODA_FRAME_STATE 0x05u
+typedef struct __attribute__((packed)) {
+    uint32_t seq; /* @0 The tick after whose step this is the state. */
+    uint8_t every; /* @4 Ticks between two State frames (PODA_STATE_EVERY of the build). */
+    uint16_t config_crc; /* @5 CRC-16/CCITT-FALSE of the Config body in use (`effective_seq`, `source` and `lidar_bias_source` zero): which configuration the state goes on with. */
+    float acc_cal[3]; /* @7 Calibrated acceleration, m/s² (est_state_t acc_cal). */
+    float acc_f_x[3]; /* @19 Acceleration pre-filter: the three states (acc_f.x). */
+    float acc_f_p; /* @31 Acceleration pre-filter: the shared variance (acc_f.p). */
+    uint8_t acc_f_init; /* @35 Acceleration pre-filter started (acc_f.init). */
+    float range_f_x; /* @36 Range pre-filter state, m (range_f.x). */
+    float range_f_p; /* @40 Range pre-filter variance (range_f.p). */
+    uint8_t range_f_init; /* @44 Range pre-filter started (range_f.init). */
+    int32_t gyro_sum[3]; /* @45 Gyro counts summed for the bias so far. */
+    uint16_t gyro_n; /* @57 Gyro samples summed so far. */
+    float gyro_bias[3]; /* @59 Gyro bias, counts. */
+    float att[3]; /* @71 Roll, pitch, yaw, rad. */
+    float pos[3]; /* @83 Position, m. */
+    float vel[3]; /* @95 Velocity, m/s. */
+    float p[3]; /* @107 Paper profile: the per-axis covariance [pp, pv, vv]. */
+    float z0; /* @119 Paper profile: the height the integration starts from, m. */
+    float range_c; /* @123 The last valid range, bias-corrected, m. */
+    float fused_h; /* @127 Fused height, m. */
+    uint8_t z0_set; /* @131 z0 is set. */
+    uint8_t flags; /* @132 est:: flags (CALIBRATING excluded: main.c adds it to the tick frame). */
+    float fl_pz[3]; /* @133 Flight: vertical covariance [hh, hv, vv]. */
+    float fl_pxy[3]; /* @145 Flight: horizontal covariance, shared by x and y. */
+    uint16_t fl_rejects; /* @157 Flight: ranges rejected in a row. */
+    uint16_t fl_unaided; /* @159 Flight: ticks since the height last took a range. */
+    uint16_t fl_still; /* @161 Flight: still ticks in a row. */
+    uint8_t fl_h_init; /* @163 Flight: the height has started from a range. */
+    int16_t fl_prev_accel[3]; /* @164 Flight: last tick's raw accelerometer counts. */
+    uint8_t fl_prev_set; /* @170 Flight: fl_prev_accel is set. */
+    int32_t cal_sum[18]; /* @171 Six-position calibration: sums of raw counts per position (+x, −x, +y, −y, +z, −z), x/y/z each. */
+    uint16_t cal_count[6]; /* @243 Samples collected per position. */
+    uint16_t cal_n; /* @255 Samples to average per position. */
+    uint16_t cal_settle; /* @257 Samples in one orientation before collecting. */
+    uint16_t cal_stable; /* @259 Consecutive samples in the current orientation. */
+    uint8_t cal_last_pos; /* @261 The orientation of the last sample (0xFF: none yet). */
+    uint8_t cal_active; /* @262 0: no calibration; 1: collecting; 2: complete, solved after this tick's frame. */
+} poda_state_t;
+_Static_assert(sizeof(poda_state_t) == 263, "poda_state_t layout");
 
 /* Host → firmware: start the six-position calibration. */
 #define PODA_FRAME_STARTCALIBRATION 0x82u

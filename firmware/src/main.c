@@ -16,6 +16,7 @@
 #include "hal/timer.h"
 #include "hal/twi.h"
 #include "hal/uart.h"
+#include "state_frame.h"
 #include "telemetry.h"
 #include "version.h"
 #include <avr/interrupt.h>
@@ -290,6 +291,7 @@ int main(void)
                                 (rejected ? PODA_STATUS_CMD_REJECTED : 0));
         tick.step_cycles = cycles_now() - stamp;
         stalled = telemetry_send(PODA_FRAME_TICK, &tick, sizeof tick);
+        state_frame_after_tick(seq, &est, &config, &cal);
         seq++;
         if (cal.active == 2)
             finish_calibration(seq);

@@ -20,7 +20,7 @@ pub use decoder::{Decoder, DecoderStats, Event};
 pub use header::{c_header, json_schema, markdown_tables};
 
 /// Protocol version: bumped on any change to a layout or to the framing.
-pub const PROTO_VERSION: u16 = 4;
+pub const PROTO_VERSION: u16 = 5;
 
 /// Longest frame body any layout has; longer runs between zeros are garbage.
 pub const MAX_BODY: usize = 512;
@@ -258,6 +258,86 @@ frame! {
 }
 
 frame! {
+    /// Every STATE_EVERY ticks, after that tick's frame: the estimator's whole state as it stands after the tick `seq` (est_state_t, field for field, without its memo tables, which hold results the covariance and the configuration determine), and the six-position calibration's accumulators. A host that lost frames loads its reference from it and checks on from tick `seq` + 1.
+    pub struct State = 0x05 as "poda_state_t" {
+        /// The tick after whose step this is the state.
+        seq: u32,
+        /// Ticks between two State frames (PODA_STATE_EVERY of the build).
+        every: u8,
+        /// CRC-16/CCITT-FALSE of the Config body in use (`effective_seq`, `source` and `lidar_bias_source` zero): which configuration the state goes on with.
+        config_crc: u16,
+        /// Calibrated acceleration, m/s² (est_state_t acc_cal).
+        acc_cal: [f32; 3],
+        /// Acceleration pre-filter: the three states (acc_f.x).
+        acc_f_x: [f32; 3],
+        /// Acceleration pre-filter: the shared variance (acc_f.p).
+        acc_f_p: f32,
+        /// Acceleration pre-filter started (acc_f.init).
+        acc_f_init: u8,
+        /// Range pre-filter state, m (range_f.x).
+        range_f_x: f32,
+        /// Range pre-filter variance (range_f.p).
+        range_f_p: f32,
+        /// Range pre-filter started (range_f.init).
+        range_f_init: u8,
+        /// Gyro counts summed for the bias so far.
+        gyro_sum: [i32; 3],
+        /// Gyro samples summed so far.
+        gyro_n: u16,
+        /// Gyro bias, counts.
+        gyro_bias: [f32; 3],
+        /// Roll, pitch, yaw, rad.
+        att: [f32; 3],
+        /// Position, m.
+        pos: [f32; 3],
+        /// Velocity, m/s.
+        vel: [f32; 3],
+        /// Paper profile: the per-axis covariance [pp, pv, vv].
+        p: [f32; 3],
+        /// Paper profile: the height the integration starts from, m.
+        z0: f32,
+        /// The last valid range, bias-corrected, m.
+        range_c: f32,
+        /// Fused height, m.
+        fused_h: f32,
+        /// z0 is set.
+        z0_set: u8,
+        /// est:: flags (CALIBRATING excluded: main.c adds it to the tick frame).
+        flags: u8,
+        /// Flight: vertical covariance [hh, hv, vv].
+        fl_pz: [f32; 3],
+        /// Flight: horizontal covariance, shared by x and y.
+        fl_pxy: [f32; 3],
+        /// Flight: ranges rejected in a row.
+        fl_rejects: u16,
+        /// Flight: ticks since the height last took a range.
+        fl_unaided: u16,
+        /// Flight: still ticks in a row.
+        fl_still: u16,
+        /// Flight: the height has started from a range.
+        fl_h_init: u8,
+        /// Flight: last tick's raw accelerometer counts.
+        fl_prev_accel: [i16; 3],
+        /// Flight: fl_prev_accel is set.
+        fl_prev_set: u8,
+        /// Six-position calibration: sums of raw counts per position (+x, −x, +y, −y, +z, −z), x/y/z each.
+        cal_sum: [i32; 18],
+        /// Samples collected per position.
+        cal_count: [u16; 6],
+        /// Samples to average per position.
+        cal_n: u16,
+        /// Samples in one orientation before collecting.
+        cal_settle: u16,
+        /// Consecutive samples in the current orientation.
+        cal_stable: u16,
+        /// The orientation of the last sample (0xFF: none yet).
+        cal_last_pos: u8,
+        /// 0: no calibration; 1: collecting; 2: complete, solved after this tick's frame.
+        cal_active: u8,
+    }
+}
+
+frame! {
     /// Host → firmware: start the six-position calibration.
     pub struct StartCalibration = 0x82 as "poda_start_calibration_t" {
         /// Samples to average per position.
@@ -425,6 +505,7 @@ pub enum Frame {
     Tick(Tick),
     Config(Config),
     CalResult(CalResult),
+    State(State),
     /// Host → firmware.
     SetConfig(Config),
     /// Host → firmware.
@@ -441,6 +522,7 @@ pub const LAYOUTS: &[wire::LayoutDesc] = &[
     Tick::LAYOUT,
     Config::LAYOUT,
     CalResult::LAYOUT,
+    State::LAYOUT,
     StartCalibration::LAYOUT,
     Reset::LAYOUT,
     Inject::LAYOUT,
@@ -497,6 +579,7 @@ impl Frame {
             Tick::TYPE => Tick::decode(body).map(Frame::Tick),
             Config::TYPE => Config::decode(body).map(Frame::Config),
             CalResult::TYPE => CalResult::decode(body).map(Frame::CalResult),
+            State::TYPE => State::decode(body).map(Frame::State),
             SET_CONFIG => Config::decode(body).map(Frame::SetConfig),
             StartCalibration::TYPE => StartCalibration::decode(body).map(Frame::StartCalibration),
             Reset::TYPE => Reset::decode(body).map(Frame::Reset),
@@ -523,6 +606,10 @@ impl Frame {
             }
             Frame::CalResult(f) => {
                 raw.push(CalResult::TYPE);
+                f.encode(&mut raw);
+            }
+            Frame::State(f) => {
+                raw.push(State::TYPE);
                 f.encode(&mut raw);
             }
             Frame::SetConfig(f) => {

@@ -21,6 +21,7 @@
 //! | estimator/estimator.c   | [`estimator`]               |
 //! | config_store.c (config) | [`config_store`]            |
 //! | main.c (calibration)    | [`main_calib`]              |
+//! | state_frame.c           | [`state_frame`]             |
 
 // The reference mirrors the C line for line, so that a reader can hold the
 // two side by side: index loops, `x = x + y` and `!(a > b)` are kept as the
@@ -38,6 +39,7 @@ pub mod kf1d;
 pub mod kf6;
 pub mod lidar;
 pub mod main_calib;
+pub mod state_frame;
 pub mod trig;
 
 pub use estimator::{EstConfig, EstInput, EstState, Estimator, EST_INPUT_DEVICES};

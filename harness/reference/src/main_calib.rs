@@ -21,22 +21,26 @@ pub struct CalReport {
     pub x: [f32; 12],
 }
 
-/// `cal` of main.c and the steps that use it.
+/// `cal` of main.c and the steps that use it. Like main.c's static
+/// `calib6_t`, it starts zeroed and keeps its sums after a calibration
+/// finished (the State frame carries them).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct CalSequence {
-    /// None until a calibration was started (since the last boot).
-    cal: Option<Calib6>,
+    cal: Calib6,
+    /// All six positions complete, solved after this tick's frame (`cal.active == 2`).
+    complete: bool,
 }
 
 impl CalSequence {
     /// `handle_commands`, StartCalibration: `calib6_start(&cal, n, settle)`.
     pub fn start(&mut self, n: u16, settle: u16) {
-        self.cal = Some(Calib6::start(n, settle));
+        self.cal = Calib6::start(n, settle);
+        self.complete = false;
     }
 
     /// A calibration is collecting samples (`cal.active == 1`).
     pub fn active(&self) -> bool {
-        self.cal.is_some_and(|c| c.active)
+        self.cal.active
     }
 
     /// `estimate`: while the procedure is active and the accelerometer
@@ -45,20 +49,25 @@ impl CalSequence {
     /// sample completed all six positions the procedure stops collecting
     /// (`cal.active = 2`: solved after this tick's frame).
     pub fn step(&mut self, health: u8, accel: [i16; 3]) -> bool {
-        let Some(cal) = self.cal.as_mut().filter(|c| c.active) else { return false };
-        if health & DEV_ACCEL == 0 {
+        if !self.cal.active || health & DEV_ACCEL == 0 {
             return false;
         }
-        if cal.add(accel) {
-            cal.active = false;
+        if self.cal.add(accel) {
+            self.cal.active = false;
+            self.complete = true;
         }
         true
     }
 
     /// `finish_calibration`: solves Eq. (3) from the sums and reports;
-    /// the procedure ends. None if no calibration was started.
+    /// the procedure ends (`cal.active = 0`, the sums kept). None if no
+    /// calibration completed since the last one finished.
     pub fn finish(&mut self) -> Option<CalReport> {
-        let cal = self.cal.take()?;
+        if !self.complete {
+            return None;
+        }
+        self.complete = false;
+        let cal = &self.cal;
         let solved = cal.solve();
         let mut sums = [0i32; 3 * CAL6_POSITIONS];
         for p in 0..CAL6_POSITIONS {
@@ -69,9 +78,28 @@ impl CalSequence {
         Some(CalReport { ok: solved.is_some(), n: cal.n, sums, x: solved.unwrap_or([0.0; 12]) })
     }
 
-    /// The procedure's accumulators, if one was started.
-    pub fn calib6(&self) -> Option<&Calib6> {
-        self.cal.as_ref()
+    /// The procedure's accumulators (zero until a calibration is started).
+    pub fn calib6(&self) -> &Calib6 {
+        &self.cal
+    }
+
+    /// main.c's `cal.active`: 0 idle, 1 collecting, 2 complete (solved
+    /// after this tick's frame).
+    pub fn active_code(&self) -> u8 {
+        if self.cal.active {
+            1
+        } else if self.complete {
+            2
+        } else {
+            0
+        }
+    }
+
+    /// The sequence as main.c's `cal` holds it: the accumulators and the
+    /// `active` code (a State frame's; a code above 2 is taken as 2).
+    pub fn from_parts(mut cal: Calib6, active: u8) -> Self {
+        cal.active = active == 1;
+        Self { cal, complete: active >= 2 }
     }
 }
 
@@ -86,7 +114,7 @@ mod tests {
         s.start(1, 0);
         assert!(!s.step(0, [0, 0, 256]));
         assert!(s.step(DEV_ACCEL, [0, 0, 256]));
-        assert_eq!(s.calib6().unwrap().last_pos, 4, "+z classified");
+        assert_eq!(s.calib6().last_pos, 4, "+z classified");
     }
 
     #[test]

@@ -7,11 +7,21 @@
 //! run, a serial port or a TCP stream: feed it the commands the host sent
 //! ([`Checker::command`]) and the frames that came back
 //! ([`Checker::frame`]), in order.
+//!
+//! Lost frames (docs/architecture.md, "Resuming after lost frames"): a
+//! sequence gap suspends the check; the firmware's next State frame (every
+//! few ticks, `firmware/src/state_frame.c`) loads the reference
+//! (`poda_reference::state_frame`) and the check goes on, bit for bit, from
+//! the tick after it. Each gap is reported ([`Gap`]): where, how many ticks
+//! were lost, how many received ticks went unchecked until the resume.
+//! While in step, every State frame is itself checked field for field
+//! against the reference's state.
 
 use crate::session::{SeqStep, Sequence};
-use poda_proto::{est, CalResult, Config, Frame, Tick};
+use poda_proto::{est, CalResult, Config, Frame, State, Tick};
 use poda_reference::estimator::Outputs;
 use poda_reference::main_calib::CalSequence;
+use poda_reference::state_frame::{config_crc, state_frame_fill, state_from_frame};
 use poda_reference::{EstConfig, EstInput, Estimator};
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -78,12 +88,25 @@ impl std::fmt::Display for Divergence {
 pub enum CheckError {
     #[error("tick {seq} arrived before any config frame: the reference cannot start")]
     NoConfig { seq: u32 },
-    #[error("tick {seq} follows tick {prev}: {missing} frames are missing; the reference cannot follow the firmware's state, so checking stops until the board boots again")]
-    Gap { seq: u32, prev: u32, missing: u32 },
-    #[error("tick {seq} follows tick {prev}: a repeated or out-of-order sequence number; checking stops until the board boots again")]
+    #[error("tick {seq} follows tick {prev}: a repeated or out-of-order sequence number; checking stops until the next State frame or boot")]
     OutOfOrder { seq: u32, prev: u32 },
+    #[error("the State frame of tick {seq} goes on with a configuration this host did not receive (CRC {firmware:#06x}, the last Config frame here gives {host:#06x}): a Config frame was lost; checking stays suspended")]
+    ResumeConfig { seq: u32, firmware: u16, host: u16 },
     #[error("a calibration result arrived but no calibration was started by this host")]
     UnexpectedCalResult,
+}
+
+/// One element of a frame field as a float (its C type's little-endian bytes).
+fn field_value(c_type: &str, b: &[u8]) -> f32 {
+    let mut a = [0u8; 4];
+    a[..b.len()].copy_from_slice(b);
+    match c_type {
+        "float" => f32::from_le_bytes(a),
+        "int8_t" => b[0] as i8 as f32,
+        "int16_t" => i16::from_le_bytes([a[0], a[1]]) as f32,
+        "int32_t" => i32::from_le_bytes(a) as f32,
+        _ => u32::from_le_bytes(a) as f32,
+    }
 }
 
 /// Distance between two floats in units in the last place.
@@ -107,10 +130,53 @@ pub fn same_bits(a: f32, b: f32) -> bool {
     a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
 }
 
+/// A sequence gap: ticks lost on the line, and what it cost the check.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Gap {
+    /// The last tick received before the gap.
+    pub from: u32,
+    /// The first tick (or State frame) received after it.
+    pub to: u32,
+    /// Ticks lost in it: a gap is one suspension of the check, so ticks
+    /// lost again before it resumed count here too.
+    pub lost: u32,
+    /// Ticks received after it and not checked: until the State frame the
+    /// check resumed from, or the end of the session.
+    pub unchecked: u64,
+    /// The State frame's tick the check resumed from (checking went on from
+    /// the tick after it); None: not resumed.
+    pub resumed_from: Option<u32>,
+}
+
+impl std::fmt::Display for Gap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "gap after tick {}: {} ticks lost (next received: {}), {} received ticks unchecked, ",
+            self.from, self.lost, self.to, self.unchecked
+        )?;
+        match self.resumed_from {
+            Some(s) => write!(f, "resumed from the State frame of tick {s}"),
+            None => write!(f, "NOT resumed (no State frame came after it)"),
+        }
+    }
+}
+
 /// The checker's counters and findings.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct CheckReport {
+    /// Tick frames the checker was given (after the hello, on a live line).
+    pub ticks_received: u64,
     pub ticks_checked: u64,
+    /// Sequence gaps, in order.
+    pub gaps: Vec<Gap>,
+    /// Ticks lost in gaps, and received ticks left unchecked after them.
+    pub ticks_lost: u64,
+    pub ticks_unchecked: u64,
+    /// State frames checked against the reference's state while in step.
+    pub states_checked: u64,
+    /// Ticks between State frames, as the latest one said (None: none seen).
+    pub state_every: Option<u8>,
     /// Ticks with at least one divergent field.
     pub divergent_ticks: u64,
     /// Total divergent fields.
@@ -130,9 +196,24 @@ impl CheckReport {
         }
     }
 
-    /// True when everything checked agreed and nothing was uncheckable.
+    /// True when everything checked agreed and nothing was uncheckable
+    /// (gaps are not counted here: see [`CheckReport::gaps_resumed`]).
     pub fn clean(&self) -> bool {
         self.divergences == 0 && self.errors.is_empty()
+    }
+
+    /// True when the check resumed after every gap, or the session ended
+    /// before the State frame after the last one was due (at most
+    /// `state_every` received ticks unchecked): no gap cost more than the
+    /// State frames' period.
+    pub fn gaps_resumed(&self) -> bool {
+        let every = self.state_every.map_or(0, u64::from);
+        self.gaps.iter().all(|g| g.resumed_from.is_some() || (every > 0 && g.unchecked <= every))
+    }
+
+    /// Checked ticks as a fraction of those received (None before any).
+    pub fn checked_fraction(&self) -> Option<f64> {
+        (self.ticks_received > 0).then(|| self.ticks_checked as f64 / self.ticks_received as f64)
     }
 }
 
@@ -146,8 +227,11 @@ pub struct Checker {
     /// A StartCalibration the host sent that the firmware has not begun yet.
     cal_requested: Option<(u16, u16)>,
     seq: Sequence,
-    /// Checking stopped after lost frames; it resumes at the next hello.
+    /// Checking stopped after lost frames (or an out-of-order tick); it
+    /// resumes at the next State frame (or hello).
     suspended: bool,
+    /// The ResumeConfig error was reported for the current suspension.
+    config_reported: bool,
     report: CheckReport,
 }
 
@@ -177,6 +261,7 @@ impl Checker {
                 self.cal_requested = None;
                 self.seq.restart();
                 self.suspended = false;
+                self.config_reported = false;
             }
             Frame::Config(c) => {
                 self.report.configs += 1;
@@ -188,39 +273,52 @@ impl Checker {
             }
             Frame::Tick(t) => self.tick(t, t_ns),
             Frame::CalResult(r) => self.cal_result(r, t_ns),
+            Frame::State(w) => self.state(w, t_ns),
             Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => {}
         }
     }
 
+    /// Lost ticks: the reference cannot know what the firmware computed in
+    /// them, so checking stops until the next State frame.
+    /// Ticks lost while already suspended count in the open gap: a gap is
+    /// one suspension of the check, from the first loss to the resume.
+    fn gap(&mut self, from: u32, to: u32, lost: u32) {
+        self.report.ticks_lost += u64::from(lost);
+        match self.report.gaps.last_mut().filter(|g| self.suspended && g.resumed_from.is_none()) {
+            Some(open) => open.lost += lost,
+            None => self.report.gaps.push(Gap { from, to, lost, unchecked: 0, resumed_from: None }),
+        }
+        self.suspended = true;
+        self.config_reported = false;
+    }
+
     fn tick(&mut self, t: &Tick, t_ns: u64) {
+        self.report.ticks_received += 1;
         let step = self.seq.step(t.seq);
         if self.est.is_some() {
-            // Lost frames: the reference cannot know what the firmware
-            // computed in them, so checking stops until the next boot.
-            let lost = match step {
-                SeqStep::Gap { prev, missing } => Some(CheckError::Gap { seq: t.seq, prev, missing }),
-                SeqStep::OutOfOrder { prev } => Some(CheckError::OutOfOrder { seq: t.seq, prev }),
-                SeqStep::First | SeqStep::Next => None,
-            };
-            if let Some(e) = lost {
-                self.report.errors.push(e);
-                self.est = None;
-                self.suspended = true;
+            match step {
+                SeqStep::Gap { prev, missing } => self.gap(prev, t.seq, missing),
+                SeqStep::OutOfOrder { prev } => {
+                    self.report.errors.push(CheckError::OutOfOrder { seq: t.seq, prev });
+                    self.suspended = true;
+                }
+                SeqStep::First | SeqStep::Next => {}
             }
         }
+        if self.suspended {
+            self.report.ticks_unchecked += 1;
+            if let Some(g) = self.report.gaps.last_mut().filter(|g| g.resumed_from.is_none()) {
+                g.unchecked += 1;
+            }
+            return;
+        }
         let Some(est) = self.est.as_mut() else {
-            if !self.suspended && !self.report.errors.iter().any(|e| matches!(e, CheckError::NoConfig { .. })) {
+            if !self.report.errors.iter().any(|e| matches!(e, CheckError::NoConfig { .. })) {
                 self.report.errors.push(CheckError::NoConfig { seq: t.seq });
             }
             return;
         };
-        while let Some(c) = self.pending.front() {
-            if c.effective_seq > t.seq {
-                break;
-            }
-            est.set_config(EstConfig::from_wire(c));
-            self.pending.pop_front();
-        }
+        Self::apply_configs(est, &mut self.pending, t.seq);
         let inputs = EstInput::from_tick(t);
         // The firmware applies a command between ticks; its CALIBRATING flag
         // says from which tick on, whatever the line's latency.
@@ -261,6 +359,80 @@ impl Checker {
             self.report.divergent_ticks += 1;
             self.report.divergences += diverged;
         }
+    }
+
+    /// The configurations in force from tick `seq` on.
+    fn apply_configs(est: &mut Estimator, pending: &mut VecDeque<Config>, seq: u32) {
+        while let Some(c) = pending.front() {
+            if c.effective_seq > seq {
+                break;
+            }
+            est.set_config(EstConfig::from_wire(c));
+            pending.pop_front();
+        }
+    }
+
+    /// A State frame: resumes a suspended check from it; in step, checks it
+    /// against the reference's state, field for field.
+    fn state(&mut self, w: &State, t_ns: u64) {
+        self.report.state_every = Some(w.every);
+        if self.est.is_none() {
+            return;
+        }
+        let Some(l) = self.seq.last() else { return }; // no tick yet this boot
+        if w.seq > l {
+            // The ticks up to this State frame's were lost (if in step, the
+            // gap shows here first); it opens a gap or adds to the open one.
+            self.gap(l, w.seq, w.seq - l);
+        }
+        if self.suspended {
+            if w.seq < l {
+                return; // older than a tick already received
+            }
+            let Some(est) = self.est.as_mut() else { return };
+            Self::apply_configs(est, &mut self.pending, w.seq);
+            let host = config_crc(&est.config);
+            if host != w.config_crc {
+                if !self.config_reported {
+                    self.config_reported = true;
+                    self.report.errors.push(CheckError::ResumeConfig { seq: w.seq, firmware: w.config_crc, host });
+                }
+                return;
+            }
+            let (state, cal) = state_from_frame(w);
+            est.state = state;
+            self.cal = cal;
+            self.seq.resume_at(w.seq);
+            self.suspended = false;
+            if let Some(g) = self.report.gaps.last_mut().filter(|g| g.resumed_from.is_none()) {
+                g.resumed_from = Some(w.seq);
+            }
+            return;
+        }
+        if w.seq != l {
+            return; // older than the last tick received
+        }
+        let Some(est) = self.est.as_ref() else { return };
+        let mine = state_frame_fill(w.seq, &est.state, &est.config, &self.cal, w.every);
+        let (mut fw, mut rf) = (Vec::new(), Vec::new());
+        w.encode(&mut fw);
+        mine.encode(&mut rf);
+        let mut diverged = 0u64;
+        for f in State::LAYOUT.fields {
+            let n = f.size / f.count;
+            for i in 0..f.count {
+                let at = f.offset + i * n;
+                let (a, b) = (&fw[at..at + n], &rf[at..at + n]);
+                if a != b {
+                    let name = if f.count > 1 { format!("state.{}[{i}]", f.name) } else { format!("state.{}", f.name) };
+                    let (x, y) = (field_value(f.c_type, a), field_value(f.c_type, b));
+                    diverged += 1;
+                    self.report.keep(Divergence::new(w.seq, t_ns, name, x, y, EstInput::default()));
+                }
+            }
+        }
+        self.report.states_checked += 1;
+        self.report.divergences += diverged;
     }
 
     fn cal_result(&mut self, r: &CalResult, t_ns: u64) {

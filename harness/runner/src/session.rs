@@ -43,6 +43,11 @@ impl Sequence {
         self.last = None;
     }
 
+    /// Goes on after `seq` (a State frame's tick: the checker resumed from it).
+    pub fn resume_at(&mut self, seq: u32) {
+        self.last = Some(seq);
+    }
+
     /// The last sequence number seen.
     pub fn last(&self) -> Option<u32> {
         self.last

@@ -186,7 +186,9 @@ impl Recording {
             Frame::Config(c) => self.w.write_json(topics::CONFIG_TOPIC, t_ns, c),
             Frame::Tick(t) => self.w.write_json(topics::TICK_TOPIC, t_ns, t),
             Frame::CalResult(r) => self.w.write_json(topics::CAL_RESULT_TOPIC, t_ns, r),
-            Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => Ok(()),
+            Frame::State(_) | Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => {
+                Ok(())
+            }
         }
     }
 

@@ -68,14 +68,15 @@ pub fn telemetry_channels() -> [(&'static str, String, String); 4] {
 }
 
 /// The telemetry topic a frame from the firmware is recorded on (None for
-/// the host's commands, which are not recorded).
+/// the host's commands, which are not recorded, and for State frames: the
+/// firmware's state, which a replay computes again).
 pub fn telemetry_topic(frame: &Frame) -> Option<&'static str> {
     match frame {
         Frame::Hello(_) => Some(HELLO_TOPIC),
         Frame::Config(_) => Some(CONFIG_TOPIC),
         Frame::Tick(_) => Some(TICK_TOPIC),
         Frame::CalResult(_) => Some(CAL_RESULT_TOPIC),
-        Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => None,
+        Frame::State(_) | Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => None,
     }
 }
 
