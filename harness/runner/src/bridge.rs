@@ -129,3 +129,130 @@ fn pace(anchor: &mut (Instant, Nanos), now_ns: Nanos, speed: f64) {
         *anchor = (std::time::Instant::now(), now_ns);
     }
 }
+
+/// A lossy line: passes a board's bytes through to `inner` but drops every
+/// `every`-th frame whole (its bytes and its delimiter), as a Wi-Fi bridge
+/// that loses a packet does; the zero bytes between frames are kept. Frames
+/// are counted from the first non-zero byte after a delimiter, so the
+/// board's leading sync zero is not one.
+#[derive(Debug)]
+pub struct DropFrames<W> {
+    inner: W,
+    every: u64,
+    /// Frames begun so far.
+    frames: u64,
+    /// Bytes of the current frame so far.
+    in_frame: usize,
+    dropping: bool,
+    /// Bytes kept but not yet taken by `inner` (a full pty).
+    held: Vec<u8>,
+    /// Frames dropped so far.
+    pub dropped: u64,
+}
+
+impl<W: Write> DropFrames<W> {
+    /// Drops frames `every`, 2·`every`, ... (`every` ≥ 1; 1 drops them all).
+    pub fn new(inner: W, every: u64) -> Self {
+        DropFrames { inner, every: every.max(1), frames: 0, in_frame: 0, dropping: false, held: Vec::new(), dropped: 0 }
+    }
+
+    /// The bytes of `data` that go on: those of the frames not dropped.
+    fn filter(&mut self, data: &[u8]) -> Vec<u8> {
+        let mut out = Vec::with_capacity(data.len());
+        for &b in data {
+            if b != 0 {
+                if self.in_frame == 0 {
+                    self.frames += 1;
+                    self.dropping = self.frames % self.every == 0;
+                    if self.dropping {
+                        self.dropped += 1;
+                    }
+                }
+                self.in_frame += 1;
+            } else {
+                let ended_dropped = self.in_frame > 0 && self.dropping;
+                self.in_frame = 0;
+                self.dropping = false;
+                if ended_dropped {
+                    continue;
+                }
+            }
+            if !self.dropping {
+                out.push(b);
+            }
+        }
+        out
+    }
+}
+
+impl<W: Write> DropFrames<W> {
+    /// Writes what is held back; an error (a full pty: WouldBlock) leaves the rest held.
+    fn drain(&mut self) -> std::io::Result<()> {
+        while !self.held.is_empty() {
+            match self.inner.write(&self.held) {
+                Ok(0) => return Err(ErrorKind::WriteZero.into()),
+                Ok(n) => {
+                    self.held.drain(..n);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(())
+    }
+}
+
+impl<W: Write> Write for DropFrames<W> {
+    /// Takes all of `data` once what was held back has gone out (the
+    /// dropped part is gone, the rest is written or held for the next
+    /// call); an error from the line takes nothing.
+    fn write(&mut self, data: &[u8]) -> std::io::Result<usize> {
+        self.drain()?;
+        let kept = self.filter(data);
+        self.held = kept;
+        match self.drain() {
+            Ok(()) => Ok(data.len()),
+            Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted) => {
+                Ok(data.len())
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.drain()?;
+        self.inner.flush()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::DropFrames;
+    use poda_proto::{Decoder, Event, Frame, Tick};
+    use std::io::Write;
+
+    #[test]
+    fn every_nth_frame_is_dropped_whole_and_the_rest_decode() {
+        let mut wire = vec![0u8];
+        for seq in 0..20 {
+            wire.extend(Frame::Tick(Tick { seq, ..Tick::default() }).to_wire());
+        }
+        let mut out = DropFrames::new(Vec::new(), 5);
+        // In odd pieces, as the simulation hands them over.
+        for piece in wire.chunks(7) {
+            out.write_all(piece).unwrap();
+        }
+        assert_eq!(out.dropped, 4);
+        let mut d = Decoder::new();
+        d.push(&out.inner);
+        let seqs: Vec<u32> = d
+            .by_ref()
+            .map(|e| match e {
+                Event::Frame(Frame::Tick(t)) => t.seq,
+                other => panic!("{other:?}"),
+            })
+            .collect();
+        let expected: Vec<u32> = (0..20).filter(|s| (s + 1) % 5 != 0).collect();
+        assert_eq!(seqs, expected);
+        assert_eq!(d.stats().corrupt_frames, 0);
+    }
+}

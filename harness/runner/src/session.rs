@@ -88,6 +88,9 @@ pub struct SessionStats {
     pub healthy_ticks: [u64; 5],
     /// Ticks lost between two received ones (sequence gaps).
     pub missing_ticks: u64,
+    /// Of those, the ones lost before the first hello (a stream joined
+    /// mid-way: not checked anyway, so not the checker's gaps).
+    pub missing_before_hello: u64,
     /// Frames received before the first hello (joined mid-stream; not checked).
     pub before_hello: u64,
     /// Ticks whose sequence number repeated or went back (not a reset).
@@ -300,7 +303,12 @@ impl Session {
             }
         }
         match self.seq.step(t.seq) {
-            SeqStep::Gap { missing, .. } => self.stats.missing_ticks += u64::from(missing),
+            SeqStep::Gap { missing, .. } => {
+                self.stats.missing_ticks += u64::from(missing);
+                if self.hello.is_none() {
+                    self.stats.missing_before_hello += u64::from(missing);
+                }
+            }
             SeqStep::OutOfOrder { .. } => self.stats.out_of_order_ticks += 1,
             SeqStep::First | SeqStep::Next => {}
         }

@@ -86,6 +86,12 @@ pub struct Summary {
     pub divergences: u64,
     /// Ticks checked against the reference.
     pub ticks_checked: u64,
+    /// Tick frames the checker was given, and those left unchecked after a
+    /// sequence gap until the State frame it resumed from.
+    pub ticks_received: u64,
+    pub ticks_unchecked: u64,
+    /// Sequence gaps (none on a simulated USART), each with what it cost.
+    pub gaps: Vec<crate::checker::Gap>,
     /// The first divergences, in full.
     pub first_divergences: Vec<crate::checker::Divergence>,
     /// What could not be checked (missing frames, no configuration).
@@ -137,6 +143,9 @@ impl Summary {
             step_cycles: StepCycles::of(&out.ticks),
             divergences: out.check.divergences,
             ticks_checked: out.check.ticks_checked,
+            ticks_received: out.check.ticks_received,
+            ticks_unchecked: out.check.ticks_unchecked,
+            gaps: out.check.gaps.clone(),
             first_divergences: out.check.first.iter().take(10).cloned().collect(),
             check_errors: out
                 .check
@@ -198,6 +207,18 @@ impl Summary {
             }
             for e in &self.check_errors {
                 s += &format!("    {e}\n");
+            }
+        }
+        if !self.gaps.is_empty() {
+            s += &format!(
+                "  gaps: {}, {} of {} received ticks checked, {} unchecked until a State frame\n",
+                self.gaps.len(),
+                self.ticks_checked,
+                self.ticks_received,
+                self.ticks_unchecked
+            );
+            for g in &self.gaps {
+                s += &format!("    {g}\n");
             }
         }
         if self.twi_timeout_ticks + self.overrun_ticks + self.tx_stall_ticks > 0 {

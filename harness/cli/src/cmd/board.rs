@@ -35,6 +35,12 @@ pub struct Conn {
     /// Print one JSON object at the end instead of the human summary.
     #[arg(long)]
     json: bool,
+    /// Accept lost frames the check resumed from: with it, ticks missing
+    /// from the sequence are not a finding when every gap was followed by a
+    /// State frame the check resumed from (each gap is still reported).
+    /// Without it, any lost tick makes the verdict exit 1.
+    #[arg(long)]
+    allow_gaps: bool,
 }
 
 #[derive(clap::Args)]
@@ -145,6 +151,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         eprintln!("{n}");
     }
     let mut verdict = verdict::of_live(&outcome, injects.is_none());
+    gap_verdict(&mut verdict, &outcome, args.conn.allow_gaps);
     if let Some(injects) = &injects {
         let interrupted = should_stop() || opts.duration.is_some();
         few_answers(&mut verdict, &outcome, injects.len(), interrupted);
@@ -187,6 +194,26 @@ fn few_answers(verdict: &mut Verdict, outcome: &LiveOutcome, injected: usize, in
             format!("{}: {got} ticks answered of {injected} injected", outcome.name),
             serde_json::json!({"ticks": got, "injected": injected}),
         );
+    }
+}
+
+/// Gaps (docs/architecture.md, "Resuming after lost frames"): ticks
+/// missing from the sequence are a finding (exit 1) unless `--allow-gaps`
+/// and the check resumed after every gap (the session's count of missing
+/// ticks since the hello all in the checker's gaps, none out of order). A gap not resumed
+/// is a finding whatever the flag says.
+fn gap_verdict(verdict: &mut Verdict, outcome: &LiveOutcome, allow: bool) {
+    let (report, s) = (outcome.session.check(), outcome.session.stats());
+    if !report.gaps_resumed() {
+        for g in report.gaps.iter().filter(|g| g.resumed_from.is_none()) {
+            verdict.finding(
+                rule::UNCHECKABLE,
+                format!("{}: {g}", outcome.name),
+                serde_json::to_value(g).unwrap_or_default(),
+            );
+        }
+    } else if allow && s.out_of_order_ticks == 0 && report.ticks_lost == s.missing_ticks - s.missing_before_hello {
+        verdict.findings.retain(|f| f.rule != rule::MISSING_TICKS);
     }
 }
 
@@ -249,8 +276,16 @@ fn print_json(args: &Args, e: &Ended, verdict: &Verdict, injected: Option<usize>
         "corrupt_frames": stats.corrupt_frames,
         "resets": stats.resets,
         "missing_ticks": stats.missing_ticks,
+        "missing_before_hello": stats.missing_before_hello,
         "divergences": report.divergences,
+        "ticks_received": report.ticks_received,
         "ticks_checked": report.ticks_checked,
+        "ticks_unchecked": report.ticks_unchecked,
+        "ticks_lost": report.ticks_lost,
+        "checked_fraction": report.checked_fraction(),
+        "gaps": report.gaps,
+        "states_checked": report.states_checked,
+        "allow_gaps": args.conn.allow_gaps,
         "first_divergences": report.first.iter().take(10).collect::<Vec<_>>(),
         "check_errors": report.errors.iter().map(|e| e.to_string()).collect::<Vec<_>>(),
         "devices": poda_proto::dev::NAMES.iter().enumerate().map(|(i, n)| serde_json::json!({
@@ -292,6 +327,23 @@ fn print_human(args: &Args, e: &Ended, verdict: &Verdict) {
         stats.resets,
         stats.missing_ticks
     );
+    if !report.gaps.is_empty() {
+        println!(
+            "  gaps: {} ({} ticks lost), {} of {} received ticks checked ({:.1} %), {} unchecked until a State frame",
+            report.gaps.len(),
+            report.ticks_lost,
+            report.ticks_checked,
+            report.ticks_received,
+            100.0 * report.checked_fraction().unwrap_or(0.0),
+            report.ticks_unchecked
+        );
+        for g in report.gaps.iter().take(20) {
+            println!("    {g}");
+        }
+        if report.gaps.len() > 20 {
+            println!("    ... {} more in --json", report.gaps.len() - 20);
+        }
+    }
     if report.clean() {
         println!("  checker: {} ticks bit-exact against the reference", report.ticks_checked);
     } else {

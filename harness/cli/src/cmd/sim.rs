@@ -4,7 +4,7 @@
 //! pace, so any serial tool talks to it as to a real board.
 
 use anyhow::{bail, Context, Result};
-use poda_runner::bridge::{serve, BridgeConfig};
+use poda_runner::bridge::{serve, BridgeConfig, DropFrames};
 use poda_runner::synthetic::builtin_hover;
 use poda_runner::vector::VectorSource;
 use poda_runner::{firmware, SampleSource};
@@ -46,6 +46,11 @@ pub struct Args {
     /// calibration in its EEPROM; this boots a fresh board instead.
     #[arg(long)]
     uncalibrated: bool,
+    /// A lossy line: drop every N-th frame the board sends, whole (N ≥ 2), as a
+    /// Wi-Fi bridge that loses packets does; for trying `hil board`'s resume
+    /// after gaps (docs/architecture.md).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(2..))]
+    drop_every: Option<u64>,
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
@@ -90,16 +95,20 @@ pub fn main(args: Args) -> Result<ExitCode> {
         let mut input = master.try_clone_native().context("cloning the pty")?;
         input.set_timeout(Duration::from_millis(0)).ok();
         master.set_timeout(Duration::from_millis(100)).ok();
-        let end = serve(&config, &source, &mut master, Some(&mut input), &should_stop);
+        let end = match args.drop_every {
+            Some(n) => serve(&config, &source, &mut DropFrames::new(&mut master, n), Some(&mut input), &should_stop),
+            None => serve(&config, &source, &mut master, Some(&mut input), &should_stop),
+        };
         drop(slave);
         end?
     } else {
-        match args.uart_out.as_deref() {
-            Some("-") | None => serve(&config, &source, &mut std::io::stdout().lock(), None, &should_stop)?,
-            Some(file) => {
-                let mut f = std::fs::File::create(file).with_context(|| format!("creating {file}"))?;
-                serve(&config, &source, &mut f, None, &should_stop)?
-            }
+        let mut out: Box<dyn Write> = match args.uart_out.as_deref() {
+            Some("-") | None => Box::new(std::io::stdout().lock()),
+            Some(file) => Box::new(std::fs::File::create(file).with_context(|| format!("creating {file}"))?),
+        };
+        match args.drop_every {
+            Some(n) => serve(&config, &source, &mut DropFrames::new(&mut out, n), None, &should_stop)?,
+            None => serve(&config, &source, &mut out, None, &should_stop)?,
         }
     };
     if let Some(p) = &args.eeprom {

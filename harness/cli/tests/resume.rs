@@ -1,0 +1,118 @@
+//! Lost frames on the line (docs/architecture.md, "Resuming after lost
+//! frames"): a virtual board whose line drops every 50th frame
+//! (`hil sim --drop-every 50`), checked by `hil board` over a pty and over
+//! TCP. The check resumes from the firmware's State frames after each gap:
+//! at least 95 % of the received ticks checked, bit for bit, every gap
+//! reported, and the exit code says whether gaps were allowed.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use std::io::{Read, Write};
+use std::process::{Command, Stdio};
+
+fn hil(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_hil")).args(args).output().expect("run hil")
+}
+
+/// The `hil board --json` object, after the checks every lossy session must pass.
+fn lossy_session_checked(out: &std::process::Output) -> serde_json::Value {
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+        panic!("{e}: {}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr))
+    });
+    let received = v["ticks_received"].as_u64().unwrap();
+    let checked = v["ticks_checked"].as_u64().unwrap();
+    assert!(received >= 150, "{v}");
+    assert_eq!(v["divergences"], 0, "{v}");
+    assert_eq!(v["check_errors"].as_array().unwrap().len(), 0, "{v}");
+    assert!(checked * 100 >= received * 95, "{checked} of {received} ticks checked: {v}");
+    // Every 50th frame dropped, 50 frames being about 33 ticks and 17 State
+    // frames (one every 2 ticks): a gap per 50 ticks or so (a dropped State
+    // frame loses no tick), each reported with what it cost, and resumed.
+    let gaps = v["gaps"].as_array().unwrap();
+    assert!(gaps.len() >= 2 && gaps.len() as u64 * 100 >= received, "{} gaps over {received} ticks: {v}", gaps.len());
+    assert!(gaps.len() as u64 * 25 <= received + 50, "{} gaps over {received} ticks: {v}", gaps.len());
+    let lost: u64 = gaps.iter().map(|g| g["lost"].as_u64().unwrap()).sum();
+    let missing = v["missing_ticks"].as_u64().unwrap() - v["missing_before_hello"].as_u64().unwrap();
+    assert_eq!(lost, missing, "every tick missing since the hello is in a gap: {v}");
+    assert_eq!(lost, v["ticks_lost"].as_u64().unwrap());
+    for g in gaps {
+        let (from, to) = (g["from"].as_u64().unwrap(), g["to"].as_u64().unwrap());
+        assert!(to > from && g["lost"].as_u64().unwrap() >= 1, "{g}");
+        assert!(g["unchecked"].as_u64().unwrap() <= 2, "one frame lost costs at most the State period: {g}");
+    }
+    let unchecked: u64 = gaps.iter().map(|g| g["unchecked"].as_u64().unwrap()).sum();
+    assert_eq!(checked + unchecked, received, "{v}");
+    assert!(v["states_checked"].as_u64().unwrap() > 0, "in step, State frames are checked too: {v}");
+    v
+}
+
+#[test]
+fn board_resumes_after_every_gap_on_a_lossy_pty() {
+    let (mut sim, path) = common::sim_pty(&["--pty", "--duration", "120", "--speed", "8", "--drop-every", "50"]);
+    let strict = hil(&["board", "--port", &path, "--duration", "5", "--hello-timeout", "60", "--json"]);
+    let allowed =
+        hil(&["board", "--port", &path, "--duration", "5", "--hello-timeout", "60", "--json", "--allow-gaps"]);
+    let human = hil(&["board", "--port", &path, "--duration", "3", "--hello-timeout", "60", "--allow-gaps"]);
+    let _ = sim.kill();
+    let _ = sim.wait();
+
+    // Without --allow-gaps a lost tick is a finding, though everything was resumed.
+    let v = lossy_session_checked(&strict);
+    assert_eq!(strict.status.code(), Some(1), "{v}");
+    let rules: Vec<&str> = v["verdict"]["rules"].as_array().unwrap().iter().map(|r| r.as_str().unwrap()).collect();
+    assert_eq!(rules, ["missing_ticks"], "{v}");
+
+    // With it, a session whose every gap was resumed from is clean.
+    let v = lossy_session_checked(&allowed);
+    assert!(allowed.status.success(), "{v}\n{}", String::from_utf8_lossy(&allowed.stderr));
+    assert_eq!(v["verdict"]["status"], "clean", "{v}");
+
+    let text = String::from_utf8_lossy(&human.stdout);
+    assert!(human.status.success(), "{text}");
+    assert!(text.contains("gaps: ") && text.contains("resumed from the State frame of tick"), "{text}");
+}
+
+#[test]
+fn board_resumes_after_every_gap_over_tcp() {
+    // The ESP8266 bridge's transport: the virtual board's bytes, one frame
+    // in 50 dropped, relayed to a TCP client (hil board --tcp).
+    let mut sim = Command::new(env!("CARGO_BIN_EXE_hil"))
+        .args(["sim", "--uart-out", "-", "--duration", "120", "--speed", "8", "--drop-every", "50"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("hil sim");
+    let mut board_out = sim.stdout.take().unwrap();
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap().to_string();
+    let relay = std::thread::spawn(move || {
+        let (mut sock, _) = listener.accept().unwrap();
+        let mut buf = [0u8; 4096];
+        loop {
+            match board_out.read(&mut buf) {
+                Ok(0) | Err(_) => break,
+                Ok(n) => {
+                    if sock.write_all(&buf[..n]).is_err() {
+                        break; // hil board is done
+                    }
+                }
+            }
+        }
+    });
+    let out = hil(&["board", "--tcp", &addr, "--duration", "6", "--hello-timeout", "60", "--json", "--allow-gaps"]);
+    let _ = sim.kill();
+    let _ = sim.wait();
+    relay.join().unwrap();
+    let v = lossy_session_checked(&out);
+    assert!(out.status.success(), "{v}\n{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn drop_every_takes_no_nonsense() {
+    let out = hil(&["sim", "--uart-out", "/dev/null", "--drop-every", "1", "--duration", "1"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--drop-every") && !err.contains("panicked"), "{err}");
+}
