@@ -2,17 +2,35 @@
 #include "state_frame.h"
 #include "config_store.h"
 #include "telemetry.h"
+#include <string.h>
+#include <util/crc16.h>
 
 _Static_assert(sizeof(poda_state_t) <= sizeof(poda_config_t), "telemetry_send's buffer holds the State frame");
 
 /* CRC-16 of the configuration's wire form with the fields that say when
- * and whence zero: the same bytes for the same configuration. */
+ * and whence zero: the same bytes for the same configuration. It is
+ * computed again only when the configuration changed (a byte compare of
+ * est_config_t), with avr-libc's CRC-XMODEM step (the CCITT polynomial,
+ * MSB first: from 0xFFFF, CRC-16/CCITT-FALSE, telemetry.c's CRC), so the
+ * State frame costs the next tick no time: sensor reads keep their
+ * instants and the estimates their values. */
 static uint16_t config_crc(const est_config_t *c)
 {
+    static est_config_t of;
+    static uint16_t crc;
+    static uint8_t set;
+    if (set && memcmp(&of, c, sizeof of) == 0)
+        return crc;
     poda_config_t w;
     config_to_wire(c, 0, 0, &w);
     w.lidar_bias_source = 0;
-    return crc16_ccitt((const uint8_t *)&w, (uint16_t)sizeof w, 0xFFFFu);
+    const uint8_t *b = (const uint8_t *)&w;
+    crc = 0xFFFFu;
+    for (uint16_t i = 0; i < sizeof w; i++)
+        crc = _crc_xmodem_update(crc, b[i]);
+    of = *c;
+    set = 1;
+    return crc;
 }
 
 void state_frame_fill(uint32_t seq, const est_state_t *s, const est_config_t *c, const calib6_t *cal,

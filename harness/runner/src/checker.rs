@@ -286,10 +286,12 @@ impl Checker {
         self.report.ticks_lost += u64::from(lost);
         match self.report.gaps.last_mut().filter(|g| self.suspended && g.resumed_from.is_none()) {
             Some(open) => open.lost += lost,
-            None => self.report.gaps.push(Gap { from, to, lost, unchecked: 0, resumed_from: None }),
+            None => {
+                self.report.gaps.push(Gap { from, to, lost, unchecked: 0, resumed_from: None });
+                self.config_reported = false;
+            }
         }
         self.suspended = true;
-        self.config_reported = false;
     }
 
     fn tick(&mut self, t: &Tick, t_ns: u64) {
@@ -382,8 +384,10 @@ impl Checker {
         let Some(l) = self.seq.last() else { return }; // no tick yet this boot
         if w.seq > l {
             // The ticks up to this State frame's were lost (if in step, the
-            // gap shows here first); it opens a gap or adds to the open one.
+            // gap shows here first); it opens a gap or adds to the open one,
+            // and the next tick is this one's successor.
             self.gap(l, w.seq, w.seq - l);
+            self.seq.resume_at(w.seq);
         }
         if self.suspended {
             if w.seq < l {
@@ -490,6 +494,119 @@ mod tests {
         assert_eq!(ulp_distance(0.0, -0.0), 0);
         assert_eq!(ulp_distance(f32::from_bits(1), -f32::from_bits(1)), 2);
         assert_eq!(ulp_distance(f32::NAN, 1.0), u64::MAX);
+    }
+
+    /// A stand-in firmware: the reference itself, sending its tick frames
+    /// and a State frame after every second tick, as state_frame.c does.
+    fn stream(config: &Config, ticks: u32) -> Vec<Frame> {
+        use poda_reference::state_frame::STATE_EVERY;
+        let mut e = Estimator::new(EstConfig::from_wire(config));
+        let cal = CalSequence::default();
+        let mut out = vec![Frame::Config(*config)];
+        for seq in 0..ticks {
+            let shake = if seq % 2 == 0 { 20 } else { -20 };
+            let t = Tick {
+                seq,
+                accel: [shake, -shake, 264 + shake],
+                gyro: [3, -2, 1],
+                lidar_cm: 120 + (seq % 7) as u16,
+                health: poda_proto::dev::ALL,
+                ..Tick::default()
+            };
+            e.step(&EstInput::from_tick(&t));
+            let o = e.outputs();
+            out.push(Frame::Tick(Tick {
+                acc_cal: o.acc_cal,
+                acc_f: o.acc_f,
+                range_f: o.range_f,
+                att: o.att,
+                pos: o.pos,
+                vel: o.vel,
+                fused_h: o.fused_h,
+                p_diag: o.p_diag,
+                est_flags: o.est_flags,
+                ..t
+            }));
+            if (seq + 1) % u32::from(STATE_EVERY) == 0 {
+                out.push(Frame::State(state_frame_fill(seq, &e.state, &e.config, &cal, STATE_EVERY)));
+            }
+        }
+        out
+    }
+
+    fn tick_seq(f: &Frame) -> Option<u32> {
+        if let Frame::Tick(t) = f {
+            Some(t.seq)
+        } else {
+            None
+        }
+    }
+
+    #[test]
+    fn a_gap_is_reported_and_the_check_resumes_from_the_next_state_frame() {
+        let config = EstConfig::default_for(0.1).to_wire(0, 0);
+        let frames = stream(&config, 200);
+        let mut c = Checker::new();
+        // Ticks 50..=52 lost; tick 101 lost with the State frame after it; the State frame of tick 149 lost, then tick 150.
+        for f in &frames {
+            let lost = match f {
+                Frame::Tick(t) => (50..=52).contains(&t.seq) || t.seq == 101 || t.seq == 150,
+                Frame::State(w) => w.seq == 101 || w.seq == 149,
+                _ => false,
+            };
+            if !lost {
+                c.frame(f, 0);
+            }
+        }
+        let r = c.report();
+        assert!(r.clean(), "{:?} {:?}", r.first, r.errors);
+        assert_eq!(r.ticks_received, 195);
+        let gaps: Vec<(u32, u32, u32, u64, Option<u32>)> =
+            r.gaps.iter().map(|g| (g.from, g.to, g.lost, g.unchecked, g.resumed_from)).collect();
+        // State 51 resumes at once; 53 unchecked, State 53 resumes; 102 and
+        // 103 unchecked, State 103 resumes; 151 unchecked, State 151 resumes.
+        assert_eq!(
+            gaps,
+            [
+                (49, 51, 2, 0, Some(51)),
+                (51, 53, 1, 1, Some(53)),
+                (100, 102, 1, 2, Some(103)),
+                (149, 151, 1, 1, Some(151))
+            ]
+        );
+        assert_eq!((r.ticks_lost, r.ticks_unchecked, r.ticks_checked), (5, 4, 191));
+        assert!(r.gaps_resumed());
+        assert!(r.states_checked > 90, "{}", r.states_checked);
+    }
+
+    #[test]
+    fn a_state_frame_that_disagrees_is_a_divergence_and_a_lost_config_blocks_the_resume() {
+        let config = EstConfig::default_for(0.1).to_wire(0, 0);
+        let mut frames = stream(&config, 20);
+        if let Some(Frame::State(w)) = frames.iter_mut().find(|f| matches!(f, Frame::State(w) if w.seq == 9)) {
+            w.fl_still += 1;
+        }
+        let mut c = Checker::new();
+        for f in &frames {
+            c.frame(f, 0);
+        }
+        let r = c.report();
+        assert_eq!(r.divergences, 1);
+        assert_eq!(r.first[0].field, "state.fl_still");
+        assert_eq!(r.first[0].seq, 9);
+
+        // The firmware went on with another configuration whose Config frame was lost.
+        let mut other = config;
+        other.acc_q = 0.05;
+        let mut c = Checker::new();
+        c.frame(&Frame::Config(config), 0);
+        for f in stream(&other, 20).iter().skip(1).filter(|f| tick_seq(f) != Some(5)) {
+            c.frame(f, 0);
+        }
+        let r = c.report();
+        assert!(matches!(r.errors[..], [CheckError::ResumeConfig { seq: 5, .. }]), "{:?}", r.errors);
+        assert!(!r.gaps_resumed());
+        assert_eq!(r.gaps[0].resumed_from, None);
     }
 
     #[test]
