@@ -11,7 +11,8 @@
 //! warm, to that).
 
 use crate::calib::{Calib6, CAL6_POSITIONS};
-use crate::estimator::{EstConfig, EstState};
+use crate::estimator::{EstConfig, EstMemo, EstState};
+use crate::kf1d::{Kf1d, Kf1d3};
 use crate::main_calib::CalSequence;
 use poda_proto::State;
 
@@ -81,34 +82,32 @@ pub fn state_frame_fill(seq: u32, s: &EstState, c: &EstConfig, cal: &CalSequence
 /// The inverse of [`state_frame_fill`]: the estimator state (with empty
 /// memos) and the calibration sequence a State frame describes.
 pub fn state_from_frame(w: &State) -> (EstState, CalSequence) {
-    let mut s = EstState::default();
-    s.acc_cal = w.acc_cal;
-    s.acc_f.x = w.acc_f_x;
-    s.acc_f.p = w.acc_f_p;
-    s.acc_f.init = w.acc_f_init != 0;
-    s.range_f.x = w.range_f_x;
-    s.range_f.p = w.range_f_p;
-    s.range_f.init = w.range_f_init != 0;
-    s.gyro_sum = w.gyro_sum;
-    s.gyro_n = w.gyro_n;
-    s.gyro_bias = w.gyro_bias;
-    s.att = w.att;
-    s.pos = w.pos;
-    s.vel = w.vel;
-    s.p = w.p;
-    s.z0 = w.z0;
-    s.range_c = w.range_c;
-    s.fused_h = w.fused_h;
-    s.z0_set = w.z0_set != 0;
-    s.flags = w.flags;
-    s.fl_pz = w.fl_pz;
-    s.fl_pxy = w.fl_pxy;
-    s.fl_rejects = w.fl_rejects;
-    s.fl_unaided = w.fl_unaided;
-    s.fl_still = w.fl_still;
-    s.fl_h_init = w.fl_h_init != 0;
-    s.fl_prev_accel = w.fl_prev_accel;
-    s.fl_prev_set = w.fl_prev_set != 0;
+    let s = EstState {
+        acc_cal: w.acc_cal,
+        acc_f: Kf1d3 { x: w.acc_f_x, p: w.acc_f_p, init: w.acc_f_init != 0, memo: EstMemo::default() },
+        range_f: Kf1d { x: w.range_f_x, p: w.range_f_p, init: w.range_f_init != 0, memo: EstMemo::default() },
+        gyro_sum: w.gyro_sum,
+        gyro_n: w.gyro_n,
+        gyro_bias: w.gyro_bias,
+        att: w.att,
+        pos: w.pos,
+        vel: w.vel,
+        p: w.p,
+        z0: w.z0,
+        range_c: w.range_c,
+        fused_h: w.fused_h,
+        z0_set: w.z0_set != 0,
+        flags: w.flags,
+        fl_pz: w.fl_pz,
+        fl_pxy: w.fl_pxy,
+        fl_rejects: w.fl_rejects,
+        fl_unaided: w.fl_unaided,
+        fl_still: w.fl_still,
+        fl_h_init: w.fl_h_init != 0,
+        fl_prev_accel: w.fl_prev_accel,
+        fl_prev_set: w.fl_prev_set != 0,
+        ..EstState::default()
+    };
     let mut k = Calib6::default();
     for p in 0..CAL6_POSITIONS {
         for j in 0..3 {
@@ -130,7 +129,7 @@ mod tests {
     use poda_proto::dev;
 
     fn input(k: u32) -> EstInput {
-        let shake = if k % 2 == 0 { 20 } else { -20 };
+        let shake = if k.is_multiple_of(2) { 20 } else { -20 };
         let lidar = if k % 37 == 5 { 0 } else { 120 + (k % 9) as u16 };
         EstInput { accel: [shake, -shake, 264 + shake], gyro: [3, -2, 1], lidar_cm: lidar, health: dev::ALL }
     }

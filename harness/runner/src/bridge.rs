@@ -163,7 +163,7 @@ impl<W: Write> DropFrames<W> {
             if b != 0 {
                 if self.in_frame == 0 {
                     self.frames += 1;
-                    self.dropping = self.frames % self.every == 0;
+                    self.dropping = self.frames.is_multiple_of(self.every);
                     if self.dropping {
                         self.dropped += 1;
                     }
