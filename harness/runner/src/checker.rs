@@ -207,8 +207,13 @@ impl CheckReport {
     /// `state_every` received ticks unchecked): no gap cost more than the
     /// State frames' period.
     pub fn gaps_resumed(&self) -> bool {
+        self.unresumed_gaps().next().is_none()
+    }
+
+    /// The gaps that break [`CheckReport::gaps_resumed`].
+    pub fn unresumed_gaps(&self) -> impl Iterator<Item = &Gap> {
         let every = self.state_every.map_or(0, u64::from);
-        self.gaps.iter().all(|g| g.resumed_from.is_some() || (every > 0 && g.unchecked <= every))
+        self.gaps.iter().filter(move |g| g.resumed_from.is_none() && (every == 0 || g.unchecked > every))
     }
 
     /// Checked ticks as a fraction of those received (None before any).

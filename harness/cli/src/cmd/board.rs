@@ -200,12 +200,12 @@ fn few_answers(verdict: &mut Verdict, outcome: &LiveOutcome, injected: usize, in
 /// Gaps (docs/architecture.md, "Resuming after lost frames"): ticks
 /// missing from the sequence are a finding (exit 1) unless `--allow-gaps`
 /// and the check resumed after every gap (the session's count of missing
-/// ticks since the hello all in the checker's gaps, none out of order). A gap not resumed
-/// is a finding whatever the flag says.
+/// ticks since the hello all in the checker's gaps, none out of order). A
+/// gap not resumed is a finding whatever the flag says.
 fn gap_verdict(verdict: &mut Verdict, outcome: &LiveOutcome, allow: bool) {
     let (report, s) = (outcome.session.check(), outcome.session.stats());
     if !report.gaps_resumed() {
-        for g in report.gaps.iter().filter(|g| g.resumed_from.is_none()) {
+        for g in report.unresumed_gaps() {
             verdict.finding(
                 rule::UNCHECKABLE,
                 format!("{}: {g}", outcome.name),
