@@ -58,7 +58,8 @@ fn one_ulp_in_fusion_is_caught_and_named_fused_h() {
     assert!(from >= 1, "the paper profile takes over after the boot tick");
     assert_eq!(first.seq, from, "caught on the first paper-profile tick");
     // Only the fusion stage's output differs: earlier stages still agree.
-    assert!(report.first.iter().all(|d| d.field == "fused_h"), "{:#?}", report.first);
+    // (and the State frames' copy of it)
+    assert!(report.first.iter().all(|d| d.field == "fused_h" || d.field == "state.fused_h"), "{:#?}", report.first);
     assert_eq!(report.divergent_ticks, report.ticks_checked - from as u64);
 }
 

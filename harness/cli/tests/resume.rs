@@ -38,7 +38,8 @@ fn lossy_session_checked(out: &std::process::Output) -> serde_json::Value {
     assert_eq!(lost, missing, "every tick missing since the hello is in a gap: {v}");
     assert_eq!(lost, v["ticks_lost"].as_u64().unwrap());
     for g in gaps {
-        let (from, to) = (g["from"].as_u64().unwrap(), g["to"].as_u64().unwrap());
+        // from is null when the first ticks after a boot were lost.
+        let (from, to) = (g["from"].as_i64().unwrap_or(-1), g["to"].as_i64().unwrap());
         assert!(to > from && g["lost"].as_u64().unwrap() >= 1, "{g}");
         assert!(g["unchecked"].as_u64().unwrap() <= 2, "one frame lost costs at most the State period: {g}");
     }

@@ -133,8 +133,9 @@ pub fn same_bits(a: f32, b: f32) -> bool {
 /// A sequence gap: ticks lost on the line, and what it cost the check.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct Gap {
-    /// The last tick received before the gap.
-    pub from: u32,
+    /// The last tick received before the gap (None: the first ticks after
+    /// a boot were lost).
+    pub from: Option<u32>,
     /// The first tick (or State frame) received after it.
     pub to: u32,
     /// Ticks lost in it: a gap is one suspension of the check, so ticks
@@ -150,10 +151,14 @@ pub struct Gap {
 
 impl std::fmt::Display for Gap {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.from {
+            Some(from) => write!(f, "gap after tick {from}: ")?,
+            None => write!(f, "gap after the boot: ")?,
+        }
         write!(
             f,
-            "gap after tick {}: {} ticks lost (next received: {}), {} received ticks unchecked, ",
-            self.from, self.lost, self.to, self.unchecked
+            "{} ticks lost (next received: {}), {} received ticks unchecked, ",
+            self.lost, self.to, self.unchecked
         )?;
         match self.resumed_from {
             Some(s) => write!(f, "resumed from the State frame of tick {s}"),
@@ -237,6 +242,8 @@ pub struct Checker {
     suspended: bool,
     /// The ResumeConfig error was reported for the current suspension.
     config_reported: bool,
+    /// A hello was seen: the first tick after it must be tick 0.
+    booted: bool,
     report: CheckReport,
 }
 
@@ -267,6 +274,7 @@ impl Checker {
                 self.seq.restart();
                 self.suspended = false;
                 self.config_reported = false;
+                self.booted = true;
             }
             Frame::Config(c) => {
                 self.report.configs += 1;
@@ -287,7 +295,7 @@ impl Checker {
     /// them, so checking stops until the next State frame.
     /// Ticks lost while already suspended count in the open gap: a gap is
     /// one suspension of the check, from the first loss to the resume.
-    fn gap(&mut self, from: u32, to: u32, lost: u32) {
+    fn gap(&mut self, from: Option<u32>, to: u32, lost: u32) {
         self.report.ticks_lost += u64::from(lost);
         match self.report.gaps.last_mut().filter(|g| self.suspended && g.resumed_from.is_none()) {
             Some(open) => open.lost += lost,
@@ -304,7 +312,9 @@ impl Checker {
         let step = self.seq.step(t.seq);
         if self.est.is_some() {
             match step {
-                SeqStep::Gap { prev, missing } => self.gap(prev, t.seq, missing),
+                SeqStep::Gap { prev, missing } => self.gap(Some(prev), t.seq, missing),
+                // The first ticks after a boot lost: the reference starts at tick 0.
+                SeqStep::First if self.booted && t.seq > 0 => self.gap(None, t.seq, t.seq),
                 SeqStep::OutOfOrder { prev } => {
                     self.report.errors.push(CheckError::OutOfOrder { seq: t.seq, prev });
                     self.suspended = true;
@@ -386,14 +396,20 @@ impl Checker {
         if self.est.is_none() {
             return;
         }
-        let Some(l) = self.seq.last() else { return }; // no tick yet this boot
-        if w.seq > l {
+        // The last tick received this boot; before the first, the one before tick 0.
+        let last = self.seq.last();
+        if last.is_none() && !self.booted {
+            return;
+        }
+        let next = last.map_or(0, |l| l + 1);
+        if w.seq >= next {
             // The ticks up to this State frame's were lost (if in step, the
             // gap shows here first); it opens a gap or adds to the open one,
             // and the next tick is this one's successor.
-            self.gap(l, w.seq, w.seq - l);
+            self.gap(last, w.seq, w.seq - next + 1);
             self.seq.resume_at(w.seq);
         }
+        let l = w.seq.max(last.unwrap_or(0));
         if self.suspended {
             if w.seq < l {
                 return; // older than a tick already received
@@ -567,7 +583,7 @@ mod tests {
         assert!(r.clean(), "{:?} {:?}", r.first, r.errors);
         assert_eq!(r.ticks_received, 195);
         let gaps: Vec<(u32, u32, u32, u64, Option<u32>)> =
-            r.gaps.iter().map(|g| (g.from, g.to, g.lost, g.unchecked, g.resumed_from)).collect();
+            r.gaps.iter().map(|g| (g.from.unwrap_or(u32::MAX), g.to, g.lost, g.unchecked, g.resumed_from)).collect();
         // State 51 resumes at once; 53 unchecked, State 53 resumes; 102 and
         // 103 unchecked, State 103 resumes; 151 unchecked, State 151 resumes.
         assert_eq!(
@@ -582,6 +598,35 @@ mod tests {
         assert_eq!((r.ticks_lost, r.ticks_unchecked, r.ticks_checked), (5, 4, 191));
         assert!(r.gaps_resumed());
         assert!(r.states_checked > 90, "{}", r.states_checked);
+    }
+
+    #[test]
+    fn ticks_lost_right_after_a_boot_are_a_gap_not_a_first_tick() {
+        let config = EstConfig::default_for(0.1).to_wire(0, 0);
+        for lost_state in [false, true] {
+            let mut c = Checker::new();
+            c.frame(&Frame::Hello(poda_proto::Hello::default()), 0);
+            // Tick 0 lost (and, the second time, ticks 1 and 2 and the State frame of 1).
+            for f in stream(&config, 20).iter().filter(|f| match f {
+                Frame::Tick(t) => t.seq == 0 || (lost_state && t.seq <= 2),
+                Frame::State(w) => lost_state && w.seq == 1,
+                _ => false,
+            } == false)
+            {
+                c.frame(f, 0);
+            }
+            let r = c.report();
+            assert!(r.clean(), "{:?} {:?}", r.first, r.errors);
+            let g = &r.gaps[..];
+            if lost_state {
+                assert_eq!((g.len(), g[0].from, g[0].to, g[0].lost, g[0].unchecked), (1, None, 3, 3, 1), "{g:?}");
+                assert_eq!(g[0].resumed_from, Some(3));
+            } else {
+                assert_eq!((g.len(), g[0].from, g[0].to, g[0].lost, g[0].unchecked), (1, None, 1, 1, 1), "{g:?}");
+                assert_eq!(g[0].resumed_from, Some(1), "the State frame of tick 1 came after it");
+            }
+            assert!(g[0].to_string().starts_with("gap after the boot: "), "{}", g[0]);
+        }
     }
 
     #[test]

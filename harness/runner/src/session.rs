@@ -310,6 +310,8 @@ impl Session {
                 }
             }
             SeqStep::OutOfOrder { .. } => self.stats.out_of_order_ticks += 1,
+            // After a hello the firmware counts from 0: the first ticks were lost.
+            SeqStep::First if self.hello.is_some() => self.stats.missing_ticks += u64::from(t.seq),
             SeqStep::First | SeqStep::Next => {}
         }
         if t.status & poda_proto::status::OVERRUN != 0 {
