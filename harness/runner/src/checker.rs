@@ -607,12 +607,12 @@ mod tests {
             let mut c = Checker::new();
             c.frame(&Frame::Hello(poda_proto::Hello::default()), 0);
             // Tick 0 lost (and, the second time, ticks 1 and 2 and the State frame of 1).
-            for f in stream(&config, 20).iter().filter(|f| match f {
+            let lost = |f: &&Frame| match f {
                 Frame::Tick(t) => t.seq == 0 || (lost_state && t.seq <= 2),
                 Frame::State(w) => lost_state && w.seq == 1,
                 _ => false,
-            } == false)
-            {
+            };
+            for f in stream(&config, 20).iter().filter(|f| !lost(f)) {
                 c.frame(f, 0);
             }
             let r = c.report();
