@@ -7,11 +7,21 @@
 //! run, a serial port or a TCP stream: feed it the commands the host sent
 //! ([`Checker::command`]) and the frames that came back
 //! ([`Checker::frame`]), in order.
+//!
+//! Lost frames (docs/architecture.md, "Resuming after lost frames"): a
+//! sequence gap suspends the check; the firmware's next State frame (every
+//! few ticks, `firmware/src/state_frame.c`) loads the reference
+//! (`poda_reference::state_frame`) and the check goes on, bit for bit, from
+//! the tick after it. Each gap is reported ([`Gap`]): where, how many ticks
+//! were lost, how many received ticks went unchecked until the resume.
+//! While in step, every State frame is itself checked field for field
+//! against the reference's state.
 
 use crate::session::{SeqStep, Sequence};
-use poda_proto::{est, CalResult, Config, Frame, Tick};
+use poda_proto::{est, CalResult, Config, Frame, State, Tick};
 use poda_reference::estimator::Outputs;
 use poda_reference::main_calib::CalSequence;
+use poda_reference::state_frame::{config_crc, state_frame_fill, state_from_frame};
 use poda_reference::{EstConfig, EstInput, Estimator};
 use serde::Serialize;
 use std::collections::VecDeque;
@@ -79,12 +89,25 @@ impl std::fmt::Display for Divergence {
 pub enum CheckError {
     #[error("tick {seq} arrived before any config frame: the reference cannot start")]
     NoConfig { seq: u32 },
-    #[error("tick {seq} follows tick {prev}: {missing} frames are missing; the reference cannot follow the firmware's state, so checking stops until the board boots again")]
-    Gap { seq: u32, prev: u32, missing: u32 },
-    #[error("tick {seq} follows tick {prev}: a repeated or out-of-order sequence number; checking stops until the board boots again")]
+    #[error("tick {seq} follows tick {prev}: a repeated or out-of-order sequence number; checking stops until the next State frame or boot")]
     OutOfOrder { seq: u32, prev: u32 },
+    #[error("the State frame of tick {seq} goes on with a configuration this host did not receive (CRC {firmware:#06x}, the last Config frame here gives {host:#06x}): a Config frame was lost; checking stays suspended")]
+    ResumeConfig { seq: u32, firmware: u16, host: u16 },
     #[error("a calibration result arrived but no calibration was started by this host")]
     UnexpectedCalResult,
+}
+
+/// One element of a frame field as a float (its C type's little-endian bytes).
+fn field_value(c_type: &str, b: &[u8]) -> f32 {
+    let mut a = [0u8; 4];
+    a[..b.len()].copy_from_slice(b);
+    match c_type {
+        "float" => f32::from_le_bytes(a),
+        "int8_t" => b[0] as i8 as f32,
+        "int16_t" => i16::from_le_bytes([a[0], a[1]]) as f32,
+        "int32_t" => i32::from_le_bytes(a) as f32,
+        _ => u32::from_le_bytes(a) as f32,
+    }
 }
 
 /// Distance between two floats in units in the last place.
@@ -108,11 +131,59 @@ pub fn same_bits(a: f32, b: f32) -> bool {
     a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan())
 }
 
+/// A sequence gap: ticks lost on the line, and what it cost the check.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Gap {
+    /// The last tick received before the gap (None: the first ticks after
+    /// a boot were lost).
+    pub from: Option<u32>,
+    /// The first tick (or State frame) received after it.
+    pub to: u32,
+    /// Ticks lost in it: a gap is one suspension of the check, so ticks
+    /// lost again before it resumed count here too.
+    pub lost: u32,
+    /// Ticks received after it and not checked: until the State frame the
+    /// check resumed from, or the end of the session.
+    pub unchecked: u64,
+    /// The State frame's tick the check resumed from (checking went on from
+    /// the tick after it); None: not resumed.
+    pub resumed_from: Option<u32>,
+}
+
+impl std::fmt::Display for Gap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.from {
+            Some(from) => write!(f, "gap after tick {from}: ")?,
+            None => write!(f, "gap after the boot: ")?,
+        }
+        write!(
+            f,
+            "{} ticks lost (next received: {}), {} received ticks unchecked, ",
+            self.lost, self.to, self.unchecked
+        )?;
+        match self.resumed_from {
+            Some(s) => write!(f, "resumed from the State frame of tick {s}"),
+            None => write!(f, "NOT resumed (no State frame came after it)"),
+        }
+    }
+}
+
 /// The checker's counters and findings.
 #[derive(Debug, Clone, Default, Serialize, schemars::JsonSchema)]
 #[schemars(title = "poda.CheckReport")]
 pub struct CheckReport {
+    /// Tick frames the checker was given (after the hello, on a live line).
+    pub ticks_received: u64,
     pub ticks_checked: u64,
+    /// Sequence gaps, in order.
+    pub gaps: Vec<Gap>,
+    /// Ticks lost in gaps, and received ticks left unchecked after them.
+    pub ticks_lost: u64,
+    pub ticks_unchecked: u64,
+    /// State frames checked against the reference's state while in step.
+    pub states_checked: u64,
+    /// Ticks between State frames, as the latest one said (None: none seen).
+    pub state_every: Option<u8>,
     /// Ticks with at least one divergent field.
     pub divergent_ticks: u64,
     /// Total divergent fields.
@@ -132,9 +203,29 @@ impl CheckReport {
         }
     }
 
-    /// True when everything checked agreed and nothing was uncheckable.
+    /// True when everything checked agreed and nothing was uncheckable
+    /// (gaps are not counted here: see [`CheckReport::gaps_resumed`]).
     pub fn clean(&self) -> bool {
         self.divergences == 0 && self.errors.is_empty()
+    }
+
+    /// True when the check resumed after every gap, or the session ended
+    /// before the State frame after the last one was due (at most
+    /// `state_every` received ticks unchecked): no gap cost more than the
+    /// State frames' period.
+    pub fn gaps_resumed(&self) -> bool {
+        self.unresumed_gaps().next().is_none()
+    }
+
+    /// The gaps that break [`CheckReport::gaps_resumed`].
+    pub fn unresumed_gaps(&self) -> impl Iterator<Item = &Gap> {
+        let every = self.state_every.map_or(0, u64::from);
+        self.gaps.iter().filter(move |g| g.resumed_from.is_none() && (every == 0 || g.unchecked > every))
+    }
+
+    /// Checked ticks as a fraction of those received (None before any).
+    pub fn checked_fraction(&self) -> Option<f64> {
+        (self.ticks_received > 0).then(|| self.ticks_checked as f64 / self.ticks_received as f64)
     }
 }
 
@@ -148,8 +239,13 @@ pub struct Checker {
     /// A StartCalibration the host sent that the firmware has not begun yet.
     cal_requested: Option<(u16, u16)>,
     seq: Sequence,
-    /// Checking stopped after lost frames; it resumes at the next hello.
+    /// Checking stopped after lost frames (or an out-of-order tick); it
+    /// resumes at the next State frame (or hello).
     suspended: bool,
+    /// The ResumeConfig error was reported for the current suspension.
+    config_reported: bool,
+    /// A hello was seen: the first tick after it must be tick 0.
+    booted: bool,
     report: CheckReport,
 }
 
@@ -179,6 +275,8 @@ impl Checker {
                 self.cal_requested = None;
                 self.seq.restart();
                 self.suspended = false;
+                self.config_reported = false;
+                self.booted = true;
             }
             Frame::Config(c) => {
                 self.report.configs += 1;
@@ -190,39 +288,56 @@ impl Checker {
             }
             Frame::Tick(t) => self.tick(t, t_ns),
             Frame::CalResult(r) => self.cal_result(r, t_ns),
+            Frame::State(w) => self.state(w, t_ns),
             Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => {}
         }
     }
 
-    fn tick(&mut self, t: &Tick, t_ns: u64) {
-        let step = self.seq.step(t.seq);
-        if self.est.is_some() {
-            // Lost frames: the reference cannot know what the firmware
-            // computed in them, so checking stops until the next boot.
-            let lost = match step {
-                SeqStep::Gap { prev, missing } => Some(CheckError::Gap { seq: t.seq, prev, missing }),
-                SeqStep::OutOfOrder { prev } => Some(CheckError::OutOfOrder { seq: t.seq, prev }),
-                SeqStep::First | SeqStep::Next => None,
-            };
-            if let Some(e) = lost {
-                self.report.errors.push(e);
-                self.est = None;
-                self.suspended = true;
+    /// Lost ticks: the reference cannot know what the firmware computed in
+    /// them, so checking stops until the next State frame.
+    /// Ticks lost while already suspended count in the open gap: a gap is
+    /// one suspension of the check, from the first loss to the resume.
+    fn gap(&mut self, from: Option<u32>, to: u32, lost: u32) {
+        self.report.ticks_lost += u64::from(lost);
+        match self.report.gaps.last_mut().filter(|g| self.suspended && g.resumed_from.is_none()) {
+            Some(open) => open.lost += lost,
+            None => {
+                self.report.gaps.push(Gap { from, to, lost, unchecked: 0, resumed_from: None });
+                self.config_reported = false;
             }
         }
+        self.suspended = true;
+    }
+
+    fn tick(&mut self, t: &Tick, t_ns: u64) {
+        self.report.ticks_received += 1;
+        let step = self.seq.step(t.seq);
+        if self.est.is_some() {
+            match step {
+                SeqStep::Gap { prev, missing } => self.gap(Some(prev), t.seq, missing),
+                // The first ticks after a boot lost: the reference starts at tick 0.
+                SeqStep::First if self.booted && t.seq > 0 => self.gap(None, t.seq, t.seq),
+                SeqStep::OutOfOrder { prev } => {
+                    self.report.errors.push(CheckError::OutOfOrder { seq: t.seq, prev });
+                    self.suspended = true;
+                }
+                SeqStep::First | SeqStep::Next => {}
+            }
+        }
+        if self.suspended {
+            self.report.ticks_unchecked += 1;
+            if let Some(g) = self.report.gaps.last_mut().filter(|g| g.resumed_from.is_none()) {
+                g.unchecked += 1;
+            }
+            return;
+        }
         let Some(est) = self.est.as_mut() else {
-            if !self.suspended && !self.report.errors.iter().any(|e| matches!(e, CheckError::NoConfig { .. })) {
+            if !self.report.errors.iter().any(|e| matches!(e, CheckError::NoConfig { .. })) {
                 self.report.errors.push(CheckError::NoConfig { seq: t.seq });
             }
             return;
         };
-        while let Some(c) = self.pending.front() {
-            if c.effective_seq > t.seq {
-                break;
-            }
-            est.set_config(EstConfig::from_wire(c));
-            self.pending.pop_front();
-        }
+        Self::apply_configs(est, &mut self.pending, t.seq);
         let inputs = EstInput::from_tick(t);
         // The firmware applies a command between ticks; its CALIBRATING flag
         // says from which tick on, whatever the line's latency.
@@ -263,6 +378,88 @@ impl Checker {
             self.report.divergent_ticks += 1;
             self.report.divergences += diverged;
         }
+    }
+
+    /// The configurations in force from tick `seq` on.
+    fn apply_configs(est: &mut Estimator, pending: &mut VecDeque<Config>, seq: u32) {
+        while let Some(c) = pending.front() {
+            if c.effective_seq > seq {
+                break;
+            }
+            est.set_config(EstConfig::from_wire(c));
+            pending.pop_front();
+        }
+    }
+
+    /// A State frame: resumes a suspended check from it; in step, checks it
+    /// against the reference's state, field for field.
+    fn state(&mut self, w: &State, t_ns: u64) {
+        self.report.state_every = Some(w.every);
+        if self.est.is_none() {
+            return;
+        }
+        // The last tick received this boot; before the first, the one before tick 0.
+        let last = self.seq.last();
+        if last.is_none() && !self.booted {
+            return;
+        }
+        let next = last.map_or(0, |l| l + 1);
+        if w.seq >= next {
+            // The ticks up to this State frame's were lost (if in step, the
+            // gap shows here first); it opens a gap or adds to the open one,
+            // and the next tick is this one's successor.
+            self.gap(last, w.seq, w.seq - next + 1);
+            self.seq.resume_at(w.seq);
+        }
+        let l = w.seq.max(last.unwrap_or(0));
+        if self.suspended {
+            if w.seq < l {
+                return; // older than a tick already received
+            }
+            let Some(est) = self.est.as_mut() else { return };
+            Self::apply_configs(est, &mut self.pending, w.seq);
+            let host = config_crc(&est.config);
+            if host != w.config_crc {
+                if !self.config_reported {
+                    self.config_reported = true;
+                    self.report.errors.push(CheckError::ResumeConfig { seq: w.seq, firmware: w.config_crc, host });
+                }
+                return;
+            }
+            let (state, cal) = state_from_frame(w);
+            est.state = state;
+            self.cal = cal;
+            self.seq.resume_at(w.seq);
+            self.suspended = false;
+            if let Some(g) = self.report.gaps.last_mut().filter(|g| g.resumed_from.is_none()) {
+                g.resumed_from = Some(w.seq);
+            }
+            return;
+        }
+        if w.seq != l {
+            return; // older than the last tick received
+        }
+        let Some(est) = self.est.as_ref() else { return };
+        let mine = state_frame_fill(w.seq, &est.state, &est.config, &self.cal, w.every);
+        let (mut fw, mut rf) = (Vec::new(), Vec::new());
+        w.encode(&mut fw);
+        mine.encode(&mut rf);
+        let mut diverged = 0u64;
+        for f in State::LAYOUT.fields {
+            let n = f.size / f.count;
+            for i in 0..f.count {
+                let at = f.offset + i * n;
+                let (a, b) = (&fw[at..at + n], &rf[at..at + n]);
+                if a != b {
+                    let name = if f.count > 1 { format!("state.{}[{i}]", f.name) } else { format!("state.{}", f.name) };
+                    let (x, y) = (field_value(f.c_type, a), field_value(f.c_type, b));
+                    diverged += 1;
+                    self.report.keep(Divergence::new(w.seq, t_ns, name, x, y, EstInput::default()));
+                }
+            }
+        }
+        self.report.states_checked += 1;
+        self.report.divergences += diverged;
     }
 
     fn cal_result(&mut self, r: &CalResult, t_ns: u64) {
@@ -320,6 +517,148 @@ mod tests {
         assert_eq!(ulp_distance(0.0, -0.0), 0);
         assert_eq!(ulp_distance(f32::from_bits(1), -f32::from_bits(1)), 2);
         assert_eq!(ulp_distance(f32::NAN, 1.0), u64::MAX);
+    }
+
+    /// A stand-in firmware: the reference itself, sending its tick frames
+    /// and a State frame after every second tick, as state_frame.c does.
+    fn stream(config: &Config, ticks: u32) -> Vec<Frame> {
+        use poda_reference::state_frame::STATE_EVERY;
+        let mut e = Estimator::new(EstConfig::from_wire(config));
+        let cal = CalSequence::default();
+        let mut out = vec![Frame::Config(*config)];
+        for seq in 0..ticks {
+            let shake = if seq % 2 == 0 { 20 } else { -20 };
+            let t = Tick {
+                seq,
+                accel: [shake, -shake, 264 + shake],
+                gyro: [3, -2, 1],
+                lidar_cm: 120 + (seq % 7) as u16,
+                health: poda_proto::dev::ALL,
+                ..Tick::default()
+            };
+            e.step(&EstInput::from_tick(&t));
+            let o = e.outputs();
+            out.push(Frame::Tick(Tick {
+                acc_cal: o.acc_cal,
+                acc_f: o.acc_f,
+                range_f: o.range_f,
+                att: o.att,
+                pos: o.pos,
+                vel: o.vel,
+                fused_h: o.fused_h,
+                p_diag: o.p_diag,
+                est_flags: o.est_flags,
+                ..t
+            }));
+            if (seq + 1) % u32::from(STATE_EVERY) == 0 {
+                out.push(Frame::State(state_frame_fill(seq, &e.state, &e.config, &cal, STATE_EVERY)));
+            }
+        }
+        out
+    }
+
+    fn tick_seq(f: &Frame) -> Option<u32> {
+        if let Frame::Tick(t) = f {
+            Some(t.seq)
+        } else {
+            None
+        }
+    }
+
+    #[test]
+    fn a_gap_is_reported_and_the_check_resumes_from_the_next_state_frame() {
+        let config = EstConfig::default_for(0.1).to_wire(0, 0);
+        let frames = stream(&config, 200);
+        let mut c = Checker::new();
+        // Ticks 50..=52 lost; tick 101 lost with the State frame after it; the State frame of tick 149 lost, then tick 150.
+        for f in &frames {
+            let lost = match f {
+                Frame::Tick(t) => (50..=52).contains(&t.seq) || t.seq == 101 || t.seq == 150,
+                Frame::State(w) => w.seq == 101 || w.seq == 149,
+                _ => false,
+            };
+            if !lost {
+                c.frame(f, 0);
+            }
+        }
+        let r = c.report();
+        assert!(r.clean(), "{:?} {:?}", r.first, r.errors);
+        assert_eq!(r.ticks_received, 195);
+        let gaps: Vec<(u32, u32, u32, u64, Option<u32>)> =
+            r.gaps.iter().map(|g| (g.from.unwrap_or(u32::MAX), g.to, g.lost, g.unchecked, g.resumed_from)).collect();
+        // State 51 resumes at once; 53 unchecked, State 53 resumes; 102 and
+        // 103 unchecked, State 103 resumes; 151 unchecked, State 151 resumes.
+        assert_eq!(
+            gaps,
+            [
+                (49, 51, 2, 0, Some(51)),
+                (51, 53, 1, 1, Some(53)),
+                (100, 102, 1, 2, Some(103)),
+                (149, 151, 1, 1, Some(151))
+            ]
+        );
+        assert_eq!((r.ticks_lost, r.ticks_unchecked, r.ticks_checked), (5, 4, 191));
+        assert!(r.gaps_resumed());
+        assert!(r.states_checked > 90, "{}", r.states_checked);
+    }
+
+    #[test]
+    fn ticks_lost_right_after_a_boot_are_a_gap_not_a_first_tick() {
+        let config = EstConfig::default_for(0.1).to_wire(0, 0);
+        for lost_state in [false, true] {
+            let mut c = Checker::new();
+            c.frame(&Frame::Hello(poda_proto::Hello::default()), 0);
+            // Tick 0 lost (and, the second time, ticks 1 and 2 and the State frame of 1).
+            let lost = |f: &&Frame| match f {
+                Frame::Tick(t) => t.seq == 0 || (lost_state && t.seq <= 2),
+                Frame::State(w) => lost_state && w.seq == 1,
+                _ => false,
+            };
+            for f in stream(&config, 20).iter().filter(|f| !lost(f)) {
+                c.frame(f, 0);
+            }
+            let r = c.report();
+            assert!(r.clean(), "{:?} {:?}", r.first, r.errors);
+            let g = &r.gaps[..];
+            if lost_state {
+                assert_eq!((g.len(), g[0].from, g[0].to, g[0].lost, g[0].unchecked), (1, None, 3, 3, 1), "{g:?}");
+                assert_eq!(g[0].resumed_from, Some(3));
+            } else {
+                assert_eq!((g.len(), g[0].from, g[0].to, g[0].lost, g[0].unchecked), (1, None, 1, 1, 1), "{g:?}");
+                assert_eq!(g[0].resumed_from, Some(1), "the State frame of tick 1 came after it");
+            }
+            assert!(g[0].to_string().starts_with("gap after the boot: "), "{}", g[0]);
+        }
+    }
+
+    #[test]
+    fn a_state_frame_that_disagrees_is_a_divergence_and_a_lost_config_blocks_the_resume() {
+        let config = EstConfig::default_for(0.1).to_wire(0, 0);
+        let mut frames = stream(&config, 20);
+        if let Some(Frame::State(w)) = frames.iter_mut().find(|f| matches!(f, Frame::State(w) if w.seq == 9)) {
+            w.fl_still += 1;
+        }
+        let mut c = Checker::new();
+        for f in &frames {
+            c.frame(f, 0);
+        }
+        let r = c.report();
+        assert_eq!(r.divergences, 1);
+        assert_eq!(r.first[0].field, "state.fl_still");
+        assert_eq!(r.first[0].seq, 9);
+
+        // The firmware went on with another configuration whose Config frame was lost.
+        let mut other = config;
+        other.acc_q = 0.05;
+        let mut c = Checker::new();
+        c.frame(&Frame::Config(config), 0);
+        for f in stream(&other, 20).iter().skip(1).filter(|f| tick_seq(f) != Some(5)) {
+            c.frame(f, 0);
+        }
+        let r = c.report();
+        assert!(matches!(r.errors[..], [CheckError::ResumeConfig { seq: 5, .. }]), "{:?}", r.errors);
+        assert!(!r.gaps_resumed());
+        assert_eq!(r.gaps[0].resumed_from, None);
     }
 
     #[test]

@@ -43,6 +43,11 @@ impl Sequence {
         self.last = None;
     }
 
+    /// Goes on after `seq` (a State frame's tick: the checker resumed from it).
+    pub fn resume_at(&mut self, seq: u32) {
+        self.last = Some(seq);
+    }
+
     /// The last sequence number seen.
     pub fn last(&self) -> Option<u32> {
         self.last
@@ -83,6 +88,9 @@ pub struct SessionStats {
     pub healthy_ticks: [u64; 5],
     /// Ticks lost between two received ones (sequence gaps).
     pub missing_ticks: u64,
+    /// Of those, the ones lost before the first hello (a stream joined
+    /// mid-way: not checked anyway, so not the checker's gaps).
+    pub missing_before_hello: u64,
     /// Frames received before the first hello (joined mid-stream; not checked).
     pub before_hello: u64,
     /// Ticks whose sequence number repeated or went back (not a reset).
@@ -295,8 +303,15 @@ impl Session {
             }
         }
         match self.seq.step(t.seq) {
-            SeqStep::Gap { missing, .. } => self.stats.missing_ticks += u64::from(missing),
+            SeqStep::Gap { missing, .. } => {
+                self.stats.missing_ticks += u64::from(missing);
+                if self.hello.is_none() {
+                    self.stats.missing_before_hello += u64::from(missing);
+                }
+            }
             SeqStep::OutOfOrder { .. } => self.stats.out_of_order_ticks += 1,
+            // After a hello the firmware counts from 0: the first ticks were lost.
+            SeqStep::First if self.hello.is_some() => self.stats.missing_ticks += u64::from(t.seq),
             SeqStep::First | SeqStep::Next => {}
         }
         if t.status & poda_proto::status::OVERRUN != 0 {

@@ -204,7 +204,9 @@ impl Recording {
                 self.estimate(t, t_ns)
             }
             Frame::CalResult(r) => self.w.write_json(topics::CAL_RESULT_TOPIC, t_ns, r),
-            Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => Ok(()),
+            Frame::State(_) | Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => {
+                Ok(())
+            }
         }
     }
 
