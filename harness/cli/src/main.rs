@@ -1,8 +1,9 @@
 //! `hil`: the poda-hil command line. One module per subcommand in `cmd/`.
 
 mod cmd;
+mod progress;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use std::process::ExitCode;
 
 /// Hardware-in-the-loop test harness for the PODA platform: the firmware
@@ -35,6 +36,10 @@ enum Command {
     Bench(cmd::bench::Args),
     /// Table 1 and the paper's figures from runs or vectors, the achievable limit, the GVI field map: `hil report vectors/*.mcap -o report/`.
     Report(cmd::report::Args),
+    /// Monte-Carlo campaigns: scenarios or vectors at many seeds on every core, checked and tabled: `hil campaign landing-2min --seeds 1..20 -o out/`.
+    Campaign(cmd::campaign::Args),
+    /// Print a shell completion script: `hil completions bash > ~/.local/share/bash-completion/completions/hil`.
+    Completions(cmd::completions::Args),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +54,8 @@ fn main() -> ExitCode {
         Command::Flash(args) => cmd::flash::main(args),
         Command::Bench(args) => cmd::bench::main(args),
         Command::Report(args) => cmd::report::main(args),
+        Command::Campaign(args) => cmd::campaign::main(args),
+        Command::Completions(args) => cmd::completions::main(args, &mut Cli::command()),
     };
     match result {
         Ok(code) => code,

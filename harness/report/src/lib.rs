@@ -11,6 +11,7 @@
 //! - [`document`]: the Markdown file and the self-contained HTML page.
 
 pub mod assemble;
+pub mod campaign;
 pub mod document;
 pub mod figures;
 pub mod limit;

@@ -328,24 +328,13 @@ fn reference_throughput(out: &RunOutput) -> f64 {
 /// `n` independent hover runs (seeds 1..=n) on `threads` threads: wall s.
 fn campaign_wall(elf: &Path, opts: &BenchOptions, threads: usize) -> Result<f64, BenchError> {
     let seconds = opts.hover_s / 2.0;
-    let next = std::sync::atomic::AtomicUsize::new(0);
     let started = Instant::now();
-    let results: Vec<Result<(), BenchError>> = std::thread::scope(|s| {
-        let workers: Vec<_> = (0..threads)
-            .map(|_| {
-                s.spawn(|| loop {
-                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    if i >= opts.campaign_runs {
-                        return Ok(());
-                    }
-                    let source = Hover { duration_s: seconds, seed: i as u64 + 1, ..Hover::default() };
-                    let config = RunConfig::new(elf.to_path_buf(), (seconds * 1e9) as u64);
-                    run_named(&format!("campaign seed {}", i + 1), &config, &source)?;
-                })
-            })
-            .collect();
-        workers.into_iter().map(|w| w.join().unwrap_or(Err(BenchError::Panicked))).collect()
-    });
+    let results = crate::campaign::parallel_map(opts.campaign_runs, threads, &|i| {
+        let source = Hover { duration_s: seconds, seed: i as u64 + 1, ..Hover::default() };
+        let config = RunConfig::new(elf.to_path_buf(), (seconds * 1e9) as u64);
+        run_named(&format!("campaign seed {}", i + 1), &config, &source).map(|_| ())
+    })
+    .map_err(|_| BenchError::Panicked)?;
     for r in results {
         r?;
     }

@@ -10,6 +10,7 @@
 pub mod accuracy;
 pub mod bench;
 pub mod bridge;
+pub mod campaign;
 pub mod checker;
 pub mod eeprom;
 pub mod firmware;

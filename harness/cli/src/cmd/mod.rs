@@ -3,6 +3,8 @@ pub mod bench;
 pub mod board;
 pub mod calibrate;
 pub mod calibrate_port;
+pub mod campaign;
+pub mod completions;
 pub mod flash;
 pub mod gen;
 pub mod report;

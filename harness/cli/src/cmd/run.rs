@@ -8,8 +8,9 @@ use anyhow::{bail, Context, Result};
 use poda_report::limit::LimitSummary;
 use poda_report::series::RunData;
 use poda_runner::accuracy::{AccuracyReport, Envelope, Truth};
+use poda_runner::campaign;
 use poda_runner::vector::{compare_replay, RecordExtra, ReplayReport, RunRecorder, VectorSource};
-use poda_runner::verdict::{self, rule, Finding, Verdict};
+use poda_runner::verdict::{self, rule, Verdict};
 use poda_runner::{firmware, run_observed, RunConfig, RunOutput, SampleSource, Summary};
 use poda_vectors::calibration::Calibration;
 use poda_vectors::scenario::Scenario;
@@ -359,8 +360,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
         }
     }
     let summary = Summary::of(out, loaded.source.name());
-    let mut accuracy = (!loaded.truth.samples.is_empty())
-        .then(|| AccuracyReport::of_run(out, &fault_free(&loaded.truth, &config.faults), loaded.envelope.as_ref()));
+    let mut accuracy = (!loaded.truth.samples.is_empty()).then(|| {
+        AccuracyReport::of_run(out, &campaign::judged_truth(&loaded.truth, &config.faults), loaded.envelope.as_ref())
+    });
     let limit = Limit::of_run(&loaded, out, accuracy.as_mut());
     let mut record_error = run.record_error;
     if let (Some(r), Some(path)) = (run.recorder, &args.record) {
@@ -394,30 +396,6 @@ pub fn main(args: Args) -> Result<ExitCode> {
     Ok(ExitCode::from(verdict.exit_code()))
 }
 
-/// The truth with the window (and recovery) of every fault on a device the
-/// estimator reads left out: the envelope judges the estimates outside
-/// them; inside, they are reported on their own (`accuracy.during_faults`,
-/// bounded by the `[expect]` key `fault_fused_h_abs_max_cm`). A fault on the
-/// magnetometer or the barometer leaves the estimate judged throughout.
-fn fault_free(truth: &Truth, faults: &poda_devices::Faults) -> Truth {
-    let recovery = (poda_runner::accuracy::FAULT_RECOVERY_S * 1e9) as u64;
-    let estimated = |name: &str| {
-        poda_proto::dev::NAMES
-            .iter()
-            .position(|n| *n == name)
-            .is_some_and(|i| poda_reference::EST_INPUT_DEVICES & (1 << i) != 0)
-    };
-    let windows: Vec<_> = faults
-        .iter()
-        .filter(|f| estimated(&f.device))
-        .map(|f| (f.window.start_ns, f.window.end_ns.map_or(u64::MAX, |e| e.saturating_add(recovery))))
-        .collect();
-    if windows.is_empty() {
-        return truth.clone();
-    }
-    truth.clone().excluding(windows)
-}
-
 /// The run's configuration from the arguments: firmware, duration, faults,
 /// and the board's EEPROM at power-up (its own file, the vector's
 /// calibration, or none); with a sentence saying which.
@@ -437,13 +415,9 @@ fn run_config(args: &Args, loaded: &Loaded) -> Result<(RunConfig, String)> {
     };
     let mut config = RunConfig::new(elf, duration_ns);
     // The vector's faults (its scenario's [[faults]]), then the command line's.
-    if let Some(entries) = loaded.scenario_json.as_ref().and_then(|j| j.get("faults")) {
-        let entries: Vec<poda_devices::FaultEntry> = serde_json::from_value(entries.clone())
-            .with_context(|| format!("{}: metadata: the scenario's faults", source.name()))?;
-        let specs = poda_devices::fault_spec::specs_of(&entries)
-            .with_context(|| format!("{}: metadata: the scenario's faults", source.name()))?;
-        config.faults.extend(specs);
-    }
+    config
+        .faults
+        .extend(campaign::scenario_faults(loaded.scenario_json.as_ref(), &source.name()).map_err(anyhow::Error::msg)?);
     config.faults.extend(args.fault.iter().copied());
     for name in &args.detach {
         config.faults.push((name.clone(), poda_devices::Fault::Detached));
@@ -560,15 +534,7 @@ fn judge(
         }
     }
     // The scenario's accuracy envelope: each bound exceeded is a finding.
-    if let Some(env) = accuracy.and_then(|a| a.envelope.as_ref()) {
-        for e in &env.exceeded {
-            verdict.push(Finding::new(
-                &format!("accuracy.{}", e.metric),
-                format!("accuracy envelope exceeded: {e}"),
-                serde_json::to_value(e).unwrap_or_default(),
-            ));
-        }
-    }
+    campaign::envelope_findings(&mut verdict, accuracy);
     if interrupted {
         verdict.could_not_run(
             rule::INTERRUPTED,
