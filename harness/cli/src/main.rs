@@ -23,14 +23,29 @@ enum Command {
     /// Run the firmware under simavr on a vector (or the built-in hover), check every frame, summarise.
     Run(cmd::run::Args),
     /// A virtual board: the firmware under simavr with its serial line on a pty or a stream.
+    #[command(
+        after_help = "Examples:\n  hil sim --pty                          # prints the pty path; then: hil board --port <path>\n  hil sim vectors/landing-2min.mcap --pty --speed 0\n  hil sim --uart-out - --duration 10 > stream.bin"
+    )]
     Sim(cmd::sim::Args),
     /// Live-check a board (or a virtual one) on a serial port or TCP: decode, check, summarise.
+    #[command(
+        after_help = "Examples:\n  hil board --port /dev/ttyACM0 --duration 60\n  hil board --tcp 192.168.4.1:23 --json\n  hil board --port /dev/ttyACM0 --inject vectors/landing-2min.mcap"
+    )]
     Board(cmd::board::Args),
     /// Record a board's stream as a vector (MCAP) while checking it.
+    #[command(
+        after_help = "Examples:\n  hil record --port /dev/ttyACM0 --duration 120 -o bench.mcap\n  hil run bench.mcap                      # replay it under simavr, bit for bit"
+    )]
     Record(cmd::board::RecordArgs),
     /// Calibrate a board (simulated on a vector, or real over --port): `hil calibrate accel|lidar`.
+    #[command(
+        after_help = "Examples:\n  hil calibrate accel vectors/six-position.mcap --eeprom board.eeprom\n  hil calibrate lidar vectors/lidar-static.mcap --eeprom board.eeprom\n  hil calibrate accel --port /dev/ttyACM0"
+    )]
     Calibrate(cmd::calibrate::Args),
     /// Write the firmware to an Arduino Mega 2560 with avrdude.
+    #[command(
+        after_help = "Examples:\n  hil flash --port /dev/ttyACM0\n  hil flash --port /dev/ttyACM0 --tick-hz 100 --dry-run"
+    )]
     Flash(cmd::flash::Args),
     /// Performance figures (exact cycles and sizes, timed throughput) beside their targets.
     Bench(cmd::bench::Args),

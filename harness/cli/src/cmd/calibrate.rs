@@ -28,8 +28,14 @@ pub struct Args {
 #[derive(clap::Subcommand)]
 enum What {
     /// Six-position accelerometer calibration (Eq. 3): X, used and stored in EEPROM by the firmware.
+    #[command(
+        after_help = "Examples:\n  hil calibrate accel vectors/six-position.mcap --eeprom board.eeprom\n  hil calibrate accel --port /dev/ttyACM0 --n 100"
+    )]
     Accel(AccelArgs),
     /// LiDAR bias table from static stations: sent with SetConfig, stored in EEPROM by the firmware.
+    #[command(
+        after_help = "Examples:\n  hil calibrate lidar vectors/lidar-static.mcap --eeprom board.eeprom\n  hil calibrate lidar --port /dev/ttyACM0 --stations stations.toml --dwell 20"
+    )]
     Lidar(LidarArgs),
 }
 

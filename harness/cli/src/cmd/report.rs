@@ -5,6 +5,7 @@
 //! A vector is run first (the firmware under simavr, as `hil run`); a run
 //! recording (`hil run --record`) is read as it is. Progress goes to stderr.
 
+use crate::progress::{self, Progress};
 use anyhow::{bail, Context, Result};
 use poda_proto::Tick;
 use poda_report::series::{read_time_ns, RunData};
@@ -16,6 +17,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 #[derive(clap::Args)]
+#[command(after_help = "Examples:
+  hil report vectors/landing-2min.mcap vectors/gvi-1.mcap -o report/
+  hil report vectors/landing-2min.mcap --profile paper --profile flight -o report/
+  hil run vectors/takeoff-climb.mcap --record takeoff.mcap && hil report takeoff.mcap -o report/")]
 pub struct Args {
     /// Vectors (run first) or run recordings (read as they are), MCAP.
     #[arg(required = true, value_name = "RUN_OR_VECTOR")]
@@ -35,6 +40,9 @@ pub struct Args {
     /// are read as they are.
     #[arg(long, value_enum, value_name = "PROFILE")]
     profile: Vec<super::run::Profile>,
+    /// No progress bar and no progress lines on stderr.
+    #[arg(long, short = 'q')]
+    quiet: bool,
 }
 
 fn label_of(path: &Path) -> String {
@@ -128,28 +136,45 @@ fn load(
 pub fn main(args: Args) -> Result<ExitCode> {
     let elf = args.firmware.elf()?;
     let total = args.inputs.len();
-    let progress = |step: usize, msg: &str| eprintln!("[{step}/{total}] {msg}");
     let profiles: Vec<Option<super::run::Profile>> =
         if args.profile.is_empty() { vec![None] } else { args.profile.iter().copied().map(Some).collect() };
+    let bar =
+        Progress::bar(progress::wanted(args.json, args.quiet), (total * profiles.len()) as u64, "report", "inputs");
+    let log = |line: &str| {
+        if !args.quiet {
+            bar.println(line);
+        }
+    };
     let mut runs = Vec::new();
     for (i, path) in args.inputs.iter().enumerate() {
         let mut seen = std::collections::BTreeSet::new();
         for &p in &profiles {
-            let run = load(path, &elf, args.firmware.tick_hz, p, profiles.len() > 1, &mut |m| progress(i + 1, m))?;
+            let mut progress = |m: &str| {
+                bar.set_message(m.to_string());
+                log(&format!("[{}/{total}] {m}", i + 1));
+            };
+            let run = load(path, &elf, args.firmware.tick_hz, p, profiles.len() > 1, &mut progress)?;
+            bar.inc(1);
             // A recording is read once, whatever the profiles.
             if seen.insert(run.label.clone()) {
                 runs.push(run);
             }
         }
     }
-    let reports = poda_report::write_report(&runs, &args.out, &mut |m| eprintln!("[report] {m}"))
-        .with_context(|| format!("writing the report in {}", args.out.display()))?;
+    let reports = poda_report::write_report(&runs, &args.out, &mut |m| {
+        bar.set_message(m.to_string());
+        log(&format!("[report] {m}"));
+    })
+    .with_context(|| format!("writing the report in {}", args.out.display()))?;
+    bar.finish();
     let figures: usize = reports.iter().map(|r| r.figures.len()).sum();
-    eprintln!(
-        "wrote {} and {} with {figures} figures (PNG and SVG)",
-        args.out.join("report.md").display(),
-        args.out.join("report.html").display()
-    );
+    if !args.quiet {
+        eprintln!(
+            "wrote {} and {} with {figures} figures (PNG and SVG)",
+            args.out.join("report.md").display(),
+            args.out.join("report.html").display()
+        );
+    }
     if args.json {
         let v: Vec<serde_json::Value> = reports
             .iter()

@@ -4,7 +4,8 @@
 //! accuracy envelope, optionally records the run as MCAP. One verdict
 //! (poda_runner::verdict) gives the exit status.
 
-use anyhow::{bail, Context, Result};
+use crate::progress::{self, Progress};
+use anyhow::{Context, Result};
 use poda_report::limit::LimitSummary;
 use poda_report::series::RunData;
 use poda_runner::accuracy::{AccuracyReport, Envelope, Truth};
@@ -18,12 +19,21 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(clap::Args)]
+#[command(after_help = "Examples:
+  hil run                                   # the built-in hover at 1.2 m, 30 s
+  hil run vectors/landing-2min.mcap --json
+  hil run vectors/landing-150cm.mcap --fault lidar_lite_v3:busy@10..12 --record run.mcap
+  hil run --detach bmp280 --duration 10 --profile paper
+  hil run run.mcap                          # replay a recording, bit for bit")]
 pub struct Args {
     /// A vector file (MCAP) to run; without one, the built-in hover at --height.
     vector: Option<PathBuf>,
     /// Print one JSON object instead of the human summary.
     #[arg(long)]
     json: bool,
+    /// No progress bar and no notes on stderr (warnings and errors still).
+    #[arg(long, short = 'q')]
+    quiet: bool,
     /// Virtual seconds to run (default: the vector's length, or 30 s for the hover).
     #[arg(long, value_name = "S", value_parser = crate::cmd::seconds, allow_hyphen_values = true)]
     duration: Option<f64>,
@@ -43,16 +53,18 @@ pub struct Args {
     /// Seed of the synthetic sensor noise.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Unplug a device for the whole run (adxl345, itg3205, hmc5883l, bmp280, lidar_lite_v3). Repeatable.
-    #[arg(long, value_name = "DEVICE")]
-    detach: Vec<String>,
-    /// Make a device stop answering from a virtual time on, e.g. `bmp280=5.0`. Repeatable.
-    #[arg(long, value_name = "DEVICE=S")]
-    silent_from: Vec<String>,
+    /// Unplug a device for the whole run. Repeatable.
+    #[arg(long, value_enum, value_name = "DEVICE")]
+    detach: Vec<crate::cmd::Device>,
+    /// Make a device stop answering from a virtual time on, e.g. `bmp280=5.0`
+    /// (devices: adxl345, itg3205, hmc5883l, bmp280, lidar_lite_v3). Repeatable.
+    #[arg(long, value_name = "DEVICE=S", value_parser = crate::cmd::silent_from)]
+    silent_from: Vec<(&'static str, f64)>,
     /// A sensor fault on the timeline, added to the vector's own
     /// (docs/faults.md), e.g. `lidar_lite_v3:busy@30..40` or
     /// `adxl345:noise@10..12,sigma=2.0`; times in seconds of virtual time. Repeatable.
-    #[arg(long = "fault", value_name = "DEVICE:KIND@START[..END][,PARAM=VALUE]")]
+    #[arg(long = "fault", value_name = "DEVICE:KIND@START[..END][,PARAM=VALUE]",
+          value_parser = crate::cmd::fault_spec, long_help = crate::cmd::fault_help())]
     fault: Vec<poda_devices::FaultSpec>,
     /// The board's EEPROM image (4096 bytes): loaded at power-up (a new,
     /// erased board if the file does not exist yet) and saved at the end,
@@ -355,7 +367,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let out = &run.out;
     if let Some(p) = &args.eeprom {
         poda_runner::eeprom::write_file(p, &out.eeprom)?;
-        if !args.json {
+        if !args.json && !args.quiet {
             eprintln!("saved the board's EEPROM to {}", p.display());
         }
     }
@@ -367,7 +379,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let mut record_error = run.record_error;
     if let (Some(r), Some(path)) = (run.recorder, &args.record) {
         match r.finish(out, accuracy.as_ref()) {
-            Ok(()) if !args.json => eprintln!("recorded the run to {}", path.display()),
+            Ok(()) if !args.json && !args.quiet => eprintln!("recorded the run to {}", path.display()),
             Ok(()) => {}
             Err(e) => {
                 record_error.get_or_insert(e.to_string());
@@ -419,16 +431,10 @@ fn run_config(args: &Args, loaded: &Loaded) -> Result<(RunConfig, String)> {
         .faults
         .extend(campaign::scenario_faults(loaded.scenario_json.as_ref(), &source.name()).map_err(anyhow::Error::msg)?);
     config.faults.extend(args.fault.iter().copied());
-    for name in &args.detach {
-        config.faults.push((name.clone(), poda_devices::Fault::Detached));
+    for d in &args.detach {
+        config.faults.push((d.name().to_string(), poda_devices::Fault::Detached));
     }
-    for spec in &args.silent_from {
-        let (name, t) =
-            spec.split_once('=').with_context(|| format!("--silent-from {spec:?}: expected DEVICE=SECONDS"))?;
-        let t: f64 = t.parse().with_context(|| format!("--silent-from {spec:?}: {t:?} is not a number of seconds"))?;
-        if !(t.is_finite() && (0.0..=1e9).contains(&t)) {
-            bail!("--silent-from {spec:?}: the time must be 0 or more seconds (and finite)");
-        }
+    for (name, t) in &args.silent_from {
         config.faults.push((name.to_string(), poda_devices::Fault::SilentFrom((t * 1e9) as u64)));
     }
     let calibration = match (&args.eeprom, &loaded.calibration) {
@@ -479,7 +485,14 @@ fn execute(args: &Args, config: &RunConfig, loaded: &Loaded, calibration: Option
         None => None,
     };
     let mut record_error: Option<String> = None;
+    let bar = Progress::bar(
+        progress::wanted(args.json, args.quiet),
+        config.duration_ns.div_ceil(1_000_000_000),
+        "run",
+        "s virtual",
+    );
     let result = run_observed(config, source, &mut |f| {
+        bar.set_position(f.t_ns / 1_000_000_000);
         if let Some(r) = recorder.as_mut() {
             if let Err(e) = r.frame(f) {
                 record_error.get_or_insert(e.to_string());
@@ -496,6 +509,7 @@ fn execute(args: &Args, config: &RunConfig, loaded: &Loaded, calibration: Option
             return Err(e).with_context(|| format!("running {} on {}", config.elf.display(), source.name()));
         }
     };
+    bar.finish();
     let interrupted = stop.load(std::sync::atomic::Ordering::Relaxed);
     Ok(Executed { out, recorder, record_error, interrupted })
 }
