@@ -3,20 +3,15 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
+use common::hil_env;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn hil(args: &[&str]) -> Output {
     hil_env(args, &[])
-}
-
-fn hil_env(args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_hil"));
-    c.args(args).env_remove("HIL_PROGRESS");
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c.output().expect("run hil")
 }
 
 fn dir(name: &str) -> PathBuf {

@@ -4,16 +4,11 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::process::{Command, Output};
+mod common;
 
-fn hil_env(args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_hil"));
-    c.args(args).env_remove("HIL_PROGRESS");
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c.output().expect("run hil")
-}
+use common::hil_env;
+
+use std::process::Output;
 
 fn hil(args: &[&str]) -> Output {
     hil_env(args, &[])

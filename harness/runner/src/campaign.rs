@@ -488,7 +488,10 @@ pub fn run_campaign(inputs: &[Input], opts: &Options) -> Result<Campaign, Campai
     let jobs: Vec<(usize, u64)> = (0..inputs.len())
         .flat_map(|i| opts.seeds.iter().map(move |s| (i, s)))
         .enumerate()
-        .filter(|(j, _)| opts.shard.map_or(true, |sh| sh.takes(*j)))
+        .filter(|(j, _)| match opts.shard {
+            Some(sh) => sh.takes(*j),
+            None => true,
+        })
         .map(|(_, job)| job)
         .collect();
     let runs = parallel_map(jobs.len(), opts.threads, &|j| {

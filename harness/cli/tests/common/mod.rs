@@ -23,3 +23,14 @@ pub fn sim_pty(args: &[&str]) -> (Child, String) {
     assert!(path.starts_with("/dev/"), "hil sim printed {line:?}");
     (child, path)
 }
+
+/// Runs `hil <args>` with these environment variables set (and
+/// `HIL_PROGRESS` unset unless given), and waits for it.
+pub fn hil_env(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_hil"));
+    c.args(args).env_remove("HIL_PROGRESS");
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("run hil")
+}
