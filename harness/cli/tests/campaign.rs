@@ -220,6 +220,11 @@ fn bad_arguments_are_usage_errors_that_say_what_is_wrong() {
         "{}",
         text(&o.stderr)
     );
+    // More shards than runs: a shard with nothing to run checked nothing.
+    let empty = dir("empty-shard");
+    let o = hil(&["campaign", "landing-150cm", "--seeds", "1", "--shard", "2/2", "-o", empty.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o.stderr).contains("no run (shard 2/2): nothing was checked"), "{}", text(&o.stderr));
     let o = hil(&["campaign", "landing-150cm", "-o", "x"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(text(&o.stderr).contains("--seeds"), "{}", text(&o.stderr));

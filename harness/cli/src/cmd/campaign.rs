@@ -184,6 +184,10 @@ fn write(c: &Campaign, dir: &Path) -> Result<()> {
 /// The exit status: the worst run's; every run that was not clean named
 /// on stderr (input, seed, what it found).
 fn finish(c: &Campaign) -> ExitCode {
+    if c.runs.is_empty() {
+        let shard = c.shard.map_or(String::new(), |s| format!(" (shard {s})"));
+        eprintln!("error: no run{shard}: nothing was checked");
+    }
     let problems = c.problems();
     if !problems.is_empty() {
         eprintln!("error: {} of {} runs not clean:", problems.len(), c.runs.len());
