@@ -16,7 +16,7 @@ use std::time::Instant;
 
 const EXAMPLES: &str = "Examples:
   hil campaign landing-2min --seeds 1..20 -o out/landing
-  hil campaign static-imu lidar-static --seeds 1..8 --threads 2 -o out/mc
+  hil campaign static-imu takeoff-climb --seeds 1..8 --threads 2 -o out/mc
   hil campaign vectors/landing-150cm.mcap --seeds 1..100 --shard 1/4 -o out/shard-1
   hil campaign merge out/shard-1 out/shard-2 out/shard-3 out/shard-4 -o out/landing-150cm";
 
