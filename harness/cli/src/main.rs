@@ -1,8 +1,9 @@
 //! `hil`: the poda-hil command line. One module per subcommand in `cmd/`.
 
 mod cmd;
+mod progress;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use std::process::ExitCode;
 
 /// Hardware-in-the-loop test harness for the PODA platform: the firmware
@@ -22,19 +23,38 @@ enum Command {
     /// Run the firmware under simavr on a vector (or the built-in hover), check every frame, summarise.
     Run(cmd::run::Args),
     /// A virtual board: the firmware under simavr with its serial line on a pty or a stream.
+    #[command(
+        after_help = "Examples:\n  hil sim --pty                          # prints the pty path; then: hil board --port <path>\n  hil sim vectors/landing-2min.mcap --pty --speed 0\n  hil sim --uart-out - --duration 10 > stream.bin"
+    )]
     Sim(cmd::sim::Args),
     /// Live-check a board (or a virtual one) on a serial port or TCP: decode, check, summarise.
+    #[command(
+        after_help = "Examples:\n  hil board --port /dev/ttyACM0 --duration 60\n  hil board --tcp 192.168.4.1:23 --json\n  hil board --port /dev/ttyACM0 --inject vectors/landing-2min.mcap"
+    )]
     Board(cmd::board::Args),
     /// Record a board's stream as a vector (MCAP) while checking it.
+    #[command(
+        after_help = "Examples:\n  hil record --port /dev/ttyACM0 --duration 120 -o bench.mcap\n  hil run bench.mcap                      # replay it under simavr, bit for bit"
+    )]
     Record(cmd::board::RecordArgs),
     /// Calibrate a board (simulated on a vector, or real over --port): `hil calibrate accel|lidar`.
+    #[command(
+        after_help = "Examples:\n  hil calibrate accel vectors/six-position.mcap --eeprom board.eeprom\n  hil calibrate lidar vectors/lidar-static.mcap --eeprom board.eeprom\n  hil calibrate accel --port /dev/ttyACM0"
+    )]
     Calibrate(cmd::calibrate::Args),
     /// Write the firmware to an Arduino Mega 2560 with avrdude.
+    #[command(
+        after_help = "Examples:\n  hil flash --port /dev/ttyACM0\n  hil flash --port /dev/ttyACM0 --tick-hz 100 --dry-run"
+    )]
     Flash(cmd::flash::Args),
     /// Performance figures (exact cycles and sizes, timed throughput) beside their targets.
     Bench(cmd::bench::Args),
     /// Table 1 and the paper's figures from runs or vectors, the achievable limit, the GVI field map: `hil report vectors/*.mcap -o report/`.
     Report(cmd::report::Args),
+    /// Monte-Carlo campaigns: scenarios or vectors at many seeds on every core, checked and tabled: `hil campaign landing-2min --seeds 1..20 -o out/`.
+    Campaign(cmd::campaign::Args),
+    /// Print a shell completion script: `hil completions bash > ~/.local/share/bash-completion/completions/hil`.
+    Completions(cmd::completions::Args),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +69,8 @@ fn main() -> ExitCode {
         Command::Flash(args) => cmd::flash::main(args),
         Command::Bench(args) => cmd::bench::main(args),
         Command::Report(args) => cmd::report::main(args),
+        Command::Campaign(args) => cmd::campaign::main(args),
+        Command::Completions(args) => cmd::completions::main(args, &mut Cli::command()),
     };
     match result {
         Ok(code) => code,

@@ -132,7 +132,7 @@ pub fn same_bits(a: f32, b: f32) -> bool {
 }
 
 /// A sequence gap: ticks lost on the line, and what it cost the check.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 pub struct Gap {
     /// The last tick received before the gap (None: the first ticks after
     /// a boot were lost).
