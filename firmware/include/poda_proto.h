@@ -6,7 +6,7 @@
 
 #include <stdint.h>
 
-#define PODA_PROTO_VERSION 4u
+#define PODA_PROTO_VERSION 5u
 #define PODA_MAX_BODY 512u
 
 #define PODA_DEV_ACCEL 0x01u /* adxl345 @ 0x53 */
@@ -19,6 +19,16 @@
 #define PODA_STATUS_OVERRUN 0x02u
 #define PODA_STATUS_TX_STALL 0x04u
 #define PODA_STATUS_CMD_REJECTED 0x08u
+#define PODA_FAULT_NACK 0x01u
+#define PODA_FAULT_NACK_DATA 0x02u
+#define PODA_FAULT_BUS_ERROR 0x04u
+#define PODA_FAULT_TIMEOUT 0x08u
+#define PODA_FAULT_INVALID 0x10u
+#define PODA_FAULT_STALE 0x20u
+#define PODA_FAULT_RANGE 0x40u
+#define PODA_FAULT_MISSING 0x80u
+#define PODA_FAULT_VALUE 0x70u /* read, not used */
+#define PODA_FAULT_LINK 0x0Fu /* the read failed */
 #define PODA_CMD_SET_CONFIG 0x81u /* body: poda_config_t */
 #define PODA_RESET_MAGIC 0xA5u
 #define PODA_STAGE_CALIB 0u
@@ -94,8 +104,11 @@ typedef struct __attribute__((packed)) {
     uint8_t est_flags; /* @145 est:: flags. */
     uint16_t stage_cycles[6]; /* @146 Cycles of each estimator stage: calib, prefilter, attitude, kf6, fusion, detect. */
     uint32_t est_cycles; /* @158 Cycles of the whole estimator step (all stages, no I²C, no telemetry). */
+    uint8_t faults[5]; /* @162 What the firmware saw wrong with each device this tick (fault:: bits), in dev:: bit order: accel, gyro, mag, baro, lidar. */
+    uint8_t present; /* @167 Devices the firmware has configured and reads (dev:: bits): those found at boot and those a re-probe brought back. */
+    uint8_t reinit; /* @168 Devices (re-)initialised this tick, their configuration written again (dev:: bits): a missing device a re-probe found, or a device whose reads failed and now answer again. */
 } poda_tick_t;
-_Static_assert(sizeof(poda_tick_t) == 162, "poda_tick_t layout");
+_Static_assert(sizeof(poda_tick_t) == 169, "poda_tick_t layout");
 
 /* The estimator configuration, sent after the hello frame and whenever it changes. */
 #define PODA_FRAME_CONFIG 0x03u

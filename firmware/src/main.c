@@ -4,8 +4,16 @@
  * X and the LIDAR bias table from EEPROM (config_store.c), send the hello frame and the estimator configuration.
  * Then once per tick (Timer1 at TICK_HZ): read every present sensor, run
  * the estimator (src/estimator/), send a tick frame with the raw values,
- * the estimates, per-sensor health and the cycles each part took, handle
- * host commands, and SLEEP (idle) until the next tick. */
+ * the estimates, per-sensor health and fault flags and the cycles each
+ * part took, handle host commands, and SLEEP (idle) until the next tick.
+ *
+ * Faults (docs/faults.md): each driver returns PODA_FAULT_* bits. A device
+ * missing at boot is probed again every REPROBE_TICKS; a present device
+ * whose read failed (a TWI error, the LiDAR's busy bound) is re-initialised
+ * (its configuration written again) before its next read, every tick until
+ * that succeeds. A value flagged invalid, stale or out of range is sent
+ * but not given to the estimator. A watchdog resets a main loop that stops
+ * coming round (the next hello's reset_cause has WDRF). */
 #include "drivers/adxl345.h"
 #include "drivers/bmp280.h"
 #include "drivers/hmc5883l.h"
@@ -21,8 +29,22 @@
 #include <avr/interrupt.h>
 #include <avr/io.h>
 #include <avr/wdt.h>
+#include <string.h>
 
 #define TICK_US (1000000UL / TICK_HZ)
+/* Ticks between two probes of a missing device: a quarter second. */
+#define REPROBE_TICKS (TICK_HZ >= 4 ? TICK_HZ / 4 : 1)
+/* A value unchanged for STALE_MS is stale: this many repeats (at least 2).
+ * Fault-free, the vectors' devices repeat a raw value up to 3 times in a
+ * row at 10 Hz (the gyro and the barometer at rest), never 5. */
+#define STALE_MS 500UL
+#define STALE_REPEATS (TICK_HZ * STALE_MS / 1000UL >= 2 ? (uint8_t)(TICK_HZ * STALE_MS / 1000UL) : 2)
+/* The watchdog: 2.5 tick periods or more at 10 Hz and faster (the longest
+ * step, re-probes included, is well under one period), 2 s below. */
+#define WDT_TIMEOUT (TICK_HZ >= 8 ? WDTO_250MS : WDTO_2S)
+/* Faults that mean the read failed: the device is re-initialised next. */
+#define LINK_FAULTS PODA_FAULT_LINK
+#define N_DEVICES 5
 
 static poda_hello_t hello;
 static poda_tick_t tick;
@@ -31,6 +53,35 @@ static uint8_t config_source;
 static uint8_t lidar_bias_source;
 static est_state_t est;
 static calib6_t cal;
+#ifndef PODA_INJECT
+/* Devices configured (found at boot or brought back) and devices whose last
+ * read failed; per device, the last raw value and how often it repeated. */
+static uint8_t present, failing;
+static struct {
+    uint8_t last[8];
+    uint8_t repeats;
+} watch[N_DEVICES];
+#endif
+
+/* Work that may take longer than the watchdog allows (EEPROM writes: up to
+ * ~3.4 ms a byte on the part) runs under a 2 s timeout. The injection
+ * build has no watchdog: it waits on the host for as long as the host
+ * takes. */
+static void slow_begin(void)
+{
+#ifndef PODA_INJECT
+    wdt_reset();
+    wdt_enable(WDTO_2S);
+#endif
+}
+
+static void slow_end(void)
+{
+#ifndef PODA_INJECT
+    wdt_reset();
+    wdt_enable(WDT_TIMEOUT);
+#endif
+}
 
 #ifdef PODA_INJECT
 /* Injection build: sensor values come from the host's Inject frames. */
@@ -64,7 +115,9 @@ static void finish_calibration(uint32_t next_seq)
         for (uint8_t i = 0; i < 12; i++)
             config.x[i] = x[i];
         config_source = PODA_CONFIG_SOURCE_SIX_POSITION;
+        slow_begin();
         config_store_x(x);
+        slow_end();
         send_config(next_seq);
     }
 }
@@ -93,8 +146,10 @@ static uint8_t handle_commands(uint32_t next_seq)
             est_config_changed(&est);
             config_source = PODA_CONFIG_SOURCE_HOST;
             lidar_bias_source = config.lidar_bias_n ? PODA_CONFIG_SOURCE_HOST : PODA_CONFIG_SOURCE_DEFAULT;
+            slow_begin();
             config_store_x(config.x);
             config_store_lidar_bias(&config);
+            slow_end();
             send_config(next_seq);
         } else if (type == PODA_FRAME_STARTCALIBRATION) {
             calib6_start(&cal, cmd.cal.n, cmd.cal.settle);
@@ -115,6 +170,105 @@ static uint8_t handle_commands(uint32_t next_seq)
     return rejected;
 }
 
+#ifndef PODA_INJECT
+/* Device i (PODA_DEV_* bit order): probe and configure; PODA_FAULT_* bits,
+ * 0 when present and configured. The IDs go to the hello frame's fields
+ * (at a re-probe, after the hello was sent, they are only scratch). */
+static uint8_t sensor_init(uint8_t i)
+{
+    switch (i) {
+    case 0:
+        return adxl345_init(&hello.adxl_devid);
+    case 1:
+        return itg3205_init(&hello.itg_whoami);
+    case 2:
+        return hmc5883l_init(hello.hmc_id);
+    case 3:
+        return bmp280_init(&hello.bmp_id, hello.bmp_calib);
+    default:
+        return lidar_init(&hello.lidar_status);
+    }
+}
+
+/* Device i's read into the tick frame; PODA_FAULT_* bits. *raw and *n: the
+ * raw value whose repeats make it stale (n = 0: the LiDAR, whose distance
+ * may well repeat; its busy bound says when it stopped measuring). */
+static uint8_t sensor_read(uint8_t i, const void **raw, uint8_t *n)
+{
+    switch (i) {
+    case 0:
+        *raw = tick.accel, *n = sizeof tick.accel;
+        return adxl345_read(tick.accel);
+    case 1:
+        *raw = &tick.gyro_temp, *n = sizeof tick.gyro_temp + sizeof tick.gyro;
+        return itg3205_read(&tick.gyro_temp, tick.gyro);
+    case 2:
+        *raw = tick.mag, *n = sizeof tick.mag;
+        return hmc5883l_read(tick.mag);
+    case 3: {
+        *raw = &tick.baro_adc_t, *n = sizeof tick.baro_adc_t + sizeof tick.baro_adc_p;
+        uint8_t f = bmp280_read(&tick.baro_adc_t, &tick.baro_adc_p);
+        if (!(f & LINK_FAULTS)) {
+            int32_t t_fine;
+            tick.baro_t_centi = bmp280_compensate_t(&bmp280_calib, (int32_t)tick.baro_adc_t, &t_fine);
+            tick.baro_p_pa = bmp280_compensate_p(&bmp280_calib, (int32_t)tick.baro_adc_p, t_fine);
+        }
+        return f;
+    }
+    default:
+        *n = 0;
+        return lidar_read(&tick.lidar_cm, &tick.lidar_status);
+    }
+}
+
+/* STALE when the raw value has been the same as the last read's for
+ * STALE_REPEATS reads in a row, or when the device was (re-)initialised this tick
+ * (it has not measured yet; the LiDAR has: its read waits for the
+ * measurement its init started). */
+static uint8_t stale(uint8_t i, const void *raw, uint8_t n, uint8_t fresh)
+{
+    if (n == 0)
+        return 0;
+    uint8_t same = !fresh && memcmp(watch[i].last, raw, n) == 0;
+    memcpy(watch[i].last, raw, n);
+    if (!same) {
+        watch[i].repeats = 0;
+        return fresh ? PODA_FAULT_STALE : 0;
+    }
+    if (watch[i].repeats < 255)
+        watch[i].repeats++;
+    return watch[i].repeats >= STALE_REPEATS ? PODA_FAULT_STALE : 0;
+}
+
+/* One device's part of the tick: a probe if it is missing and one is due,
+ * a re-initialisation if its last read failed, then its read. Sets its
+ * health bit when the read succeeded; returns its fault bits. */
+static uint8_t sensor_step(uint8_t i, uint8_t probe_due)
+{
+    uint8_t bit = (uint8_t)(1u << i), fresh = 0, f;
+    if (!(present & bit) || (failing & bit)) {
+        if (!(present & bit) && !probe_due)
+            return PODA_FAULT_MISSING;
+        f = sensor_init(i);
+        if (f != 0)
+            return (present & bit) ? f : (uint8_t)(f | PODA_FAULT_MISSING);
+        present |= bit;
+        failing &= (uint8_t)~bit;
+        tick.reinit |= bit;
+        fresh = 1;
+    }
+    const void *raw = 0;
+    uint8_t n = 0;
+    f = sensor_read(i, &raw, &n);
+    if (f & LINK_FAULTS) {
+        failing |= bit;
+        return f;
+    }
+    tick.health |= bit;
+    return (uint8_t)(f | stale(i, raw, n, fresh));
+}
+#endif
+
 static void boot(uint8_t reset_cause)
 {
     hello.proto_version = PODA_PROTO_VERSION;
@@ -125,7 +279,7 @@ static void boot(uint8_t reset_cause)
     hello.baud = BAUD;
     hello.tick_hz = TICK_HZ;
     hello.reset_cause = reset_cause;
-    uint8_t present = 0;
+    uint8_t found = 0;
 #ifdef PODA_INJECT
     /* No sensors: the host provides every value. The BMP280 compensation
      * uses the datasheet's example trimming set, as the emulated part does. */
@@ -134,21 +288,16 @@ static void boot(uint8_t reset_cause)
     for (uint8_t i = 0; i < 24; i++)
         hello.bmp_calib[i] = example_trim[i];
     bmp280_set_calibration(hello.bmp_calib);
-    present = PODA_DEV_ACCEL | PODA_DEV_GYRO | PODA_DEV_MAG | PODA_DEV_BARO | PODA_DEV_LIDAR;
+    found = PODA_DEV_ACCEL | PODA_DEV_GYRO | PODA_DEV_MAG | PODA_DEV_BARO | PODA_DEV_LIDAR;
     hello.mode = 1;
 #else
-    if (adxl345_init(&hello.adxl_devid))
-        present |= PODA_DEV_ACCEL;
-    if (itg3205_init(&hello.itg_whoami))
-        present |= PODA_DEV_GYRO;
-    if (hmc5883l_init(hello.hmc_id))
-        present |= PODA_DEV_MAG;
-    if (bmp280_init(&hello.bmp_id, hello.bmp_calib))
-        present |= PODA_DEV_BARO;
-    if (lidar_init(&hello.lidar_status))
-        present |= PODA_DEV_LIDAR;
+    for (uint8_t i = 0; i < N_DEVICES; i++)
+        if (sensor_init(i) == 0)
+            found |= (uint8_t)(1u << i);
+    present = found;
+    failing = 0;
 #endif
-    hello.present = present;
+    hello.present = found;
     hello.boot_twi_timeouts = twi_timeouts;
 
     est_config_default(&config, 1.0f / (float)TICK_HZ);
@@ -170,7 +319,7 @@ static void boot(uint8_t reset_cause)
 
 #ifdef PODA_INJECT
 /* Takes the host's values for this tick; returns their health bits. */
-static uint8_t read_sensors(uint8_t present)
+static uint8_t read_injected(uint8_t present)
 {
     for (uint8_t i = 0; i < 3; i++) {
         tick.accel[i] = inject.accel[i];
@@ -187,28 +336,37 @@ static uint8_t read_sensors(uint8_t present)
     tick.baro_p_pa = bmp280_compensate_p(&bmp280_calib, (int32_t)tick.baro_adc_p, t_fine);
     return inject.health & present;
 }
-#else
-/* Reads every present sensor into the tick frame; returns the health bits. */
-static uint8_t read_sensors(uint8_t present)
+
+static void read_sensors(uint32_t seq)
 {
-    uint8_t health = 0;
-    if ((present & PODA_DEV_ACCEL) && adxl345_read(tick.accel))
-        health |= PODA_DEV_ACCEL;
-    if ((present & PODA_DEV_GYRO) && itg3205_read(&tick.gyro_temp, tick.gyro))
-        health |= PODA_DEV_GYRO;
-    if ((present & PODA_DEV_MAG) && hmc5883l_read(tick.mag))
-        health |= PODA_DEV_MAG;
-    if ((present & PODA_DEV_BARO) && bmp280_read(&tick.baro_adc_t, &tick.baro_adc_p)) {
-        int32_t t_fine;
-        tick.baro_t_centi = bmp280_compensate_t(&bmp280_calib, (int32_t)tick.baro_adc_t, &t_fine);
-        tick.baro_p_pa = bmp280_compensate_p(&bmp280_calib, (int32_t)tick.baro_adc_p, t_fine);
-        health |= PODA_DEV_BARO;
-    }
-    if ((present & PODA_DEV_LIDAR) && lidar_read(&tick.lidar_cm, &tick.lidar_status))
-        health |= PODA_DEV_LIDAR;
-    return health;
+    (void)seq;
+    tick.health = read_injected(hello.present);
+    tick.present = hello.present;
+}
+#else
+/* Reads every sensor into the tick frame: health, faults, present and
+ * reinit; a probe of the missing ones every REPROBE_TICKS. */
+static void read_sensors(uint32_t seq)
+{
+    uint8_t probe_due = seq % REPROBE_TICKS == 0;
+    tick.health = 0;
+    tick.reinit = 0;
+    for (uint8_t i = 0; i < N_DEVICES; i++)
+        tick.faults[i] = sensor_step(i, probe_due);
+    tick.present = present;
 }
 #endif
+
+/* The devices whose values the estimator uses: read, and not flagged
+ * invalid, stale or out of range (poda_proto's Tick::usable). */
+static uint8_t usable(void)
+{
+    uint8_t h = tick.health;
+    for (uint8_t i = 0; i < N_DEVICES; i++)
+        if (tick.faults[i] & PODA_FAULT_VALUE)
+            h &= (uint8_t)~(1u << i);
+    return h;
+}
 
 /* Runs the estimator on this tick's raw values and copies the estimates
  * into the tick frame. */
@@ -220,7 +378,7 @@ static void estimate(void)
         in.gyro[i] = tick.gyro[i];
     }
     in.lidar_cm = tick.lidar_cm;
-    in.health = tick.health;
+    in.health = usable();
     uint8_t calibrating = 0;
     if (cal.active && (in.health & PODA_DEV_ACCEL)) {
         calibrating = 1;
@@ -253,6 +411,7 @@ int main(void)
     twi_init();
     sei();
     boot(reset_cause);
+    slow_end(); /* the watchdog on */
     tick_start();
 
     uint32_t first_tick = 0, seq = 0, last_tick = 0;
@@ -279,11 +438,19 @@ int main(void)
         else if (ticks - last_tick > 1)
             late = 1;
         last_tick = ticks;
+        wdt_reset();
+#ifdef PODA_HANG_AT_SEQ
+        /* Test build: the main loop hangs at this tick, once (not after
+         * the watchdog reset it causes), as a stuck loop would. */
+        if (seq == PODA_HANG_AT_SEQ && !(hello.reset_cause & _BV(WDRF)))
+            for (;;)
+                ;
+#endif
         uint16_t timeouts_before = twi_timeouts;
 
         tick.seq = seq;
         tick.t_us = (ticks - first_tick) * TICK_US;
-        tick.health = read_sensors(hello.present);
+        read_sensors(seq);
         estimate();
         tick.status = (uint8_t)((twi_timeouts != timeouts_before ? PODA_STATUS_TWI_TIMEOUT : 0) |
                                 (late ? PODA_STATUS_OVERRUN : 0) | (stalled ? PODA_STATUS_TX_STALL : 0) |

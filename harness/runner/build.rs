@@ -34,6 +34,12 @@ fn main() {
     make(&firmware, &build, 10, &["INJECT=1"]);
     println!("cargo:rustc-env=PODA_ELF_INJECT={}", build.join("poda.elf").display());
 
+    // The watchdog test build (tests/faults.rs): its main loop hangs at
+    // tick 50 of its first boot; the watchdog resets it.
+    let build = out.join("fw-hang");
+    make(&firmware, &build, 10, &["EXTRA_CFLAGS=-DPODA_HANG_AT_SEQ=50"]);
+    println!("cargo:rustc-env=PODA_ELF_HANG={}", build.join("poda.elf").display());
+
     // The float conformance program (firmware/conformance, checked by tests/float_conformance).
     println!("cargo:rerun-if-changed={}", firmware.join("conformance").display());
     let build = out.join("fw-conformance");

@@ -3,28 +3,35 @@
  * 0x08 (Measure). Data 0x32..0x37 X0 X1 Y0 Y1 Z0 Z1, LSB first, read as one
  * six-byte burst so the axes come from one sample (SENSORS.md §3.5). */
 #include "drivers/adxl345.h"
+#include "drivers/fault.h"
 #include "hal/twi.h"
 
 uint8_t adxl345_init(uint8_t *devid)
 {
     *devid = 0;
-    if (twi_read_regs(ADXL345_ADDR, 0x00, devid, 1) != TWI_OK) {
+    twi_result_t r = twi_read_regs(ADXL345_ADDR, 0x00, devid, 1);
+    if (r != TWI_OK) {
         *devid = 0;
-        return 0;
+        return twi_fault(r);
     }
     if (*devid != ADXL345_DEVID)
-        return 0;
-    return twi_write_reg(ADXL345_ADDR, 0x31, 0x0B) == TWI_OK &&
-           twi_write_reg(ADXL345_ADDR, 0x2C, 0x0A) == TWI_OK &&
-           twi_write_reg(ADXL345_ADDR, 0x2D, 0x08) == TWI_OK;
+        return PODA_FAULT_INVALID;
+    if ((r = twi_write_reg(ADXL345_ADDR, 0x31, 0x0B)) == TWI_OK && (r = twi_write_reg(ADXL345_ADDR, 0x2C, 0x0A)) == TWI_OK)
+        r = twi_write_reg(ADXL345_ADDR, 0x2D, 0x08);
+    return twi_fault(r);
 }
 
 uint8_t adxl345_read(int16_t xyz[3])
 {
     uint8_t b[6];
-    if (twi_read_regs(ADXL345_ADDR, 0x32, b, 6) != TWI_OK)
-        return 0;
-    for (uint8_t i = 0; i < 3; i++)
+    twi_result_t r = twi_read_regs(ADXL345_ADDR, 0x32, b, 6);
+    if (r != TWI_OK)
+        return twi_fault(r);
+    uint8_t f = 0;
+    for (uint8_t i = 0; i < 3; i++) {
         xyz[i] = (int16_t)((uint16_t)b[2 * i] | ((uint16_t)b[2 * i + 1] << 8));
-    return 1;
+        if (xyz[i] >= ADXL345_FULL_SCALE || xyz[i] <= -ADXL345_FULL_SCALE - 1)
+            f = PODA_FAULT_RANGE; /* 13-bit full resolution ends at -4096 and 4095 */
+    }
+    return f;
 }

@@ -4,9 +4,14 @@
 #include <stdint.h>
 #define ADXL345_ADDR 0x53
 #define ADXL345_DEVID 0xE5
+/* An axis at +-4095 (the end of the 13-bit full-resolution range, +-16 g)
+ * or beyond is out of range. */
+#define ADXL345_FULL_SCALE 4095
 /* Probes DEVID; if it matches, sets full resolution ±16 g, 100 Hz, measure.
- * *devid gets what was read (0 if the device did not answer). Returns 1 if present. */
+ * *devid gets what was read (0 if the device did not answer). Returns
+ * PODA_FAULT_* bits: 0 if present and configured, INVALID for another DEVID. */
 uint8_t adxl345_init(uint8_t *devid);
-/* Reads DATAX0..DATAZ1 in one burst. Returns 1 on success. */
+/* Reads DATAX0..DATAZ1 in one burst. Returns PODA_FAULT_* bits: a TWI
+ * failure, or RANGE for an axis at the end of the range. */
 uint8_t adxl345_read(int16_t xyz[3]);
 #endif

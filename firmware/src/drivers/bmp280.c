@@ -1,6 +1,7 @@
 /* BMP280 driver. Writes are (register, value) pairs: the BMP280 does not
  * auto-increment on writes (SENSORS.md §6.5). */
 #include "drivers/bmp280.h"
+#include "drivers/fault.h"
 #include "hal/timer.h"
 #include "hal/twi.h"
 
@@ -16,20 +17,21 @@ uint8_t bmp280_init(uint8_t *id, uint8_t calib_raw[24])
     *id = 0;
     for (uint8_t i = 0; i < 24; i++)
         calib_raw[i] = 0;
-    if (twi_read_regs(BMP280_ADDR, 0xD0, id, 1) != TWI_OK) {
+    twi_result_t r = twi_read_regs(BMP280_ADDR, 0xD0, id, 1);
+    if (r != TWI_OK) {
         *id = 0;
-        return 0;
+        return twi_fault(r);
     }
     if (*id != BMP280_CHIP_ID)
-        return 0;
-    if (twi_write_reg(BMP280_ADDR, 0xE0, 0xB6) != TWI_OK)
-        return 0;
+        return PODA_FAULT_INVALID;
+    if ((r = twi_write_reg(BMP280_ADDR, 0xE0, 0xB6)) != TWI_OK)
+        return twi_fault(r);
     idle_ms(12); /* Bosch: 2 ms start-up, then 10 ms */
-    if (twi_read_regs(BMP280_ADDR, 0x88, calib_raw, 24) != TWI_OK)
-        return 0;
+    if ((r = twi_read_regs(BMP280_ADDR, 0x88, calib_raw, 24)) != TWI_OK)
+        return twi_fault(r);
     bmp280_set_calibration(calib_raw);
     const uint8_t cfg[4] = {0xF5, 0x00, 0xF4, 0x57};
-    return twi_write(BMP280_ADDR, cfg, 4) == TWI_OK;
+    return twi_fault(twi_write(BMP280_ADDR, cfg, 4));
 }
 
 void bmp280_set_calibration(const uint8_t calib_raw[24])
@@ -52,11 +54,12 @@ void bmp280_set_calibration(const uint8_t calib_raw[24])
 uint8_t bmp280_read(uint32_t *adc_t, uint32_t *adc_p)
 {
     uint8_t b[6];
-    if (twi_read_regs(BMP280_ADDR, 0xF7, b, 6) != TWI_OK)
-        return 0;
+    twi_result_t r = twi_read_regs(BMP280_ADDR, 0xF7, b, 6);
+    if (r != TWI_OK)
+        return twi_fault(r);
     *adc_p = ((uint32_t)b[0] << 12) | ((uint32_t)b[1] << 4) | (b[2] >> 4);
     *adc_t = ((uint32_t)b[3] << 12) | ((uint32_t)b[4] << 4) | (b[5] >> 4);
-    return 1;
+    return (*adc_p == BMP280_SKIPPED || *adc_t == BMP280_SKIPPED) ? PODA_FAULT_INVALID : 0;
 }
 
 int32_t bmp280_compensate_t(const bmp280_calib_t *c, int32_t adc_t, int32_t *t_fine)

@@ -15,9 +15,13 @@ typedef struct {
 /* Checks chip id 0x58, soft reset, reads the 24 trimming bytes (raw copy in
  * calib_raw), then config 0xF5 = 0x00 (t_sb 0.5 ms, filter off) and ctrl_meas
  * 0xF4 = 0x57 (osrs_t x2, osrs_p x16, normal mode: one conversion every
- * 38 ms) as one (register, value) pair transaction. */
+ * 38 ms) as one (register, value) pair transaction. Returns PODA_FAULT_*
+ * bits: 0 if present and configured, INVALID for another chip id. */
 uint8_t bmp280_init(uint8_t *id, uint8_t calib_raw[24]);
-/* Reads the six data bytes 0xF7..0xFC in one burst (shadowed). */
+/* What a channel reads when it was skipped (or before the first conversion). */
+#define BMP280_SKIPPED 0x80000UL
+/* Reads the six data bytes 0xF7..0xFC in one burst (shadowed). Returns
+ * PODA_FAULT_* bits: a TWI failure, or INVALID for a skipped channel. */
 uint8_t bmp280_read(uint32_t *adc_t, uint32_t *adc_p);
 /* Datasheet 32-bit integer compensation (the shift form, SENSORS.md §6.7). */
 int32_t bmp280_compensate_t(const bmp280_calib_t *c, int32_t adc_t, int32_t *t_fine);

@@ -3,29 +3,35 @@
  * so the data lock releases (SENSORS.md §5.1.5), and the values are
  * returned in x, y, z order. */
 #include "drivers/hmc5883l.h"
+#include "drivers/fault.h"
 #include "hal/twi.h"
 
 uint8_t hmc5883l_init(uint8_t id[3])
 {
     id[0] = id[1] = id[2] = 0;
-    if (twi_read_regs(HMC5883L_ADDR, 0x0A, id, 3) != TWI_OK) {
+    twi_result_t r = twi_read_regs(HMC5883L_ADDR, 0x0A, id, 3);
+    if (r != TWI_OK) {
         id[0] = id[1] = id[2] = 0;
-        return 0;
+        return twi_fault(r);
     }
     if (id[0] != 'H' || id[1] != '4' || id[2] != '3')
-        return 0;
-    return twi_write_reg(HMC5883L_ADDR, 0x00, 0x18) == TWI_OK &&
-           twi_write_reg(HMC5883L_ADDR, 0x01, 0x20) == TWI_OK &&
-           twi_write_reg(HMC5883L_ADDR, 0x02, 0x00) == TWI_OK;
+        return PODA_FAULT_INVALID;
+    if ((r = twi_write_reg(HMC5883L_ADDR, 0x00, 0x18)) == TWI_OK && (r = twi_write_reg(HMC5883L_ADDR, 0x01, 0x20)) == TWI_OK)
+        r = twi_write_reg(HMC5883L_ADDR, 0x02, 0x00);
+    return twi_fault(r);
 }
 
 uint8_t hmc5883l_read(int16_t xyz[3])
 {
     uint8_t b[6];
-    if (twi_read_regs(HMC5883L_ADDR, 0x03, b, 6) != TWI_OK)
-        return 0;
+    twi_result_t r = twi_read_regs(HMC5883L_ADDR, 0x03, b, 6);
+    if (r != TWI_OK)
+        return twi_fault(r);
     xyz[0] = (int16_t)(((uint16_t)b[0] << 8) | b[1]); /* X */
     xyz[2] = (int16_t)(((uint16_t)b[2] << 8) | b[3]); /* Z */
     xyz[1] = (int16_t)(((uint16_t)b[4] << 8) | b[5]); /* Y */
-    return 1;
+    for (uint8_t i = 0; i < 3; i++)
+        if (xyz[i] == HMC5883L_OVERFLOW)
+            return PODA_FAULT_RANGE;
+    return 0;
 }

@@ -4,8 +4,12 @@
 #include <stdint.h>
 #define HMC5883L_ADDR 0x1E
 /* Checks identification 'H' '4' '3'; CRA = 0x18 (1 sample, 75 Hz), CRB =
- * 0x20 (±1.3 Ga, 1090 LSB/Ga), MR = 0x00 (continuous). */
+ * 0x20 (±1.3 Ga, 1090 LSB/Ga), MR = 0x00 (continuous). Returns PODA_FAULT_* bits: 0 if present and
+ * configured, INVALID for another identification. */
 uint8_t hmc5883l_init(uint8_t id[3]);
-/* Reads all six data bytes (X, Z, Y on the device) into x, y, z. */
+/* What an axis reads when its ADC over- or underflowed. */
+#define HMC5883L_OVERFLOW (-4096)
+/* Reads all six data bytes (X, Z, Y on the device) into x, y, z. Returns
+ * PODA_FAULT_* bits: a TWI failure, or RANGE for an axis at -4096. */
 uint8_t hmc5883l_read(int16_t xyz[3]);
 #endif

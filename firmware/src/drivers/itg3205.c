@@ -5,33 +5,40 @@
  * SMPLRT_DIV 0x15 = 9 (100 Hz). Data 0x1B..0x22 TEMP X Y Z, high byte first,
  * one eight-byte burst. */
 #include "drivers/itg3205.h"
+#include "drivers/fault.h"
 #include "hal/timer.h"
 #include "hal/twi.h"
 
 uint8_t itg3205_init(uint8_t *whoami)
 {
     *whoami = 0;
-    if (twi_read_regs(ITG3205_ADDR, 0x00, whoami, 1) != TWI_OK) {
+    twi_result_t r = twi_read_regs(ITG3205_ADDR, 0x00, whoami, 1);
+    if (r != TWI_OK) {
         *whoami = 0;
-        return 0;
+        return twi_fault(r);
     }
     if ((*whoami & 0x7E) != 0x68)
-        return 0;
-    if (twi_write_reg(ITG3205_ADDR, 0x3E, 0x80) != TWI_OK)
-        return 0;
+        return PODA_FAULT_INVALID;
+    if ((r = twi_write_reg(ITG3205_ADDR, 0x3E, 0x80)) != TWI_OK)
+        return twi_fault(r);
     idle_ms(20);
-    return twi_write_reg(ITG3205_ADDR, 0x3E, 0x01) == TWI_OK &&
-           twi_write_reg(ITG3205_ADDR, 0x16, 0x1B) == TWI_OK &&
-           twi_write_reg(ITG3205_ADDR, 0x15, 9) == TWI_OK;
+    if ((r = twi_write_reg(ITG3205_ADDR, 0x3E, 0x01)) == TWI_OK && (r = twi_write_reg(ITG3205_ADDR, 0x16, 0x1B)) == TWI_OK)
+        r = twi_write_reg(ITG3205_ADDR, 0x15, 9);
+    return twi_fault(r);
 }
 
 uint8_t itg3205_read(int16_t *temp, int16_t xyz[3])
 {
     uint8_t b[8];
-    if (twi_read_regs(ITG3205_ADDR, 0x1B, b, 8) != TWI_OK)
-        return 0;
+    twi_result_t r = twi_read_regs(ITG3205_ADDR, 0x1B, b, 8);
+    if (r != TWI_OK)
+        return twi_fault(r);
     *temp = (int16_t)(((uint16_t)b[0] << 8) | b[1]);
-    for (uint8_t i = 0; i < 3; i++)
+    uint8_t f = 0;
+    for (uint8_t i = 0; i < 3; i++) {
         xyz[i] = (int16_t)(((uint16_t)b[2 + 2 * i] << 8) | b[3 + 2 * i]);
-    return 1;
+        if (xyz[i] == INT16_MAX || xyz[i] == INT16_MIN)
+            f = PODA_FAULT_RANGE;
+    }
+    return f;
 }

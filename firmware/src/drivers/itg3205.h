@@ -4,8 +4,10 @@
 #include <stdint.h>
 #define ITG3205_ADDR 0x68
 /* Checks WHO_AM_I & 0x7E == 0x68, resets, PLL on X gyro, 100 Hz, FS_SEL = 3,
- * 42 Hz low-pass. Returns 1 if present. */
+ * 42 Hz low-pass. Returns PODA_FAULT_* bits: 0 if present and configured,
+ * INVALID for another WHO_AM_I. */
 uint8_t itg3205_init(uint8_t *whoami);
-/* Reads TEMP, X, Y, Z (8 bytes from 0x1B, big-endian). */
+/* Reads TEMP, X, Y, Z (8 bytes from 0x1B, big-endian). Returns
+ * PODA_FAULT_* bits: a TWI failure, or RANGE for a rate at -32768 or 32767. */
 uint8_t itg3205_read(int16_t *temp, int16_t xyz[3]);
 #endif

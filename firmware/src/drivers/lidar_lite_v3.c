@@ -1,4 +1,5 @@
 #include "drivers/lidar_lite_v3.h"
+#include "drivers/fault.h"
 #include "hal/timer.h"
 #include "hal/twi.h"
 
@@ -10,41 +11,45 @@
 uint8_t lidar_init(uint8_t *status)
 {
     *status = 0;
-    if (twi_write(LIDAR_ADDR, 0, 0) != TWI_OK)
-        return 0;
-    if (twi_read_regs(LIDAR_ADDR, 0x01, status, 1) != TWI_OK)
-        return 0;
-    if (twi_write_reg(LIDAR_ADDR, 0x02, 0x80) != TWI_OK)
-        return 0;
+    twi_result_t r;
+    if ((r = twi_write(LIDAR_ADDR, 0, 0)) != TWI_OK)
+        return twi_fault(r);
+    if ((r = twi_read_regs(LIDAR_ADDR, 0x01, status, 1)) != TWI_OK)
+        return twi_fault(r);
+    if ((r = twi_write_reg(LIDAR_ADDR, 0x02, 0x80)) != TWI_OK)
+        return twi_fault(r);
     idle_ms(1);
-    if (twi_write_reg(LIDAR_ADDR, 0x04, 0x08) != TWI_OK)
-        return 0;
+    if ((r = twi_write_reg(LIDAR_ADDR, 0x04, 0x08)) != TWI_OK)
+        return twi_fault(r);
     idle_ms(1);
-    if (twi_write_reg(LIDAR_ADDR, 0x1C, 0x00) != TWI_OK)
-        return 0;
+    if ((r = twi_write_reg(LIDAR_ADDR, 0x1C, 0x00)) != TWI_OK)
+        return twi_fault(r);
     idle_ms(1);
-    return twi_write_reg(LIDAR_ADDR, 0x00, 0x04) == TWI_OK;
+    return twi_fault(twi_write_reg(LIDAR_ADDR, 0x00, 0x04));
 }
 
 uint8_t lidar_read(uint16_t *cm, uint8_t *status)
 {
     uint8_t s = 0x01;
     uint8_t polls = 0;
+    twi_result_t r;
     do {
-        if (twi_read_regs(LIDAR_ADDR, 0x01, &s, 1) != TWI_OK)
-            return 0;
+        if ((r = twi_read_regs(LIDAR_ADDR, 0x01, &s, 1)) != TWI_OK)
+            return twi_fault(r);
     } while ((s & 0x01) && ++polls < LIDAR_POLL_BOUND);
     *status = s;
-    uint8_t ok = 1;
+    uint8_t f = 0;
     if (s & 0x01) {
-        ok = 0; /* still busy: keep the old distance, restart below */
+        f = PODA_FAULT_TIMEOUT; /* still busy: keep the old distance, restart below */
     } else {
         uint8_t b[2];
-        if (twi_read_regs(LIDAR_ADDR, 0x8F, b, 2) != TWI_OK)
-            return 0;
+        if ((r = twi_read_regs(LIDAR_ADDR, 0x8F, b, 2)) != TWI_OK)
+            return twi_fault(r);
         *cm = (uint16_t)(((uint16_t)b[0] << 8) | b[1]);
+        if (*cm <= LIDAR_INVALID_CM)
+            f = PODA_FAULT_INVALID;
     }
-    if (twi_write_reg(LIDAR_ADDR, 0x00, 0x04) != TWI_OK)
-        return 0;
-    return ok;
+    if ((r = twi_write_reg(LIDAR_ADDR, 0x00, 0x04)) != TWI_OK)
+        return twi_fault(r);
+    return f;
 }

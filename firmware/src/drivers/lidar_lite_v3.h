@@ -5,11 +5,16 @@
 #define LIDAR_ADDR 0x62
 /* Address probe (it has no ID register), STATUS read, Garmin's configure(0)
  * (0x02 = 0x80, 0x04 = 0x08, 0x1C = 0x00), then starts the first
- * measurement. Returns 1 if present. */
+ * measurement. Returns PODA_FAULT_* bits: 0 if present and configured. */
 uint8_t lidar_init(uint8_t *status);
 /* Polls STATUS until not busy (bounded), reads the distance from 0x8F (two
  * bytes, auto-increment), then starts the next measurement with
  * ACQ_COMMAND = 0x04 (receiver bias correction). The measurement is thus
  * pipelined: each tick reads the one started the tick before. */
+/* Returns PODA_FAULT_* bits: a TWI failure, TIMEOUT if the busy flag did
+ * not clear within the poll bound (the distance is the previous one), INVALID
+ * for a reading of LIDAR_INVALID_CM or less (no return). */
 uint8_t lidar_read(uint16_t *cm, uint8_t *status);
+/* Readings at or below this are not ranges (1 cm: no return). */
+#define LIDAR_INVALID_CM 1u
 #endif

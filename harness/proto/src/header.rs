@@ -30,6 +30,11 @@ pub fn c_header() -> String {
     for (name, bit, _) in status::TABLE {
         let _ = writeln!(w, "#define PODA_STATUS_{name} 0x{bit:02X}u");
     }
+    for (name, bit, _) in crate::fault::TABLE {
+        let _ = writeln!(w, "#define PODA_FAULT_{name} 0x{bit:02X}u");
+    }
+    let _ = writeln!(w, "#define PODA_FAULT_VALUE 0x{:02X}u /* read, not used */", crate::fault::VALUE);
+    let _ = writeln!(w, "#define PODA_FAULT_LINK 0x{:02X}u /* the read failed */", crate::fault::LINK);
     let _ = writeln!(w, "#define PODA_CMD_SET_CONFIG 0x{:02X}u /* body: poda_config_t */", crate::SET_CONFIG);
     let _ = writeln!(w, "#define PODA_RESET_MAGIC 0x{:02X}u", crate::RESET_MAGIC);
     for (i, name) in crate::est::STAGES.iter().enumerate() {
@@ -149,6 +154,7 @@ pub fn markdown_tables() -> String {
     }
     let _ = writeln!(w);
     bit_table(w, "status:: bits (Tick `status`)", "value", &status::TABLE);
+    bit_table(w, "fault:: bits (Tick `faults`, one byte per device in dev:: order)", "value", &crate::fault::TABLE);
     bit_table(w, "est:: flags (Tick `est_flags`)", "value", &crate::est::TABLE);
     bit_table(
         w,

@@ -20,7 +20,7 @@ pub use decoder::{Decoder, DecoderStats, Event};
 pub use header::{c_header, json_schema, markdown_tables};
 
 /// Protocol version: bumped on any change to a layout or to the framing.
-pub const PROTO_VERSION: u16 = 4;
+pub const PROTO_VERSION: u16 = 5;
 
 /// Longest frame body any layout has; longer runs between zeros are garbage.
 pub const MAX_BODY: usize = 512;
@@ -38,6 +38,56 @@ pub mod dev {
     pub const NAMES: [&str; 5] = ["adxl345", "itg3205", "hmc5883l", "bmp280", "lidar_lite_v3"];
     /// 7-bit I²C addresses, in bit order.
     pub const ADDRESSES: [u8; 5] = [0x53, 0x68, 0x1E, 0x77, 0x62];
+}
+
+/// Bits of [`Tick::faults`]: what the firmware saw wrong with one device in
+/// one tick. The first four are the TWI driver's result codes (a failed
+/// read: `health` is clear; the device is re-initialised before its next
+/// read), the next three the drivers' checks of a value that was read
+/// (`health` is set, but the estimator does not use the value: see
+/// [`Tick::usable`]), the last one a device that is not present.
+pub mod fault {
+    /// The address was not acknowledged (TWI_NACK_ADDR).
+    pub const NACK: u8 = 1 << 0;
+    /// A data byte was not acknowledged (TWI_NACK_DATA).
+    pub const NACK_DATA: u8 = 1 << 1;
+    /// An unexpected TWI status code (TWI_BUS_ERROR).
+    pub const BUS_ERROR: u8 = 1 << 2;
+    /// A TWI status wait hit its bound (TWI_TIMEOUT), or the LiDAR's busy poll did.
+    pub const TIMEOUT: u8 = 1 << 3;
+    /// The device says the value is not a measurement.
+    pub const INVALID: u8 = 1 << 4;
+    /// The value has not changed for longer than the device's data rate allows.
+    pub const STALE: u8 = 1 << 5;
+    /// The value is at the end of the device's range.
+    pub const RANGE: u8 = 1 << 6;
+    /// The device is not present (not found at boot): probed again every [`reprobe_ticks`].
+    pub const MISSING: u8 = 1 << 7;
+    /// The bits that flag a value read but not used.
+    pub const VALUE: u8 = INVALID | STALE | RANGE;
+    /// The bits that flag a failed read: the device is re-initialised before its next read.
+    pub const LINK: u8 = NACK | NACK_DATA | BUS_ERROR | TIMEOUT;
+    /// Every bit: C name, value, meaning.
+    pub const TABLE: [(&str, u8, &str); 8] = [
+        ("NACK", NACK, "The read failed: the address was not acknowledged (TWI_NACK_ADDR)."),
+        ("NACK_DATA", NACK_DATA, "The read failed: a byte the firmware wrote was not acknowledged (TWI_NACK_DATA)."),
+        ("BUS_ERROR", BUS_ERROR, "The read failed: the TWI reported an unexpected status (TWI_BUS_ERROR: a bus error, an arbitration loss)."),
+        ("TIMEOUT", TIMEOUT, "The read failed: a TWI status wait hit its bound (TWI_TIMEOUT; the TWI was reset), or the LIDAR-Lite's busy flag did not clear within its poll bound (no new distance; `lidar_cm` is the previous one)."),
+        ("INVALID", INVALID, "Read, but not a measurement: LIDAR-Lite 1 cm or less (no return), BMP280 pressure or temperature 0x80000 (skipped)."),
+        ("STALE", STALE, "Read, but the same raw value as the previous reads for 0.5 s (5 repeats at 10 Hz; at least 2: ADXL345 and HMC5883L all three axes, ITG-3205 temperature and axes, BMP280 both channels; not the LiDAR, whose distance may well repeat): the device stopped updating. Also the read in the tick the device was (re-)initialised: it has not measured yet (not the LiDAR, whose read waits for the measurement its init started)."),
+        ("RANGE", RANGE, "Read, but at the end of the range: ADXL345 an axis at −4096 or 4095 (±16 g, full resolution), ITG-3205 at −32768 or 32767, HMC5883L −4096 (overflow)."),
+        ("MISSING", MISSING, "Not present: not found at boot (or another ID); probed again every tick_hz/4 ticks (a quarter second); found, it is configured and its `reinit` bit is set."),
+    ];
+    /// Milliseconds a value may stay unchanged before it is stale.
+    pub const STALE_MS: u32 = 500;
+    /// The repeats of a value at `tick_hz` that make it stale (main.c's STALE_REPEATS).
+    pub fn stale_repeats(tick_hz: u32) -> u32 {
+        (tick_hz * STALE_MS / 1000).max(2)
+    }
+    /// Ticks between two probes of a missing device at `tick_hz` (a quarter second).
+    pub fn reprobe_ticks(tick_hz: u32) -> u32 {
+        (tick_hz / 4).max(1)
+    }
 }
 
 /// Bits of [`Tick::status`].
@@ -160,6 +210,12 @@ frame! {
         stage_cycles: [u16; 6],
         /// Cycles of the whole estimator step (all stages, no I²C, no telemetry).
         est_cycles: u32,
+        /// What the firmware saw wrong with each device this tick (fault:: bits), in dev:: bit order: accel, gyro, mag, baro, lidar.
+        faults: [u8; 5],
+        /// Devices the firmware has configured and reads (dev:: bits): those found at boot and those a re-probe brought back.
+        present: u8,
+        /// Devices (re-)initialised this tick, their configuration written again (dev:: bits): a missing device a re-probe found, or a device whose reads failed and now answer again.
+        reinit: u8,
     }
 }
 
@@ -547,6 +603,20 @@ impl Frame {
         let mut out = cobs::encode(&raw);
         out.push(0);
         out
+    }
+}
+
+impl Tick {
+    /// The devices whose values the estimator uses this tick: read (`health`)
+    /// and not flagged invalid, stale or out of range (main.c does the same).
+    pub fn usable(&self) -> u8 {
+        let mut h = self.health;
+        for (i, f) in self.faults.iter().enumerate() {
+            if f & fault::VALUE != 0 {
+                h &= !(1u8 << i);
+            }
+        }
+        h
     }
 }
 

@@ -285,9 +285,11 @@ pub struct EstInput {
 }
 
 impl EstInput {
-    /// The inputs a tick frame carries.
+    /// The inputs a tick frame carries: as main.c's estimate(), the health
+    /// is the devices whose values are usable (read, and not flagged
+    /// invalid, stale or out of range: [`poda_proto::Tick::usable`]).
     pub fn from_tick(t: &poda_proto::Tick) -> Self {
-        Self { accel: t.accel, gyro: t.gyro, lidar_cm: t.lidar_cm, health: t.health }
+        Self { accel: t.accel, gyro: t.gyro, lidar_cm: t.lidar_cm, health: t.usable() }
     }
 }
 

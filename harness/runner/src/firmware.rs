@@ -17,6 +17,13 @@ pub fn prebuilt(tick_hz: u32) -> Option<PathBuf> {
     }
 }
 
+/// The watchdog test build (10 Hz, `PODA_HANG_AT_SEQ=50`): its main loop
+/// hangs at tick 50 unless the boot was a watchdog reset.
+pub fn hang_elf() -> PathBuf {
+    PathBuf::from(env!("PODA_ELF_HANG"))
+}
+
+
 /// The injection build (10 Hz): sensor values come from the host's Inject
 /// frames instead of the I²C bus (`make INJECT=1`).
 pub fn inject_elf() -> PathBuf {

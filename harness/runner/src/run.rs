@@ -61,6 +61,10 @@ pub struct Received<T> {
 #[derive(Debug)]
 pub struct RunOutput {
     pub hello: Received<Hello>,
+    /// The hellos after the first: the firmware reset mid-run (a watchdog
+    /// reset, say); the checker starts again from each, as at boot.
+    pub resets: Vec<Received<Hello>>,
+    /// Every tick frame, of every boot, in order.
     pub ticks: Vec<Received<Tick>>,
     /// Every frame, in order (hello, configs, ticks, calibration results).
     pub frames: Vec<Received<Frame>>,
@@ -113,8 +117,6 @@ pub enum RunError {
     Fault(poda_devices::BusFaultError),
     #[error("{0}")]
     Protocol(FrameError),
-    #[error("the firmware sent a second hello frame at {t_s:.6} s: it reset mid-run")]
-    Reset { t_s: f64 },
     #[error("no hello frame within {budget_s} s of virtual time ({bytes} bytes received, {corrupt} corrupt blocks)")]
     NoHello { budget_s: f64, bytes: u64, corrupt: u64 },
 }
@@ -131,13 +133,16 @@ pub fn platform_bus(tracks: Tracks) -> Bus {
 }
 
 /// The simulated USART's side of a run: its bytes into the session (from
-/// boot: every frame kept and checked), a reset or a protocol mismatch
-/// made fatal, the host's commands sent once the firmware said hello.
+/// boot: every frame kept and checked), a reset recorded (the checker
+/// starts again from its hello), a protocol mismatch made fatal, the host's
+/// commands sent once the firmware said hello.
 struct Capture {
     session: Session,
     uart: Vec<u8>,
     /// The first hello, with its time.
     hello: Option<Received<Hello>>,
+    /// The later ones.
+    resets: Vec<Received<Hello>>,
     fatal: Option<RunError>,
     /// Commands (or raw bytes) not yet sent, in time order.
     commands: std::collections::VecDeque<(Nanos, HostTx)>,
@@ -153,7 +158,7 @@ enum HostTx {
 
 impl Capture {
     fn new(commands: std::collections::VecDeque<(Nanos, HostTx)>) -> Self {
-        Self { session: Session::at_boot(), uart: Vec::new(), hello: None, fatal: None, commands }
+        Self { session: Session::at_boot(), uart: Vec::new(), hello: None, resets: Vec::new(), fatal: None, commands }
     }
 
     /// Takes the bytes the firmware sent since the last call; frames are
@@ -164,9 +169,7 @@ impl Capture {
         let t_ns = avr.time_ns();
         for event in self.session.push(&bytes, t_ns) {
             match event {
-                SessionEvent::Hello { reset: true, .. } => {
-                    self.fatal = Some(RunError::Reset { t_s: t_ns as f64 / 1e9 });
-                }
+                SessionEvent::Hello { hello, reset: true } => self.resets.push(Received { t_ns, frame: hello }),
                 SessionEvent::Hello { hello, reset: false } => self.hello = Some(Received { t_ns, frame: hello }),
                 SessionEvent::VersionMismatch(e) => self.fatal = Some(RunError::Protocol(e)),
             }
@@ -280,6 +283,7 @@ pub fn run_observed(
         .collect();
     Ok(RunOutput {
         hello,
+        resets: cap.resets,
         ticks,
         frames: log.frames,
         check,

@@ -16,6 +16,70 @@ pub struct DeviceSummary {
     pub id: String,
     /// Ticks in which its read succeeded.
     pub healthy_ticks: u64,
+    /// Ticks whose value the estimator used (read, not flagged invalid, stale or out of range).
+    pub usable_ticks: u64,
+    /// The fault flags the firmware raised for it (Tick `faults`), one entry per flag seen.
+    pub flagged: Vec<FlagSpans>,
+    /// Times (s) of the ticks in which the firmware (re-)initialised it (Tick `reinit`).
+    pub reinit_s: Vec<f64>,
+}
+
+/// One fault flag of one device over a run: how many ticks had it, and
+/// the runs of consecutive ticks that did, first and last tick time (s).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct FlagSpans {
+    /// The fault:: name, lower case ("nack", "timeout", ...).
+    pub flag: String,
+    pub ticks: u64,
+    pub spans: Vec<[f64; 2]>,
+}
+
+impl FlagSpans {
+    /// Device `i`'s flags over `ticks` (consecutive: adjacent in the list).
+    pub fn of(ticks: &[crate::Received<poda_proto::Tick>], i: usize) -> Vec<FlagSpans> {
+        let mut out = Vec::new();
+        for (name, bit, _) in poda_proto::fault::TABLE {
+            let mut f = FlagSpans { flag: name.to_ascii_lowercase(), ticks: 0, spans: Vec::new() };
+            let mut prev = false;
+            for t in ticks {
+                let on = t.frame.faults[i] & bit != 0;
+                let at = t.t_ns as f64 / 1e9;
+                if on {
+                    f.ticks += 1;
+                    match f.spans.last_mut() {
+                        Some(span) if prev => span[1] = at,
+                        _ => f.spans.push([at, at]),
+                    }
+                }
+                prev = on;
+            }
+            if f.ticks > 0 {
+                out.push(f);
+            }
+        }
+        out
+    }
+}
+
+/// A reset mid-run: when, and the cause the next hello reported.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ResetSummary {
+    pub t_s: f64,
+    /// MCUSR at that boot.
+    pub reset_cause: u8,
+    /// Its bits by name ("WDRF").
+    pub cause: String,
+}
+
+/// The names of the reset_cause:: bits set in `mcusr`, "+"-joined ("none" if none).
+pub fn reset_cause_names(mcusr: u8) -> String {
+    let names: Vec<&str> =
+        poda_proto::reset_cause::TABLE.iter().filter(|(_, bit, _)| mcusr & bit != 0).map(|(n, _, _)| *n).collect();
+    if names.is_empty() {
+        "none".into()
+    } else {
+        names.join("+")
+    }
 }
 
 /// min / mean / max of a cycle count.
@@ -97,6 +161,8 @@ pub struct Summary {
     pub twi_timeout_ticks: u64,
     pub overrun_ticks: u64,
     pub tx_stall_ticks: u64,
+    /// Resets mid-run (hellos after the first).
+    pub resets: Vec<ResetSummary>,
 }
 
 impl Summary {
@@ -116,6 +182,14 @@ impl Summary {
                 present: h.present & (1 << i) != 0,
                 id: ids[i].clone(),
                 healthy_ticks: out.ticks.iter().filter(|t| t.frame.health & (1 << i) != 0).count() as u64,
+                usable_ticks: out.ticks.iter().filter(|t| t.frame.usable() & (1 << i) != 0).count() as u64,
+                flagged: FlagSpans::of(&out.ticks, i),
+                reinit_s: out
+                    .ticks
+                    .iter()
+                    .filter(|t| t.frame.reinit & (1 << i) != 0)
+                    .map(|t| t.t_ns as f64 / 1e9)
+                    .collect(),
             })
             .collect();
         let count = |bit: u8| out.ticks.iter().filter(|t| t.frame.status & bit != 0).count() as u64;
@@ -149,6 +223,15 @@ impl Summary {
             twi_timeout_ticks: count(poda_proto::status::TWI_TIMEOUT),
             overrun_ticks: count(poda_proto::status::OVERRUN),
             tx_stall_ticks: count(poda_proto::status::TX_STALL),
+            resets: out
+                .resets
+                .iter()
+                .map(|r| ResetSummary {
+                    t_s: r.t_ns as f64 / 1e9,
+                    reset_cause: r.frame.reset_cause,
+                    cause: reset_cause_names(r.frame.reset_cause),
+                })
+                .collect(),
         }
     }
 
@@ -171,6 +254,18 @@ impl Summary {
                 d.healthy_ticks,
                 self.tick_frames
             );
+            for f in &d.flagged {
+                let spans: Vec<String> = f.spans.iter().map(|[a, b]| format!("{a:.1}–{b:.1} s")).collect();
+                s += &format!("      flagged {} in {} ticks: {}\n", f.flag, f.ticks, spans.join(", "));
+            }
+            if !d.reinit_s.is_empty() {
+                let at: Vec<String> = d.reinit_s.iter().take(8).map(|t| format!("{t:.1} s")).collect();
+                let more = if d.reinit_s.len() > 8 { format!(" (+{} more)", d.reinit_s.len() - 8) } else { String::new() };
+                s += &format!("      re-initialised at {}{more}\n", at.join(", "));
+            }
+        }
+        for r in &self.resets {
+            s += &format!("  RESET at {:.3} s (reset cause {:#04x}: {})\n", r.t_s, r.reset_cause, r.cause);
         }
         s += &format!("  frames: {} ({} ticks), corrupt: {}\n", self.frames, self.tick_frames, self.corrupt_frames);
         let fmt = |c: &Option<CycleStats>| match c {

@@ -44,6 +44,8 @@ pub mod rule {
     pub const STREAM_LOST: &str = "stream_lost";
     /// The firmware faulted in the simulator (stack overflow, crash, halt).
     pub const FIRMWARE_FAULT: &str = "firmware_fault";
+    /// The firmware reset mid-run (a second hello): a watchdog reset is a hung main loop.
+    pub const RESET: &str = "reset";
     /// A recording could not be written.
     pub const RECORDING: &str = "recording";
     /// Stopped by the user (Ctrl-C) before the end of a run.
@@ -266,6 +268,18 @@ pub fn of_run(out: &crate::RunOutput) -> Verdict {
             rule::LATE_TICKS,
             format!("{late} ticks flagged late by the firmware (a step overran its period)"),
             json!({"late_ticks": late}),
+        );
+    }
+    for r in &out.resets {
+        v.finding(
+            rule::RESET,
+            format!(
+                "the firmware reset at {:.6} s (reset cause {:#04x}: {}); checking started again from its hello",
+                r.t_ns as f64 / 1e9,
+                r.frame.reset_cause,
+                crate::summary::reset_cause_names(r.frame.reset_cause)
+            ),
+            json!({"t_ns": r.t_ns, "reset_cause": r.frame.reset_cause}),
         );
     }
     let served = out.served_mismatches();
