@@ -1,16 +1,18 @@
 //! Sensor faults through the real firmware under simavr, on the committed
 //! landing vector: every fault kind on its device runs to the end with the
 //! checker clean (the raw values the firmware reports are exactly those the
-//! faulted devices served) and no hang, and a read-failure fault shows in
-//! the tick frames' health bits in exactly the ticks inside its window
-//! (± one tick). What the firmware does about a fault beyond that (fault
-//! flags, re-probing, degraded estimation) is issue 10 item 3, not checked
-//! here.
+//! faulted devices served, the estimates bit-exact with the reference,
+//! which leaves out the values the firmware flagged as it does) and no
+//! hang; the firmware's fault flag for the kind is raised in exactly the
+//! ticks inside its window (± one tick; a stale value once it has repeated
+//! for 0.5 s) and nowhere else, and the device is usable again after it.
+//! A device missing at boot is found again; a hung main loop is reset by
+//! the watchdog and the check goes on.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use poda_devices::FaultSpec;
-use poda_proto::dev;
+use poda_proto::{dev, fault, reset_cause};
 use poda_runner::vector::VectorSource;
 use poda_runner::{firmware, run, RunConfig, RunOutput};
 use std::path::Path;
@@ -60,53 +62,159 @@ fn assert_unhealthy_in(out: &RunOutput, bit: u8, start: f64, end: f64, what: &st
     assert!(((end - start) * 10.0 - n).abs() <= 2.0, "{what}: {n} unhealthy ticks for a {} s window", end - start);
 }
 
+/// Ticks (by time, s) in which device `i`'s faults have any of `bits`.
+fn flagged(out: &RunOutput, i: usize, bits: u8) -> Vec<f64> {
+    out.ticks.iter().filter(|t| t.frame.faults[i] & bits != 0).map(|t| t.t_ns as f64 / 1e9).collect()
+}
+
+/// Device `i` is flagged `bits` in every tick of `[start + lag, end)` and
+/// in none outside `[start, end]`, give or take one 10 Hz tick at each
+/// edge; no other device is flagged at all; from one tick after `end + lag`
+/// (re-initialised, measuring again) the device is usable.
+fn assert_flagged_in(out: &RunOutput, i: usize, bits: u8, (start, end): (f64, f64), lag: f64, what: &str) {
+    let bad = flagged(out, i, bits);
+    for t in out.ticks.iter().map(|t| t.t_ns as f64 / 1e9) {
+        let inside = t >= start + lag + 0.1 && t < end - 0.1;
+        let outside = t < start - 0.1 || t >= end + 0.1;
+        let is_bad = bad.contains(&t);
+        assert!(!inside || is_bad, "{what}: not flagged {bits:#04x} at {t:.3} s, inside the window");
+        assert!(!outside || !is_bad, "{what}: flagged {bits:#04x} at {t:.3} s, outside the window");
+    }
+    for t in &out.ticks {
+        let at = t.t_ns as f64 / 1e9;
+        for (j, f) in t.frame.faults.iter().enumerate() {
+            let in_window = j == i && (start - 0.1..end + 0.2).contains(&at);
+            assert!(*f == 0 || in_window, "{what}: {} flagged {f:#04x} at {at:.3} s", dev::NAMES[j]);
+        }
+        if at >= end + 0.2 {
+            assert_eq!(t.frame.usable(), dev::ALL, "{what}: {} not usable at {at:.3} s", dev::NAMES[i]);
+        }
+    }
+}
+
 #[test]
 fn lidar_busy_30_to_40_is_seen_in_exactly_its_ticks() {
     let source = landing();
     let out = run_with(&source, &["lidar_lite_v3:busy@30..40"], 50.0);
     assert_clean(&out, "busy", 50.0);
     assert_unhealthy_in(&out, dev::LIDAR, 30.0, 40.0, "busy");
+    assert_flagged_in(&out, 4, fault::TIMEOUT, (30.0, 40.0), 0.0, "busy");
+    let n = flagged(&out, 4, fault::TIMEOUT).len() as f64;
+    assert!((n - 100.0).abs() <= 2.0, "busy: {n} flagged ticks for a 10 s window");
     let listed: Vec<String> = out.bus.faults().iter().map(|f| f.to_string()).collect();
     assert_eq!(listed, ["lidar_lite_v3:busy@30..40"]);
 }
 
-/// Every kind on a device that has it: the run stays checkable end to end.
-/// The kinds that make the firmware's reads fail clear the device's health
-/// bit in the window's ticks, and only there.
+/// Every kind on a device that has it: the run stays checkable end to end,
+/// the firmware flags what it sees in the window's ticks and only there,
+/// and the device is usable again after. The kinds that make the
+/// firmware's reads fail clear the device's health bit in the window's
+/// ticks, and only there. (noise, bias and spike stay within the
+/// devices' ranges: nothing to flag.)
 #[test]
-fn every_fault_kind_keeps_the_check_clean() {
+fn every_fault_kind_keeps_the_check_clean_and_is_flagged_in_its_window() {
     let source = landing();
-    let cases: [(&str, Option<u8>); 17] = [
-        ("lidar_lite_v3:nack@30..40", Some(dev::LIDAR)),
-        ("bmp280:nack_data@30..40", Some(dev::BARO)),
-        ("itg3205:absent@30..40", Some(dev::GYRO)),
-        ("hmc5883l:silent@30..40", Some(dev::MAG)),
-        ("lidar_lite_v3:slow@30..40,delay_ms=5", Some(dev::LIDAR)),
-        ("adxl345:stuck@30..40", None),
-        ("hmc5883l:dropout@30..40", None),
-        ("adxl345:noise@30..40,sigma=2.0", None),
-        ("bmp280:bias@30..40,step=120", None),
-        ("lidar_lite_v3:spike@30..40,rate=2,size=80,width_ms=100", None),
-        ("itg3205:bias@30..40,step=5,axis=z", None),
-        ("lidar_lite_v3:busy@30..40", Some(dev::LIDAR)),
-        ("lidar_lite_v3:invalid@30..40", None),
-        ("bmp280:skipped@30..40", None),
-        ("hmc5883l:overflow@30..40", None),
-        ("adxl345:saturate@30..40", None),
-        ("adxl345:nack@30..40", Some(dev::ACCEL)),
+    let cases: [(&str, usize, u8, bool); 17] = [
+        ("lidar_lite_v3:nack@30..40", 4, fault::NACK, true),
+        ("bmp280:nack_data@30..40", 3, fault::NACK_DATA, true),
+        ("itg3205:absent@30..40", 1, fault::NACK, true),
+        ("hmc5883l:silent@30..40", 2, fault::NACK, true),
+        ("lidar_lite_v3:slow@30..40,delay_ms=5", 4, fault::NACK, true),
+        ("adxl345:stuck@30..40", 0, fault::STALE, false),
+        ("hmc5883l:dropout@30..40", 2, fault::STALE, false),
+        ("adxl345:noise@30..40,sigma=2.0", 0, 0, false),
+        ("bmp280:bias@30..40,step=120", 3, 0, false),
+        ("lidar_lite_v3:spike@30..40,rate=2,size=80,width_ms=100", 4, 0, false),
+        ("itg3205:bias@30..40,step=5,axis=z", 1, 0, false),
+        ("lidar_lite_v3:busy@30..40", 4, fault::TIMEOUT, true),
+        ("lidar_lite_v3:invalid@30..40", 4, fault::INVALID, false),
+        ("bmp280:skipped@30..40", 3, fault::INVALID, false),
+        ("hmc5883l:overflow@30..40", 2, fault::RANGE, false),
+        ("adxl345:saturate@30..40", 0, fault::RANGE, false),
+        ("adxl345:nack@30..40", 0, fault::NACK, true),
     ];
-    for (spec, fails_reads) in cases {
+    for (spec, i, bits, fails_reads) in cases {
         let out = run_with(&source, &[spec], 42.0);
         assert_clean(&out, spec, 42.0);
-        match fails_reads {
-            Some(bit) => {
-                let bad = unhealthy(&out, bit);
-                assert!(bad.iter().all(|&t| (29.9..40.1).contains(&t)), "{spec}: unhealthy outside: {bad:?}");
-                assert!(bad.len() >= 95, "{spec}: only {} unhealthy ticks", bad.len());
-            }
-            None => assert!(out.ticks.iter().all(|t| t.frame.health == dev::ALL), "{spec}: a device unhealthy"),
+        let bit = 1u8 << i;
+        if fails_reads {
+            let bad = unhealthy(&out, bit);
+            assert!(bad.iter().all(|&t| (29.9..40.1).contains(&t)), "{spec}: unhealthy outside: {bad:?}");
+            assert!(bad.len() >= 95, "{spec}: only {} unhealthy ticks", bad.len());
+        } else {
+            assert!(out.ticks.iter().all(|t| t.frame.health == dev::ALL), "{spec}: a device unhealthy");
+        }
+        if bits == 0 {
+            assert!(out.ticks.iter().all(|t| t.frame.faults == [0; 5]), "{spec}: a device flagged");
+            continue;
+        }
+        // A stale value is known once it has repeated for 0.5 s.
+        let lag = if bits == fault::STALE { 0.5 } else { 0.0 };
+        assert_flagged_in(&out, i, bits, (30.0, 40.0), lag, spec);
+        if fails_reads {
+            // Re-initialised (its configuration written again) once it answers.
+            let reinit: Vec<f64> =
+                out.ticks.iter().filter(|t| t.frame.reinit & bit != 0).map(|t| t.t_ns as f64 / 1e9).collect();
+            assert!(reinit.iter().any(|t| (39.9..40.2).contains(t)), "{spec}: re-initialised at {reinit:?}");
         }
     }
+}
+
+/// A device unplugged at power-up and plugged in at 10 s: missing in the
+/// hello, flagged MISSING, found by a re-probe, configured and healthy by
+/// 11 s; the estimates stay bit-exact throughout.
+#[test]
+fn a_device_absent_at_boot_is_found_again_and_healthy_by_11_s() {
+    let source = landing();
+    for (i, name) in dev::NAMES.iter().enumerate() {
+        let spec = format!("{name}:absent@0..10");
+        let out = run_with(&source, &[spec.as_str()], 12.0);
+        assert_clean(&out, &spec, 12.0);
+        let bit = 1u8 << i;
+        assert_eq!(out.hello.frame.present, dev::ALL & !bit, "{spec}: the hello's present");
+        let at = |t: &poda_runner::Received<poda_proto::Tick>| t.t_ns as f64 / 1e9;
+        for t in out.ticks.iter().filter(|t| at(t) < 9.9) {
+            // Missing; in the ticks a probe was due, the probe's NACK too.
+            let f = t.frame.faults[i];
+            assert!(f == fault::MISSING || f == fault::MISSING | fault::NACK, "{spec}: {f:#04x} at {:.3} s", at(t));
+            assert_eq!(t.frame.present & bit, 0, "{spec}: present at {:.3} s", at(t));
+        }
+        let found = out.ticks.iter().find(|t| t.frame.reinit & bit != 0).map(at);
+        assert!(found.is_some_and(|t| (10.0..10.6).contains(&t)), "{spec}: found at {found:?}");
+        for t in out.ticks.iter().filter(|t| at(t) >= 11.0) {
+            assert_eq!(t.frame.present, dev::ALL, "{spec}: present at {:.3} s", at(t));
+            assert_eq!(t.frame.usable(), dev::ALL, "{spec}: usable at {:.3} s ({:?})", at(t), t.frame.faults);
+        }
+    }
+}
+
+/// The test build whose main loop hangs at tick 50 (5 s): the watchdog
+/// resets it, the next hello says why (WDRF), the run reports the reset,
+/// and the checker starts again from the new boot, every tick checked.
+#[test]
+fn a_hung_main_loop_is_reset_by_the_watchdog_and_the_check_resumes() {
+    let source = landing();
+    let mut config = RunConfig::new(firmware::hang_elf(), 10_000_000_000);
+    config.eeprom = source.power_up_eeprom();
+    let out = run(&config, &source).unwrap();
+    assert!(out.stall.is_none(), "the watchdog did not reset it: {:?}", out.stall);
+    assert_eq!(out.hello.frame.reset_cause & reset_cause::WDRF, 0, "the first boot: {:#04x}", out.hello.frame.reset_cause);
+    assert_eq!(out.resets.len(), 1, "one reset");
+    let r = &out.resets[0];
+    assert_ne!(r.frame.reset_cause & reset_cause::WDRF, 0, "the next hello's reset cause {:#04x}", r.frame.reset_cause);
+    let last_before = out.ticks.iter().filter(|t| t.t_ns < r.t_ns).last().unwrap();
+    assert_eq!(last_before.frame.seq, 49, "hung at tick 50");
+    assert!(r.t_ns - last_before.t_ns < 500_000_000, "reset {} ns after the last tick", r.t_ns - last_before.t_ns);
+    let after: Vec<_> = out.ticks.iter().filter(|t| t.t_ns > r.t_ns).collect();
+    assert_eq!(after.first().map(|t| t.frame.seq), Some(0), "the ticks start again");
+    assert!(after.len() >= 45, "{} ticks after the reset", after.len());
+    assert!(out.check.clean(), "{:#?} {:?}", out.check.first, out.check.errors);
+    assert_eq!(out.check.ticks_checked, out.ticks.len() as u64, "every tick of both boots checked");
+    let v = poda_runner::verdict::of_run(&out);
+    assert!(v.fired(poda_runner::verdict::rule::RESET), "the verdict reports the reset: {}", v.human());
+    let summary = poda_runner::summary::Summary::of(&out, "hang".into());
+    assert_eq!(summary.resets.len(), 1);
+    assert_eq!(summary.resets[0].cause, "WDRF");
 }
 
 #[test]
