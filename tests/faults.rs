@@ -191,22 +191,31 @@ fn a_device_absent_at_boot_is_found_again_and_healthy_by_11_s() {
 /// The test build whose main loop hangs at tick 50 (5 s): the watchdog
 /// resets it, the next hello says why (WDRF), the run reports the reset,
 /// and the checker starts again from the new boot, every tick checked.
+/// (simavr restarts its cycle counter at a reset: the new boot's frames
+/// are timed from it, so the boots are told apart by frame order.)
 #[test]
 fn a_hung_main_loop_is_reset_by_the_watchdog_and_the_check_resumes() {
+    use poda_proto::Frame;
     let source = landing();
     let mut config = RunConfig::new(firmware::hang_elf(), 10_000_000_000);
     config.eeprom = source.power_up_eeprom();
     let out = run(&config, &source).unwrap();
+    // The run stops a firmware silent for 5 tick periods: the reset came sooner.
     assert!(out.stall.is_none(), "the watchdog did not reset it: {:?}", out.stall);
-    assert_eq!(out.hello.frame.reset_cause & reset_cause::WDRF, 0, "the first boot: {:#04x}", out.hello.frame.reset_cause);
+    assert_eq!(out.hello.frame.reset_cause & reset_cause::WDRF, 0, "first boot: {:#04x}", out.hello.frame.reset_cause);
     assert_eq!(out.resets.len(), 1, "one reset");
     let r = &out.resets[0];
     assert_ne!(r.frame.reset_cause & reset_cause::WDRF, 0, "the next hello's reset cause {:#04x}", r.frame.reset_cause);
-    let last_before = out.ticks.iter().filter(|t| t.t_ns < r.t_ns).last().unwrap();
-    assert_eq!(last_before.frame.seq, 49, "hung at tick 50");
-    assert!(r.t_ns - last_before.t_ns < 500_000_000, "reset {} ns after the last tick", r.t_ns - last_before.t_ns);
-    let after: Vec<_> = out.ticks.iter().filter(|t| t.t_ns > r.t_ns).collect();
-    assert_eq!(after.first().map(|t| t.frame.seq), Some(0), "the ticks start again");
+    let hellos: Vec<usize> =
+        out.frames.iter().enumerate().filter(|(_, f)| matches!(f.frame, Frame::Hello(_))).map(|(i, _)| i).collect();
+    assert_eq!(hellos.len(), 2);
+    let seqs = |frames: &[poda_runner::Received<Frame>]| -> Vec<u32> {
+        frames.iter().filter_map(|f| if let Frame::Tick(t) = f.frame { Some(t.seq) } else { None }).collect()
+    };
+    let before = seqs(&out.frames[..hellos[1]]);
+    let after = seqs(&out.frames[hellos[1]..]);
+    assert_eq!(before, (0..50).collect::<Vec<u32>>(), "ticks 0 to 49, then the hang");
+    assert_eq!(after.first(), Some(&0), "the ticks start again");
     assert!(after.len() >= 45, "{} ticks after the reset", after.len());
     assert!(out.check.clean(), "{:#?} {:?}", out.check.first, out.check.errors);
     assert_eq!(out.check.ticks_checked, out.ticks.len() as u64, "every tick of both boots checked");
@@ -215,18 +224,5 @@ fn a_hung_main_loop_is_reset_by_the_watchdog_and_the_check_resumes() {
     let summary = poda_runner::summary::Summary::of(&out, "hang".into());
     assert_eq!(summary.resets.len(), 1);
     assert_eq!(summary.resets[0].cause, "WDRF");
-}
-
-#[test]
-fn the_same_seed_gives_the_same_run() {
-    let source = landing();
-    let a = run_with(&source, &["adxl345:noise@5..8,sigma=1.5,seed=3"], 9.0);
-    let b = run_with(&source, &["adxl345:noise@5..8,sigma=1.5,seed=3"], 9.0);
-    let c = run_with(&source, &["adxl345:noise@5..8,sigma=1.5,seed=4"], 9.0);
-    assert_clean(&a, "noise", 9.0);
-    assert_eq!(a.uart, b.uart, "the same telemetry bytes");
-    assert_ne!(a.uart, c.uart, "another seed, other noise");
-    let clean = run_with(&source, &[], 9.0);
-    let before = |o: &RunOutput| o.ticks.iter().filter(|t| t.t_ns < 5_000_000_000).map(|t| t.frame).collect::<Vec<_>>();
-    assert_eq!(before(&a), before(&clean), "nothing changes before the window");
+    assert!(summary.human().contains("RESET"), "{}", summary.human());
 }

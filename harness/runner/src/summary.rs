@@ -64,6 +64,8 @@ impl FlagSpans {
 /// A reset mid-run: when, and the cause the next hello reported.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ResetSummary {
+    /// Time of the new boot's hello: simavr restarts its clock at a reset,
+    /// so this counts from the reset.
     pub t_s: f64,
     /// MCUSR at that boot.
     pub reset_cause: u8,
@@ -265,7 +267,10 @@ impl Summary {
             }
         }
         for r in &self.resets {
-            s += &format!("  RESET at {:.3} s (reset cause {:#04x}: {})\n", r.t_s, r.reset_cause, r.cause);
+            s += &format!(
+                "  RESET: the firmware booted again (reset cause {:#04x}: {}); its hello at {:.3} s of the new boot's clock\n",
+                r.reset_cause, r.cause, r.t_s
+            );
         }
         s += &format!("  frames: {} ({} ticks), corrupt: {}\n", self.frames, self.tick_frames, self.corrupt_frames);
         let fmt = |c: &Option<CycleStats>| match c {

@@ -274,10 +274,10 @@ pub fn of_run(out: &crate::RunOutput) -> Verdict {
         v.finding(
             rule::RESET,
             format!(
-                "the firmware reset at {:.6} s (reset cause {:#04x}: {}); checking started again from its hello",
-                r.t_ns as f64 / 1e9,
+                "the firmware reset (reset cause {:#04x}: {}; its hello {:.6} s after the reset); checking started again from that hello",
                 r.frame.reset_cause,
-                crate::summary::reset_cause_names(r.frame.reset_cause)
+                crate::summary::reset_cause_names(r.frame.reset_cause),
+                r.t_ns as f64 / 1e9
             ),
             json!({"t_ns": r.t_ns, "reset_cause": r.frame.reset_cause}),
         );
