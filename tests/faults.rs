@@ -114,9 +114,12 @@ fn lidar_busy_30_to_40_is_seen_in_exactly_its_ticks() {
 #[test]
 fn every_fault_kind_keeps_the_check_clean_and_is_flagged_in_its_window() {
     let source = landing();
-    let cases: [(&str, usize, u8, bool); 17] = [
+    let cases: [(&str, usize, u8, bool); 18] = [
         ("lidar_lite_v3:nack@30..40", 4, fault::NACK, true),
+        // The firmware's TWI_NACK_DATA path, and its TWI_BUS_ERROR path
+        // (an arbitration loss at the address byte).
         ("bmp280:nack_data@30..40", 3, fault::NACK_DATA, true),
+        ("itg3205:bus_error@30..40", 1, fault::BUS_ERROR, true),
         ("itg3205:absent@30..40", 1, fault::NACK, true),
         ("hmc5883l:silent@30..40", 2, fault::NACK, true),
         ("lidar_lite_v3:slow@30..40,delay_ms=5", 4, fault::NACK, true),

@@ -164,6 +164,25 @@ impl Bus {
         }
     }
 
+    /// Whether a START with this address byte (8-bit form) loses
+    /// arbitration at `now`: the addressed device has a `bus_error` window
+    /// active. The simulator's TWI adapter asks before [`Bus::start`]; on
+    /// true it makes the master's TWI report status 0x38 and addresses
+    /// nobody (the START is recorded, NACKed, in the trace and counters).
+    pub fn start_lost(&mut self, sla: u8, now: Nanos) -> bool {
+        let address = sla >> 1;
+        let lost = self.slots.iter().any(|s| {
+            s.device.address() == address
+                && s.device.faults().iter().any(|w| w.kind == crate::fault::Kind::BusError && w.active(now))
+        });
+        if lost {
+            self.selected = None;
+            self.stats.nacked_starts += 1;
+            self.record(BusEvent::Start { t_ns: now, address, read: sla & 1 == 1, acked: false });
+        }
+        lost
+    }
+
     /// The address byte of a START or repeated START, in the 8-bit form
     /// (R/W in bit 0). Returns whether a device ACKed.
     pub fn start(&mut self, sla: u8, now: Nanos) -> bool {

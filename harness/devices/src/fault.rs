@@ -84,6 +84,12 @@ pub enum Kind {
     /// under way); at the window's end the device is plugged back in and
     /// starts from its power-on state, its configuration lost.
     Absent,
+    /// Every START addressed to the device loses arbitration: the master's
+    /// TWI reports status 0x38 (arbitration lost, as when another master
+    /// drives the bus), the device is not addressed and keeps its state.
+    /// Done by the simulator's TWI adapter ([`crate::Bus::start_lost`]):
+    /// simavr's TWI never reports a bus error or an arbitration loss itself.
+    BusError,
     /// The part stops answering at the start, a transaction under way
     /// included (address and bytes NACKed, reads 0xFF); at the end it
     /// answers again with the state it had.
@@ -120,13 +126,14 @@ pub enum Kind {
 
 impl Kind {
     /// The generic kinds' names, in the order docs/faults.md lists them.
-    pub const GENERIC: [&'static str; 10] =
-        ["nack", "nack_data", "absent", "silent", "slow", "stuck", "dropout", "noise", "bias", "spike"];
+    pub const GENERIC: [&'static str; 11] =
+        ["nack", "nack_data", "bus_error", "absent", "silent", "slow", "stuck", "dropout", "noise", "bias", "spike"];
 
     pub fn name(&self) -> &'static str {
         match self {
             Kind::Nack => "nack",
             Kind::NackData => "nack_data",
+            Kind::BusError => "bus_error",
             Kind::Absent => "absent",
             Kind::Silent => "silent",
             Kind::Slow { .. } => "slow",

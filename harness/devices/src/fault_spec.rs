@@ -237,6 +237,7 @@ impl FaultEntry {
         Ok(match self.kind.as_str() {
             "nack" => Kind::Nack,
             "nack_data" => Kind::NackData,
+            "bus_error" => Kind::BusError,
             "absent" => Kind::Absent,
             "silent" => Kind::Silent,
             "stuck" => Kind::Stuck,

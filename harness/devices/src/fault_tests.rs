@@ -91,6 +91,18 @@ fn nack_data_acks_the_address_and_refuses_the_bytes() {
 }
 
 #[test]
+fn bus_error_loses_the_starts_to_its_device_in_its_window_and_leaves_the_device_alone() {
+    let mut bus = accel(&[window(Kind::BusError, 10, 20)]);
+    assert!(!bus.start_lost(ACC << 1, ms(9)));
+    assert!(bus.start_lost(ACC << 1, ms(10)), "SLA+W");
+    assert!(bus.start_lost((ACC << 1) | 1, ms(19)), "SLA+R");
+    assert!(!bus.start_lost(MAG << 1, ms(15)), "another address");
+    assert!(!bus.start_lost(ACC << 1, ms(20)));
+    // The device was never addressed: measuring still, its configuration kept.
+    assert_eq!(accel_read(&mut bus, ms(20)), [120, -50, 256]);
+}
+
+#[test]
 fn absent_comes_back_in_its_power_on_state() {
     let mut bus = accel(&[window(Kind::Absent, 10, 20)]);
     assert_eq!(accel_read(&mut bus, ms(5)), [105, -50, 256]);

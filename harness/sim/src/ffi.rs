@@ -165,6 +165,10 @@ impl RawAvr {
             if !twi_out.is_null() && !twi_input.is_null() {
                 raw.shared.twi_input = twi_input;
                 sys::avr_irq_register_notify(twi_out, Some(on_twi_message), param.cast());
+                let twi_status = sys::avr_io_getirq(a, ioctl_def(b't', b'w', b'i', 0), TWI_IRQ_STATUS);
+                if !twi_status.is_null() {
+                    sys::avr_irq_register_notify(twi_status, Some(on_twi_status), param.cast());
+                }
             }
             Ok(raw)
         }
@@ -328,7 +332,11 @@ unsafe extern "C" fn on_twi_message(_irq: *mut sys::avr_irq_t, value: u32, param
         bus.stop(now);
     }
     if msg & TWI_COND_START != 0 {
-        if bus.start(addr, now) {
+        if bus.start_lost(addr, now) {
+            // Bus-error injection: nobody answers, and on_twi_status turns
+            // the address phase's status into an arbitration loss.
+            shared.twi_lost = true;
+        } else if bus.start(addr, now) {
             answer(TWI_COND_ACK, 1);
         }
         return;
@@ -340,5 +348,33 @@ unsafe extern "C" fn on_twi_message(_irq: *mut sys::avr_irq_t, value: u32, param
     } else if msg & TWI_COND_READ != 0 {
         let byte = bus.read(msg & TWI_COND_ACK != 0, now);
         answer(TWI_COND_READ, byte);
+    }
+}
+
+// ---- Bus-error injection (the `bus_error` fault, docs/faults.md) ----
+// simavr's TWI sets every status itself and never reports a bus error
+// (0x00) or an arbitration loss (0x38). For a START the bus says is lost
+// (Bus::start_lost), the status simavr sets at the end of the address
+// phase (SLA+W/R ACK or NACK) is replaced by 0x38 before the TWINT
+// interrupt flag is raised, so the firmware reads an arbitration loss, as
+// with another master on the bus.
+
+const TWI_IRQ_STATUS: i32 = sys::TWI_IRQ_STATUS as i32;
+/// TWSR's data-space address on the ATmega2560 (status in bits 7..3).
+const TWSR: usize = 0xB9;
+/// TWI status "arbitration lost in SLA+R/W or data bytes".
+const TW_ARB_LOST: u8 = 0x38;
+
+unsafe extern "C" fn on_twi_status(_irq: *mut sys::avr_irq_t, value: u32, param: *mut c_void) {
+    let shared = unsafe { &mut *(param as *mut Shared) };
+    let avr = shared.twi_avr;
+    // The address phase's outcomes: MT SLA ACK/NACK, MR SLA ACK/NACK.
+    if !shared.twi_lost || avr.is_null() || !matches!(value as u8 & 0xF8, 0x18 | 0x20 | 0x40 | 0x48) {
+        return;
+    }
+    shared.twi_lost = false;
+    unsafe {
+        let twsr = (*avr).data.add(TWSR);
+        *twsr = (*twsr & 0x07) | TW_ARB_LOST;
     }
 }

@@ -347,6 +347,9 @@ pub(crate) struct Shared {
     pub(crate) uart_input: *mut simavr_ffi::avr_irq_t,
     /// Cycles the CPU spent asleep (counted by the sleep callback).
     pub(crate) slept_cycles: u64,
+    /// Bus-error injection: the current START lost arbitration (a
+    /// `bus_error` fault); the address phase's status becomes 0x38.
+    pub(crate) twi_lost: bool,
 }
 
 impl Default for Shared {
@@ -363,6 +366,7 @@ impl Default for Shared {
             uart_in_flight: 0,
             uart_input: std::ptr::null_mut(),
             slept_cycles: 0,
+            twi_lost: false,
         }
     }
 }
