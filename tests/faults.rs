@@ -191,6 +191,20 @@ fn a_device_absent_at_boot_is_found_again_and_healthy_by_11_s() {
     }
 }
 
+#[test]
+fn the_same_seed_gives_the_same_run() {
+    let source = landing();
+    let a = run_with(&source, &["adxl345:noise@5..8,sigma=1.5,seed=3"], 9.0);
+    let b = run_with(&source, &["adxl345:noise@5..8,sigma=1.5,seed=3"], 9.0);
+    let c = run_with(&source, &["adxl345:noise@5..8,sigma=1.5,seed=4"], 9.0);
+    assert_clean(&a, "noise", 9.0);
+    assert_eq!(a.uart, b.uart, "the same telemetry bytes");
+    assert_ne!(a.uart, c.uart, "another seed, other noise");
+    let clean = run_with(&source, &[], 9.0);
+    let before = |o: &RunOutput| o.ticks.iter().filter(|t| t.t_ns < 5_000_000_000).map(|t| t.frame).collect::<Vec<_>>();
+    assert_eq!(before(&a), before(&clean), "nothing changes before the window");
+}
+
 /// The test build whose main loop hangs at tick 50 (5 s): the watchdog
 /// resets it, the next hello says why (WDRF), the run reports the reset,
 /// and the checker starts again from the new boot, every tick checked.

@@ -54,6 +54,29 @@ fn lidar_busy_on_the_landing_runs_to_the_end_checked() {
     let lidar = v["devices"].as_array().unwrap().iter().find(|d| d["name"] == "lidar_lite_v3").unwrap();
     let missed = v["tick_frames"].as_u64().unwrap() - lidar["healthy_ticks"].as_u64().unwrap();
     assert!((98..=102).contains(&missed), "the LiDAR unhealthy for the 10 s window at 10 Hz: {missed} ticks");
+    // The firmware's own flag: TIMEOUT (the busy poll's bound) in one run
+    // of ticks from the window's start to its end, ± one tick; recovered
+    // after (any other LiDAR flag is outside the window: the landing's own
+    // no-return reading near the ground).
+    let flags = lidar["flagged"].as_array().unwrap();
+    let timeout = flags.iter().find(|f| f["flag"] == "timeout").unwrap_or_else(|| panic!("{flags:?}"));
+    let ticks = timeout["ticks"].as_u64().unwrap();
+    assert!((98..=102).contains(&ticks), "{timeout}");
+    let spans = timeout["spans"].as_array().unwrap();
+    assert_eq!(spans.len(), 1, "one run of ticks: {timeout}");
+    let (first, last) = (spans[0][0].as_f64().unwrap(), spans[0][1].as_f64().unwrap());
+    assert!((29.9..30.2).contains(&first) && (39.8..40.1).contains(&last), "{timeout}");
+    for f in flags.iter().filter(|f| f["flag"] != "timeout") {
+        for span in f["spans"].as_array().unwrap() {
+            let at = span[0].as_f64().unwrap();
+            assert!(!(29.9..40.2).contains(&at), "another LiDAR flag in the window: {f}");
+        }
+    }
+    let usable = lidar["usable_ticks"].as_u64().unwrap();
+    assert!(
+        lidar["healthy_ticks"].as_u64().unwrap() - usable <= 2,
+        "usable whenever read, but for the odd no-return reading: {lidar}"
+    );
 }
 
 #[test]

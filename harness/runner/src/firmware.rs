@@ -23,7 +23,6 @@ pub fn hang_elf() -> PathBuf {
     PathBuf::from(env!("PODA_ELF_HANG"))
 }
 
-
 /// The injection build (10 Hz): sensor values come from the host's Inject
 /// frames instead of the I²C bus (`make INJECT=1`).
 pub fn inject_elf() -> PathBuf {

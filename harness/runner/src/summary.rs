@@ -262,7 +262,8 @@ impl Summary {
             }
             if !d.reinit_s.is_empty() {
                 let at: Vec<String> = d.reinit_s.iter().take(8).map(|t| format!("{t:.1} s")).collect();
-                let more = if d.reinit_s.len() > 8 { format!(" (+{} more)", d.reinit_s.len() - 8) } else { String::new() };
+                let more =
+                    if d.reinit_s.len() > 8 { format!(" (+{} more)", d.reinit_s.len() - 8) } else { String::new() };
                 s += &format!("      re-initialised at {}{more}\n", at.join(", "));
             }
         }
