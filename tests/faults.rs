@@ -105,62 +105,90 @@ fn lidar_busy_30_to_40_is_seen_in_exactly_its_ticks() {
     assert_eq!(listed, ["lidar_lite_v3:busy@30..40"]);
 }
 
-/// Every kind on a device that has it: the run stays checkable end to end,
-/// the firmware flags what it sees in the window's ticks and only there,
-/// and the device is usable again after. The kinds that make the
-/// firmware's reads fail clear the device's health bit in the window's
-/// ticks, and only there. (noise, bias and spike stay within the
-/// devices' ranges: nothing to flag.)
+/// The fault campaign: every kind on a device that has it, on the landing,
+/// a 3 s window from 3 s, 10 Hz: the run stays checkable end to end, the
+/// firmware flags what it sees in the window's ticks and only there, and
+/// the device is usable again after. The kinds that make the firmware's
+/// reads fail clear the device's health bit in the window's ticks, and
+/// only there, and the device is re-initialised when it answers again.
+/// (noise, bias and spike stay within the devices' ranges: nothing to
+/// flag.) Each fault's flags timeline is an insta snapshot
+/// (tests/snapshots/faults__campaign__*.snap).
 #[test]
-fn every_fault_kind_keeps_the_check_clean_and_is_flagged_in_its_window() {
+fn fault_campaign_every_kind_is_flagged_in_its_window_and_recovers() {
     let source = landing();
-    let cases: [(&str, usize, u8, bool); 18] = [
-        ("lidar_lite_v3:nack@30..40", 4, fault::NACK, true),
+    let (start, end, seconds) = (3.0, 6.0, 8.0);
+    let cases: [(&str, usize, u8, bool); 19] = [
+        ("lidar_lite_v3:nack", 4, fault::NACK, true),
         // The firmware's TWI_NACK_DATA path, and its TWI_BUS_ERROR path
         // (an arbitration loss at the address byte).
-        ("bmp280:nack_data@30..40", 3, fault::NACK_DATA, true),
-        ("itg3205:bus_error@30..40", 1, fault::BUS_ERROR, true),
-        ("itg3205:absent@30..40", 1, fault::NACK, true),
-        ("hmc5883l:silent@30..40", 2, fault::NACK, true),
-        ("lidar_lite_v3:slow@30..40,delay_ms=5", 4, fault::NACK, true),
-        ("adxl345:stuck@30..40", 0, fault::STALE, false),
-        ("hmc5883l:dropout@30..40", 2, fault::STALE, false),
-        ("adxl345:noise@30..40,sigma=2.0", 0, 0, false),
-        ("bmp280:bias@30..40,step=120", 3, 0, false),
-        ("lidar_lite_v3:spike@30..40,rate=2,size=80,width_ms=100", 4, 0, false),
-        ("itg3205:bias@30..40,step=5,axis=z", 1, 0, false),
-        ("lidar_lite_v3:busy@30..40", 4, fault::TIMEOUT, true),
-        ("lidar_lite_v3:invalid@30..40", 4, fault::INVALID, false),
-        ("bmp280:skipped@30..40", 3, fault::INVALID, false),
-        ("hmc5883l:overflow@30..40", 2, fault::RANGE, false),
-        ("adxl345:saturate@30..40", 0, fault::RANGE, false),
-        ("adxl345:nack@30..40", 0, fault::NACK, true),
+        ("bmp280:nack_data", 3, fault::NACK_DATA, true),
+        ("itg3205:bus_error", 1, fault::BUS_ERROR, true),
+        ("itg3205:absent", 1, fault::NACK, true),
+        ("hmc5883l:silent", 2, fault::NACK, true),
+        ("lidar_lite_v3:slow,delay_ms=5", 4, fault::NACK, true),
+        ("adxl345:stuck", 0, fault::STALE, false),
+        ("lidar_lite_v3:stuck", 4, fault::TIMEOUT, true),
+        ("hmc5883l:dropout", 2, fault::STALE, false),
+        ("adxl345:noise,sigma=2.0", 0, 0, false),
+        ("bmp280:bias,step=120", 3, 0, false),
+        ("lidar_lite_v3:spike,rate=2,size=80,width_ms=100", 4, 0, false),
+        ("itg3205:bias,step=5,axis=z", 1, 0, false),
+        ("lidar_lite_v3:busy", 4, fault::TIMEOUT, true),
+        ("lidar_lite_v3:invalid", 4, fault::INVALID, false),
+        ("bmp280:skipped", 3, fault::INVALID, false),
+        ("hmc5883l:overflow", 2, fault::RANGE, false),
+        ("adxl345:saturate", 0, fault::RANGE, false),
+        ("adxl345:nack", 0, fault::NACK, true),
     ];
-    for (spec, i, bits, fails_reads) in cases {
-        let out = run_with(&source, &[spec], 42.0);
-        assert_clean(&out, spec, 42.0);
+    for (kind, i, bits, fails_reads) in cases {
+        let (name, params) = kind.split_once(',').map_or((kind, ""), |(k, p)| (k, p));
+        let spec = format!("{name}@{start}..{end}{}{params}", if params.is_empty() { "" } else { "," });
+        let spec = spec.as_str();
+        let out = run_with(&source, &[spec], seconds);
+        assert_clean(&out, spec, seconds);
         let bit = 1u8 << i;
+        let window_ticks = (end - start) * 10.0;
         if fails_reads {
             let bad = unhealthy(&out, bit);
-            assert!(bad.iter().all(|&t| (29.9..40.1).contains(&t)), "{spec}: unhealthy outside: {bad:?}");
-            assert!(bad.len() >= 95, "{spec}: only {} unhealthy ticks", bad.len());
+            assert!(bad.iter().all(|&t| (start - 0.1..end + 0.1).contains(&t)), "{spec}: unhealthy outside: {bad:?}");
+            assert!(bad.len() as f64 >= window_ticks - 2.0, "{spec}: only {} unhealthy ticks", bad.len());
+            // Re-initialised (its configuration written again) once it answers.
+            let reinit: Vec<f64> =
+                out.ticks.iter().filter(|t| t.frame.reinit & bit != 0).map(|t| t.t_ns as f64 / 1e9).collect();
+            assert!(reinit.iter().any(|t| (end - 0.1..end + 0.2).contains(t)), "{spec}: re-initialised at {reinit:?}");
         } else {
             assert!(out.ticks.iter().all(|t| t.frame.health == dev::ALL), "{spec}: a device unhealthy");
         }
         if bits == 0 {
             assert!(out.ticks.iter().all(|t| t.frame.faults == [0; 5]), "{spec}: a device flagged");
-            continue;
+        } else {
+            // A stale value is known once it has repeated for 0.5 s.
+            let lag = if bits == fault::STALE { 0.5 } else { 0.0 };
+            assert_flagged_in(&out, i, bits, (start, end), lag, spec);
         }
-        // A stale value is known once it has repeated for 0.5 s.
-        let lag = if bits == fault::STALE { 0.5 } else { 0.0 };
-        assert_flagged_in(&out, i, bits, (30.0, 40.0), lag, spec);
-        if fails_reads {
-            // Re-initialised (its configuration written again) once it answers.
-            let reinit: Vec<f64> =
-                out.ticks.iter().filter(|t| t.frame.reinit & bit != 0).map(|t| t.t_ns as f64 / 1e9).collect();
-            assert!(reinit.iter().any(|t| (39.9..40.2).contains(t)), "{spec}: re-initialised at {reinit:?}");
-        }
+        let snapshot = format!("campaign__{}", name.replace(':', "_"));
+        insta::assert_snapshot!(snapshot, timeline(spec, &out));
     }
+}
+
+/// What the firmware flagged and re-initialised, device by device, as runs
+/// of consecutive ticks (their first and last tick times, s).
+fn timeline(spec: &str, out: &RunOutput) -> String {
+    let s = poda_runner::summary::Summary::of(out, spec.to_string());
+    let mut text =
+        format!("{spec}: {} ticks, {} checked, {} divergences\n", s.tick_frames, s.ticks_checked, s.divergences);
+    for d in &s.devices {
+        for f in &d.flagged {
+            let spans: Vec<String> = f.spans.iter().map(|[a, b]| format!("{a:.1}-{b:.1}")).collect();
+            text += &format!("{:<14} {:<9} {:>3} ticks  {}\n", d.name, f.flag, f.ticks, spans.join(" "));
+        }
+        if let (Some(first), Some(last)) = (d.reinit_s.first(), d.reinit_s.last()) {
+            text += &format!("{:<14} {:<9} {:>3} ticks  {first:.1}-{last:.1}\n", d.name, "reinit", d.reinit_s.len());
+        }
+        text += &format!("{:<14} {:<9} {:>3} ticks\n", d.name, "usable", d.usable_ticks);
+    }
+    text
 }
 
 /// A device unplugged at power-up and plugged in at 10 s: missing in the
@@ -203,6 +231,26 @@ fn the_same_seed_gives_the_same_run() {
     let clean = run_with(&source, &[], 9.0);
     let before = |o: &RunOutput| o.ticks.iter().filter(|t| t.t_ns < 5_000_000_000).map(|t| t.frame).collect::<Vec<_>>();
     assert_eq!(before(&a), before(&clean), "nothing changes before the window");
+}
+
+/// The firmware's TWI_TIMEOUT path: simavr's TWI always completes a byte,
+/// so a variant whose status-wait bound is far below one byte time (as on a
+/// bus held low) times out on every wait. Nothing passes its ID check at
+/// boot; every device is flagged missing, and in the ticks a probe runs
+/// (every tick_hz/4 = 2 ticks at 10 Hz), timed out too.
+#[test]
+fn twi_timeouts_are_flagged_timeout() {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let elf = firmware::build_variant(dir, "twi-bound-3-flags", 10, "-DTWI_POLL_BOUND=3").expect("variant builds");
+    let out = run(&RunConfig::new(elf, 3_000_000_000), &poda_runner::synthetic::Hover::default()).unwrap();
+    assert_eq!(out.hello.frame.present, 0);
+    assert!(out.ticks.len() >= 28, "{} ticks", out.ticks.len());
+    for t in &out.ticks {
+        let probe = t.frame.seq % fault::reprobe_ticks(10) == 0;
+        let want = if probe { fault::MISSING | fault::TIMEOUT } else { fault::MISSING };
+        assert_eq!(t.frame.faults, [want; 5], "tick {}", t.frame.seq);
+        assert_eq!((t.frame.health, t.frame.present, t.frame.reinit), (0, 0, 0), "tick {}", t.frame.seq);
+    }
 }
 
 /// The test build whose main loop hangs at tick 50 (5 s): the watchdog

@@ -190,23 +190,17 @@ static uint8_t sensor_init(uint8_t i)
     }
 }
 
-/* Device i's read into the tick frame; PODA_FAULT_* bits. *raw and *n: the
- * raw value whose repeats make it stale (n = 0: the LiDAR, whose distance
- * may well repeat; its busy bound says when it stopped measuring). */
-static uint8_t sensor_read(uint8_t i, const void **raw, uint8_t *n)
+/* Device i's read into the tick frame; PODA_FAULT_* bits. */
+static uint8_t sensor_read(uint8_t i)
 {
     switch (i) {
     case 0:
-        *raw = tick.accel, *n = sizeof tick.accel;
         return adxl345_read(tick.accel);
     case 1:
-        *raw = &tick.gyro_temp, *n = sizeof tick.gyro_temp + sizeof tick.gyro;
         return itg3205_read(&tick.gyro_temp, tick.gyro);
     case 2:
-        *raw = tick.mag, *n = sizeof tick.mag;
         return hmc5883l_read(tick.mag);
     case 3: {
-        *raw = &tick.baro_adc_t, *n = sizeof tick.baro_adc_t + sizeof tick.baro_adc_p;
         uint8_t f = bmp280_read(&tick.baro_adc_t, &tick.baro_adc_p);
         if (!(f & LINK_FAULTS)) {
             int32_t t_fine;
@@ -216,8 +210,30 @@ static uint8_t sensor_read(uint8_t i, const void **raw, uint8_t *n)
         return f;
     }
     default:
-        *n = 0;
         return lidar_read(&tick.lidar_cm, &tick.lidar_status);
+    }
+}
+
+/* Device i's raw value in the tick frame whose repeats make it stale, and
+ * its size (0: the LiDAR, whose distance may well repeat; its busy bound
+ * says when it stopped measuring). */
+static uint8_t sensor_raw(uint8_t i, const void **raw)
+{
+    switch (i) {
+    case 0:
+        *raw = tick.accel;
+        return sizeof tick.accel;
+    case 1:
+        *raw = &tick.gyro_temp;
+        return sizeof tick.gyro_temp + sizeof tick.gyro;
+    case 2:
+        *raw = tick.mag;
+        return sizeof tick.mag;
+    case 3:
+        *raw = &tick.baro_adc_t;
+        return sizeof tick.baro_adc_t + sizeof tick.baro_adc_p;
+    default:
+        return 0;
     }
 }
 
@@ -225,8 +241,10 @@ static uint8_t sensor_read(uint8_t i, const void **raw, uint8_t *n)
  * STALE_REPEATS reads in a row, or when the device was (re-)initialised this tick
  * (it has not measured yet; the LiDAR has: its read waits for the
  * measurement its init started). */
-static uint8_t stale(uint8_t i, const void *raw, uint8_t n, uint8_t fresh)
+static uint8_t stale(uint8_t i, uint8_t fresh)
 {
+    const void *raw = 0;
+    uint8_t n = sensor_raw(i, &raw);
     if (n == 0)
         return 0;
     uint8_t same = !fresh && memcmp(watch[i].last, raw, n) == 0;
@@ -241,11 +259,13 @@ static uint8_t stale(uint8_t i, const void *raw, uint8_t n, uint8_t fresh)
 }
 
 /* One device's part of the tick: a probe if it is missing and one is due,
- * a re-initialisation if its last read failed, then its read. Sets its
- * health bit when the read succeeded; returns its fault bits. */
+ * a re-initialisation if its last read failed (its reinit bit), then its
+ * read. Sets its health bit when the read succeeded; returns its fault
+ * bits (not yet the stale check: read_sensors does it once every device
+ * has been read, so the reads follow each other as closely as they can). */
 static uint8_t sensor_step(uint8_t i, uint8_t probe_due)
 {
-    uint8_t bit = (uint8_t)(1u << i), fresh = 0, f;
+    uint8_t bit = (uint8_t)(1u << i), f;
     if (!(present & bit) || (failing & bit)) {
         if (!(present & bit) && !probe_due)
             return PODA_FAULT_MISSING;
@@ -255,17 +275,14 @@ static uint8_t sensor_step(uint8_t i, uint8_t probe_due)
         present |= bit;
         failing &= (uint8_t)~bit;
         tick.reinit |= bit;
-        fresh = 1;
     }
-    const void *raw = 0;
-    uint8_t n = 0;
-    f = sensor_read(i, &raw, &n);
+    f = sensor_read(i);
     if (f & LINK_FAULTS) {
         failing |= bit;
         return f;
     }
     tick.health |= bit;
-    return (uint8_t)(f | stale(i, raw, n, fresh));
+    return f;
 }
 #endif
 
@@ -337,22 +354,27 @@ static uint8_t read_injected(uint8_t present)
     return inject.health & present;
 }
 
-static void read_sensors(uint32_t seq)
+static void read_sensors(void)
 {
-    (void)seq;
     tick.health = read_injected(hello.present);
     tick.present = hello.present;
 }
 #else
 /* Reads every sensor into the tick frame: health, faults, present and
  * reinit; a probe of the missing ones every REPROBE_TICKS. */
-static void read_sensors(uint32_t seq)
+static void read_sensors(void)
 {
-    uint8_t probe_due = seq % REPROBE_TICKS == 0;
+    /* Ticks to the next probe: 0 at seq 0, then every REPROBE_TICKS (a
+     * counter, not seq % REPROBE_TICKS: nothing slow before the reads). */
+    static uint8_t probe_wait;
     tick.health = 0;
     tick.reinit = 0;
     for (uint8_t i = 0; i < N_DEVICES; i++)
-        tick.faults[i] = sensor_step(i, probe_due);
+        tick.faults[i] = sensor_step(i, probe_wait == 0);
+    probe_wait = probe_wait == 0 ? (uint8_t)(REPROBE_TICKS - 1) : (uint8_t)(probe_wait - 1);
+    for (uint8_t i = 0; i < N_DEVICES; i++)
+        if (tick.health & (1u << i))
+            tick.faults[i] |= stale(i, (tick.reinit >> i) & 1u);
     tick.present = present;
 }
 #endif
@@ -411,8 +433,8 @@ int main(void)
     twi_init();
     sei();
     boot(reset_cause);
-    slow_end(); /* the watchdog on */
     tick_start();
+    slow_end(); /* the watchdog on */
 
     uint32_t first_tick = 0, seq = 0, last_tick = 0;
     uint8_t stalled = 0, rejected = 0;
@@ -438,7 +460,6 @@ int main(void)
         else if (ticks - last_tick > 1)
             late = 1;
         last_tick = ticks;
-        wdt_reset();
 #ifdef PODA_HANG_AT_SEQ
         /* Test build: the main loop hangs at this tick, once (not after
          * the watchdog reset it causes), as a stuck loop would. */
@@ -450,7 +471,7 @@ int main(void)
 
         tick.seq = seq;
         tick.t_us = (ticks - first_tick) * TICK_US;
-        read_sensors(seq);
+        read_sensors();
         estimate();
         tick.status = (uint8_t)((twi_timeouts != timeouts_before ? PODA_STATUS_TWI_TIMEOUT : 0) |
                                 (late ? PODA_STATUS_OVERRUN : 0) | (stalled ? PODA_STATUS_TX_STALL : 0) |
@@ -461,5 +482,6 @@ int main(void)
         if (cal.active == 2)
             finish_calibration(seq);
         rejected = handle_commands(seq);
+        wdt_reset(); /* once a tick, after the tick's work */
     }
 }

@@ -59,7 +59,8 @@ fn a_firmware_that_hangs_after_20_ticks_is_a_stall_with_its_pc() {
     let elf = patched(
         "hang-after-20",
         "        seq++;\n",
-        "        seq++;\n        if (seq == 20)\n            for (;;)\n                __asm__ volatile(\"\");\n",
+        // The watchdog off: a hang it cannot see (the stall detector's case).
+        "        seq++;\n        if (seq == 20) {\n            wdt_disable();\n            for (;;)\n                __asm__ volatile(\"\");\n        }\n",
     );
     let out = hil(&["run", "--elf", elf.to_str().unwrap(), "--duration", "10", "--json"]);
     assert_eq!(out.status.code(), Some(1), "{}", text(&out));
@@ -79,7 +80,12 @@ fn a_firmware_that_hangs_after_20_ticks_is_a_stall_with_its_pc() {
 
 #[test]
 fn hello_then_an_endless_loop_checks_nothing_and_says_so() {
-    let elf = patched("hello-then-loop", "    tick_start();\n", "    for (;;)\n        __asm__ volatile(\"\");\n");
+    // The watchdog off, as for a hang it cannot see.
+    let elf = patched(
+        "hello-then-loop",
+        "    tick_start();\n",
+        "    wdt_disable();\n    for (;;)\n        __asm__ volatile(\"\");\n",
+    );
     let out = hil(&["run", "--elf", elf.to_str().unwrap(), "--duration", "5", "--json"]);
     assert_eq!(out.status.code(), Some(1), "{}", text(&out));
     let v = json(&out);
@@ -474,7 +480,8 @@ fn replaying_a_recording_on_a_hanging_firmware_is_not_a_pass() {
     let elf = patched(
         "hang-after-20-replay",
         "        seq++;\n",
-        "        seq++;\n        if (seq == 20)\n            for (;;)\n                __asm__ volatile(\"\");\n",
+        // The watchdog off: a hang it cannot see (the stall detector's case).
+        "        seq++;\n        if (seq == 20) {\n            wdt_disable();\n            for (;;)\n                __asm__ volatile(\"\");\n        }\n",
     );
     let out = hil(&["run", rec.to_str().unwrap(), "--elf", elf.to_str().unwrap(), "--json"]);
     assert_eq!(out.status.code(), Some(1), "{}", text(&out));

@@ -378,13 +378,19 @@ fn run_ticks(
     let period_ns = 1_000_000_000 / u64::from(hz);
     let end_cycle = poda_sim::ns_to_cycles(duration_ns, F_CPU);
     let chunk = poda_sim::ns_to_cycles(period_ns, F_CPU);
-    while avr.cycle() < end_cycle {
+    // Cycles run since power-up: simavr restarts its counter at an MCU
+    // reset (a watchdog reset), so they are counted here, budget by budget
+    // (run_for runs its whole budget across a reset).
+    let mut elapsed = avr.cycle();
+    while elapsed < end_cycle {
         let mut stop = false;
-        avr.run_for(chunk.min(end_cycle - avr.cycle()), |a| {
+        let budget = chunk.min(end_cycle - elapsed);
+        avr.run_for(budget, |a| {
             cap.take(a);
             stop = shown.show(cap);
             stop || cap.fatal.is_some()
         })?;
+        elapsed += budget;
         if let Some(e) = cap.fatal.take() {
             return Err(e);
         }
@@ -393,7 +399,9 @@ fn run_ticks(
         }
         let last = cap.frames().last().map_or(0, |f| f.t_ns);
         let now = avr.time_ns();
-        if now.saturating_sub(last) > crate::verdict::STALL_PERIODS * period_ns {
+        // A last frame later than now was sent before a reset: silent since the reset.
+        let silent = if now >= last { now - last } else { now };
+        if silent > crate::verdict::STALL_PERIODS * period_ns {
             return Ok(Some(Stall { pc: avr.pc(), t_ns: now, last_frame_ns: last, period_ns }));
         }
     }
