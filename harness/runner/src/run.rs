@@ -61,6 +61,10 @@ pub struct Received<T> {
 #[derive(Debug)]
 pub struct RunOutput {
     pub hello: Received<Hello>,
+    /// The hellos after the first: the firmware reset mid-run (a watchdog
+    /// reset, say); the checker starts again from each, as at boot.
+    pub resets: Vec<Received<Hello>>,
+    /// Every tick frame, of every boot, in order.
     pub ticks: Vec<Received<Tick>>,
     /// Every frame, in order (hello, configs, ticks, calibration results).
     pub frames: Vec<Received<Frame>>,
@@ -113,8 +117,6 @@ pub enum RunError {
     Fault(poda_devices::BusFaultError),
     #[error("{0}")]
     Protocol(FrameError),
-    #[error("the firmware sent a second hello frame at {t_s:.6} s: it reset mid-run")]
-    Reset { t_s: f64 },
     #[error("no hello frame within {budget_s} s of virtual time ({bytes} bytes received, {corrupt} corrupt blocks)")]
     NoHello { budget_s: f64, bytes: u64, corrupt: u64 },
 }
@@ -131,13 +133,16 @@ pub fn platform_bus(tracks: Tracks) -> Bus {
 }
 
 /// The simulated USART's side of a run: its bytes into the session (from
-/// boot: every frame kept and checked), a reset or a protocol mismatch
-/// made fatal, the host's commands sent once the firmware said hello.
+/// boot: every frame kept and checked), a reset recorded (the checker
+/// starts again from its hello), a protocol mismatch made fatal, the host's
+/// commands sent once the firmware said hello.
 struct Capture {
     session: Session,
     uart: Vec<u8>,
     /// The first hello, with its time.
     hello: Option<Received<Hello>>,
+    /// The later ones.
+    resets: Vec<Received<Hello>>,
     fatal: Option<RunError>,
     /// Commands (or raw bytes) not yet sent, in time order.
     commands: std::collections::VecDeque<(Nanos, HostTx)>,
@@ -153,7 +158,7 @@ enum HostTx {
 
 impl Capture {
     fn new(commands: std::collections::VecDeque<(Nanos, HostTx)>) -> Self {
-        Self { session: Session::at_boot(), uart: Vec::new(), hello: None, fatal: None, commands }
+        Self { session: Session::at_boot(), uart: Vec::new(), hello: None, resets: Vec::new(), fatal: None, commands }
     }
 
     /// Takes the bytes the firmware sent since the last call; frames are
@@ -164,9 +169,7 @@ impl Capture {
         let t_ns = avr.time_ns();
         for event in self.session.push(&bytes, t_ns) {
             match event {
-                SessionEvent::Hello { reset: true, .. } => {
-                    self.fatal = Some(RunError::Reset { t_s: t_ns as f64 / 1e9 });
-                }
+                SessionEvent::Hello { hello, reset: true } => self.resets.push(Received { t_ns, frame: hello }),
                 SessionEvent::Hello { hello, reset: false } => self.hello = Some(Received { t_ns, frame: hello }),
                 SessionEvent::VersionMismatch(e) => self.fatal = Some(RunError::Protocol(e)),
             }
@@ -280,6 +283,7 @@ pub fn run_observed(
         .collect();
     Ok(RunOutput {
         hello,
+        resets: cap.resets,
         ticks,
         frames: log.frames,
         check,
@@ -374,13 +378,19 @@ fn run_ticks(
     let period_ns = 1_000_000_000 / u64::from(hz);
     let end_cycle = poda_sim::ns_to_cycles(duration_ns, F_CPU);
     let chunk = poda_sim::ns_to_cycles(period_ns, F_CPU);
-    while avr.cycle() < end_cycle {
+    // Cycles run since power-up: simavr restarts its counter at an MCU
+    // reset (a watchdog reset), so they are counted here, budget by budget
+    // (run_for runs its whole budget across a reset).
+    let mut elapsed = avr.cycle();
+    while elapsed < end_cycle {
         let mut stop = false;
-        avr.run_for(chunk.min(end_cycle - avr.cycle()), |a| {
+        let budget = chunk.min(end_cycle - elapsed);
+        avr.run_for(budget, |a| {
             cap.take(a);
             stop = shown.show(cap);
             stop || cap.fatal.is_some()
         })?;
+        elapsed += budget;
         if let Some(e) = cap.fatal.take() {
             return Err(e);
         }
@@ -389,7 +399,9 @@ fn run_ticks(
         }
         let last = cap.frames().last().map_or(0, |f| f.t_ns);
         let now = avr.time_ns();
-        if now.saturating_sub(last) > crate::verdict::STALL_PERIODS * period_ns {
+        // A last frame later than now was sent before a reset: silent since the reset.
+        let silent = if now >= last { now - last } else { now };
+        if silent > crate::verdict::STALL_PERIODS * period_ns {
             return Ok(Some(Stall { pc: avr.pc(), t_ns: now, last_frame_ns: last, period_ns }));
         }
     }
