@@ -92,6 +92,7 @@ static volatile uint8_t inject_pending;
 
 static void send_config(uint32_t effective_seq)
 {
+    state_frame_config_changed(); /* every change of the configuration is announced here */
     poda_config_t w;
     config_to_wire(&config, effective_seq, config_source, &w);
     w.lidar_bias_source = lidar_bias_source;

@@ -2,24 +2,31 @@
 #include "state_frame.h"
 #include "config_store.h"
 #include "telemetry.h"
-#include <string.h>
 #include <util/crc16.h>
 
 _Static_assert(sizeof(poda_state_t) <= sizeof(poda_config_t), "telemetry_send's buffer holds the State frame");
 
 /* CRC-16 of the configuration's wire form with the fields that say when
  * and whence zero: the same bytes for the same configuration. It is
- * computed again only when the configuration changed (a byte compare of
- * est_config_t), with avr-libc's CRC-XMODEM step (the CCITT polynomial,
- * MSB first: from 0xFFFF, CRC-16/CCITT-FALSE, telemetry.c's CRC), so the
- * State frame costs the next tick no time: sensor reads keep their
- * instants and the estimates their values. */
+ * computed again only after state_frame_config_changed() (main.c calls it
+ * wherever the configuration changes: boot, SetConfig, a calibration's
+ * result, each announced by a Config frame), with avr-libc's CRC-XMODEM
+ * step (the CCITT polynomial, MSB first: from 0xFFFF, CRC-16/CCITT-FALSE,
+ * telemetry.c's CRC), so the State frame costs the next tick no time:
+ * sensor reads keep their instants and the estimates their values. A
+ * change that forgot to say so would show on the host as a State frame
+ * whose CRC is not the configuration's (the checker's ResumeConfig). */
+static uint8_t config_dirty = 1;
+
+void state_frame_config_changed(void)
+{
+    config_dirty = 1;
+}
+
 static uint16_t config_crc(const est_config_t *c)
 {
-    static est_config_t of;
     static uint16_t crc;
-    static uint8_t set;
-    if (set && memcmp(&of, c, sizeof of) == 0)
+    if (!config_dirty)
         return crc;
     poda_config_t w;
     config_to_wire(c, 0, 0, &w);
@@ -28,8 +35,7 @@ static uint16_t config_crc(const est_config_t *c)
     crc = 0xFFFFu;
     for (uint16_t i = 0; i < sizeof w; i++)
         crc = _crc_xmodem_update(crc, b[i]);
-    of = *c;
-    set = 1;
+    config_dirty = 0;
     return crc;
 }
 

@@ -31,6 +31,8 @@
 /* The State frame's body for the state after tick seq. */
 void state_frame_fill(uint32_t seq, const est_state_t *s, const est_config_t *c, const calib6_t *cal,
                       poda_state_t *w);
+/* The configuration changed: the next State frame computes its CRC anew. */
+void state_frame_config_changed(void);
 /* Called once per tick after the tick frame: sends the State frame when
  * tick seq ends a period of PODA_STATE_EVERY ticks. The frame is larger
  * than the room the tick frame leaves in the transmit buffer, so this
