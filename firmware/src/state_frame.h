@@ -25,7 +25,14 @@
 #include <stdint.h>
 
 #ifndef PODA_STATE_EVERY
+#if TICK_HZ > 100
+/* 250 Hz: a tick frame already takes about 40 % of the 1 Mbaud line, and
+ * a State frame every 2 ticks would fill it: 10 a second, as at 10 Hz
+ * every 2. */
+#define PODA_STATE_EVERY 25u
+#else
 #define PODA_STATE_EVERY 2u
+#endif
 #endif
 
 /* The State frame's body for the state after tick seq. */
