@@ -5,6 +5,8 @@
 //! (`tests/support/foxglove_read.py`); the figures decoded are checked
 //! against the truth our own reader gives.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;

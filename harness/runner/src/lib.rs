@@ -16,6 +16,7 @@ pub mod eeprom;
 pub mod firmware;
 pub mod inject;
 pub mod live;
+pub mod live_view;
 pub use poda_vectors::noise;
 pub mod run;
 pub mod session;

@@ -132,6 +132,12 @@ pub struct Log {
     pub corrupt: Vec<(FrameError, u64, usize)>,
 }
 
+/// Where a session also sends each frame it takes (after the checker has
+/// seen it): the live view ([`crate::live_view::LiveView`]).
+pub trait FrameSink: Send {
+    fn frame(&mut self, f: &Frame, t_ns: Nanos, check: &CheckReport);
+}
+
 /// The session. See the module docs.
 pub struct Session {
     decoder: Decoder,
@@ -143,6 +149,7 @@ pub struct Session {
     seq: Sequence,
     last_health: Option<u8>,
     recorder: Option<TickRecorder>,
+    sink: Option<Box<dyn FrameSink>>,
     log: Option<Log>,
 }
 
@@ -182,6 +189,7 @@ impl Session {
             seq: Sequence::default(),
             last_health: None,
             recorder: None,
+            sink: None,
             log: None,
         }
     }
@@ -210,6 +218,11 @@ impl Session {
     /// Records every tick's raw values (and the frames) from now on.
     pub fn record_to(&mut self, recorder: TickRecorder) {
         self.recorder = Some(recorder);
+    }
+
+    /// Sends every frame from now on to `sink` too (the live view).
+    pub fn publish_to(&mut self, sink: Box<dyn FrameSink>) {
+        self.sink = Some(sink);
     }
 
     /// A command this host sent to the firmware (the checker follows it).
@@ -266,6 +279,9 @@ impl Session {
         self.checker.frame(&f, t_ns);
         if let Some(r) = self.recorder.as_mut() {
             r.frame(&f, t_ns);
+        }
+        if let Some(s) = self.sink.as_mut() {
+            s.frame(&f, t_ns, self.checker.report());
         }
     }
 

@@ -41,6 +41,12 @@ pub struct Conn {
     /// Without it, any lost tick makes the verdict exit 1.
     #[arg(long)]
     allow_gaps: bool,
+    /// Stream every decoded frame, the estimate's pose and the check's
+    /// counters to Foxglove as they come: a Foxglove WebSocket server
+    /// (foxglove.websocket.v1) on ADDR (default 127.0.0.1:8765; port 0 picks
+    /// a free one; the URL is printed on stderr). docs/foxglove.md.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = poda_runner::live_view::DEFAULT_ADDR)]
+    live: Option<String>,
 }
 
 #[derive(clap::Args)]
@@ -180,6 +186,9 @@ fn session(args: &Args, name: &str) -> Result<LiveSession> {
             TickRecorder::create(path, &format!("{name} (unix time {when})"))
                 .with_context(|| format!("creating {}", path.display()))?,
         );
+    }
+    if let Some(addr) = &args.conn.live {
+        session.publish_to(Box::new(crate::cmd::start_live_view(addr, name)?));
     }
     Ok(session)
 }

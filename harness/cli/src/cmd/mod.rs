@@ -196,6 +196,13 @@ pub fn silent_from(spec: &str) -> Result<(&'static str, f64), String> {
     Ok((name, t))
 }
 
+/// Starts the live view on `addr` and says where it is (stderr).
+pub fn start_live_view(addr: &str, name: &str) -> anyhow::Result<poda_runner::live_view::LiveView> {
+    let view = poda_runner::live_view::LiveView::start(addr, name)?;
+    eprintln!("live view: {} (Foxglove: Open connection, Foxglove WebSocket)", view.url());
+    Ok(view)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

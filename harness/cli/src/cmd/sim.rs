@@ -51,6 +51,59 @@ pub struct Args {
     /// after gaps (docs/architecture.md).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(2..))]
     drop_every: Option<u64>,
+    /// Also stream what the board sends, decoded and checked, to Foxglove:
+    /// a Foxglove WebSocket server on ADDR (default 127.0.0.1:8765; port 0
+    /// picks a free one; the URL is printed on stderr). docs/foxglove.md.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = poda_runner::live_view::DEFAULT_ADDR)]
+    live: Option<String>,
+}
+
+/// The board's output, also decoded and checked by a session that feeds the
+/// live view, at the moment it is written (before a lossy line drops any).
+struct LiveTee<'a> {
+    inner: &'a mut dyn Write,
+    session: poda_runner::session::Session,
+    started: std::time::Instant,
+}
+
+impl Write for LiveTee<'_> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.session.push(&buf[..n], self.started.elapsed().as_nanos() as u64);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+/// Serves the board on `out`, through a lossy line and a live view when asked.
+fn serve_on(
+    args: &Args,
+    config: &BridgeConfig,
+    source: &dyn SampleSource,
+    out: &mut dyn Write,
+    input: Option<&mut dyn std::io::Read>,
+    stop: &dyn Fn() -> bool,
+) -> Result<poda_runner::bridge::BridgeEnd> {
+    let mut lossy;
+    let line: &mut dyn Write = match args.drop_every {
+        Some(n) => {
+            lossy = DropFrames::new(out, n);
+            &mut lossy
+        }
+        None => out,
+    };
+    let end = match &args.live {
+        Some(addr) => {
+            let mut session = poda_runner::session::Session::new();
+            session.publish_to(Box::new(crate::cmd::start_live_view(addr, "hil sim")?));
+            let mut tee = LiveTee { inner: line, session, started: std::time::Instant::now() };
+            serve(config, source, &mut tee, input, stop)?
+        }
+        None => serve(config, source, line, input, stop)?,
+    };
+    Ok(end)
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
@@ -95,10 +148,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
         let mut input = master.try_clone_native().context("cloning the pty")?;
         input.set_timeout(Duration::from_millis(0)).ok();
         master.set_timeout(Duration::from_millis(100)).ok();
-        let end = match args.drop_every {
-            Some(n) => serve(&config, &source, &mut DropFrames::new(&mut master, n), Some(&mut input), &should_stop),
-            None => serve(&config, &source, &mut master, Some(&mut input), &should_stop),
-        };
+        let end = serve_on(&args, &config, &source, &mut master, Some(&mut input), &should_stop);
         drop(slave);
         end?
     } else {
@@ -106,10 +156,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
             Some("-") | None => Box::new(std::io::stdout().lock()),
             Some(file) => Box::new(std::fs::File::create(file).with_context(|| format!("creating {file}"))?),
         };
-        match args.drop_every {
-            Some(n) => serve(&config, &source, &mut DropFrames::new(&mut out, n), None, &should_stop)?,
-            None => serve(&config, &source, &mut out, None, &should_stop)?,
-        }
+        serve_on(&args, &config, &source, &mut out, None, &should_stop)?
     };
     if let Some(p) = &args.eeprom {
         poda_runner::eeprom::write_file(p, &end.eeprom)?;

@@ -1,0 +1,161 @@
+//! The live view (`hil board --live`, `hil sim --live`; docs/foxglove.md):
+//! a Foxglove WebSocket server (`foxglove.websocket.v1`, the official
+//! `foxglove` crate on its tokio runtime) that streams, as a session
+//! decodes them, every frame from the firmware on the same channels a run
+//! recording has (`/telemetry/...`, JSON with the schemas from the protocol
+//! layouts), the estimate's pose and transform (`/foxglove/estimate/...`),
+//! and the checker's counters (`/check/summary`), so a user watches a bench
+//! run or a simulated flight in Foxglove as it happens.
+//!
+//! Messages are stamped with the firmware's own clock (`t_us` of the tick
+//! frame; the arrival time for the others), so a Plot panel's time axis is
+//! the board's. Loopback by default: the address is the user's to widen.
+
+use crate::checker::CheckReport;
+use crate::session::FrameSink;
+use foxglove::messages::{FrameTransform, PoseInFrame};
+use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
+use poda_devices::Nanos;
+use poda_proto::Frame;
+use poda_vectors::foxglove_data as fx;
+use poda_vectors::topics::{self, Channel, CHECK_SUMMARY_TOPIC};
+use std::sync::Arc;
+
+/// The default address: loopback, Foxglove's usual port.
+pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
+
+/// Why the live view could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum LiveViewError {
+    #[error("--live {addr}: not HOST:PORT (e.g. {DEFAULT_ADDR}, or 127.0.0.1:0 for any free port)")]
+    BadAddress { addr: String },
+    #[error("--live {addr}: the Foxglove WebSocket server could not start: {reason}")]
+    Start { addr: String, reason: String },
+    #[error("live view channel {topic}: {reason}")]
+    Channel { topic: String, reason: String },
+}
+
+/// A running live view: the server and its channels.
+pub struct LiveView {
+    server: Option<foxglove::WebSocketServerHandle>,
+    /// The channels' context: the server holds it weakly, so it lives here.
+    _ctx: Arc<Context>,
+    host: String,
+    port: u16,
+    telemetry: Vec<(&'static str, Arc<RawChannel>)>,
+    check: Arc<RawChannel>,
+    pose: foxglove::Channel<PoseInFrame>,
+    tf: foxglove::Channel<FrameTransform>,
+    /// Ticks since the last `/check/summary` (sent once a second of ticks).
+    since_check: u32,
+    tick_hz: u32,
+}
+
+fn json_channel(
+    ctx: &Arc<Context>,
+    topic: &'static str,
+    name: &str,
+    schema: &str,
+) -> Result<Arc<RawChannel>, LiveViewError> {
+    ChannelBuilder::new(topic)
+        .context(ctx)
+        .message_encoding("json")
+        .schema(Schema::new(name, "jsonschema", schema.as_bytes().to_vec()))
+        .build_raw()
+        .map_err(|e| LiveViewError::Channel { topic: topic.into(), reason: e.to_string() })
+}
+
+impl LiveView {
+    /// Starts the server on `addr` (HOST:PORT; port 0 picks a free one).
+    pub fn start(addr: &str, name: &str) -> Result<Self, LiveViewError> {
+        let bad = || LiveViewError::BadAddress { addr: addr.into() };
+        let (host, port) = addr.rsplit_once(':').ok_or_else(bad)?;
+        let port: u16 = port.parse().map_err(|_| bad())?;
+        if host.is_empty() {
+            return Err(bad());
+        }
+        let ctx = Context::new();
+        let mut telemetry = Vec::new();
+        for (topic, schema_name, schema) in topics::telemetry_channels() {
+            telemetry.push((topic, json_channel(&ctx, topic, &schema_name, &schema)?));
+        }
+        let c = Channel::of::<CheckReport>(CHECK_SUMMARY_TOPIC);
+        let check = json_channel(&ctx, CHECK_SUMMARY_TOPIC, &c.schema_name, &c.schema)?;
+        let pose = ChannelBuilder::new(fx::ESTIMATE_POSE_TOPIC).context(&ctx).build::<PoseInFrame>();
+        let tf = ChannelBuilder::new(fx::ESTIMATE_TF_TOPIC).context(&ctx).build::<FrameTransform>();
+        let server = WebSocketServer::new()
+            .name(format!("poda-hil: {name}"))
+            .bind(host, port)
+            .context(&ctx)
+            .start_blocking()
+            .map_err(|e| LiveViewError::Start { addr: addr.into(), reason: e.to_string() })?;
+        let port = server.port();
+        Ok(Self {
+            server: Some(server),
+            _ctx: ctx,
+            host: host.to_string(),
+            port,
+            telemetry,
+            check,
+            pose,
+            tf,
+            since_check: 0,
+            tick_hz: 10,
+        })
+    }
+
+    /// The address clients connect to: `ws://HOST:PORT`.
+    pub fn url(&self) -> String {
+        format!("ws://{}:{}", self.host, self.port)
+    }
+
+    pub fn port(&self) -> u16 {
+        self.port
+    }
+
+    fn raw(&self, topic: &str) -> Option<&Arc<RawChannel>> {
+        self.telemetry.iter().find(|(t, _)| *t == topic).map(|(_, c)| c)
+    }
+
+    fn publish_json<T: serde::Serialize>(ch: &RawChannel, t_ns: Nanos, v: &T) {
+        if let Ok(bytes) = serde_json::to_vec(v) {
+            ch.log_with_meta(&bytes, PartialMetadata { log_time: Some(t_ns) });
+        }
+    }
+}
+
+impl FrameSink for LiveView {
+    fn frame(&mut self, f: &Frame, t_ns: Nanos, check: &CheckReport) {
+        let Some(topic) = topics::telemetry_topic(f) else { return };
+        let Some(ch) = self.raw(topic).cloned() else { return };
+        match f {
+            Frame::Hello(h) => {
+                self.tick_hz = u32::from(h.tick_hz.max(1));
+                Self::publish_json(&ch, t_ns, h);
+            }
+            Frame::Config(c) => Self::publish_json(&ch, t_ns, c),
+            Frame::CalResult(r) => Self::publish_json(&ch, t_ns, r),
+            Frame::Tick(t) => {
+                let board_ns = u64::from(t.t_us) * 1000;
+                Self::publish_json(&ch, board_ns, t);
+                let (pose, tf) = fx::estimate_pose(board_ns, t.pos, t.att);
+                self.pose.log_with_meta(&pose, PartialMetadata { log_time: Some(board_ns) });
+                self.tf.log_with_meta(&tf, PartialMetadata { log_time: Some(board_ns) });
+                self.since_check += 1;
+                if self.since_check >= self.tick_hz {
+                    self.since_check = 0;
+                    Self::publish_json(&self.check, board_ns, check);
+                }
+            }
+            _ => {}
+        }
+    }
+}
+
+impl Drop for LiveView {
+    fn drop(&mut self) {
+        if let Some(s) = self.server.take() {
+            s.stop().detach_all();
+        }
+    }
+}
