@@ -92,7 +92,7 @@ pub mod fault {
 
 /// Bits of [`Tick::status`].
 pub mod status {
-    /// A TWI status poll hit its bound this tick (bus stuck or no answer).
+    /// A TWI transaction ran past its deadline this tick (bus stuck or no answer; Timer5, per transaction).
     pub const TWI_TIMEOUT: u8 = 1 << 0;
     /// The previous step overran its tick period.
     pub const OVERRUN: u8 = 1 << 1;
@@ -102,7 +102,7 @@ pub mod status {
     pub const CMD_REJECTED: u8 = 1 << 3;
     /// Every bit: C name, value, meaning (the header and docs/protocol.md are generated from it).
     pub const TABLE: [(&str, u8, &str); 4] = [
-        ("TWI_TIMEOUT", TWI_TIMEOUT, "A TWI status poll hit its bound this tick (bus stuck or no answer)."),
+        ("TWI_TIMEOUT", TWI_TIMEOUT, "A TWI transaction ran past its deadline this tick (bus stuck or no answer; Timer5, per transaction)."),
         ("OVERRUN", OVERRUN, "The previous step overran its tick period (or a tick was missed)."),
         ("TX_STALL", TX_STALL, "The telemetry buffer was full when the previous frame was sent and the firmware had to wait."),
         (

@@ -28,7 +28,7 @@ pub fn seconds(s: &str) -> Result<f64, String> {
 /// `--elf` any other.
 #[derive(clap::Args)]
 pub struct FirmwareArgs {
-    /// Tick rate of the prebuilt firmware to simulate (10 or 100 Hz).
+    /// Tick rate of the prebuilt firmware to simulate (10, 100 or 250 Hz).
     #[arg(long, default_value_t = 10, value_name = "HZ")]
     pub tick_hz: u32,
     /// Simulate this firmware ELF instead of the prebuilt one.
@@ -44,7 +44,7 @@ impl FirmwareArgs {
         match &self.elf {
             Some(p) => Ok(p.clone()),
             None => poda_runner::firmware::prebuilt(self.tick_hz).with_context(|| {
-                format!("no prebuilt firmware at {} Hz (have 10 and 100); build one and pass --elf", self.tick_hz)
+                format!("no prebuilt firmware at {} Hz (have 10, 100 and 250); build one and pass --elf", self.tick_hz)
             }),
         }
     }

@@ -41,7 +41,7 @@ pub struct Args {
     /// every telemetry frame, the checker's results and the truth.
     #[arg(long, value_name = "FILE")]
     record: Option<PathBuf>,
-    /// Tick rate of the prebuilt firmware to use (10 or 100 Hz).
+    /// Tick rate of the prebuilt firmware to use (10, 100 or 250 Hz).
     #[arg(long, default_value_t = 10, value_name = "HZ")]
     tick_hz: u32,
     /// Run this firmware ELF instead of the prebuilt one.
@@ -415,7 +415,7 @@ fn run_config(args: &Args, loaded: &Loaded) -> Result<(RunConfig, String)> {
     let elf = match &args.elf {
         Some(p) => p.clone(),
         None => firmware::prebuilt(args.tick_hz).with_context(|| {
-            format!("no prebuilt firmware at {} Hz (have 10 and 100); build one and pass --elf", args.tick_hz)
+            format!("no prebuilt firmware at {} Hz (have 10, 100 and 250); build one and pass --elf", args.tick_hz)
         })?,
     };
     let source = &loaded.source;

@@ -115,7 +115,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let elf = match &args.elf {
         Some(p) => p.clone(),
         None => firmware::prebuilt(args.tick_hz)
-            .with_context(|| format!("no prebuilt firmware at {} Hz (have 10 and 100)", args.tick_hz))?,
+            .with_context(|| format!("no prebuilt firmware at {} Hz (have 10, 100 and 250)", args.tick_hz))?,
     };
     // The built-in hover is a vector like any other (the one `hil run` uses):
     // its tracks are made up front, ten minutes unless asked for more.
