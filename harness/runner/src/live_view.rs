@@ -109,10 +109,6 @@ impl LiveView {
         format!("ws://{}:{}", self.host, self.port)
     }
 
-    pub fn port(&self) -> u16 {
-        self.port
-    }
-
     fn raw(&self, topic: &str) -> Option<&Arc<RawChannel>> {
         self.telemetry.iter().find(|(t, _)| *t == topic).map(|(_, c)| c)
     }

@@ -42,11 +42,6 @@ pub const SCENE_TOPIC: &str = "/foxglove/scene";
 pub const ESTIMATE_POSE_TOPIC: &str = "/foxglove/estimate/pose";
 pub const ESTIMATE_TF_TOPIC: &str = "/foxglove/estimate/tf";
 
-/// Whether a topic carries one of Foxglove's schemas (protobuf, not our JSON).
-pub fn is_foxglove(topic: &str) -> bool {
-    topic.starts_with("/foxglove/")
-}
-
 /// A Foxglove timestamp of `t_ns` from the start of the vector.
 pub fn stamp(t_ns: u64) -> Timestamp {
     Timestamp::new((t_ns / 1_000_000_000) as u32, (t_ns % 1_000_000_000) as u32)

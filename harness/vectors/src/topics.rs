@@ -24,10 +24,10 @@ impl Channel {
     /// The channel of messages of type `T` on `topic`: its schema from the
     /// type, named by the schema's title (`poda.…`).
     pub fn of<T: schemars::JsonSchema>(topic: &'static str) -> Self {
-        let schema = schema_of::<T>();
-        let v: serde_json::Value = serde_json::from_str(&schema).expect("a schema is JSON");
-        let schema_name = v["title"].as_str().map(str::to_string).unwrap_or_else(|| T::schema_name().into_owned());
-        Self { topic, schema_name, schema }
+        let schema = schemars::schema_for!(T);
+        let schema_name =
+            schema.get("title").and_then(|t| t.as_str()).map_or_else(|| T::schema_name().into_owned(), str::to_string);
+        Self { topic, schema_name, schema: serde_json::to_string(&schema).expect("a schema serialises") }
     }
 }
 
@@ -35,12 +35,6 @@ impl Channel {
 pub const SENSOR_TOPICS: [&str; 5] =
     ["/sensor/adxl345", "/sensor/itg3205", "/sensor/hmc5883l", "/sensor/bmp280", "/sensor/lidar_lite_v3"];
 pub const TRUTH_TOPIC: &str = "/truth";
-
-/// The JSON schema of a channel's message type, from the type itself
-/// (`schemars`), compact JSON.
-pub fn schema_of<T: schemars::JsonSchema>() -> String {
-    serde_json::to_string(&schemars::schema_for!(T)).expect("a schema serialises")
-}
 
 /// The five sensor channels every vector has, in `poda_proto::dev` order.
 pub fn sensor_channels() -> [Channel; 5] {
