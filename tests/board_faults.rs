@@ -9,8 +9,13 @@ use poda_runner::bridge::{serve, BridgeConfig};
 use poda_runner::live::{live_loop, LiveOptions, LiveSession};
 use poda_runner::synthetic::Hover;
 use poda_runner::{firmware, run, RunConfig};
-use std::io::{Cursor, Read};
+use std::io::Cursor;
 use std::time::Duration;
+
+/// Runs a board-path future on the board path's runtime.
+fn block<F: std::future::Future>(f: F) -> F::Output {
+    poda_runner::live::runtime().unwrap().block_on(f)
+}
 
 fn opts(name: &str, secs: f64) -> LiveOptions {
     LiveOptions {
@@ -32,11 +37,11 @@ fn live_check_over_tcp_on_loopback() {
             BridgeConfig { elf: firmware::default_elf(), duration_ns: Some(8_000_000_000), speed: 0.0, eeprom: None };
         let _ = serve(&config, &Hover { duration_s: 8.0, ..Hover::default() }, &mut sock, Some(&mut input), &|| false);
     });
-    let mut stream = std::net::TcpStream::connect(addr).unwrap();
-    stream.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
-    let mut out = stream.try_clone().unwrap();
-    let o = live_loop(&mut stream, Some(&mut out), LiveSession::new(), &opts("tcp", 30.0), &|| false, &mut |_, _| {})
-        .unwrap();
+    let o = block(async {
+        let (mut r, mut w) = tokio::net::TcpStream::connect(addr).await.unwrap().into_split();
+        live_loop(&mut r, Some(&mut w), LiveSession::new(), &opts("tcp", 30.0), &|| false, &mut |_, _| {}).await
+    })
+    .unwrap();
     board.join().unwrap();
     let stats = o.session.stats();
     assert!(o.notes.iter().any(|n| n.contains("ended")), "{:?}", o.notes);
@@ -60,14 +65,14 @@ fn a_board_reset_mid_stream_is_reported_and_checking_resumes() {
     let first_ticks = 58;
     bytes.truncate(bytes.len() * 2 / 3);
     bytes.extend(stream(|_| {}));
-    let o = live_loop(
+    let o = block(live_loop(
         &mut Cursor::new(bytes),
         None,
         LiveSession::new(),
         &opts("replayed", 30.0),
         &|| false,
         &mut |_, _| {},
-    )
+    ))
     .unwrap();
     assert_eq!(o.session.stats().resets, 1);
     assert!(o.notes.iter().any(|n| n.contains("reset")), "{:?}", o.notes);
@@ -88,9 +93,15 @@ fn garbage_on_the_line_is_counted_and_every_intact_frame_checked() {
             noisy.extend((0..13).map(|_| rng.next_u32() as u8));
         }
     }
-    let o =
-        live_loop(&mut Cursor::new(noisy), None, LiveSession::new(), &opts("noisy", 30.0), &|| false, &mut |_, _| {})
-            .unwrap();
+    let o = block(live_loop(
+        &mut Cursor::new(noisy),
+        None,
+        LiveSession::new(),
+        &opts("noisy", 30.0),
+        &|| false,
+        &mut |_, _| {},
+    ))
+    .unwrap();
     let stats = o.session.stats();
     assert!(stats.corrupt_frames > 10, "{stats:?}");
     let report = o.session.finish().unwrap();
@@ -120,20 +131,23 @@ fn a_wrong_baud_rate_is_diagnosed() {
     // At a wrong baud rate every byte is garbled: simulate with bytes that
     // never form a frame.
     let garbage: Vec<u8> = (0..20_000u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8).collect();
-    struct Slow(Cursor<Vec<u8>>);
-    impl Read for Slow {
-        fn read(&mut self, b: &mut [u8]) -> std::io::Result<usize> {
-            std::thread::sleep(Duration::from_millis(5));
-            let n = b.len().min(64);
-            match self.0.read(&mut b[..n])? {
-                0 => Err(std::io::Error::new(std::io::ErrorKind::TimedOut, "idle")),
-                k => Ok(k),
-            }
-        }
-    }
     let o = LiveOptions { name: "/dev/ttyX".into(), duration: None, hello_timeout: Duration::from_millis(800) };
-    let err = live_loop(&mut Slow(Cursor::new(garbage)), None, LiveSession::new(), &o, &|| false, &mut |_, _| {})
-        .unwrap_err();
+    let err = block(async {
+        // A line that trickles 64 bytes every 5 ms and then stays open, silent.
+        let (mut line, mut board) = tokio::io::duplex(64);
+        let writer = tokio::spawn(async move {
+            use tokio::io::AsyncWriteExt;
+            for chunk in garbage.chunks(64) {
+                board.write_all(chunk).await.unwrap();
+                tokio::time::sleep(Duration::from_millis(5)).await;
+            }
+            tokio::time::sleep(Duration::from_secs(30)).await;
+        });
+        let r = live_loop(&mut line, None, LiveSession::new(), &o, &|| false, &mut |_, _| {}).await;
+        writer.abort();
+        r
+    })
+    .unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains("/dev/ttyX") && msg.contains("baud"), "{msg}");
 }
@@ -144,14 +158,14 @@ fn a_protocol_mismatch_names_both_versions() {
     h.tick_hz = 10;
     let mut bytes = vec![0u8];
     bytes.extend(poda_proto::Frame::Hello(h).to_wire());
-    let err = live_loop(
+    let err = block(live_loop(
         &mut Cursor::new(bytes),
         None,
         LiveSession::new(),
         &opts("old board", 5.0),
         &|| false,
         &mut |_, _| {},
-    )
+    ))
     .unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains(&format!("version {}", poda_proto::PROTO_VERSION + 1)), "{msg}");

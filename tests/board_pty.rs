@@ -1,6 +1,7 @@
 //! The board path without a board: the simulated firmware's USART is
 //! bridged to a pseudo-terminal (poda_runner::bridge), and the real serial
-//! code (serialport) reads the other end, exactly as it would a USB port.
+//! code reads the other end, exactly as it would a USB port: serialport
+//! for the session on its own, tokio-serial for the board path's live loop.
 //! Live check, recording, and the recording replayed under simavr.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
@@ -15,6 +16,11 @@ use std::io::Read;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+/// Runs a board-path future (tokio-serial on the pty) on the board path's runtime.
+fn block<F: std::future::Future>(f: F) -> F::Output {
+    poda_runner::live::runtime().unwrap().block_on(f)
+}
 
 /// Starts a virtual board on a pty; returns the slave's path, the stop
 /// flag, the thread, and the pty's slave end (kept open so no byte is lost
@@ -109,7 +115,6 @@ fn live_check_record_and_replay_through_a_pseudo_terminal() {
 #[test]
 fn the_port_vanishing_mid_run_is_reported_and_the_recording_stays_valid() {
     let (path, stop, handle, slave) = virtual_board(600.0);
-    let mut port = serialport::new(&path, 1_000_000).timeout(Duration::from_millis(100)).open().unwrap();
     let rec = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("vanished.mcap");
     let mut live = LiveSession::new();
     live.record_to(TickRecorder::create(&rec, "vanishing pty").unwrap());
@@ -125,7 +130,11 @@ fn the_port_vanishing_mid_run_is_reported_and_the_recording_stays_valid() {
         duration: Some(Duration::from_secs(20)),
         hello_timeout: Duration::from_secs(10),
     };
-    let o = poda_runner::live::live_loop(&mut port, None, live, &opts, &|| false, &mut |_, _| {}).unwrap();
+    let o = block(async {
+        let mut port = poda_runner::live::open_serial(&path, 1_000_000).unwrap();
+        poda_runner::live::live_loop(&mut port, None, live, &opts, &|| false, &mut |_, _| {}).await
+    })
+    .unwrap();
     unplug.join().unwrap();
     let msg = o.stream_error.clone().or_else(|| o.notes.last().cloned()).expect("the end is reported");
     assert!(msg.contains(&path), "{msg}");
@@ -145,15 +154,17 @@ fn the_port_vanishing_mid_run_is_reported_and_the_recording_stays_valid() {
 fn real_board_if_one_is_attached() {
     let port = std::env::var("PODA_BOARD_PORT")
         .expect("set PODA_BOARD_PORT=/dev/ttyACM0 (a Mega flashed with `hil flash`) to run the real-board test");
-    let mut p = serialport::new(&port, 1_000_000).timeout(Duration::from_millis(100)).open().expect("open the board");
-    let mut out = p.try_clone().unwrap();
     let opts = poda_runner::live::LiveOptions {
         name: port.clone(),
         duration: Some(Duration::from_secs(10)),
         hello_timeout: Duration::from_secs(5),
     };
-    let o = poda_runner::live::live_loop(&mut p, Some(&mut out), LiveSession::new(), &opts, &|| false, &mut |_, _| {})
-        .expect("a hello from the board");
+    let o = block(async {
+        let p = poda_runner::live::open_serial(&port, 1_000_000).expect("open the board");
+        let (mut r, mut w) = tokio::io::split(p);
+        poda_runner::live::live_loop(&mut r, Some(&mut w), LiveSession::new(), &opts, &|| false, &mut |_, _| {}).await
+    })
+    .expect("a hello from the board");
     assert!(o.session.stats().tick_frames >= 50);
     let report = o.session.finish().unwrap();
     assert!(report.clean(), "{:#?}", report.first);
@@ -163,7 +174,6 @@ fn real_board_if_one_is_attached() {
 fn a_100_hz_recording_replays_bit_for_bit() {
     let elf = firmware::prebuilt(100).unwrap();
     let (path, stop, handle, _slave) = virtual_board_with(elf.clone(), 600.0);
-    let mut port = serialport::new(&path, 1_000_000).timeout(Duration::from_millis(200)).open().unwrap();
     let rec = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("pty-100hz.mcap");
     let mut live = LiveSession::new();
     live.record_to(TickRecorder::create(&rec, "virtual board at 100 Hz").unwrap());
@@ -174,15 +184,17 @@ fn a_100_hz_recording_replays_bit_for_bit() {
     };
     let enough = Arc::new(AtomicBool::new(false));
     let e2 = enough.clone();
-    let o =
+    let o = block(async {
+        let mut port = poda_runner::live::open_serial(&path, 1_000_000).unwrap();
         poda_runner::live::live_loop(&mut port, None, live, &opts, &|| enough.load(Ordering::Relaxed), &mut |s, _| {
             if s.stats().tick_frames >= 400 {
                 e2.store(true, Ordering::Relaxed);
             }
         })
-        .unwrap();
+        .await
+    })
+    .unwrap();
     stop.store(true, Ordering::Relaxed);
-    drop(port);
     handle.join().unwrap();
     let report = o.session.finish().unwrap();
     assert!(report.clean() && report.ticks_checked >= 300, "{report:?}");

@@ -32,14 +32,19 @@ fn a_vector_injected_over_the_serial_line_is_computed_and_checked() {
             stop2.load(Ordering::Relaxed)
         });
     });
-    let mut port = serialport::new(&path, 1_000_000).timeout(Duration::from_millis(50)).open().unwrap();
-    let mut out = port.try_clone().unwrap();
     let tracks = Hover { duration_s: 10.0, seed: 5, ..Hover::default() }.tracks().unwrap();
     let injects = frames(&tracks, 10, 60);
     let opts = LiveOptions { name: path.clone(), duration: None, hello_timeout: Duration::from_secs(10) };
     let mut session = LiveSession::new();
     session.keep_ticks();
-    let o = inject_loop(&mut port, &mut out, session, &injects, &opts, &|| false).unwrap();
+    let o = poda_runner::live::runtime()
+        .unwrap()
+        .block_on(async {
+            // tokio-serial on the pty, as `hil board --inject` opens a port.
+            let (mut r, mut w) = tokio::io::split(poda_runner::live::open_serial(&path, 1_000_000).unwrap());
+            inject_loop(&mut r, &mut w, session, &injects, &opts, &|| false).await
+        })
+        .unwrap();
     stop.store(true, Ordering::Relaxed);
     board.join().unwrap();
     assert!(o.stream_error.is_none(), "{:?} {:?}", o.stream_error, o.notes);

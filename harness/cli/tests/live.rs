@@ -5,6 +5,9 @@
 //! and to `hil board --live`, gets serverInfo and the advertised channels
 //! (Foxglove's well-known schemas among them), subscribes, and receives
 //! the tick frames at the board's tick rate (by the board's own clock).
+//! Each twice: with a Rust client (tungstenite) and with a Python one
+//! (`support/foxglove_live.py`, the `websockets` package, written from the
+//! protocol's specification as a user's script would be).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -113,6 +116,33 @@ fn watch(url: &str, want: usize) -> Seen {
     Seen { server_info, channels, ticks, poses }
 }
 
+/// The same, through the Python client (the `websockets` package, from ci/setup).
+fn watch_python(url: &str, want: usize) -> Seen {
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/support/foxglove_live.py");
+    let out = Command::new("python3").arg(&script).arg(url).arg(want.to_string()).output().unwrap_or_else(|e| {
+        panic!("python3 is needed for the Python Foxglove client ({e}): install Python 3, then run ci/setup")
+    });
+    assert!(
+        out.status.success(),
+        "{} failed (the Python package `websockets` comes from ci/setup):\n{}",
+        script.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).expect("the client prints JSON");
+    let ticks = v["ticks"]
+        .as_array()
+        .expect("ticks")
+        .iter()
+        .map(|t| (t[0].as_u64().expect("seq"), t[1].as_u64().expect("timestamp")))
+        .collect();
+    Seen {
+        server_info: v["server_info"].clone(),
+        channels: v["channels"].as_array().cloned().unwrap_or_default(),
+        ticks,
+        poses: v["poses"].as_u64().unwrap_or(0) as usize,
+    }
+}
+
 fn check(seen: &Seen, tick_hz: u64) {
     assert_eq!(seen.server_info["op"], "serverInfo");
     assert!(seen.server_info["name"].as_str().is_some_and(|n| n.starts_with("poda-hil")), "{}", seen.server_info);
@@ -132,8 +162,8 @@ fn check(seen: &Seen, tick_hz: u64) {
     assert!(seen.poses >= seen.ticks.len() / 2, "{} poses for {} ticks", seen.poses, seen.ticks.len());
 }
 
-#[test]
-fn hil_sim_live_streams_the_ticks_to_a_foxglove_client() {
+/// `hil sim --live`, watched by `client` (Rust or Python).
+fn sim_live(client: fn(&str, usize) -> Seen) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_hil"))
         .args(["sim", "--pty", "--live", "127.0.0.1:0", "--duration", "120"])
         .stdout(Stdio::piped())
@@ -142,14 +172,15 @@ fn hil_sim_live_streams_the_ticks_to_a_foxglove_client() {
         .expect("hil sim");
     let url = live_url(&mut child);
     assert!(url.starts_with("ws://127.0.0.1:"), "{url}");
-    let seen = watch(&url, 20);
+    let seen = client(&url, 20);
     let _ = child.kill();
     let _ = child.wait();
     check(&seen, 10);
 }
 
-#[test]
-fn hil_board_live_streams_a_bench_run_to_a_foxglove_client() {
+/// `hil board --live` (tokio-serial on the pty of a `hil sim --pty`),
+/// watched by `client`.
+fn board_live(client: fn(&str, usize) -> Seen) {
     let (mut sim, pty) = common::sim_pty(&["--pty", "--duration", "120"]);
     let mut board = Command::new(env!("CARGO_BIN_EXE_hil"))
         .args(["board", "--port", &pty, "--live", "127.0.0.1:0", "--duration", "100"])
@@ -158,10 +189,30 @@ fn hil_board_live_streams_a_bench_run_to_a_foxglove_client() {
         .spawn()
         .expect("hil board");
     let url = live_url(&mut board);
-    let seen = watch(&url, 20);
+    let seen = client(&url, 20);
     let _ = board.kill();
     let _ = board.wait();
     let _ = sim.kill();
     let _ = sim.wait();
     check(&seen, 10);
+}
+
+#[test]
+fn hil_sim_live_streams_the_ticks_to_a_foxglove_client() {
+    sim_live(watch);
+}
+
+#[test]
+fn hil_board_live_streams_a_bench_run_to_a_foxglove_client() {
+    board_live(watch);
+}
+
+#[test]
+fn a_python_foxglove_client_watches_hil_sim_live() {
+    sim_live(watch_python);
+}
+
+#[test]
+fn a_python_foxglove_client_watches_hil_board_live() {
+    board_live(watch_python);
 }

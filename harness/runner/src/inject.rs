@@ -2,10 +2,11 @@
 //! sensors) from a vector, one Inject frame per tick, in lock-step with the
 //! tick frames it answers, and check every answer against the reference.
 
-use crate::live::{no_hello, send_reset, LiveError, LiveEvent, LiveOptions, LiveOutcome, LiveSession, RESET_AFTER};
+use crate::live::{
+    self, no_hello, send_reset, LiveError, LiveEvent, LiveOptions, LiveOutcome, LiveSession, RESET_AFTER,
+};
 use crate::source::Tracks;
 use poda_proto::{dev, Frame, Inject};
-use std::io::{ErrorKind, Read, Write};
 use std::time::{Duration, Instant};
 
 /// The Inject frames for `n` ticks at `tick_hz`: tick k gets the samples
@@ -41,22 +42,22 @@ enum Input {
     Answers(u64),
 }
 
-/// One read of the board's output, fed to `session`; a version mismatch is
-/// an error, a reset a note.
-fn take_input(
-    input: &mut dyn Read,
+/// One read of the board's output (at most [`crate::live::POLL`]), fed to
+/// `session`; a version mismatch is an error, a reset a note.
+async fn take_input(
+    input: &mut live::Input<'_>,
     buf: &mut [u8],
     session: &mut LiveSession,
     started: Instant,
     opts: &LiveOptions,
     notes: &mut Vec<String>,
 ) -> Result<Input, LiveError> {
-    match input.read(buf) {
-        Ok(0) => {
+    match live::read_some(input, buf).await {
+        live::Read::Closed => {
             notes.push(format!("{}: the stream ended after {:.1} s", opts.name, started.elapsed().as_secs_f64()));
             Ok(Input::Closed)
         }
-        Ok(n) => {
+        live::Read::Bytes(n) => {
             let before = session.stats().tick_frames;
             for e in session.push(&buf[..n], started.elapsed().as_nanos() as u64) {
                 match e {
@@ -69,10 +70,8 @@ fn take_input(
             }
             Ok(Input::Answers(session.stats().tick_frames - before))
         }
-        Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted) => {
-            Ok(Input::Answers(0))
-        }
-        Err(e) => Ok(Input::Failed(format!("{}: {e}", opts.name))),
+        live::Read::Idle => Ok(Input::Answers(0)),
+        live::Read::Failed(e) => Ok(Input::Failed(format!("{}: {e}", opts.name))),
     }
 }
 
@@ -81,9 +80,9 @@ fn take_input(
 /// answered, `stop` says so or `opts.duration` is up. Fails if the board
 /// does not say hello (after a reset request) or is not the injection
 /// build; a board that stops answering ends the loop with a stream error.
-pub fn inject_loop(
-    input: &mut dyn Read,
-    output: &mut dyn Write,
+pub async fn inject_loop(
+    input: &mut live::Input<'_>,
+    output: &mut live::Output<'_>,
     mut session: LiveSession,
     injects: &[Inject],
     opts: &LiveOptions,
@@ -91,7 +90,7 @@ pub fn inject_loop(
 ) -> Result<LiveOutcome, LiveError> {
     let started = Instant::now();
     let mut notes = Vec::new();
-    let mut buf = [0u8; 4096];
+    let mut buf = vec![0u8; 4096];
     let mut next = 0usize;
     let mut answered = 0u64;
     let mut sent_at = Instant::now();
@@ -108,7 +107,7 @@ pub fn inject_loop(
         if session.hello().is_none() {
             if !reset_sent && elapsed >= RESET_AFTER {
                 reset_sent = true;
-                if send_reset(output) {
+                if send_reset(output).await {
                     notes.push(format!("{}: no hello: asked the board to reset", opts.name));
                 }
             }
@@ -120,7 +119,7 @@ pub fn inject_loop(
         } else if !waiting && next < injects.len() {
             let f = Frame::Inject(injects[next]);
             session.command_sent(&f);
-            if let Err(e) = output.write_all(&f.to_wire()).and_then(|_| output.flush()) {
+            if let Err(e) = live::send(output, &f).await {
                 stream_error = Some(format!("{}: writing inject {next}: {e}", opts.name));
                 break;
             }
@@ -132,7 +131,7 @@ pub fn inject_loop(
                 Some(format!("{}: no tick frame within {answer_timeout:?} of inject {}", opts.name, next - 1));
             break;
         }
-        match take_input(input, &mut buf, &mut session, started, opts, &mut notes)? {
+        match take_input(input, &mut buf, &mut session, started, opts, &mut notes).await? {
             Input::Closed => {
                 closed = true;
                 break;

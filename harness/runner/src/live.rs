@@ -7,6 +7,7 @@
 //! simulated run uses too; this module reads a byte stream into it.
 
 use poda_proto::{Frame, FrameError};
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 
 /// The live path's names for the one session type (crate::session).
 pub use crate::session::{Session as LiveSession, SessionEvent as LiveEvent, SessionStats as LiveStats};
@@ -74,10 +75,66 @@ pub fn no_hello(session: &LiveSession, opts: &LiveOptions, elapsed: std::time::D
     }
 }
 
+/// The board path's byte streams (tokio-serial, a TCP socket, a pipe in
+/// tests): read and written asynchronously, so the live check, the
+/// injection pacing and the Foxglove WebSocket server share one runtime.
+pub type Input<'a> = dyn AsyncRead + Unpin + Send + 'a;
+/// The board path's command stream (see [`Input`]).
+pub type Output<'a> = dyn AsyncWrite + Unpin + Send + 'a;
+
+/// How long one read waits before the loop looks at its clocks (stop,
+/// duration, hello and answer deadlines) again.
+pub const POLL: std::time::Duration = std::time::Duration::from_millis(100);
+
+/// The tokio runtime the board path runs on (`hil board`, `hil record`,
+/// the tests): two workers, I/O and timers enabled. The live view's
+/// WebSocket server can run on it too (`LiveView::start_on`).
+pub fn runtime() -> std::io::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()
+}
+
+/// Opens a serial port (a board, or the pty `hil sim --pty` printed) with
+/// tokio-serial, for the board path. Needs a tokio runtime context.
+pub fn open_serial(port: &str, baud: u32) -> std::io::Result<tokio_serial::SerialStream> {
+    use tokio_serial::SerialPortBuilderExt;
+    tokio_serial::new(port, baud).open_native_async().map_err(std::io::Error::from)
+}
+
+/// What one read gave, within [`POLL`].
+pub(crate) enum Read {
+    /// End of stream.
+    Closed,
+    /// This many bytes (in the buffer).
+    Bytes(usize),
+    /// Nothing came in time (or the read was interrupted).
+    Idle,
+    /// The stream failed.
+    Failed(std::io::Error),
+}
+
+/// One read of `input`, waiting at most [`POLL`].
+pub(crate) async fn read_some(input: &mut Input<'_>, buf: &mut [u8]) -> Read {
+    use std::io::ErrorKind;
+    match tokio::time::timeout(POLL, input.read(buf)).await {
+        Err(_) => Read::Idle,
+        Ok(Ok(0)) => Read::Closed,
+        Ok(Ok(n)) => Read::Bytes(n),
+        Ok(Err(e)) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted) => {
+            Read::Idle
+        }
+        Ok(Err(e)) => Read::Failed(e),
+    }
+}
+
+/// Writes a command frame and flushes it.
+pub(crate) async fn send(out: &mut Output<'_>, f: &Frame) -> std::io::Result<()> {
+    out.write_all(&f.to_wire()).await?;
+    out.flush().await
+}
+
 /// Sends the reset command (true if it could be written).
-pub fn send_reset(out: &mut dyn std::io::Write) -> bool {
-    let cmd = Frame::Reset(poda_proto::Reset { magic: poda_proto::RESET_MAGIC });
-    out.write_all(&cmd.to_wire()).and_then(|_| out.flush()).is_ok()
+pub async fn send_reset(out: &mut Output<'_>) -> bool {
+    send(out, &Frame::Reset(poda_proto::Reset { magic: poda_proto::RESET_MAGIC })).await.is_ok()
 }
 
 /// Feeds bytes that arrived `elapsed` after opening; a board that reset is
@@ -109,23 +166,22 @@ fn push(
 /// to reset (a board already running when the port opened, a virtual board).
 pub const RESET_AFTER: std::time::Duration = std::time::Duration::from_millis(1500);
 
-/// Reads `input` (a serial port or a TCP stream with a short read timeout)
-/// into a live session until the duration is up, the stream ends or fails,
-/// or `stop` says so. If no hello has come after [`RESET_AFTER`] and
+/// Reads `input` (a serial port, a TCP stream) into a live session until
+/// the duration is up, the stream ends or fails, or `stop` says so (looked
+/// at every [`POLL`]). If no hello has come after [`RESET_AFTER`] and
 /// `output` is given, a reset command is sent on it (a real Arduino resets
 /// when the port opens; a board that did not, or a virtual one, needs it).
 /// `progress` is called about twice a second.
-pub fn live_loop(
-    input: &mut dyn std::io::Read,
-    mut output: Option<&mut dyn std::io::Write>,
+pub async fn live_loop(
+    input: &mut Input<'_>,
+    mut output: Option<&mut Output<'_>>,
     mut session: LiveSession,
     opts: &LiveOptions,
     stop: &dyn Fn() -> bool,
     progress: &mut dyn FnMut(&LiveSession, f64),
 ) -> Result<LiveOutcome, LiveError> {
-    use std::io::ErrorKind;
     let started = std::time::Instant::now();
-    let mut buf = [0u8; 4096];
+    let mut buf = vec![0u8; 4096];
     let mut notes = Vec::new();
     let mut stream_error = None;
     let mut last_progress = 0.0f64;
@@ -136,7 +192,7 @@ pub fn live_loop(
         if session.hello().is_none() && !reset_sent && elapsed >= RESET_AFTER {
             reset_sent = true;
             if let Some(out) = output.as_deref_mut() {
-                if send_reset(out) {
+                if send_reset(out).await {
                     notes.push(format!(
                         "{}: no hello after {:.1} s: asked the board to reset",
                         opts.name,
@@ -151,15 +207,15 @@ pub fn live_loop(
         if session.hello().is_none() && elapsed >= opts.hello_timeout {
             return Err(no_hello(&session, opts, elapsed, ""));
         }
-        match input.read(&mut buf) {
-            Ok(0) => {
+        match read_some(input, &mut buf).await {
+            Read::Closed => {
                 notes.push(format!("{}: the stream ended after {:.1} s", opts.name, elapsed.as_secs_f64()));
                 closed = true;
                 break;
             }
-            Ok(n) => notes.extend(push(&mut session, &buf[..n], elapsed, opts)?),
-            Err(e) if matches!(e.kind(), ErrorKind::TimedOut | ErrorKind::WouldBlock | ErrorKind::Interrupted) => {}
-            Err(e) => {
+            Read::Bytes(n) => notes.extend(push(&mut session, &buf[..n], started.elapsed(), opts)?),
+            Read::Idle => {}
+            Read::Failed(e) => {
                 stream_error = Some(format!(
                     "{}: the port went away after {:.1} s ({e}); the recording is kept up to the last frame",
                     opts.name,

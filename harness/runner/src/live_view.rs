@@ -1,6 +1,7 @@
 //! The live view (`hil board --live`, `hil sim --live`; docs/foxglove.md):
-//! a Foxglove WebSocket server (`foxglove.websocket.v1`, the official
-//! `foxglove` crate on its tokio runtime) that streams, as a session
+//! a Foxglove WebSocket server (`foxglove.sdk.v1`, the Foxglove WebSocket
+//! protocol; the official `foxglove` crate, on the board path's tokio
+//! runtime or the crate's own) that streams, as a session
 //! decodes them, every frame from the firmware on the same channels a run
 //! recording has (`/telemetry/...`, JSON with the schemas from the protocol
 //! layouts), the estimate's pose and transform (`/foxglove/estimate/...`),
@@ -66,8 +67,23 @@ fn json_channel(
 }
 
 impl LiveView {
-    /// Starts the server on `addr` (HOST:PORT; port 0 picks a free one).
+    /// Starts the server on `addr` (HOST:PORT; port 0 picks a free one),
+    /// on the foxglove crate's own tokio runtime (`hil sim --live`, which
+    /// has no runtime of its own). Not from inside a runtime.
     pub fn start(addr: &str, name: &str) -> Result<Self, LiveViewError> {
+        let (builder, view) = Self::prepare(addr, name)?;
+        view.started(builder.start_blocking(), addr)
+    }
+
+    /// Starts the server on the tokio runtime this is awaited on (the
+    /// board path's: the serial I/O and the WebSocket server share it).
+    pub async fn start_async(addr: &str, name: &str) -> Result<Self, LiveViewError> {
+        let (builder, view) = Self::prepare(addr, name)?;
+        view.started(builder.start().await, addr)
+    }
+
+    /// The channels, and the server's builder on `addr`.
+    fn prepare(addr: &str, name: &str) -> Result<(WebSocketServer, Self), LiveViewError> {
         let bad = || LiveViewError::BadAddress { addr: addr.into() };
         let (host, port) = addr.rsplit_once(':').ok_or_else(bad)?;
         let port: u16 = port.parse().map_err(|_| bad())?;
@@ -83,15 +99,9 @@ impl LiveView {
         let check = json_channel(&ctx, CHECK_SUMMARY_TOPIC, &c.schema_name, &c.schema)?;
         let pose = ChannelBuilder::new(fx::ESTIMATE_POSE_TOPIC).context(&ctx).build::<PoseInFrame>();
         let tf = ChannelBuilder::new(fx::ESTIMATE_TF_TOPIC).context(&ctx).build::<FrameTransform>();
-        let server = WebSocketServer::new()
-            .name(format!("poda-hil: {name}"))
-            .bind(host, port)
-            .context(&ctx)
-            .start_blocking()
-            .map_err(|e| LiveViewError::Start { addr: addr.into(), reason: e.to_string() })?;
-        let port = server.port();
-        Ok(Self {
-            server: Some(server),
+        let builder = WebSocketServer::new().name(format!("poda-hil: {name}")).bind(host, port).context(&ctx);
+        let view = Self {
+            server: None,
             _ctx: ctx,
             host: host.to_string(),
             port,
@@ -101,7 +111,19 @@ impl LiveView {
             tf,
             since_check: 0,
             tick_hz: 10,
-        })
+        };
+        Ok((builder, view))
+    }
+
+    fn started(
+        mut self,
+        server: Result<foxglove::WebSocketServerHandle, foxglove::FoxgloveError>,
+        addr: &str,
+    ) -> Result<Self, LiveViewError> {
+        let server = server.map_err(|e| LiveViewError::Start { addr: addr.into(), reason: e.to_string() })?;
+        self.port = server.port();
+        self.server = Some(server);
+        Ok(self)
     }
 
     /// The address clients connect to: `ws://HOST:PORT`.

@@ -6,7 +6,9 @@
 use anyhow::{bail, Context, Result};
 use poda_runner::checker::CheckReport;
 use poda_runner::inject::{frames, inject_loop};
-use poda_runner::live::{live_loop, LiveError, LiveOptions, LiveOutcome, LiveSession, LiveStats, TickRecorder};
+use poda_runner::live::{
+    self, live_loop, Input, LiveError, LiveOptions, LiveOutcome, LiveSession, LiveStats, Output, TickRecorder,
+};
 use poda_runner::vector::VectorSource;
 use poda_runner::verdict::{self, rule, Verdict};
 use std::io::IsTerminal;
@@ -43,7 +45,7 @@ pub struct Conn {
     allow_gaps: bool,
     /// Stream every decoded frame, the estimate's pose and the check's
     /// counters to Foxglove as they come: a Foxglove WebSocket server
-    /// (foxglove.websocket.v1) on ADDR (default 127.0.0.1:8765; port 0 picks
+    /// (foxglove.sdk.v1) on ADDR (default 127.0.0.1:8765; port 0 picks
     /// a free one; the URL is printed on stderr). docs/foxglove.md.
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = poda_runner::live_view::DEFAULT_ADDR)]
     live: Option<String>,
@@ -81,22 +83,27 @@ impl From<RecordArgs> for Args {
     }
 }
 
-type Io = (Box<dyn std::io::Read + Send>, Box<dyn std::io::Write + Send>, String);
+/// The board's byte streams: tokio-serial for a port, a tokio TCP socket
+/// for the bridge, each split into its reading and writing halves.
+struct Io {
+    input: Box<Input<'static>>,
+    output: Box<Output<'static>>,
+    name: String,
+}
 
-fn open(args: &Conn) -> Result<Io> {
+/// Opens the port or connects to the bridge (inside the runtime).
+async fn open(args: &Conn) -> Result<Io> {
     if let Some(addr) = &args.tcp {
-        let stream = std::net::TcpStream::connect(addr).with_context(|| format!("connecting to {addr}"))?;
-        stream.set_read_timeout(Some(Duration::from_millis(100)))?;
-        let out = stream.try_clone()?;
-        return Ok((Box::new(stream), Box::new(out), format!("tcp {addr}")));
+        let stream = tokio::net::TcpStream::connect(addr).await.with_context(|| format!("connecting to {addr}"))?;
+        stream.set_nodelay(true).ok();
+        let (r, w) = stream.into_split();
+        return Ok(Io { input: Box::new(r), output: Box::new(w), name: format!("tcp {addr}") });
     }
     let Some(port) = &args.port else { bail!("give --port DEVICE or --tcp HOST:PORT") };
-    let p = serialport::new(port, args.baud)
-        .timeout(Duration::from_millis(100))
-        .open()
+    let p = live::open_serial(port, args.baud)
         .with_context(|| format!("opening serial port {port} at {} baud", args.baud))?;
-    let out = p.try_clone().with_context(|| format!("opening {port} for writing"))?;
-    Ok((p, Box::new(out), port.clone()))
+    let (r, w) = tokio::io::split(p);
+    Ok(Io { input: Box::new(r), output: Box::new(w), name: port.clone() })
 }
 
 /// The vector's samples as Inject frames, one per tick at `hz`, for the
@@ -128,23 +135,27 @@ pub fn main(args: Args) -> Result<ExitCode> {
     let s2 = stop.clone();
     let _ = ctrlc::set_handler(move || s2.store(true, std::sync::atomic::Ordering::Relaxed));
     let should_stop = || stop.load(std::sync::atomic::Ordering::Relaxed);
-    let (mut input, mut output, name) = open(&args.conn)?;
-    let session = session(&args, &name)?;
-    let opts = LiveOptions {
-        name: name.clone(),
-        duration: args.conn.duration.map(Duration::from_secs_f64),
-        hello_timeout: Duration::from_secs_f64(args.conn.hello_timeout),
-    };
+    let rt = live::runtime().context("starting the tokio runtime")?;
     let tty = std::io::stderr().is_terminal() && !args.conn.json;
     let mut progress = |s: &LiveSession, t: f64| {
         if tty {
             eprint!("\r{}\x1b[K", s.status_line(t));
         }
     };
-    let outcome = match &injects {
-        Some(injects) => inject_loop(&mut input, &mut output, session, injects, &opts, &should_stop),
-        None => live_loop(&mut input, Some(&mut output), session, &opts, &should_stop, &mut progress),
-    };
+    let (outcome, opts) = rt.block_on(async {
+        let Io { mut input, mut output, name } = open(&args.conn).await?;
+        let session = session(&args, &name).await?;
+        let opts = LiveOptions {
+            name: name.clone(),
+            duration: args.conn.duration.map(Duration::from_secs_f64),
+            hello_timeout: Duration::from_secs_f64(args.conn.hello_timeout),
+        };
+        let outcome = match &injects {
+            Some(injects) => inject_loop(&mut *input, &mut *output, session, injects, &opts, &should_stop).await,
+            None => live_loop(&mut *input, Some(&mut *output), session, &opts, &should_stop, &mut progress).await,
+        };
+        anyhow::Ok((outcome, opts))
+    })?;
     if tty {
         eprintln!();
     }
@@ -177,8 +188,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
     Ok(ExitCode::from(verdict.exit_code()))
 }
 
-/// The live session, recording to `--record` if asked.
-fn session(args: &Args, name: &str) -> Result<LiveSession> {
+/// The live session, recording to `--record` if asked, streaming to a live
+/// view on the board path's runtime if `--live`.
+async fn session(args: &Args, name: &str) -> Result<LiveSession> {
     let mut session = LiveSession::new();
     if let Some(path) = &args.record {
         let when = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
@@ -188,7 +200,9 @@ fn session(args: &Args, name: &str) -> Result<LiveSession> {
         );
     }
     if let Some(addr) = &args.conn.live {
-        session.publish_to(Box::new(crate::cmd::start_live_view(addr, name)?));
+        let view = poda_runner::live_view::LiveView::start_async(addr, name).await?;
+        crate::cmd::live_view_started(&view);
+        session.publish_to(Box::new(view));
     }
     Ok(session)
 }
