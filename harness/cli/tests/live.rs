@@ -59,6 +59,10 @@ struct Seen {
     channels: Vec<Value>,
     ticks: Vec<(u64, u64)>,
     poses: usize,
+    /// Messages on `/foxglove/truth/pose` (subscribed when advertised).
+    truth_poses: usize,
+    /// Their heights (z, m), decoded as protobuf (the Rust client only).
+    truth_z: Vec<f64>,
 }
 
 /// Talks the protocol until `want` ticks arrived (bounded: 180 s).
@@ -66,7 +70,7 @@ fn watch(url: &str, want: usize) -> Seen {
     let mut ws = connect(url);
     let deadline = Instant::now() + Duration::from_secs(180);
     let (mut server_info, mut channels) = (Value::Null, Vec::new());
-    let (mut ticks, mut poses) = (Vec::new(), 0);
+    let (mut ticks, mut poses, mut truth_poses, mut truth_z) = (Vec::new(), 0, 0, Vec::new());
     let mut subscribed = false;
     while ticks.len() < want {
         assert!(Instant::now() < deadline, "{} ticks of {want} in 180 s; channels {channels:?}", ticks.len());
@@ -98,6 +102,12 @@ fn watch(url: &str, want: usize) -> Seen {
                     ticks.push((tick["seq"].as_u64().expect("seq"), ts));
                 } else if sub == 2 {
                     poses += 1;
+                } else if sub == 3 {
+                    use foxglove::Decode;
+                    let p = foxglove::messages::PoseInFrame::decode(&b[13..]).expect("a foxglove.PoseInFrame");
+                    assert_eq!(p.frame_id, "world");
+                    truth_z.push(p.pose.and_then(|p| p.position).expect("a position").z);
+                    truth_poses += 1;
                 }
             }
             _ => {}
@@ -105,15 +115,21 @@ fn watch(url: &str, want: usize) -> Seen {
         let id_of = |topic: &str| channels.iter().find(|c| c["topic"] == topic).map(|c| c["id"].clone());
         if !subscribed {
             if let (Some(tick), Some(pose)) = (id_of("/telemetry/tick"), id_of("/foxglove/estimate/pose")) {
-                let sub = serde_json::json!({"op": "subscribe", "subscriptions": [
-                    {"id": 1, "channelId": tick}, {"id": 2, "channelId": pose}]});
+                let mut subs = vec![
+                    serde_json::json!({"id": 1, "channelId": tick}),
+                    serde_json::json!({"id": 2, "channelId": pose}),
+                ];
+                if let Some(truth) = id_of("/foxglove/truth/pose") {
+                    subs.push(serde_json::json!({"id": 3, "channelId": truth}));
+                }
+                let sub = serde_json::json!({"op": "subscribe", "subscriptions": subs});
                 ws.send(Message::Text(sub.to_string().into())).expect("subscribe");
                 subscribed = true;
             }
         }
     }
     let _ = ws.close(None);
-    Seen { server_info, channels, ticks, poses }
+    Seen { server_info, channels, ticks, poses, truth_poses, truth_z }
 }
 
 /// The same, through the Python client (the `websockets` package, from ci/setup).
@@ -140,10 +156,14 @@ fn watch_python(url: &str, want: usize) -> Seen {
         channels: v["channels"].as_array().cloned().unwrap_or_default(),
         ticks,
         poses: v["poses"].as_u64().unwrap_or(0) as usize,
+        truth_poses: v["truth_poses"].as_u64().unwrap_or(0) as usize,
+        truth_z: Vec::new(),
     }
 }
 
-fn check(seen: &Seen, tick_hz: u64) {
+/// What a live view streams: `truth` for a simulated board (`hil sim`),
+/// whose vector has one; a board's has none.
+fn check(seen: &Seen, tick_hz: u64, truth: bool) {
     assert_eq!(seen.server_info["op"], "serverInfo");
     assert!(seen.server_info["name"].as_str().is_some_and(|n| n.starts_with("poda-hil")), "{}", seen.server_info);
     let schema = |topic: &str| {
@@ -160,6 +180,23 @@ fn check(seen: &Seen, tick_hz: u64) {
         assert_eq!(w[1].1 - w[0].1, period, "one tick period apart: {:?}", seen.ticks);
     }
     assert!(seen.poses >= seen.ticks.len() / 2, "{} poses for {} ticks", seen.poses, seen.ticks.len());
+    if truth {
+        assert_eq!(schema("/foxglove/truth/pose").as_deref(), Some("foxglove.PoseInFrame"), "{:?}", seen.channels);
+        assert_eq!(schema("/foxglove/tf").as_deref(), Some("foxglove.FrameTransform"));
+        assert_eq!(schema("/foxglove/scene").as_deref(), Some("foxglove.SceneUpdate"));
+        assert!(
+            seen.truth_poses >= seen.ticks.len() / 2,
+            "{} truth poses for {} ticks",
+            seen.truth_poses,
+            seen.ticks.len()
+        );
+        // The built-in hover holds 1.2 m: the truth, not the estimate (the
+        // Rust client decodes the protobuf; the Python one counts).
+        assert!(seen.truth_z.iter().all(|z| (z - 1.2).abs() < 0.05), "truth heights {:?}", seen.truth_z);
+    } else {
+        assert_eq!(schema("/foxglove/truth/pose"), None, "a board has no truth");
+        assert_eq!(seen.truth_poses, 0);
+    }
 }
 
 /// `hil sim --live`, watched by `client` (Rust or Python).
@@ -175,7 +212,7 @@ fn sim_live(client: fn(&str, usize) -> Seen) {
     let seen = client(&url, 20);
     let _ = child.kill();
     let _ = child.wait();
-    check(&seen, 10);
+    check(&seen, 10, true);
 }
 
 /// `hil board --live` (tokio-serial on the pty of a `hil sim --pty`),
@@ -194,7 +231,7 @@ fn board_live(client: fn(&str, usize) -> Seen) {
     let _ = board.wait();
     let _ = sim.kill();
     let _ = sim.wait();
-    check(&seen, 10);
+    check(&seen, 10, false);
 }
 
 #[test]

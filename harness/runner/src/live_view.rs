@@ -5,8 +5,10 @@
 //! decodes them, every frame from the firmware on the same channels a run
 //! recording has (`/telemetry/...`, JSON with the schemas from the protocol
 //! layouts), the estimate's pose and transform (`/foxglove/estimate/...`),
-//! and the checker's counters (`/check/summary`), so a user watches a bench
-//! run or a simulated flight in Foxglove as it happens.
+//! and the checker's counters (`/check/summary`), and for a simulated board
+//! the vector's truth and world (`/foxglove/truth/pose`, `/foxglove/tf`,
+//! `/foxglove/scene`), so a user watches a bench run or a simulated flight
+//! in Foxglove as it happens.
 //!
 //! Messages are stamped with the firmware's own clock (`t_us` of the tick
 //! frame; the arrival time for the others), so a Plot panel's time axis is
@@ -14,12 +16,14 @@
 
 use crate::checker::CheckReport;
 use crate::session::FrameSink;
-use foxglove::messages::{FrameTransform, PoseInFrame};
+use foxglove::messages::{FrameTransform, PoseInFrame, SceneUpdate};
 use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
 use poda_devices::Nanos;
 use poda_proto::Frame;
 use poda_vectors::foxglove_data as fx;
 use poda_vectors::topics::{self, Channel, CHECK_SUMMARY_TOPIC};
+use poda_vectors::world::World;
+use poda_vectors::TruthSample;
 use std::sync::Arc;
 
 /// The default address: loopback, Foxglove's usual port.
@@ -50,6 +54,29 @@ pub struct LiveView {
     /// Ticks since the last `/check/summary` (sent once a second of ticks).
     since_check: u32,
     tick_hz: u32,
+    /// The vector's truth, for a simulated board (`hil sim --live`).
+    truth: Option<LiveTruth>,
+}
+
+/// The truth streamed beside the estimate: the body's pose and transform
+/// at each tick's instant, and the world's scene.
+struct LiveTruth {
+    samples: Vec<TruthSample>,
+    /// Where the estimate's origin is in the world (the truth's first x, y),
+    /// as in a run recording.
+    origin: [f64; 3],
+    pose: foxglove::Channel<PoseInFrame>,
+    tf: foxglove::Channel<FrameTransform>,
+    scene: foxglove::Channel<SceneUpdate>,
+    world: SceneUpdate,
+}
+
+impl LiveTruth {
+    /// The truth sample in force at `t_ns` (the last one not after it).
+    fn at(&self, t_ns: Nanos) -> Option<&TruthSample> {
+        let k = self.samples.partition_point(|s| s.t_ns <= t_ns);
+        self.samples.get(k.checked_sub(1)?)
+    }
 }
 
 fn json_channel(
@@ -111,6 +138,7 @@ impl LiveView {
             tf,
             since_check: 0,
             tick_hz: 10,
+            truth: None,
         };
         Ok((builder, view))
     }
@@ -124,6 +152,25 @@ impl LiveView {
         self.port = server.port();
         self.server = Some(server);
         Ok(self)
+    }
+
+    /// Streams a simulated board's truth too (`truth` on the board's clock,
+    /// which is the simulation's): `/foxglove/truth/pose`, the body frame's
+    /// transform on `/foxglove/tf`, the world on `/foxglove/scene`, and the
+    /// estimate's pose moved to the truth's start, as a run recording has
+    /// them. Nothing changes when `truth` is empty.
+    pub fn with_truth(mut self, truth: Vec<TruthSample>, world: &World) -> Self {
+        let Some(first) = truth.first() else { return self };
+        let ctx = &self._ctx;
+        self.truth = Some(LiveTruth {
+            origin: [first.pos[0], first.pos[1], 0.0],
+            samples: truth,
+            pose: ChannelBuilder::new(fx::TRUTH_POSE_TOPIC).context(ctx).build::<PoseInFrame>(),
+            tf: ChannelBuilder::new(fx::TF_TOPIC).context(ctx).build::<FrameTransform>(),
+            scene: ChannelBuilder::new(fx::SCENE_TOPIC).context(ctx).build::<SceneUpdate>(),
+            world: fx::scene(world),
+        });
+        self
     }
 
     /// The address clients connect to: `ws://HOST:PORT`.
@@ -150,19 +197,36 @@ impl FrameSink for LiveView {
             Frame::Hello(h) => {
                 self.tick_hz = u32::from(h.tick_hz.max(1));
                 Self::publish_json(&ch, t_ns, h);
+                if let Some(tr) = &self.truth {
+                    tr.scene.log_with_meta(&tr.world, PartialMetadata { log_time: Some(t_ns) });
+                }
             }
             Frame::Config(c) => Self::publish_json(&ch, t_ns, c),
             Frame::CalResult(r) => Self::publish_json(&ch, t_ns, r),
             Frame::Tick(t) => {
                 let board_ns = u64::from(t.t_us) * 1000;
                 Self::publish_json(&ch, board_ns, t);
-                let (pose, tf) = fx::estimate_pose(board_ns, t.pos, t.att);
-                self.pose.log_with_meta(&pose, PartialMetadata { log_time: Some(board_ns) });
-                self.tf.log_with_meta(&tf, PartialMetadata { log_time: Some(board_ns) });
+                let meta = PartialMetadata { log_time: Some(board_ns) };
+                let origin = self.truth.as_ref().map_or([0.0; 3], |tr| tr.origin);
+                let pos = [0, 1, 2].map(|i| (f64::from(t.pos[i]) + origin[i]) as f32);
+                let (pose, tf) = fx::estimate_pose(board_ns, pos, t.att);
+                self.pose.log_with_meta(&pose, meta);
+                self.tf.log_with_meta(&tf, meta);
+                if let Some(tr) = &self.truth {
+                    if let Some(s) = tr.at(board_ns) {
+                        let (tf, pose) = fx::truth_messages(s);
+                        tr.tf.log_with_meta(&tf, meta);
+                        tr.pose.log_with_meta(&pose, meta);
+                    }
+                }
                 self.since_check += 1;
                 if self.since_check >= self.tick_hz {
                     self.since_check = 0;
                     Self::publish_json(&self.check, board_ns, check);
+                    // Once a second, for a client that connected late.
+                    if let Some(tr) = &self.truth {
+                        tr.scene.log_with_meta(&tr.world, meta);
+                    }
                 }
             }
             _ => {}

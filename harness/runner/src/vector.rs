@@ -300,11 +300,7 @@ impl RunRecorder {
         rec.w.write_tracks(tracks)?;
         if let Some(first) = truth.first() {
             rec.w.write_truth(truth)?;
-            let world = with
-                .scenario
-                .and_then(|v| serde_json::from_value::<poda_vectors::scenario::Scenario>(v.clone()).ok())
-                .map(|s| s.world_with_objects())
-                .unwrap_or_default();
+            let world = poda_vectors::scenario::world_of_json(with.scenario);
             rec.w.write_foxglove_truth(truth, tracks, &world)?;
             rec.origin = [first.pos[0], first.pos[1], 0.0];
         }

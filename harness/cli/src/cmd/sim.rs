@@ -81,7 +81,7 @@ impl Write for LiveTee<'_> {
 fn serve_on(
     args: &Args,
     config: &BridgeConfig,
-    source: &dyn SampleSource,
+    source: &VectorSource,
     out: &mut dyn Write,
     input: Option<&mut dyn std::io::Read>,
     stop: &dyn Fn() -> bool,
@@ -97,7 +97,8 @@ fn serve_on(
     let end = match &args.live {
         Some(addr) => {
             let mut session = poda_runner::session::Session::new();
-            session.publish_to(Box::new(crate::cmd::start_live_view(addr, "hil sim")?));
+            let view = crate::cmd::start_live_view(addr, "hil sim")?;
+            session.publish_to(Box::new(view.with_truth(source.vector.truth.clone(), &source.vector.meta.world())));
             let mut tee = LiveTee { inner: line, session, started: std::time::Instant::now() };
             serve(config, source, &mut tee, input, stop)?
         }

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """A Foxglove WebSocket client, as a user's own tool would be one: connects
 to a live view (`hil sim --live`, `hil board --live`), reads serverInfo and
-the advertised channels, subscribes to the tick frames and the estimate's
-pose, and prints what it saw as JSON on stdout.
+the advertised channels, subscribes to the tick frames, the estimate's
+pose and (from a simulated board) the truth's, and prints what it saw as JSON on stdout.
 
     foxglove_live.py ws://127.0.0.1:8765 [TICKS]
 
@@ -21,14 +21,14 @@ import time
 from websockets.sync.client import connect
 
 SUBPROTOCOL = "foxglove.sdk.v1"
-TICK_SUB, POSE_SUB = 1, 2
+TICK_SUB, POSE_SUB, TRUTH_SUB = 1, 2, 3
 
 
 def main():
     url = sys.argv[1]
     want = int(sys.argv[2]) if len(sys.argv) > 2 else 20
     deadline = time.monotonic() + 180.0
-    server_info, channels, ticks, poses = None, [], [], 0
+    server_info, channels, ticks, poses, truth_poses = None, [], [], 0, 0
     subscribed = False
     with connect(url, subprotocols=[SUBPROTOCOL], open_timeout=30, max_size=None) as ws:
         if ws.subprotocol != SUBPROTOCOL:
@@ -53,19 +53,25 @@ def main():
                     ticks.append([tick["seq"], ts])
                 elif sub == POSE_SUB:
                     poses += 1
+                elif sub == TRUTH_SUB:
+                    truth_poses += 1
             if not subscribed:
                 ids = {c["topic"]: c["id"] for c in channels}
                 if "/telemetry/tick" in ids and "/foxglove/estimate/pose" in ids:
-                    ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+                    subs = [
                         {"id": TICK_SUB, "channelId": ids["/telemetry/tick"]},
                         {"id": POSE_SUB, "channelId": ids["/foxglove/estimate/pose"]},
-                    ]}))
+                    ]
+                    if "/foxglove/truth/pose" in ids:  # a simulated board's truth
+                        subs.append({"id": TRUTH_SUB, "channelId": ids["/foxglove/truth/pose"]})
+                    ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
                     subscribed = True
     json.dump({
         "server_info": server_info,
         "channels": [{"topic": c["topic"], "schemaName": c["schemaName"], "encoding": c["encoding"]} for c in channels],
         "ticks": ticks,
         "poses": poses,
+        "truth_poses": truth_poses,
     }, sys.stdout)
 
 

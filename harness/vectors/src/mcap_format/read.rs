@@ -372,6 +372,13 @@ impl VectorMeta {
     pub fn calibration(&self) -> Option<crate::calibration::Calibration> {
         self.extra.get(CALIBRATION_KEY).and_then(|c| parse_calibration(c).ok())
     }
+
+    /// The world the vector was generated in, with the mission's objects
+    /// (the GVI plate), or the default world (the ground) when the vector
+    /// carries no scenario (a board recording).
+    pub fn world(&self) -> crate::world::World {
+        crate::scenario::world_of_json(self.scenario.as_ref())
+    }
 }
 
 fn parse_meta(path: &Path, mut m: BTreeMap<String, String>) -> Result<VectorMeta, VectorError> {

@@ -168,3 +168,12 @@ impl Scenario {
         }
     }
 }
+
+/// The world (with the mission's objects) of a scenario stored as JSON (a
+/// vector's metadata); the default world, the ground, without one.
+pub fn world_of_json(scenario: Option<&serde_json::Value>) -> World {
+    scenario
+        .and_then(|v| serde_json::from_value::<Scenario>(v.clone()).ok())
+        .map(|s| s.world_with_objects())
+        .unwrap_or_default()
+}
