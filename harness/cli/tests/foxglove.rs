@@ -7,27 +7,15 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
+use common::python_read;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn repo(p: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").join(p)
-}
-
-/// The Python reader's view of `files` (fails naming what is missing).
-fn python_read(files: &[PathBuf]) -> Value {
-    let script = repo("harness/cli/tests/support/foxglove_read.py");
-    let out = Command::new("python3").arg(&script).args(files).output().unwrap_or_else(|e| {
-        panic!("python3 is needed to read the vectors with the official mcap reader ({e}): install Python 3, then run ci/setup")
-    });
-    assert!(
-        out.status.success(),
-        "{} failed (the Python packages `mcap` and `mcap-protobuf-support` come from ci/setup):\n{}",
-        script.display(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("the reader prints JSON")
 }
 
 fn f(v: &Value) -> f64 {

@@ -4,6 +4,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -94,7 +96,30 @@ fn report_on_vectors_and_a_recording_writes_every_figure_and_the_runs_metrics() 
         ext["edges"].as_array().unwrap().iter().filter(|e| !e["error_m"].is_null()).collect();
     assert!(found.len() >= 2, "{ext}");
     assert!(found.iter().all(|e| e["error_m"].as_f64().unwrap().abs() < 0.05), "{ext}");
+    check_foxglove_map(&runs[1], ext["plate_height_true_m"].as_f64().unwrap());
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The GVI maps as a Foxglove file, read with the official Python `mcap`
+/// reader: a `foxglove.Grid` per position source over the scene, the
+/// external map's floor cells at 0 and its plate cells at the plate's height.
+fn check_foxglove_map(gvi: &serde_json::Value, plate_m: f64) {
+    let path = PathBuf::from(gvi["map_mcap"].as_str().expect("the GVI run's map_mcap"));
+    let got = common::python_read(std::slice::from_ref(&path));
+    let fx = &got[path.to_str().unwrap()]["foxglove"];
+    assert_eq!(fx["/foxglove/scene"]["schema"], "foxglove.SceneUpdate", "{fx}");
+    for topic in ["/foxglove/map/external", "/foxglove/map/on_board"] {
+        assert_eq!(fx[topic]["schema"], "foxglove.Grid", "{topic}: {fx}");
+        assert_eq!(fx[topic]["decoded"], 1, "{topic}");
+    }
+    let g = &fx["/foxglove/map/external"]["first"];
+    assert_eq!(g["frame_id"], "world");
+    assert_eq!(g["cell_size"], serde_json::json!([0.05, 0.05]));
+    let filled = g["cells_filled"].as_u64().unwrap();
+    assert!(filled > 50 && filled < g["columns"].as_u64().unwrap() * g["rows"].as_u64().unwrap(), "{g}");
+    let (q10, q90) = (g["elevation_q10"].as_f64().unwrap(), g["elevation_q90"].as_f64().unwrap());
+    assert!(q10.abs() < 0.02, "floor cells at 0: {g}");
+    assert!((q90 - plate_m).abs() < 0.02, "plate cells at {plate_m} m: {g}");
 }
 
 /// Each figure as PNG (its size in the IHDR) and SVG (an svg root, labels).

@@ -373,11 +373,15 @@ pub fn write_report(
         let summary = limit.as_ref().and_then(|l| run.limit_summary(l));
         let limit_note = limit_note.or_else(|| summary.is_none().then(|| "no truth height".to_string()));
         let mut maps = Vec::new();
+        let mut map_mcap = None;
         let mut figs = figures_for(run, limit.as_ref());
         if let (Some(plate), Some(l)) = (mapping::plate_of(run), limit.as_ref()) {
             progress(&format!("{}: field mapping", run.label));
             maps = [Source::External, Source::OnBoard].iter().map(|&s| mapping::map(run, l, &plate, s)).collect();
             figs.push(map_figure(run, &maps, &plate));
+            let path = dir.join(format!("map-{}.mcap", run.label));
+            mapping::write_foxglove(&path, &maps, &plate)?;
+            map_mcap = Some(path);
         }
         let mut written = Vec::new();
         let n = figs.len();
@@ -408,6 +412,7 @@ pub fn write_report(
             limit: summary,
             limit_note,
             maps,
+            map_mcap,
             figures: written,
             accuracy: run.accuracy.clone(),
         });

@@ -100,6 +100,8 @@ pub struct RunReport {
     /// Why there is no limit, when there is none.
     pub limit_note: Option<String>,
     pub maps: Vec<MapResult>,
+    /// The maps as a Foxglove file (`foxglove.Grid`), beside the figures.
+    pub map_mcap: Option<std::path::PathBuf>,
     pub figures: Vec<(Figure, Written)>,
     /// The run's accuracy metrics (the source of Table 1), as JSON.
     pub accuracy: Option<serde_json::Value>,
@@ -198,6 +200,21 @@ pub fn station_limit_markdown(runs: &[RunReport]) -> String {
     s
 }
 
+/// Where the maps are for Foxglove.
+fn map_files_markdown(runs: &[RunReport]) -> String {
+    let files: Vec<String> = runs
+        .iter()
+        .filter_map(|r| r.map_mcap.as_ref()?.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    if files.is_empty() {
+        return String::new();
+    }
+    format!(
+        "\nThe maps as Foxglove grids (`foxglove.Grid` on `/foxglove/map/external` and `/foxglove/map/on_board`, elevation above the floor, over the world's scene: open in the 3D panel): {}\n",
+        files.join(", ")
+    )
+}
+
 /// The mapping tables in Markdown.
 pub fn mapping_markdown(runs: &[RunReport]) -> String {
     let mut s = String::new();
@@ -280,6 +297,7 @@ pub fn write(runs: &[RunReport], dir: &Path) -> Result<(std::path::PathBuf, std:
         md.push_str(MAPPING_NOTE);
         md.push_str("\n\n");
         md.push_str(&mapping_markdown(runs));
+        md.push_str(&map_files_markdown(runs));
     }
     md.push_str("\n## Figures\n\n");
     for r in runs {
@@ -312,6 +330,7 @@ pub fn write(runs: &[RunReport], dir: &Path) -> Result<(std::path::PathBuf, std:
         html.push_str(&escape(MAPPING_NOTE));
         html.push_str("</p>\n");
         html.push_str(&md_table_to_html(&mapping_markdown(runs)));
+        html.push_str(&format!("<p>{}</p>\n", escape(map_files_markdown(runs).trim())));
     }
     html.push_str("<h2>Figures</h2>\n");
     for r in runs {
@@ -399,6 +418,7 @@ mod tests {
             limit: None,
             limit_note: None,
             maps: vec![],
+            map_mcap: None,
             figures: vec![],
             accuracy: None,
         };

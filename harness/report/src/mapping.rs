@@ -47,6 +47,14 @@ pub enum Source {
 }
 
 impl Source {
+    /// Its name in JSON and in the Foxglove topic `/foxglove/map/<name>`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Source::External => "external",
+            Source::OnBoard => "on_board",
+        }
+    }
+
     pub fn describe(self) -> &'static str {
         match self {
             Source::External => "external position (truth: motion capture / total station grade)",
@@ -95,6 +103,18 @@ impl MapResult {
     pub fn worst_edge_error_m(&self) -> Option<f64> {
         self.edges.iter().filter_map(|e| e.error_m.map(f64::abs)).reduce(f64::max)
     }
+}
+
+/// The maps as a Foxglove file (`foxglove.Grid` per position source over
+/// the world's scene with the plate): `path`, for the 3D panel.
+pub fn write_foxglove(path: &std::path::Path, maps: &[MapResult], plate: &Aabb) -> Result<(), crate::ReportError> {
+    use poda_vectors::foxglove_data as fx;
+    let floor = plate.min_m[2];
+    let grids: Vec<(&str, _)> =
+        maps.iter().filter_map(|m| Some((m.source.name(), fx::elevation_grid(0, &m.cells, CELL_M, floor)?))).collect();
+    let world = poda_vectors::world::World::default().with_box(plate.clone());
+    fx::write_map_file(path, &grids, &world)
+        .map_err(|reason| crate::ReportError::Data { run: path.display().to_string(), reason })
 }
 
 /// The plate of a GVI scenario, as a box (None for other missions).

@@ -15,7 +15,10 @@
 //! - `/foxglove/scene` (`foxglove.SceneUpdate`): the floor and every box of
 //!   the world (the GVI plate), once at time 0;
 //! - in a recording, `/foxglove/estimate/pose` and `/foxglove/estimate/tf`
-//!   from each tick's pos and att ([`estimate_pose`]).
+//!   from each tick's pos and att ([`estimate_pose`]);
+//! - in a report's field map (`hil report` on a GVI run),
+//!   `/foxglove/map/external` and `/foxglove/map/on_board`
+//!   (`foxglove.Grid`): the 2.5-D elevation grid ([`elevation_grid`]).
 //!
 //! Every message is stamped with the vector's own time (ns from its start),
 //! as its log time is; encoding is deterministic, so a regenerated vector
@@ -25,8 +28,8 @@ use crate::fmath::sin_cos;
 use crate::world::{Aabb, World};
 use crate::TruthSample;
 use foxglove::messages::{
-    Color, CubePrimitive, FrameTransform, LaserScan, Pose, PoseInFrame, Quaternion, SceneEntity, SceneUpdate,
-    Timestamp, Vector3,
+    packed_element_field::NumericType, Color, CubePrimitive, FrameTransform, Grid, LaserScan, PackedElementField, Pose,
+    PoseInFrame, Quaternion, SceneEntity, SceneUpdate, Timestamp, Vector2, Vector3,
 };
 
 pub use foxglove::{messages, Encode};
@@ -41,6 +44,8 @@ pub const LIDAR_TOPIC: &str = "/foxglove/lidar";
 pub const SCENE_TOPIC: &str = "/foxglove/scene";
 pub const ESTIMATE_POSE_TOPIC: &str = "/foxglove/estimate/pose";
 pub const ESTIMATE_TF_TOPIC: &str = "/foxglove/estimate/tf";
+/// A field map's topic: `/foxglove/map/<source>` (external, on_board).
+pub const MAP_TOPIC_PREFIX: &str = "/foxglove/map/";
 
 /// A Foxglove timestamp of `t_ns` from the start of the vector.
 pub fn stamp(t_ns: u64) -> Timestamp {
@@ -145,6 +150,57 @@ pub fn truth_messages(s: &TruthSample) -> (FrameTransform, PoseInFrame) {
     (transform(s.t_ns, BODY_FRAME, s.pos, s.att), pose_in_world(s.t_ns, s.pos, s.att))
 }
 
+/// A 2.5-D elevation map as a `foxglove.Grid` in the world frame: `cells`
+/// are (x, y of a cell's lower corner, elevation above the floor, m) on a
+/// square lattice of `cell_m`; the grid spans their bounding box, one
+/// `elevation` float32 per cell, NaN where no reading fell. The grid's
+/// origin is its lower corner at `floor_z_m`. None for no cells.
+pub fn elevation_grid(t_ns: u64, cells: &[([f64; 2], f64)], cell_m: f64, floor_z_m: f64) -> Option<Grid> {
+    let index = |v: f64| (v / cell_m).round() as i64;
+    let (i0, i1) = (cells.iter().map(|c| index(c.0[0])).min()?, cells.iter().map(|c| index(c.0[0])).max()?);
+    let (j0, j1) = (cells.iter().map(|c| index(c.0[1])).min()?, cells.iter().map(|c| index(c.0[1])).max()?);
+    let (cols, rows) = ((i1 - i0 + 1) as usize, (j1 - j0 + 1) as usize);
+    let mut data = vec![f32::NAN; cols * rows];
+    for (c, z) in cells {
+        let (i, j) = ((index(c[0]) - i0) as usize, (index(c[1]) - j0) as usize);
+        data[j * cols + i] = *z as f32;
+    }
+    Some(Grid {
+        timestamp: Some(stamp(t_ns)),
+        frame_id: WORLD_FRAME.into(),
+        pose: Some(Pose {
+            position: Some(v3([i0 as f64 * cell_m, j0 as f64 * cell_m, floor_z_m])),
+            orientation: Some(Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }),
+        }),
+        column_count: cols as u32,
+        cell_size: Some(Vector2 { x: cell_m, y: cell_m }),
+        row_stride: (cols * 4) as u32,
+        cell_stride: 4,
+        fields: vec![PackedElementField { name: "elevation".into(), offset: 0, r#type: NumericType::Float32 as i32 }],
+        data: data.iter().flat_map(|z| z.to_le_bytes()).collect::<Vec<u8>>().into(),
+    })
+}
+
+/// Writes field maps as a Foxglove file with the official `foxglove`
+/// crate's MCAP writer: each `(source, grid)` on `/foxglove/map/<source>`
+/// and the world's scene on `/foxglove/scene`, logged at time 0, so the 3D
+/// panel shows each map over the true plate. Replaces `path` if it exists.
+pub fn write_map_file(path: &std::path::Path, maps: &[(&str, Grid)], world: &World) -> Result<(), String> {
+    use foxglove::{ChannelBuilder, Context, McapWriter, PartialMetadata};
+    let ctx = Context::new();
+    let file = std::fs::File::create(path).map_err(|e| e.to_string())?;
+    let writer = McapWriter::new().context(&ctx).create(std::io::BufWriter::new(file)).map_err(|e| e.to_string())?;
+    let at_zero = PartialMetadata { log_time: Some(0) };
+    let scene = ChannelBuilder::new(SCENE_TOPIC).context(&ctx).build::<SceneUpdate>();
+    scene.log_with_meta(&self::scene(world), at_zero);
+    for (source, grid) in maps {
+        let ch = ChannelBuilder::new(format!("{MAP_TOPIC_PREFIX}{source}")).context(&ctx).build::<Grid>();
+        ch.log_with_meta(grid, at_zero);
+    }
+    writer.close().map_err(|e| e.to_string())?;
+    Ok(())
+}
+
 /// Encodes a message (protobuf).
 pub fn encode<T: Encode>(msg: &T) -> Result<Vec<u8>, String> {
     let mut buf = Vec::with_capacity(msg.encoded_len().unwrap_or(64));
@@ -203,5 +259,20 @@ mod tests {
         assert_eq!(sc.entities.len(), 2);
         assert_eq!(sc.entities[1].id, "plate");
         assert_eq!(sc.entities[1].cubes[0].size, Some(v3([1.0, 1.0, 0.4])));
+    }
+
+    #[test]
+    fn the_grid_puts_each_cell_at_its_place_and_nan_where_none_fell() {
+        let cells = [([0.10, -0.05], 0.0), ([0.20, -0.05], 0.4), ([0.10, 0.05], 0.39)];
+        let g = elevation_grid(7, &cells, 0.05, 0.0).unwrap();
+        assert_eq!((g.column_count, g.row_stride, g.cell_stride), (3, 12, 4));
+        let z: Vec<f32> = g.data.chunks(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect();
+        assert_eq!(z.len(), 9, "3 columns x 3 rows");
+        let origin = g.pose.unwrap().position.unwrap();
+        assert!((origin.x - 0.10).abs() < 1e-12 && (origin.y + 0.05).abs() < 1e-12, "{origin:?}");
+        assert_eq!((z[0], z[2], z[6]), (0.0, 0.4, 0.39));
+        assert!(z[1].is_nan() && z[8].is_nan());
+        assert_eq!(Grid::decode(&encode(&g).unwrap()[..]).unwrap(), g);
+        assert!(elevation_grid(0, &[], 0.05, 0.0).is_none());
     }
 }

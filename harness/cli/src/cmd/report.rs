@@ -181,7 +181,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
             .map(|r| {
                 serde_json::json!({
                     "run": r.label, "mission": r.mission, "ticks": r.ticks, "accuracy": r.accuracy,
-                    "limit": r.limit, "limit_note": r.limit_note, "maps": r.maps,
+                    "limit": r.limit, "limit_note": r.limit_note, "maps": r.maps, "map_mcap": r.map_mcap,
                     "figures": r.figures.iter().map(|(f, _)| f.stem.clone()).collect::<Vec<_>>(),
                 })
             })

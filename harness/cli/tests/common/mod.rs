@@ -34,3 +34,18 @@ pub fn hil_env(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
     }
     c.output().expect("run hil")
 }
+
+/// The Python reader's view of `files` (fails naming what is missing).
+pub fn python_read(files: &[std::path::PathBuf]) -> serde_json::Value {
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/support/foxglove_read.py");
+    let out = Command::new("python3").arg(&script).args(files).output().unwrap_or_else(|e| {
+        panic!("python3 is needed to read the vectors with the official mcap reader ({e}): install Python 3, then run ci/setup")
+    });
+    assert!(
+        out.status.success(),
+        "{} failed (the Python packages `mcap` and `mcap-protobuf-support` come from ci/setup):\n{}",
+        script.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("the reader prints JSON")
+}

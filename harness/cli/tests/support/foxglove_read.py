@@ -9,6 +9,8 @@ figures; per JSON channel its schema name and count.
 Usage: python3 foxglove_read.py FILE.mcap...
 """
 import json
+import math
+import struct
 import sys
 
 from mcap.reader import make_reader
@@ -32,6 +34,16 @@ def first_fields(schema, msg):
                               "cubes": [[c.size.x, c.size.y, c.size.z] for c in e.cubes],
                               "top_z": [c.pose.position.z + c.size.z / 2 for c in e.cubes]}
                              for e in msg.entities]}
+    if schema == "foxglove.Grid":
+        field = {f.name: f for f in msg.fields}["elevation"]
+        n = len(msg.data) // msg.cell_stride
+        z = [struct.unpack_from("<f", msg.data, i * msg.cell_stride + field.offset)[0] for i in range(n)]
+        filled = sorted(v for v in z if not math.isnan(v))
+        q = lambda p: filled[round((len(filled) - 1) * p)] if filled else None
+        return {"frame_id": msg.frame_id, "columns": msg.column_count, "rows": len(msg.data) // msg.row_stride,
+                "cell_size": [msg.cell_size.x, msg.cell_size.y],
+                "origin": [msg.pose.position.x, msg.pose.position.y, msg.pose.position.z],
+                "cells_filled": len(filled), "elevation_q10": q(0.1), "elevation_q90": q(0.9)}
     return {}
 
 
