@@ -6,7 +6,7 @@
 
 use poda_hil::rng::TestRng;
 use poda_runner::bridge::{serve, BridgeConfig};
-use poda_runner::live::{live_loop, LiveOptions, LiveSession};
+use poda_runner::live::{live_loop, LiveError, LiveOptions, LiveOutcome, LiveSession};
 use poda_runner::synthetic::Hover;
 use poda_runner::{firmware, run, RunConfig};
 use std::io::Cursor;
@@ -15,6 +15,11 @@ use std::time::Duration;
 /// Runs a board-path future on the board path's runtime.
 fn block<F: std::future::Future>(f: F) -> F::Output {
     poda_runner::live::runtime().unwrap().block_on(f)
+}
+
+/// The live loop over recorded bytes (a stream that ends when they do).
+fn replay(bytes: Vec<u8>, name: &str, secs: f64) -> Result<LiveOutcome, LiveError> {
+    block(live_loop(&mut Cursor::new(bytes), None, LiveSession::new(), &opts(name, secs), &|| false, &mut |_, _| {}))
 }
 
 fn opts(name: &str, secs: f64) -> LiveOptions {
@@ -65,15 +70,7 @@ fn a_board_reset_mid_stream_is_reported_and_checking_resumes() {
     let first_ticks = 58;
     bytes.truncate(bytes.len() * 2 / 3);
     bytes.extend(stream(|_| {}));
-    let o = block(live_loop(
-        &mut Cursor::new(bytes),
-        None,
-        LiveSession::new(),
-        &opts("replayed", 30.0),
-        &|| false,
-        &mut |_, _| {},
-    ))
-    .unwrap();
+    let o = replay(bytes, "replayed", 30.0).unwrap();
     assert_eq!(o.session.stats().resets, 1);
     assert!(o.notes.iter().any(|n| n.contains("reset")), "{:?}", o.notes);
     let report = o.session.finish().unwrap();
@@ -93,15 +90,7 @@ fn garbage_on_the_line_is_counted_and_every_intact_frame_checked() {
             noisy.extend((0..13).map(|_| rng.next_u32() as u8));
         }
     }
-    let o = block(live_loop(
-        &mut Cursor::new(noisy),
-        None,
-        LiveSession::new(),
-        &opts("noisy", 30.0),
-        &|| false,
-        &mut |_, _| {},
-    ))
-    .unwrap();
+    let o = replay(noisy, "noisy", 30.0).unwrap();
     let stats = o.session.stats();
     assert!(stats.corrupt_frames > 10, "{stats:?}");
     let report = o.session.finish().unwrap();
@@ -158,15 +147,7 @@ fn a_protocol_mismatch_names_both_versions() {
     h.tick_hz = 10;
     let mut bytes = vec![0u8];
     bytes.extend(poda_proto::Frame::Hello(h).to_wire());
-    let err = block(live_loop(
-        &mut Cursor::new(bytes),
-        None,
-        LiveSession::new(),
-        &opts("old board", 5.0),
-        &|| false,
-        &mut |_, _| {},
-    ))
-    .unwrap_err();
+    let err = replay(bytes, "old board", 5.0).unwrap_err();
     let msg = err.to_string();
     assert!(msg.contains(&format!("version {}", poda_proto::PROTO_VERSION + 1)), "{msg}");
     assert!(msg.contains(&format!("supports version {}", poda_proto::PROTO_VERSION)), "{msg}");

@@ -134,17 +134,8 @@ fn watch(url: &str, want: usize) -> Seen {
 
 /// The same, through the Python client (the `websockets` package, from ci/setup).
 fn watch_python(url: &str, want: usize) -> Seen {
-    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/support/foxglove_live.py");
-    let out = Command::new("python3").arg(&script).arg(url).arg(want.to_string()).output().unwrap_or_else(|e| {
-        panic!("python3 is needed for the Python Foxglove client ({e}): install Python 3, then run ci/setup")
-    });
-    assert!(
-        out.status.success(),
-        "{} failed (the Python package `websockets` comes from ci/setup):\n{}",
-        script.display(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: Value = serde_json::from_slice(&out.stdout).expect("the client prints JSON");
+    let want = want.to_string();
+    let v = common::python_json("foxglove_live.py", &[url.as_ref(), want.as_ref()], "`websockets`");
     let ticks = v["ticks"]
         .as_array()
         .expect("ticks")

@@ -35,17 +35,24 @@ pub fn hil_env(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
     c.output().expect("run hil")
 }
 
-/// The Python reader's view of `files` (fails naming what is missing).
-pub fn python_read(files: &[std::path::PathBuf]) -> serde_json::Value {
-    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/support/foxglove_read.py");
-    let out = Command::new("python3").arg(&script).args(files).output().unwrap_or_else(|e| {
-        panic!("python3 is needed to read the vectors with the official mcap reader ({e}): install Python 3, then run ci/setup")
+/// Runs `tests/support/<script>` with python3 and `args`, and reads the
+/// JSON it prints (fails naming the packages `ci/setup` installs for it).
+pub fn python_json(script: &str, args: &[&std::ffi::OsStr], packages: &str) -> serde_json::Value {
+    let script = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/support").join(script);
+    let out = Command::new("python3").arg(&script).args(args).output().unwrap_or_else(|e| {
+        panic!("python3 is needed to run {} ({e}): install Python 3, then run ci/setup", script.display())
     });
     assert!(
         out.status.success(),
-        "{} failed (the Python packages `mcap` and `mcap-protobuf-support` come from ci/setup):\n{}",
+        "{} failed (the Python packages {packages} come from ci/setup):\n{}",
         script.display(),
         String::from_utf8_lossy(&out.stderr)
     );
-    serde_json::from_slice(&out.stdout).expect("the reader prints JSON")
+    serde_json::from_slice(&out.stdout).expect("the script prints JSON")
+}
+
+/// The official Python `mcap` reader's view of `files` (foxglove_read.py).
+pub fn python_read(files: &[std::path::PathBuf]) -> serde_json::Value {
+    let args: Vec<&std::ffi::OsStr> = files.iter().map(|f| f.as_os_str()).collect();
+    python_json("foxglove_read.py", &args, "`mcap` and `mcap-protobuf-support`")
 }
