@@ -91,10 +91,20 @@ struct Io {
     name: String,
 }
 
+/// How long a TCP connection to the bridge may take.
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);
+
 /// Opens the port or connects to the bridge (inside the runtime).
 async fn open(args: &Conn) -> Result<Io> {
     if let Some(addr) = &args.tcp {
-        let stream = tokio::net::TcpStream::connect(addr).await.with_context(|| format!("connecting to {addr}"))?;
+        let connect = tokio::time::timeout(CONNECT_TIMEOUT, tokio::net::TcpStream::connect(addr));
+        let stream = match connect.await {
+            Ok(r) => r.with_context(|| format!("connecting to {addr}"))?,
+            Err(_) => bail!(
+                "connecting to {addr}: no answer in {} s (is the bridge powered and on this network?)",
+                CONNECT_TIMEOUT.as_secs()
+            ),
+        };
         stream.set_nodelay(true).ok();
         let (r, w) = stream.into_split();
         return Ok(Io { input: Box::new(r), output: Box::new(w), name: format!("tcp {addr}") });
