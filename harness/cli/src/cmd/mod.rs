@@ -196,13 +196,6 @@ pub fn silent_from(spec: &str) -> Result<(&'static str, f64), String> {
     Ok((name, t))
 }
 
-/// Starts the live view on `addr` and says where it is (stderr).
-pub fn start_live_view(addr: &str, name: &str) -> anyhow::Result<poda_runner::live_view::LiveView> {
-    let view = poda_runner::live_view::LiveView::start(addr, name)?;
-    live_view_started(&view);
-    Ok(view)
-}
-
 /// Tells the user where the live view is.
 pub fn live_view_started(view: &poda_runner::live_view::LiveView) {
     eprintln!("live view: {} (Foxglove: Open connection, Foxglove WebSocket)", view.url());
