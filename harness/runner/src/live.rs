@@ -88,7 +88,7 @@ pub const POLL: std::time::Duration = std::time::Duration::from_millis(100);
 
 /// The tokio runtime the board path runs on (`hil board`, `hil record`,
 /// the tests): two workers, I/O and timers enabled. The live view's
-/// WebSocket server can run on it too (`LiveView::start_on`).
+/// WebSocket server runs on it too (`LiveView::start_async`).
 pub fn runtime() -> std::io::Result<tokio::runtime::Runtime> {
     tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()
 }

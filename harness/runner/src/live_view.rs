@@ -72,6 +72,17 @@ struct LiveTruth {
 }
 
 impl LiveTruth {
+    fn new(ctx: &Arc<Context>, samples: Vec<TruthSample>, world: &World) -> Self {
+        Self {
+            origin: fx::estimate_origin(&samples),
+            samples,
+            pose: ChannelBuilder::new(fx::TRUTH_POSE_TOPIC).context(ctx).build::<PoseInFrame>(),
+            tf: ChannelBuilder::new(fx::TF_TOPIC).context(ctx).build::<FrameTransform>(),
+            scene: ChannelBuilder::new(fx::SCENE_TOPIC).context(ctx).build::<SceneUpdate>(),
+            world: fx::scene(world),
+        }
+    }
+
     /// The truth sample in force at `t_ns` (the last one not after it).
     fn at(&self, t_ns: Nanos) -> Option<&TruthSample> {
         let k = self.samples.partition_point(|s| s.t_ns <= t_ns);
@@ -97,8 +108,18 @@ impl LiveView {
     /// Starts the server on `addr` (HOST:PORT; port 0 picks a free one),
     /// on the foxglove crate's own tokio runtime (`hil sim --live`, which
     /// has no runtime of its own). Not from inside a runtime.
-    pub fn start(addr: &str, name: &str) -> Result<Self, LiveViewError> {
-        let (builder, view) = Self::prepare(addr, name)?;
+    ///
+    /// With `truth` (a simulated board's vector, on the board's clock,
+    /// which is the simulation's), it streams that too:
+    /// `/foxglove/truth/pose`, the body frame's transform on `/foxglove/tf`,
+    /// the world on `/foxglove/scene`, and the estimate's pose moved to the
+    /// truth's start, as a run recording has them. Its channels exist
+    /// before the server does, so a client's first advertisement lists them.
+    pub fn start(addr: &str, name: &str, truth: Option<(Vec<TruthSample>, &World)>) -> Result<Self, LiveViewError> {
+        let (builder, mut view) = Self::prepare(addr, name)?;
+        if let Some((samples, world)) = truth.filter(|(t, _)| !t.is_empty()) {
+            view.truth = Some(LiveTruth::new(&view._ctx, samples, world));
+        }
         view.started(builder.start_blocking(), addr)
     }
 
@@ -154,25 +175,6 @@ impl LiveView {
         Ok(self)
     }
 
-    /// Streams a simulated board's truth too (`truth` on the board's clock,
-    /// which is the simulation's): `/foxglove/truth/pose`, the body frame's
-    /// transform on `/foxglove/tf`, the world on `/foxglove/scene`, and the
-    /// estimate's pose moved to the truth's start, as a run recording has
-    /// them. Nothing changes when `truth` is empty.
-    pub fn with_truth(mut self, truth: Vec<TruthSample>, world: &World) -> Self {
-        let Some(first) = truth.first() else { return self };
-        let ctx = &self._ctx;
-        self.truth = Some(LiveTruth {
-            origin: [first.pos[0], first.pos[1], 0.0],
-            samples: truth,
-            pose: ChannelBuilder::new(fx::TRUTH_POSE_TOPIC).context(ctx).build::<PoseInFrame>(),
-            tf: ChannelBuilder::new(fx::TF_TOPIC).context(ctx).build::<FrameTransform>(),
-            scene: ChannelBuilder::new(fx::SCENE_TOPIC).context(ctx).build::<SceneUpdate>(),
-            world: fx::scene(world),
-        });
-        self
-    }
-
     /// The address clients connect to: `ws://HOST:PORT`.
     pub fn url(&self) -> String {
         format!("ws://{}:{}", self.host, self.port)
@@ -208,8 +210,7 @@ impl FrameSink for LiveView {
                 Self::publish_json(&ch, board_ns, t);
                 let meta = PartialMetadata { log_time: Some(board_ns) };
                 let origin = self.truth.as_ref().map_or([0.0; 3], |tr| tr.origin);
-                let pos = [0, 1, 2].map(|i| (f64::from(t.pos[i]) + origin[i]) as f32);
-                let (pose, tf) = fx::estimate_pose(board_ns, pos, t.att);
+                let (pose, tf) = fx::estimate_pose(board_ns, t.pos, t.att, origin);
                 self.pose.log_with_meta(&pose, meta);
                 self.tf.log_with_meta(&tf, meta);
                 if let Some(tr) = &self.truth {

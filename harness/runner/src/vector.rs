@@ -182,8 +182,7 @@ impl Recording {
     /// The estimate's pose in the world frame of a tick (its x, y moved to
     /// the truth's start, z the height the estimator keeps).
     fn estimate(&mut self, t: &poda_proto::Tick, t_ns: Nanos) -> Result<(), VectorError> {
-        let pos = [0, 1, 2].map(|i| (f64::from(t.pos[i]) + self.origin[i]) as f32);
-        let (pose, tf) = fx::estimate_pose(t_ns, pos, t.att);
+        let (pose, tf) = fx::estimate_pose(t_ns, t.pos, t.att, self.origin);
         self.w.write_foxglove(fx::ESTIMATE_POSE_TOPIC, t_ns, &pose)?;
         self.w.write_foxglove(fx::ESTIMATE_TF_TOPIC, t_ns, &tf)
     }
@@ -298,11 +297,11 @@ impl RunRecorder {
             .transpose()?;
         let mut rec = Recording::create(path)?;
         rec.w.write_tracks(tracks)?;
-        if let Some(first) = truth.first() {
+        if !truth.is_empty() {
             rec.w.write_truth(truth)?;
             let world = poda_vectors::scenario::world_of_json(with.scenario);
             rec.w.write_foxglove_truth(truth, tracks, &world)?;
-            rec.origin = [first.pos[0], first.pos[1], 0.0];
+            rec.origin = fx::estimate_origin(truth);
         }
         rec.add_telemetry_channels()?;
         rec.w.flush()?;

@@ -91,10 +91,18 @@ pub fn pose_in_world(t_ns: u64, pos: [f64; 3], att: [f64; 3]) -> PoseInFrame {
     PoseInFrame { timestamp: Some(stamp(t_ns)), frame_id: WORLD_FRAME.into(), pose: Some(pose(pos, att)) }
 }
 
+/// Where the estimate's origin is in the world frame: the truth's first x,
+/// y (the estimator starts at x = y = 0 where the vehicle stands; z is the
+/// height it keeps), or 0 without a truth.
+pub fn estimate_origin(truth: &[TruthSample]) -> [f64; 3] {
+    truth.first().map_or([0.0; 3], |f| [f.pos[0], f.pos[1], 0.0])
+}
+
 /// The estimate's pose from a tick's `pos` (m; z the height the estimator
-/// keeps) and `att` (roll, pitch, yaw, rad).
-pub fn estimate_pose(t_ns: u64, pos: [f32; 3], att: [f32; 3]) -> (PoseInFrame, FrameTransform) {
-    let p = pos.map(f64::from);
+/// keeps) moved by `origin` ([`estimate_origin`]; the sum rounded to f32,
+/// as the tick's own values are) and `att` (roll, pitch, yaw, rad).
+pub fn estimate_pose(t_ns: u64, pos: [f32; 3], att: [f32; 3], origin: [f64; 3]) -> (PoseInFrame, FrameTransform) {
+    let p = [0, 1, 2].map(|i| f64::from((f64::from(pos[i]) + origin[i]) as f32));
     let a = att.map(f64::from);
     (pose_in_world(t_ns, p, a), transform(t_ns, ESTIMATE_FRAME, p, a))
 }

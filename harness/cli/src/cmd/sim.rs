@@ -97,10 +97,9 @@ fn serve_on(
     let end = match &args.live {
         Some(addr) => {
             let mut session = poda_runner::session::Session::new();
-            // The truth's channels exist before the URL is out: a client's
-            // first advertisement lists them all.
-            let view = poda_runner::live_view::LiveView::start(addr, "hil sim")?
-                .with_truth(source.vector.truth.clone(), &source.vector.meta.world());
+            let world = source.vector.meta.world();
+            let view =
+                poda_runner::live_view::LiveView::start(addr, "hil sim", Some((source.vector.truth.clone(), &world)))?;
             crate::cmd::live_view_started(&view);
             session.publish_to(Box::new(view));
             let mut tee = LiveTee { inner: line, session, started: std::time::Instant::now() };
