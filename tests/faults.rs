@@ -4,8 +4,9 @@
 //! faulted devices served, the estimates bit-exact with the reference,
 //! which leaves out the values the firmware flagged as it does) and no
 //! hang; the firmware's fault flag for the kind is raised in exactly the
-//! ticks inside its window (± one tick; a stale value once it has repeated
-//! for 0.5 s) and nowhere else, and the device is usable again after it.
+//! ticks inside its window (± one tick; a stale value of a part without a
+//! read-cleared ready flag, or a frozen one, once it has repeated for
+//! 0.5 s) and nowhere else, and the device is usable again after it.
 //! A device missing at boot is found again; a hung main loop is reset by
 //! the watchdog and the check goes on.
 
@@ -118,7 +119,7 @@ fn lidar_busy_30_to_40_is_seen_in_exactly_its_ticks() {
 fn fault_campaign_every_kind_is_flagged_in_its_window_and_recovers() {
     let source = landing();
     let (start, end, seconds) = (3.0, 6.0, 8.0);
-    let cases: [(&str, usize, u8, bool); 19] = [
+    let cases: [(&str, usize, u8, bool); 22] = [
         ("lidar_lite_v3:nack", 4, fault::NACK, true),
         // The firmware's TWI_NACK_DATA path, and its TWI_BUS_ERROR path
         // (an arbitration loss at the address byte).
@@ -128,8 +129,13 @@ fn fault_campaign_every_kind_is_flagged_in_its_window_and_recovers() {
         ("hmc5883l:silent", 2, fault::NACK, true),
         ("lidar_lite_v3:slow,delay_ms=5", 4, fault::NACK, true),
         ("adxl345:stuck", 0, fault::STALE, false),
-        ("lidar_lite_v3:stuck", 4, fault::TIMEOUT, true),
+        // STATUS frozen idle: the acquisition command shows no busy.
+        ("lidar_lite_v3:stuck", 4, fault::STALE, false),
+        ("lidar_lite_v3:dropout", 4, fault::STALE, false),
         ("hmc5883l:dropout", 2, fault::STALE, false),
+        // The ready flag cleared by the last read stays clear: stale at once.
+        ("adxl345:dropout", 0, fault::STALE, false),
+        ("itg3205:dropout", 1, fault::STALE, false),
         ("adxl345:noise,sigma=2.0", 0, 0, false),
         ("bmp280:bias,step=120", 3, 0, false),
         ("lidar_lite_v3:spike,rate=2,size=80,width_ms=100", 4, 0, false),
@@ -163,8 +169,13 @@ fn fault_campaign_every_kind_is_flagged_in_its_window_and_recovers() {
         if bits == 0 {
             assert!(out.ticks.iter().all(|t| t.frame.faults == [0; 5]), "{spec}: a device flagged");
         } else {
-            // A stale value is known once it has repeated for 0.5 s.
-            let lag = if bits == fault::STALE { 0.5 } else { 0.0 };
+            // A stale value is known at once from a ready flag the read
+            // clears (the ADXL345 and the ITG-3205 in a dropout) or from a
+            // command not taken (the LiDAR), else once it has repeated for
+            // 0.5 s (frozen with the ready flag set; the HMC5883L, whose
+            // flag is not read).
+            let by_repeats = ["adxl345:stuck", "hmc5883l:dropout"].contains(&name);
+            let lag = if by_repeats { 0.5 } else { 0.0 };
             assert_flagged_in(&out, i, bits, (start, end), lag, spec);
         }
         let snapshot = format!("campaign__{}", name.replace(':', "_"));

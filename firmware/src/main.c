@@ -40,6 +40,14 @@
  * row at 10 Hz (the gyro and the barometer at rest), never 5. */
 #define STALE_MS 500UL
 #define STALE_REPEATS (TICK_HZ * STALE_MS / 1000UL >= 2 ? (uint8_t)(TICK_HZ * STALE_MS / 1000UL) : 2)
+/* The devices whose read says whether a sample came since the last read
+ * (ADXL345 DATA_READY, ITG-3205 RAW_DATA_RDY: both cleared by the read):
+ * a value is stale at once when this many reads in a row found no new
+ * sample, one more than a sample period holds ticks (1 at 10 Hz; 2 at
+ * 100 Hz, 3 at 250 Hz, where the 100 Hz parts skip ticks by design). */
+#define READY_DEVICES (PODA_DEV_ACCEL | PODA_DEV_GYRO)
+_Static_assert(ADXL345_ODR_HZ == ITG3205_ODR_HZ, "one NOT_READY_READS for both");
+#define NOT_READY_READS ((uint8_t)(TICK_HZ / ADXL345_ODR_HZ + 1))
 /* The watchdog: 2.5 tick periods or more at 10 Hz and faster (the longest
  * step, re-probes included, is well under one period), 2 s below. */
 #define WDT_TIMEOUT (TICK_HZ >= 8 ? WDTO_250MS : WDTO_2S)
@@ -58,9 +66,12 @@ static calib6_t cal;
 /* Devices configured (found at boot or brought back) and devices whose last
  * read failed; per device, the last raw value and how often it repeated. */
 static uint8_t present, failing;
+/* This tick's reads that found no new sample (READY_DEVICES). */
+static uint8_t not_ready;
 static struct {
     uint8_t last[8];
     uint8_t repeats;
+    uint8_t not_ready; /* READY_DEVICES: reads in a row with no new sample */
 } watch[N_DEVICES];
 #endif
 
@@ -192,14 +203,15 @@ static uint8_t sensor_init(uint8_t i)
     }
 }
 
-/* Device i's read into the tick frame; PODA_FAULT_* bits. */
-static uint8_t sensor_read(uint8_t i)
+/* Device i's read into the tick frame; PODA_FAULT_* bits. *fresh: the
+ * device said a new sample came (READY_DEVICES; the others leave it 1). */
+static uint8_t sensor_read(uint8_t i, uint8_t *fresh)
 {
     switch (i) {
     case 0:
-        return adxl345_read(tick.accel);
+        return adxl345_read(tick.accel, fresh);
     case 1:
-        return itg3205_read(&tick.gyro_temp, tick.gyro);
+        return itg3205_read(&tick.gyro_temp, tick.gyro, fresh);
     case 2:
         return hmc5883l_read(tick.mag);
     case 3: {
@@ -240,24 +252,35 @@ static uint8_t sensor_raw(uint8_t i, const void **raw)
 }
 
 /* STALE when the raw value has been the same as the last read's for
- * STALE_REPEATS reads in a row, or when the device was (re-)initialised this tick
- * (it has not measured yet; the LiDAR has: its read waits for the
- * measurement its init started). */
-static uint8_t stale(uint8_t i, uint8_t fresh)
+ * STALE_REPEATS reads in a row (a device frozen with its ready flag set),
+ * when a READY_DEVICES part found no new sample for NOT_READY_READS reads
+ * in a row (`ready` 0: it stopped sampling), or when the device was
+ * (re-)initialised this tick (`init`: it has not measured yet; the LiDAR
+ * has: its read waits for the measurement its init started). */
+static uint8_t stale(uint8_t i, uint8_t init, uint8_t ready)
 {
     const void *raw = 0;
     uint8_t n = sensor_raw(i, &raw);
     if (n == 0)
         return 0;
-    uint8_t same = !fresh && memcmp(watch[i].last, raw, n) == 0;
+    uint8_t f = 0;
+    if (init || ready) {
+        watch[i].not_ready = 0;
+    } else {
+        if (watch[i].not_ready < 255)
+            watch[i].not_ready++;
+        if (watch[i].not_ready >= NOT_READY_READS)
+            f = PODA_FAULT_STALE;
+    }
+    uint8_t same = !init && memcmp(watch[i].last, raw, n) == 0;
     memcpy(watch[i].last, raw, n);
     if (!same) {
         watch[i].repeats = 0;
-        return fresh ? PODA_FAULT_STALE : 0;
+        return init ? PODA_FAULT_STALE : f;
     }
     if (watch[i].repeats < 255)
         watch[i].repeats++;
-    return watch[i].repeats >= STALE_REPEATS ? PODA_FAULT_STALE : 0;
+    return watch[i].repeats >= STALE_REPEATS ? PODA_FAULT_STALE : f;
 }
 
 /* One device's part of the tick: a probe if it is missing and one is due,
@@ -278,7 +301,10 @@ static uint8_t sensor_step(uint8_t i, uint8_t probe_due)
         failing &= (uint8_t)~bit;
         tick.reinit |= bit;
     }
-    f = sensor_read(i);
+    uint8_t fresh = 1;
+    f = sensor_read(i, &fresh);
+    if (!fresh)
+        not_ready |= bit;
     if (f & LINK_FAULTS) {
         failing |= bit;
         return f;
@@ -371,12 +397,13 @@ static void read_sensors(void)
     static uint8_t probe_wait;
     tick.health = 0;
     tick.reinit = 0;
+    not_ready = 0;
     for (uint8_t i = 0; i < N_DEVICES; i++)
         tick.faults[i] = sensor_step(i, probe_wait == 0);
     probe_wait = probe_wait == 0 ? (uint8_t)(REPROBE_TICKS - 1) : (uint8_t)(probe_wait - 1);
     for (uint8_t i = 0; i < N_DEVICES; i++)
         if (tick.health & (1u << i))
-            tick.faults[i] |= stale(i, (tick.reinit >> i) & 1u);
+            tick.faults[i] |= stale(i, (tick.reinit >> i) & 1u, !((not_ready >> i) & 1u));
     tick.present = present;
 }
 #endif

@@ -21,15 +21,16 @@ uint8_t adxl345_init(uint8_t *devid)
     return twi_fault(r);
 }
 
-uint8_t adxl345_read(int16_t xyz[3])
+uint8_t adxl345_read(int16_t xyz[3], uint8_t *fresh)
 {
-    uint8_t b[6];
-    twi_result_t r = twi_read_regs(ADXL345_ADDR, 0x32, b, 6);
+    uint8_t b[8];
+    twi_result_t r = twi_read_regs(ADXL345_ADDR, 0x30, b, 8);
     if (r != TWI_OK)
         return twi_fault(r);
+    *fresh = (b[0] & 0x80) != 0; /* INT_SOURCE DATA_READY; b[1] is DATA_FORMAT */
     uint8_t f = 0;
     for (uint8_t i = 0; i < 3; i++) {
-        xyz[i] = (int16_t)((uint16_t)b[2 * i] | ((uint16_t)b[2 * i + 1] << 8));
+        xyz[i] = (int16_t)((uint16_t)b[2 + 2 * i] | ((uint16_t)b[3 + 2 * i] << 8));
         if (xyz[i] >= ADXL345_FULL_SCALE || xyz[i] <= -ADXL345_FULL_SCALE - 1)
             f = PODA_FAULT_RANGE; /* 13-bit full resolution ends at -4096 and 4095 */
     }

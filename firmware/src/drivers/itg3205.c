@@ -27,16 +27,17 @@ uint8_t itg3205_init(uint8_t *whoami)
     return twi_fault(r);
 }
 
-uint8_t itg3205_read(int16_t *temp, int16_t xyz[3])
+uint8_t itg3205_read(int16_t *temp, int16_t xyz[3], uint8_t *fresh)
 {
-    uint8_t b[8];
-    twi_result_t r = twi_read_regs(ITG3205_ADDR, 0x1B, b, 8);
+    uint8_t b[9];
+    twi_result_t r = twi_read_regs(ITG3205_ADDR, 0x1A, b, 9);
     if (r != TWI_OK)
         return twi_fault(r);
-    *temp = (int16_t)(((uint16_t)b[0] << 8) | b[1]);
+    *fresh = b[0] & 0x01; /* INT_STATUS RAW_DATA_RDY */
+    *temp = (int16_t)(((uint16_t)b[1] << 8) | b[2]);
     uint8_t f = 0;
     for (uint8_t i = 0; i < 3; i++) {
-        xyz[i] = (int16_t)(((uint16_t)b[2 + 2 * i] << 8) | b[3 + 2 * i]);
+        xyz[i] = (int16_t)(((uint16_t)b[3 + 2 * i] << 8) | b[4 + 2 * i]);
         if (xyz[i] == INT16_MAX || xyz[i] == INT16_MIN)
             f = PODA_FAULT_RANGE;
     }

@@ -7,7 +7,11 @@
  * 42 Hz low-pass. Returns PODA_FAULT_* bits: 0 if present and configured,
  * INVALID for another WHO_AM_I. */
 uint8_t itg3205_init(uint8_t *whoami);
-/* Reads TEMP, X, Y, Z (8 bytes from 0x1B, big-endian). Returns
- * PODA_FAULT_* bits: a TWI failure, or RANGE for a rate at -32768 or 32767. */
-uint8_t itg3205_read(int16_t *temp, int16_t xyz[3]);
+/* The sample rate itg3205_init sets (1 kHz internal / (SMPLRT_DIV 9 + 1)). */
+#define ITG3205_ODR_HZ 100
+/* Reads INT_STATUS, TEMP, X, Y, Z (9 bytes from 0x1A, big-endian). *fresh
+ * is INT_STATUS's RAW_DATA_RDY: a sample came since the last read of
+ * INT_STATUS, which clears it (SENSORS.md §4). Returns PODA_FAULT_* bits: a
+ * TWI failure, or RANGE for a rate at -32768 or 32767. */
+uint8_t itg3205_read(int16_t *temp, int16_t xyz[3], uint8_t *fresh);
 #endif

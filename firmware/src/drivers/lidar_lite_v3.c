@@ -20,6 +20,11 @@ static uint8_t lidar_acq_count;
 #define LIDAR_ACQ_COMMAND 0x04
 #endif
 
+/* The last acquisition command was not taken: STATUS read idle right after
+ * it, where a measurement keeps the part busy for milliseconds (a part
+ * whose registers froze: the distance the next read finds is not new). */
+static uint8_t lidar_unstarted;
+
 uint8_t lidar_init(uint8_t *status)
 {
     *status = 0;
@@ -37,6 +42,7 @@ uint8_t lidar_init(uint8_t *status)
     if ((r = twi_write_reg(LIDAR_ADDR, 0x1C, 0x00)) != TWI_OK)
         return twi_fault(r);
     idle_ms(1);
+    lidar_unstarted = 0;
     return twi_fault(twi_write_reg(LIDAR_ADDR, 0x00, 0x04));
 }
 
@@ -60,8 +66,14 @@ uint8_t lidar_read(uint16_t *cm, uint8_t *status)
         *cm = (uint16_t)(((uint16_t)b[0] << 8) | b[1]);
         if (*cm <= LIDAR_INVALID_CM)
             f = PODA_FAULT_INVALID;
+        else if (lidar_unstarted)
+            f = PODA_FAULT_STALE;
     }
     if ((r = twi_write_reg(LIDAR_ADDR, 0x00, LIDAR_ACQ_COMMAND)) != TWI_OK)
         return twi_fault(r);
+    /* the new measurement must show busy at once */
+    if ((r = twi_read_regs(LIDAR_ADDR, 0x01, &s, 1)) != TWI_OK)
+        return twi_fault(r);
+    lidar_unstarted = !(s & 0x01);
     return f;
 }

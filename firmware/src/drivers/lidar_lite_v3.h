@@ -9,11 +9,14 @@
 uint8_t lidar_init(uint8_t *status);
 /* Polls STATUS until not busy (bounded), reads the distance from 0x8F (two
  * bytes, auto-increment), then starts the next measurement with
- * ACQ_COMMAND = 0x04 (receiver bias correction). The measurement is thus
- * pipelined: each tick reads the one started the tick before. */
+ * ACQ_COMMAND = 0x04 (receiver bias correction), and reads STATUS once
+ * more: busy, the command was taken. The measurement is thus pipelined:
+ * each tick reads the one started the tick before. */
 /* Returns PODA_FAULT_* bits: a TWI failure, TIMEOUT if the busy flag did
  * not clear within the poll bound (the distance is the previous one), INVALID
- * for a reading of LIDAR_INVALID_CM or less (no return). */
+ * for a reading of LIDAR_INVALID_CM or less (no return), STALE when the
+ * command before was not taken (STATUS idle right after it: the distance is
+ * not a new one). */
 uint8_t lidar_read(uint16_t *cm, uint8_t *status);
 /* Readings at or below this are not ranges (1 cm: no return). */
 #define LIDAR_INVALID_CM 1u

@@ -20,9 +20,10 @@
 //!   classifies the byte (pointer or data, [`RegFile::write_byte`]); a data
 //!   byte goes to [`RegisterDevice::write_reg`] and the physics runs again,
 //!   so the write's effects show at once.
-//! * A read byte: the physics is brought up to date; the first byte of a
-//!   read transaction that starts at [`RegisterDevice::DATA_START`] logs the
-//!   sample the data registers hold; the byte at the pointer is returned,
+//! * A read byte: the physics is brought up to date; the first read of
+//!   [`RegisterDevice::DATA_START`] in a read transaction (a burst that
+//!   starts there, or at a status register before it) logs the sample the
+//!   data registers hold; the byte at the pointer is returned,
 //!   [`RegisterDevice::after_read`] applies its side effects, and the pointer
 //!   moves on by the device's rule.
 //! * STOP: the transaction ends; the physics is brought up to date (a
@@ -34,7 +35,7 @@
 //! [`Chip::input_at`] (the track with the noise, bias and spike faults
 //! applied) and asks [`Chip::specific`] for its own kinds.
 
-use crate::fault::{DeviceFaults, Input, InputMap, Specific, Window};
+use crate::fault::{DeviceFaults, Input, InputMap, Kind, Specific, Window};
 use crate::regs::{DeviceStats, RegFile, Written};
 use crate::{I2cDevice, Nanos, Served, Track};
 
@@ -124,6 +125,8 @@ pub struct Emulated<D: RegisterDevice> {
     address: u8,
     chip: Chip<D::Sample>,
     served: Vec<Served<D::Sample>>,
+    /// The current read transaction has logged its sample.
+    served_this_read: bool,
     device: D,
     /// The register file and physics to come back with after an absence
     /// (taken when the faults are set).
@@ -133,6 +136,10 @@ pub struct Emulated<D: RegisterDevice> {
     unplugged: bool,
     /// A slow device: when the first NACKed START of the current attempt came.
     slow_since: Option<Nanos>,
+    /// In a stuck or dropout window whose start the physics has been
+    /// brought up to (the registers freeze as they were at the window's
+    /// start, not at the last bus event before it).
+    frozen: bool,
 }
 
 /// What the device does with a bus event, its faults considered.
@@ -157,10 +164,12 @@ impl<D: RegisterDevice> Emulated<D> {
             address,
             chip: Chip { regs, track, faults: DeviceFaults::default() },
             served: Vec::new(),
+            served_this_read: false,
             device,
             power_on: None,
             unplugged: false,
             slow_since: None,
+            frozen: false,
         }
     }
 
@@ -170,8 +179,8 @@ impl<D: RegisterDevice> Emulated<D> {
         self
     }
 
-    /// Every sample served: one entry per read transaction that started at
-    /// [`RegisterDevice::DATA_START`], with the time the read began.
+    /// Every sample served: one entry per read transaction that read
+    /// [`RegisterDevice::DATA_START`], with the time of that byte.
     pub fn served(&self) -> &[Served<D::Sample>] {
         &self.served
     }
@@ -251,7 +260,7 @@ impl<D: RegisterDevice> Emulated<D> {
                 self.device = p.1.clone();
             }
         }
-        if a.silent {
+        let mode = if a.silent {
             Mode::Gone
         } else if a.nack_data {
             Mode::NackData
@@ -261,7 +270,27 @@ impl<D: RegisterDevice> Emulated<D> {
             Mode::Dropout
         } else {
             Mode::Normal
+        };
+        let freezes = matches!(mode, Mode::Stuck | Mode::Dropout);
+        if freezes && !self.frozen {
+            // The physics runs lazily, at bus events: catch up to just
+            // before the window's start, so the samples (and ready flags)
+            // published between the last bus event and the window are
+            // there, as on a part that froze at that instant.
+            let start = self
+                .chip
+                .faults
+                .windows()
+                .iter()
+                .filter(|w| matches!(w.kind, Kind::Stuck | Kind::Dropout) && w.active(now))
+                .map(|w| w.start_ns)
+                .min();
+            if let Some(start) = start {
+                self.device.update(&mut self.chip, start.saturating_sub(1));
+            }
         }
+        self.frozen = freezes;
+        mode
     }
 
     /// Whether a START at `now` is NACKed by a nack or slow window.
@@ -302,6 +331,7 @@ impl<D: RegisterDevice> I2cDevice for Emulated<D> {
             return false;
         }
         self.chip.regs.start(read);
+        self.served_this_read = false;
         if mode == Mode::Normal || mode == Mode::NackData {
             self.device.update(&mut self.chip, now);
         }
@@ -337,7 +367,8 @@ impl<D: RegisterDevice> I2cDevice for Emulated<D> {
             self.device.update(&mut self.chip, now);
         }
         let r = self.chip.regs.pointer();
-        if self.chip.regs.at_first_read() && r == D::DATA_START {
+        if r == D::DATA_START && !self.served_this_read {
+            self.served_this_read = true;
             self.served.push(Served { t_ns: now, sample: D::output(&self.chip.regs) });
         }
         let value = self.chip.regs.get(r);

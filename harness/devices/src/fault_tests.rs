@@ -181,12 +181,38 @@ fn stuck_freezes_every_register() {
 fn dropout_stops_new_samples_but_takes_configuration() {
     let mut bus = accel(&[window(Kind::Dropout, 10, 20)]);
     assert_eq!(accel_read(&mut bus, ms(9)), [109, -50, 256], "the last fresh sample");
-    assert_eq!(int_source(&mut bus, ms(15)) & adxl345::INT_DATA_READY, 0, "no data ready in the window");
+    // 3200 Hz: an ODR tick between 9 ms and the window's start set
+    // DATA_READY (the registers froze as they were at 10 ms).
+    assert_eq!(int_source(&mut bus, ms(15)) & adxl345::INT_DATA_READY, adxl345::INT_DATA_READY, "set before");
     assert_eq!(accel_read(&mut bus, ms(15)), [109, -50, 256], "stale");
+    assert_eq!(int_source(&mut bus, ms(16)) & adxl345::INT_DATA_READY, 0, "no data ready in the window");
     assert!(write_regs(&mut bus, ACC, adxl345::reg::DATA_FORMAT, &[0x08], ms(16)));
     assert_eq!(read_regs(&mut bus, ACC, adxl345::reg::DATA_FORMAT, 1, ms(16)), vec![0x08], "taken");
     assert_eq!(int_source(&mut bus, ms(20)) & adxl345::INT_DATA_READY, adxl345::INT_DATA_READY, "back");
     assert_eq!(accel_read(&mut bus, ms(20)), [120, -50, 256]);
+}
+
+/// The PODA driver's read: one burst from INT_SOURCE through DATAZ1, so
+/// DATA_READY comes with the sample it describes; the burst logs one
+/// served sample (at its DATAX0 byte) and clears DATA_READY, which a
+/// dropout then leaves clear.
+#[test]
+fn a_burst_from_int_source_reads_data_ready_with_its_sample() {
+    let mut bus = accel(&[window(Kind::Dropout, 10, 20)]);
+    let burst = |bus: &mut Bus, t| {
+        let b = read_regs(bus, ACC, adxl345::reg::INT_SOURCE, 8, t);
+        (b[0] & adxl345::INT_DATA_READY != 0, i16::from_le_bytes([b[2], b[3]]))
+    };
+    assert_eq!(burst(&mut bus, ms(5)), (true, 105));
+    assert_eq!(burst(&mut bus, ms(9)), (true, 109), "new samples every ms");
+    // An ODR tick (3200 Hz) came between 9 ms and the window's start.
+    assert_eq!(burst(&mut bus, ms(12)), (true, 109), "the sample as it was at the window's start");
+    assert_eq!(burst(&mut bus, ms(13)), (false, 109), "the dropout: nothing new since the last read");
+    assert_eq!(burst(&mut bus, ms(15)), (false, 109));
+    assert_eq!(burst(&mut bus, ms(21)), (true, 121), "back");
+    let served: Vec<i16> =
+        bus.device::<Adxl345>().map(|d| d.served().iter().map(|s| s.sample.raw[0]).collect()).unwrap_or_default();
+    assert_eq!(served, vec![105, 109, 109, 109, 109, 121], "one served sample per burst");
 }
 
 #[test]

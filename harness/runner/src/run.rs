@@ -211,8 +211,14 @@ pub fn power_up(elf: &std::path::Path, bus: Bus, eeprom: Option<&[u8]>) -> Resul
 ///   valid half a period before tick k's read, far from any jitter;
 /// - HMC5883L, BMP280 and the LIDAR sample on their own schedule (output
 ///   rate, conversion, measurement triggered in tick k − 1): sample k
-///   becomes valid 20 µs after that device's read in tick k − 1, so what it
-///   measures between the two reads is sample k, as on the board.
+///   becomes valid 2 µs after that device's read in tick k − 1 (the reads
+///   repeat to within 1 µs of the tick grid), so what it measures between
+///   the two reads is sample k, as on the board. A conversion that ends
+///   in the 2 µs after a read takes sample k − 1 where the board's took
+///   the world at that instant: the margin is kept small because a
+///   conversion period commensurate with the tick (the BMP280's 38 ms is
+///   19 ticks at 100 Hz for 5 conversions) lands on the same phase after
+///   every read cycle (20 µs was hit by one phase of five).
 pub fn aligned_tracks(
     elf: &std::path::Path,
     source: &dyn SampleSource,
@@ -243,7 +249,7 @@ pub fn aligned_tracks(
         bus.device::<Bmp280>().and_then(|d| d.served().first().map(|s| s.t_ns)),
         bus.device::<LidarLiteV3>().and_then(|d| d.served().first().map(|s| s.t_ns)),
     ];
-    let after = [period / 2, period / 2, 20_000, 20_000, 20_000];
+    let after = [period / 2, period / 2, 2_000, 2_000, 2_000];
     let mut offsets = [0; 5];
     for i in 0..5 {
         offsets[i] = first[i].unwrap_or(hello_t + period).saturating_sub(period) + after[i];

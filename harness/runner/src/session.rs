@@ -263,6 +263,7 @@ impl Session {
         match &f {
             Frame::Hello(h) => events.push(self.hello_frame(h, t_ns)),
             Frame::Tick(t) => self.tick(t),
+            Frame::State(w) => self.state(w.seq),
             _ => {}
         }
         if let Some(log) = self.log.as_mut() {
@@ -334,6 +335,26 @@ impl Session {
             self.stats.late_ticks += 1;
         }
         self.last_health = Some(t.health);
+    }
+
+    /// A State frame goes right after its tick's frame: one whose tick was
+    /// not received says that tick, and any since the last one received,
+    /// were lost, before the next tick frame would (so a session that ends
+    /// in between counts them, as the checker's gaps do).
+    fn state(&mut self, seq: u32) {
+        let next = match self.seq.last() {
+            Some(last) => last.wrapping_add(1),
+            None if self.hello.is_some() => 0,
+            None => return,
+        };
+        if seq >= next {
+            let missing = seq - next + 1;
+            self.stats.missing_ticks += u64::from(missing);
+            if self.hello.is_none() {
+                self.stats.missing_before_hello += u64::from(missing);
+            }
+            self.seq.resume_at(seq);
+        }
     }
 
     /// The latest hello.
@@ -430,5 +451,27 @@ mod tests {
         let e = s.push(&hello, 5);
         assert!(matches!(e[..], [SessionEvent::Hello { reset: true, .. }]), "{e:?}");
         assert_eq!(s.stats().resets, 1);
+    }
+
+    /// A State frame whose tick frame was lost counts that tick missing at
+    /// once, as the checker's gap does (harness/cli/tests/resume.rs checks
+    /// the two agree), whether or not a tick follows.
+    #[test]
+    fn a_state_frame_of_a_lost_tick_counts_it_missing() {
+        let tick = |seq| Frame::Tick(Tick { seq, ..Tick::default() }).to_wire();
+        let state = |seq| Frame::State(poda_proto::State { seq, ..poda_proto::State::default() }).to_wire();
+        let hello = Frame::Hello(Hello { proto_version: poda_proto::PROTO_VERSION, ..Hello::default() }).to_wire();
+        let mut s = Session::new();
+        let mut wire = vec![0u8];
+        wire.extend(hello);
+        for f in [tick(0), tick(1), state(1), tick(3), state(3), tick(4)] {
+            wire.extend(f);
+        }
+        s.push(&wire, 1);
+        assert_eq!(s.stats().missing_ticks, 1, "tick 2, seen at tick 3");
+        s.push(&state(5), 2);
+        assert_eq!(s.stats().missing_ticks, 2, "tick 5, seen at its State frame, no tick after it");
+        s.push(&tick(6), 3);
+        assert_eq!(s.stats().missing_ticks, 2, "not counted again");
     }
 }

@@ -115,13 +115,18 @@ pub fn compare_replay(recorded: &[poda_proto::Tick], replay: &[crate::Received<p
             break;
         };
         r.compared += 1;
-        let raw = |t: &poda_proto::Tick| {
-            (t.accel, t.gyro_temp, t.gyro, t.mag, t.baro_adc_t, t.baro_adc_p, t.lidar_cm, t.health)
-        };
         let mut why = Vec::new();
-        if raw(rec) != raw(rep) {
-            why.push("raw values".to_string());
-        }
+        let mut differs = |what: &str, same: bool| {
+            if !same {
+                why.push(format!("raw {what}"));
+            }
+        };
+        differs("accel", rec.accel == rep.accel);
+        differs("gyro", (rec.gyro_temp, rec.gyro) == (rep.gyro_temp, rep.gyro));
+        differs("mag", rec.mag == rep.mag);
+        differs("baro", (rec.baro_adc_t, rec.baro_adc_p) == (rep.baro_adc_t, rep.baro_adc_p));
+        differs("lidar", rec.lidar_cm == rep.lidar_cm);
+        differs("health", rec.health == rep.health);
         let (a, b) = (Outputs::of_tick(rec), Outputs::of_tick(rep));
         for ((name, i, x), (_, _, y)) in a.floats().zip(b.floats()) {
             if !crate::checker::same_bits(x, y) {
