@@ -244,6 +244,27 @@ fn the_same_seed_gives_the_same_run() {
     assert_eq!(before(&a), before(&clean), "nothing changes before the window");
 }
 
+/// At 100 Hz the same: the run waits for the 250 ms watchdog (five tick
+/// periods, 50 ms, are not a stall while the watchdog may still fire:
+/// verdict::sim_stall_limit_ns), the board boots again and the check
+/// resumes, on one clock.
+#[test]
+fn at_100_hz_the_watchdog_resets_a_hung_loop_before_it_is_called_a_stall() {
+    use poda_proto::Frame;
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let elf = firmware::build_variant(dir, "hang-100hz", 100, "-DPODA_HANG_AT_SEQ=200").expect("variant builds");
+    let out = run(&RunConfig::new(elf, 4_000_000_000), &poda_runner::synthetic::Hover::default()).unwrap();
+    assert!(out.stall.is_none(), "called a stall before the watchdog fired: {:?}", out.stall);
+    assert_eq!(out.resets.len(), 1, "one reset");
+    assert_ne!(out.resets[0].frame.reset_cause & reset_cause::WDRF, 0);
+    let hello = out.frames.iter().rposition(|f| matches!(f.frame, Frame::Hello(_))).unwrap();
+    let (hang, reboot) = (out.frames[hello - 1].t_ns as f64 / 1e9, out.frames[hello].t_ns as f64 / 1e9);
+    assert!(reboot > hang + 0.2 && reboot < hang + 0.6, "hung after {hang} s, booted at {reboot} s");
+    assert!(out.check.clean(), "{:#?} {:?}", out.check.first, out.check.errors);
+    assert_eq!(out.check.ticks_checked, out.ticks.len() as u64, "every tick of both boots checked");
+    assert!(out.ticks.len() >= 200 + 150, "{} ticks", out.ticks.len());
+}
+
 /// The firmware's TWI_TIMEOUT path: simavr's TWI always completes a byte,
 /// so a variant whose status-wait bound is far below one byte time (as on a
 /// bus held low) times out on every wait. Nothing passes its ID check at
@@ -267,8 +288,9 @@ fn twi_timeouts_are_flagged_timeout() {
 /// The test build whose main loop hangs at tick 50 (5 s): the watchdog
 /// resets it, the next hello says why (WDRF), the run reports the reset,
 /// and the checker starts again from the new boot, every tick checked.
-/// (simavr restarts its cycle counter at a reset: the new boot's frames
-/// are timed from it, so the boots are told apart by frame order.)
+/// The run's clock goes on across the reset (simavr restarts its own
+/// counter; the simulator's layer does not): the new boot's frames come
+/// after the old ones, about one watchdog period after the hang.
 #[test]
 fn a_hung_main_loop_is_reset_by_the_watchdog_and_the_check_resumes() {
     use poda_proto::Frame;
@@ -292,6 +314,12 @@ fn a_hung_main_loop_is_reset_by_the_watchdog_and_the_check_resumes() {
     let after = seqs(&out.frames[hellos[1]..]);
     assert_eq!(before, (0..50).collect::<Vec<u32>>(), "ticks 0 to 49, then the hang");
     assert_eq!(after.first(), Some(&0), "the ticks start again");
+    let times: Vec<u64> = out.frames.iter().map(|f| f.t_ns).collect();
+    assert!(times.windows(2).all(|w| w[0] <= w[1]), "one timeline across the reset");
+    let (hang, reboot) = (out.frames[hellos[1] - 1].t_ns as f64 / 1e9, out.frames[hellos[1]].t_ns as f64 / 1e9);
+    // The hang at tick 50's start (about 5.0 s); the 250 ms watchdog, then the boot.
+    assert!(hang > 4.9 && reboot > hang + 0.2 && reboot < hang + 0.6, "hung after {hang} s, booted at {reboot} s");
+    assert!((reboot - r.t_ns as f64 / 1e9).abs() < 1e-9, "the reset's time is the new hello's");
     assert!(after.len() >= 45, "{} ticks after the reset", after.len());
     assert!(out.check.clean(), "{:#?} {:?}", out.check.first, out.check.errors);
     assert_eq!(out.check.ticks_checked, out.ticks.len() as u64, "every tick of both boots checked");

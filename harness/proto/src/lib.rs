@@ -530,6 +530,16 @@ pub mod reset_cause {
         ("WDRF", WDRF, "Watchdog reset: what a Reset command with the right magic causes."),
         ("JTRF", JTRF, "JTAG reset."),
     ];
+    /// The firmware's watchdog timeout at `tick_hz` (main.c's WDT_TIMEOUT:
+    /// 250 ms at 8 Hz and faster, 2 s below), ns: a main loop that stops
+    /// coming round is reset this long after its last `wdt_reset`.
+    pub fn watchdog_ns(tick_hz: u32) -> u64 {
+        if tick_hz >= 8 {
+            250_000_000
+        } else {
+            2_000_000_000
+        }
+    }
 }
 
 /// Host → firmware commands and what the firmware answers to each:

@@ -93,8 +93,8 @@ pub struct RunOutput {
     pub eeprom: Vec<u8>,
 }
 
-/// A firmware that sent no frame for [`crate::verdict::STALL_PERIODS`]
-/// tick periods (a hang, an endless loop): where it was and since when.
+/// A firmware that sent no frame for [`crate::verdict::sim_stall_limit_ns`]
+/// (a hang its watchdog did not end): where it was and since when.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub struct Stall {
     /// Program counter (byte address) when the run was stopped.
@@ -384,19 +384,16 @@ fn run_ticks(
     let period_ns = 1_000_000_000 / u64::from(hz);
     let end_cycle = poda_sim::ns_to_cycles(duration_ns, F_CPU);
     let chunk = poda_sim::ns_to_cycles(period_ns, F_CPU);
-    // Cycles run since power-up: simavr restarts its counter at an MCU
-    // reset (a watchdog reset), so they are counted here, budget by budget
-    // (run_for runs its whole budget across a reset).
-    let mut elapsed = avr.cycle();
-    while elapsed < end_cycle {
+    let limit = crate::verdict::sim_stall_limit_ns(u32::from(hz));
+    // The simulator's cycles run on across an MCU reset (one timeline).
+    while avr.cycle() < end_cycle {
         let mut stop = false;
-        let budget = chunk.min(end_cycle - elapsed);
+        let budget = chunk.min(end_cycle - avr.cycle());
         avr.run_for(budget, |a| {
             cap.take(a);
             stop = shown.show(cap);
             stop || cap.fatal.is_some()
         })?;
-        elapsed += budget;
         if let Some(e) = cap.fatal.take() {
             return Err(e);
         }
@@ -405,9 +402,7 @@ fn run_ticks(
         }
         let last = cap.frames().last().map_or(0, |f| f.t_ns);
         let now = avr.time_ns();
-        // A last frame later than now was sent before a reset: silent since the reset.
-        let silent = if now >= last { now - last } else { now };
-        if silent > crate::verdict::STALL_PERIODS * period_ns {
+        if now.saturating_sub(last) > limit {
             return Ok(Some(Stall { pc: avr.pc(), t_ns: now, last_frame_ns: last, period_ns }));
         }
     }

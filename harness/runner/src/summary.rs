@@ -64,8 +64,8 @@ impl FlagSpans {
 /// A reset mid-run: when, and the cause the next hello reported.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ResetSummary {
-    /// Time of the new boot's hello: simavr restarts its clock at a reset,
-    /// so this counts from the reset.
+    /// Time of the new boot's hello, on the run's one timeline (the
+    /// simulator's clock goes on across a reset, as the world does).
     pub t_s: f64,
     /// MCUSR at that boot.
     pub reset_cause: u8,

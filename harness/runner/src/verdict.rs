@@ -28,7 +28,8 @@ pub mod rule {
     pub const MISSING_TICKS: &str = "missing_ticks";
     /// Ticks the firmware itself flagged as late (overrun).
     pub const LATE_TICKS: &str = "late_ticks";
-    /// No frame for [`super::STALL_PERIODS`] tick periods.
+    /// No frame for [`super::STALL_PERIODS`] tick periods (in simulation
+    /// [`super::sim_stall_limit_ns`], live [`super::LIVE_STALL_MIN_NS`] at least).
     pub const STALL: &str = "stall";
     /// Fewer tick frames than the time run implies.
     pub const FEW_TICKS: &str = "few_ticks";
@@ -52,8 +53,24 @@ pub mod rule {
     pub const INTERRUPTED: &str = "interrupted";
 }
 
-/// A firmware that sends no frame for this many tick periods has stalled.
+/// A firmware that sends no frame for this many tick periods has stalled
+/// (in simulation, but not before its watchdog had its chance:
+/// [`sim_stall_limit_ns`]).
 pub const STALL_PERIODS: u64 = 5;
+
+/// Time a hung main loop takes to say hello again: the watchdog fires,
+/// then the boot (sensor inits with their waits, EEPROM loads) sends the
+/// hello, well under 250 ms.
+pub const REBOOT_NS: u64 = 250_000_000;
+
+/// A simulated firmware silent for longer than this at `tick_hz` has
+/// stalled: [`STALL_PERIODS`] tick periods, but at least its watchdog's
+/// timeout and a reboot (at 100 Hz, 5 periods are 50 ms, and the 250 ms
+/// watchdog would never get to reset a hung loop).
+pub fn sim_stall_limit_ns(tick_hz: u32) -> u64 {
+    let period = 1_000_000_000 / u64::from(tick_hz.max(1));
+    (STALL_PERIODS * period).max(poda_proto::reset_cause::watchdog_ns(tick_hz) + REBOOT_NS)
+}
 
 /// How bad a finding is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]

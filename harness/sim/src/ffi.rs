@@ -327,7 +327,7 @@ unsafe extern "C" fn on_uart_byte(_irq: *mut sys::avr_irq_t, value: u32, param: 
     shared.uart_out.push(value as u8);
     shared.uart_total += 1;
     if let Some(times) = shared.uart_times.as_mut() {
-        let cycle = unsafe { (*shared.twi_avr).cycle };
+        let cycle = shared.cycle_base + unsafe { (*shared.twi_avr).cycle };
         times.push(cycles_to_ns(cycle, shared.frequency));
     }
 }
@@ -346,7 +346,7 @@ unsafe extern "C" fn on_twi_message(_irq: *mut sys::avr_irq_t, value: u32, param
     if avr.is_null() || input.is_null() {
         return;
     }
-    let now = cycles_to_ns(unsafe { (*avr).cycle }, shared.frequency);
+    let now = cycles_to_ns(shared.cycle_base + unsafe { (*avr).cycle }, shared.frequency);
     let Some(bus) = shared.bus.as_mut() else { return };
     let answer = |m: u8, d: u8| unsafe { sys::avr_raise_irq(input, sys::avr_twi_irq_msg(m, addr, d)) };
     if msg & TWI_COND_STOP != 0 {

@@ -167,22 +167,37 @@ impl Avr {
         self.raw.frequency()
     }
 
-    /// Cycles since reset.
+    /// Cycles since power-up. simavr restarts its own counter at an MCU
+    /// reset (the watchdog, a Reset command); this one goes on, so virtual
+    /// time, the devices' world and the frames' times stay one timeline
+    /// across boots, as on a board whose world does not stop for a reset.
     pub fn cycle(&self) -> u64 {
-        self.raw.cycle()
+        self.raw.shared().cycle_base + self.raw.cycle()
     }
 
-    /// Virtual time since reset.
+    /// Takes one simavr step and notes a reset (its counter going back).
+    fn step(&mut self) -> ffi::CpuState {
+        let state = self.raw.step();
+        let raw = self.raw.cycle();
+        let shared = self.raw.shared_mut();
+        if raw < shared.last_raw_cycle {
+            shared.cycle_base += shared.last_raw_cycle;
+        }
+        shared.last_raw_cycle = raw;
+        state
+    }
+
+    /// Virtual time since power-up.
     pub fn time_ns(&self) -> Nanos {
         cycles_to_ns(self.cycle(), self.frequency())
     }
 
-    /// Cycles the CPU spent in SLEEP since reset (exact).
+    /// Cycles the CPU spent in SLEEP since power-up (exact).
     pub fn slept_cycles(&self) -> u64 {
         self.raw.shared().slept_cycles
     }
 
-    /// Cycles the CPU was awake since reset: executing, interrupts included.
+    /// Cycles the CPU was awake since power-up: executing, interrupts included.
     pub fn awake_cycles(&self) -> u64 {
         self.cycle().saturating_sub(self.slept_cycles())
     }
@@ -259,20 +274,11 @@ impl Avr {
     /// (checked after every USART byte the firmware sends). A halt or
     /// crash is an error.
     pub fn run_for(&mut self, cycles: u64, mut stop: impl FnMut(&mut Avr) -> bool) -> Result<Stop, SimError> {
-        let mut deadline = self.cycle().saturating_add(cycles);
-        let mut last = self.cycle();
+        let deadline = self.cycle().saturating_add(cycles);
         loop {
             let seen = self.raw.shared().uart_total;
             while self.cycle() < deadline && self.raw.shared().uart_total == seen {
-                let state = self.raw.step();
-                let now = self.cycle();
-                if now < last {
-                    // The MCU reset (watchdog, a reset command): simavr
-                    // restarts its cycle counter, so the budget left is
-                    // counted from the new zero, not the old deadline.
-                    deadline = now.saturating_add(deadline.saturating_sub(last));
-                }
-                last = now;
+                let state = self.step();
                 self.check_stack()?;
                 self.state_ok(state)?;
             }
@@ -291,7 +297,7 @@ impl Avr {
     pub fn run_bare(&mut self, cycles: u64) -> Result<(), SimError> {
         let deadline = self.cycle().saturating_add(cycles);
         while self.cycle() < deadline {
-            let state = self.raw.step();
+            let state = self.step();
             self.state_ok(state)?;
         }
         Ok(())
@@ -366,6 +372,10 @@ pub(crate) struct Shared {
     /// Bus-error injection: the current START lost arbitration (a
     /// `bus_error` fault); the address phase's status becomes 0x38.
     pub(crate) twi_lost: bool,
+    /// Cycles of the boots before the last MCU reset (simavr's counter
+    /// restarts at one), and simavr's counter after the last step.
+    pub(crate) cycle_base: u64,
+    pub(crate) last_raw_cycle: u64,
 }
 
 impl Default for Shared {
@@ -383,6 +393,8 @@ impl Default for Shared {
             uart_input: std::ptr::null_mut(),
             slept_cycles: 0,
             twi_lost: false,
+            cycle_base: 0,
+            last_raw_cycle: 0,
         }
     }
 }
