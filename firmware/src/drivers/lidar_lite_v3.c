@@ -24,6 +24,16 @@ static uint8_t lidar_acq_count;
  * it, where a measurement keeps the part busy for milliseconds (a part
  * whose registers froze: the distance the next read finds is not new). */
 static uint8_t lidar_unstarted;
+/* Commands between two such checks: every one, but at 250 Hz one in 25
+ * (ten a second, as the 10 Hz build checks), where the STATUS read's
+ * 0.1 ms would be a twentieth of the tick's room. Between two checks the
+ * last one's finding holds. */
+#if TICK_HZ > 200
+#define LIDAR_CHECK_EVERY 25u
+#else
+#define LIDAR_CHECK_EVERY 1u
+#endif
+static uint8_t lidar_check_wait;
 
 uint8_t lidar_init(uint8_t *status)
 {
@@ -43,6 +53,7 @@ uint8_t lidar_init(uint8_t *status)
         return twi_fault(r);
     idle_ms(1);
     lidar_unstarted = 0;
+    lidar_check_wait = 0;
     return twi_fault(twi_write_reg(LIDAR_ADDR, 0x00, 0x04));
 }
 
@@ -72,8 +83,13 @@ uint8_t lidar_read(uint16_t *cm, uint8_t *status)
     if ((r = twi_write_reg(LIDAR_ADDR, 0x00, LIDAR_ACQ_COMMAND)) != TWI_OK)
         return twi_fault(r);
     /* the new measurement must show busy at once */
-    if ((r = twi_read_regs(LIDAR_ADDR, 0x01, &s, 1)) != TWI_OK)
-        return twi_fault(r);
-    lidar_unstarted = !(s & 0x01);
+    if (lidar_check_wait == 0) {
+        if ((r = twi_read_regs(LIDAR_ADDR, 0x01, &s, 1)) != TWI_OK)
+            return twi_fault(r);
+        lidar_unstarted = !(s & 0x01);
+        lidar_check_wait = LIDAR_CHECK_EVERY - 1u;
+    } else {
+        lidar_check_wait--;
+    }
     return f;
 }
