@@ -127,6 +127,7 @@ static void finish_calibration(uint32_t next_seq)
     if (r.ok) {
         for (uint8_t i = 0; i < 12; i++)
             config.x[i] = x[i];
+        est_config_changed(&est);
         config_source = PODA_CONFIG_SOURCE_SIX_POSITION;
         slow_begin();
         config_store_x(x);
@@ -184,6 +185,33 @@ static uint8_t handle_commands(uint32_t next_seq)
 }
 
 #ifndef PODA_INJECT
+/* The BMP280's compensated temperature and pressure for the tick frame's
+ * raw values. The part converts every ~38 ms, so at 100 and 250 Hz most
+ * reads find the same raw pair: the last result is kept with the pair it
+ * came from (and forgotten when the part is initialised, which reads its
+ * trimming again), and the datasheet's integer compensation (~3 000
+ * cycles, a 32-bit division among them) runs only for a new pair. */
+static struct {
+    uint32_t adc_t, adc_p;
+    int32_t t_centi;
+    uint32_t p_pa;
+    uint8_t set;
+} baro_last;
+
+static void baro_compensate(void)
+{
+    if (!baro_last.set || baro_last.adc_t != tick.baro_adc_t || baro_last.adc_p != tick.baro_adc_p) {
+        int32_t t_fine;
+        baro_last.t_centi = bmp280_compensate_t(&bmp280_calib, (int32_t)tick.baro_adc_t, &t_fine);
+        baro_last.p_pa = bmp280_compensate_p(&bmp280_calib, (int32_t)tick.baro_adc_p, t_fine);
+        baro_last.adc_t = tick.baro_adc_t;
+        baro_last.adc_p = tick.baro_adc_p;
+        baro_last.set = 1;
+    }
+    tick.baro_t_centi = baro_last.t_centi;
+    tick.baro_p_pa = baro_last.p_pa;
+}
+
 /* Device i (PODA_DEV_* bit order): probe and configure; PODA_FAULT_* bits,
  * 0 when present and configured. The IDs go to the hello frame's fields
  * (at a re-probe, after the hello was sent, they are only scratch). */
@@ -197,6 +225,7 @@ static uint8_t sensor_init(uint8_t i)
     case 2:
         return hmc5883l_init(hello.hmc_id);
     case 3:
+        baro_last.set = 0; /* the trimming is read again */
         return bmp280_init(&hello.bmp_id, hello.bmp_calib);
     default:
         return lidar_init(&hello.lidar_status);
@@ -216,11 +245,8 @@ static uint8_t sensor_read(uint8_t i, uint8_t *fresh)
         return hmc5883l_read(tick.mag);
     case 3: {
         uint8_t f = bmp280_read(&tick.baro_adc_t, &tick.baro_adc_p);
-        if (!(f & LINK_FAULTS)) {
-            int32_t t_fine;
-            tick.baro_t_centi = bmp280_compensate_t(&bmp280_calib, (int32_t)tick.baro_adc_t, &t_fine);
-            tick.baro_p_pa = bmp280_compensate_p(&bmp280_calib, (int32_t)tick.baro_adc_p, t_fine);
-        }
+        if (!(f & LINK_FAULTS))
+            baro_compensate();
         return f;
     }
     default:

@@ -136,10 +136,13 @@ static uint16_t expected_len(uint8_t type)
     }
 }
 
-/* Decodes the COBS block in cmd_enc into body; checks CRC, type and length. */
+/* Decodes the COBS block in cmd_enc into body; checks CRC, type and length.
+ * In place: a block of code c stands for c - 1 bytes and at most one zero,
+ * so the decoded byte `out` never passes the encoded one being read
+ * (out <= i + k - 1 < i + k), and the raw frame needs no buffer of its own. */
 static uint8_t cmd_decode(uint8_t *type, uint8_t *body, uint16_t *n)
 {
-    static uint8_t raw[CMD_BODY_MAX + 8];
+    uint8_t *raw = cmd_enc;
     uint16_t i = 0, out = 0;
     while (i < cmd_len) {
         uint8_t code = cmd_enc[i];

@@ -2,6 +2,7 @@
  * whose sensor was not healthy this tick holds its previous output. */
 #include "estimator/estimator.h"
 #include "poda_proto.h"
+#include <string.h>
 
 /* estimator.h's constants are those of the generated protocol header
  * (poda_proto.h, from harness/proto): a hand edit of either fails here. */
@@ -75,29 +76,20 @@ void est_init(est_state_t *s, const est_config_t *c)
     flight_init(s, c);
 }
 
-static uint32_t bits(float f)
-{
-    union {
-        float f;
-        uint32_t u;
-    } v;
-    v.f = f;
-    return v.u;
-}
-
-/* The result stored for exactly this covariance (bit patterns compared as
- * integers: no float comparison, -0 is not 0), or 0. */
+/* The result stored for exactly this covariance (bit patterns compared
+ * byte for byte: no float comparison, -0 is not 0), or 0. Slot 0 first,
+ * then slot 1 (a key is never in both: it is stored only after a miss).
+ * avr-libc's memcmp and memcpy are short loops in assembly: a lookup costs
+ * no more than the register saves of a loop written out here. */
+_Static_assert(EST_MEMO_SLOTS == 2, "est_memo_find and est_memo_store know two slots");
+_Static_assert(sizeof(((est_memo_t *)0)->key[0]) == EST_MEMO_KEY * sizeof(float), "a key is the floats' bytes");
 const float *est_memo_find(const est_memo_t *m, const float key[EST_MEMO_KEY])
 {
-    for (uint8_t j = 0; j < EST_MEMO_SLOTS; j++) {
-        if (!(m->set & (1u << j)))
-            continue;
-        uint8_t i = 0;
-        while (i < EST_MEMO_KEY && m->key[j][i] == bits(key[i]))
-            i++;
-        if (i == EST_MEMO_KEY)
-            return m->val[j];
-    }
+    uint8_t set = m->set;
+    if ((set & 1u) && memcmp(m->key[0], key, sizeof m->key[0]) == 0)
+        return m->val[0];
+    if ((set & 2u) && memcmp(m->key[1], key, sizeof m->key[1]) == 0)
+        return m->val[1];
     return 0;
 }
 
@@ -105,22 +97,21 @@ const float *est_memo_find(const est_memo_t *m, const float key[EST_MEMO_KEY])
 void est_memo_store(est_memo_t *m, const float key[EST_MEMO_KEY], const float val[EST_MEMO_VAL])
 {
     uint8_t j = m->next;
-    for (uint8_t i = 0; i < EST_MEMO_KEY; i++)
-        m->key[j][i] = bits(key[i]);
-    for (uint8_t i = 0; i < EST_MEMO_VAL; i++)
-        m->val[j][i] = val[i];
-    m->set |= (uint8_t)(1u << j);
-    m->next = (uint8_t)((j + 1) % EST_MEMO_SLOTS);
+    memcpy(m->key[j], key, sizeof m->key[j]);
+    memcpy(m->val[j], val, sizeof m->val[j]);
+    m->set |= (uint8_t)(j ? 2u : 1u);
+    m->next = (uint8_t)(j ^ 1u);
 }
 
-/* A new configuration (SetConfig, a new X): the memos were computed with
- * the old one. */
+/* A new configuration (SetConfig, a new X): the memos and acc_cal's raw
+ * sample were computed with the old one. */
 void est_config_changed(est_state_t *s)
 {
     s->acc_f.memo.set = 0;
     s->range_f.memo.set = 0;
     s->fl_pz_pred.set = 0;
     s->fl_pz_upd.set = 0;
+    s->cal_raw_set = 0;
 }
 
 static uint32_t no_clock(void)
@@ -154,9 +145,17 @@ void est_step(est_state_t *s, const est_config_t *c, const est_input_t *in, est_
         clock = no_clock;
     uint32_t t0 = clock(), t1;
 
-    /* 1. calibration, Eq. (2) */
-    if (in->health & PODA_DEV_ACCEL)
+    /* 1. calibration, Eq. (2), of a raw sample other than the one acc_cal
+     *    came from: where the tick is faster than the accelerometer's
+     *    100 Hz (TICK_HZ = 250), the same sample is read two or three
+     *    times, and Eq. (2) would give the same acc_cal (X is part of the
+     *    configuration: est_config_changed forgets the sample) */
+    if ((in->health & PODA_DEV_ACCEL) &&
+        (!s->cal_raw_set || memcmp(s->cal_raw, in->accel, sizeof s->cal_raw) != 0)) {
         calib_apply(c->x, c->g, in->accel, s->acc_cal);
+        memcpy(s->cal_raw, in->accel, sizeof s->cal_raw);
+        s->cal_raw_set = 1;
+    }
     t1 = clock();
     stage_cycles[0] = (uint16_t)(t1 - t0);
     t0 = t1;

@@ -190,6 +190,9 @@ typedef struct {
     uint8_t fl_prev_set;
     est_memo_t fl_pz_pred; /* the vertical covariance prediction's memo */
     est_memo_t fl_pz_upd;  /* the vertical range update's (gain and covariance) */
+    /* the raw sample acc_cal was calibrated from (a memo: est_step) */
+    int16_t cal_raw[3];
+    uint8_t cal_raw_set;
 } est_state_t;
 
 /* flags: the PODA_EST_* bits of poda_proto.h (generated from harness/proto,

@@ -232,6 +232,7 @@ pub fn est_config_changed(s: &mut EstState) {
     s.range_f.memo.set = 0;
     s.fl_pz_pred.set = 0;
     s.fl_pz_upd.set = 0;
+    s.cal_raw = None;
 }
 
 /// `est_state_t`.
@@ -269,6 +270,9 @@ pub struct EstState {
     pub fl_pz_pred: EstMemo,
     /// The vertical range update's memo (covariance and gain).
     pub fl_pz_upd: EstMemo,
+    /// `cal_raw`, `cal_raw_set`: the raw sample `acc_cal` was calibrated
+    /// from (a memo, as the covariance memos).
+    pub cal_raw: Option<[i16; 3]>,
 }
 
 /// The devices whose readings the estimator takes (`est_input_t`'s fields):
@@ -323,9 +327,12 @@ impl Estimator {
         let c = &self.config;
         let s = &mut self.state;
         let accel_ok = input.health & dev::ACCEL != 0;
-        // 1. calibration, Eq. (2)
-        if accel_ok {
+        // 1. calibration, Eq. (2), of a raw sample other than the one
+        //    acc_cal came from (the same sample read again gives the same
+        //    acc_cal; set_config forgets it)
+        if accel_ok && s.cal_raw != Some(input.accel) {
             calib_apply(&c.x, c.g, input.accel, &mut s.acc_cal);
+            s.cal_raw = Some(input.accel);
         }
         // 2. pre-filters
         if accel_ok {
@@ -510,6 +517,33 @@ mod tests {
             e.step(&input(k, all));
         }
         assert!((e.outputs().fused_h - 1.2).abs() < 0.05 && e.state.fl_unaided == 0);
+    }
+
+    #[test]
+    fn the_same_raw_sample_read_again_is_not_calibrated_again_but_a_new_x_is_applied() {
+        let input = EstInput {
+            accel: [10, -20, 250],
+            gyro: [0; 3],
+            lidar_cm: 120,
+            health: dev::ACCEL | dev::GYRO | dev::LIDAR,
+        };
+        let mut e = Estimator::new(EstConfig::default_for(0.004));
+        e.step(&input);
+        let first = e.state.acc_cal;
+        assert_eq!(e.state.cal_raw, Some(input.accel));
+        e.step(&input);
+        assert_eq!(e.state.acc_cal.map(f32::to_bits), first.map(f32::to_bits));
+        // A new X (SetConfig, or the six-position result's Config frame):
+        // the same raw sample is calibrated with it at the next step.
+        let mut c = e.config;
+        c.x[0] *= 1.01;
+        e.set_config(c);
+        assert_eq!(e.state.cal_raw, None);
+        e.step(&input);
+        let mut expect = [0.0f32; 3];
+        crate::calib::calib_apply(&c.x, c.g, input.accel, &mut expect);
+        assert_eq!(e.state.acc_cal.map(f32::to_bits), expect.map(f32::to_bits));
+        assert_ne!(expect[0].to_bits(), first[0].to_bits());
     }
 
     #[test]

@@ -169,6 +169,7 @@ mod tests {
                 m.range_f.memo = Default::default();
                 m.fl_pz_pred = Default::default();
                 m.fl_pz_upd = Default::default();
+                m.cal_raw = None;
             }
             assert_eq!(a2, b2, "the whole state agrees, memos aside");
         }
