@@ -5,6 +5,7 @@
 //! are cycle- and byte-exact, so they are tested here; wall-clock figures
 //! are only ever printed by `hil bench` / `cargo bench`.
 
+use poda_proto::dev;
 use poda_runner::bench::{elf_sizes, stack_high_water, RAMEND, STACK_PAINT};
 use poda_runner::firmware;
 
@@ -58,6 +59,18 @@ fn the_250_hz_build_runs_the_whole_pipeline_bit_exact() {
             );
         }
     }
-    assert_eq!(out.ticks.last().map(|t| t.frame.health), Some(0x1F), "every sensor healthy");
+    // The parts slower than the tick are read no faster than they make
+    // samples (main.c READ_EVERY): the HMC5883L (75 Hz) every 3rd tick,
+    // the BMP280 (26 Hz) every 9th; the others every tick. A tick that does
+    // not read one has its health and fault bits clear; each one's last
+    // read was healthy.
+    for (i, every) in [(0usize, 1u32), (1, 1), (2, 3), (3, 9), (4, 1)] {
+        let reads: Vec<u32> = out.ticks.iter().filter(|t| t.frame.read(i)).map(|t| t.frame.seq).collect();
+        for w in reads.windows(2) {
+            assert_eq!(w[1] - w[0], every, "{}: read at seq {} then {}", dev::NAMES[i], w[0], w[1]);
+        }
+        let last = out.ticks.iter().rev().find(|t| t.frame.read(i)).expect("read at least once");
+        assert!(last.frame.health & (1 << i) != 0, "{}: its last read healthy", dev::NAMES[i]);
+    }
     assert!(out.check.ticks_checked >= 2000 && out.check.clean(), "{:?}", out.check.first);
 }

@@ -2,7 +2,8 @@
  *
  * Boot: probe and initialise the five sensors, load the calibration matrix
  * X and the LIDAR bias table from EEPROM (config_store.c), send the hello frame and the estimator configuration.
- * Then once per tick (Timer1 at TICK_HZ): read every present sensor, run
+ * Then once per tick (Timer1 at TICK_HZ): read every present sensor that
+ * is due (READ_EVERY: a part slower than the tick is not read every tick), run
  * the estimator (src/estimator/), send a tick frame with the raw values,
  * the estimates, per-sensor health and fault flags and the cycles each
  * part took, handle host commands, and SLEEP (idle) until the next tick.
@@ -39,7 +40,19 @@
  * Fault-free, the vectors' devices repeat a raw value up to 3 times in a
  * row at 10 Hz (the gyro and the barometer at rest), never 5. */
 #define STALE_MS 500UL
-#define STALE_REPEATS (TICK_HZ * STALE_MS / 1000UL >= 2 ? (uint8_t)(TICK_HZ * STALE_MS / 1000UL) : 2)
+/* Parts whose samples come slower than the tick are read no faster than
+ * they make them: every READ_EVERY(rate) ticks (the HMC5883L's 75 Hz and
+ * the BMP280's 26 Hz: every tick at 10 Hz; the BMP280 every 3rd at 100 Hz;
+ * at 250 Hz the HMC5883L every 3rd and the BMP280 every 9th, each still at
+ * or above its rate, so no sample is missed that a read every tick would
+ * have seen). A tick that does not read a present, working part leaves
+ * its health bit clear and its fault bits 0 (not read, nothing wrong); the
+ * tick frame keeps its last values. A missing or failing part is probed or
+ * re-initialised on its own schedule, due or not. */
+#define READ_EVERY(rate) (TICK_HZ > (rate) ? (uint8_t)(TICK_HZ / (rate)) : (uint8_t)1)
+/* The repeats (reads, not ticks) of STALE_MS at one read every `every` ticks, at least 2. */
+#define STALE_REPEATS(every)                                                                                           \
+    (TICK_HZ * STALE_MS / 1000UL / (every) >= 2 ? (uint8_t)(TICK_HZ * STALE_MS / 1000UL / (every)) : (uint8_t)2)
 /* The devices whose read says whether a sample came since the last read
  * (ADXL345 DATA_READY, ITG-3205 RAW_DATA_RDY: both cleared by the read):
  * a value is stale at once when this many reads in a row found no new
@@ -72,7 +85,14 @@ static struct {
     uint8_t last[8];
     uint8_t repeats;
     uint8_t not_ready; /* READY_DEVICES: reads in a row with no new sample */
+    uint8_t read_wait; /* ticks to its next due read (READ_EVERY) */
 } watch[N_DEVICES];
+/* Per device (PODA_DEV_* bit order): ticks between two reads, and the
+ * repeated reads that make its value stale. */
+static const uint8_t read_every[N_DEVICES] = {1, 1, READ_EVERY(HMC5883L_ODR_HZ), READ_EVERY(BMP280_RATE_HZ), 1};
+static const uint8_t stale_repeats[N_DEVICES] = {
+    STALE_REPEATS(1), STALE_REPEATS(1), STALE_REPEATS(READ_EVERY(HMC5883L_ODR_HZ)),
+    STALE_REPEATS(READ_EVERY(BMP280_RATE_HZ)), STALE_REPEATS(1)};
 #endif
 
 /* Work that may take longer than the watchdog allows (EEPROM writes: up to
@@ -278,7 +298,7 @@ static uint8_t sensor_raw(uint8_t i, const void **raw)
 }
 
 /* STALE when the raw value has been the same as the last read's for
- * STALE_REPEATS reads in a row (a device frozen with its ready flag set),
+ * stale_repeats[i] reads in a row (a device frozen with its ready flag set),
  * when a READY_DEVICES part found no new sample for NOT_READY_READS reads
  * in a row (`ready` 0: it stopped sampling), or when the device was
  * (re-)initialised this tick (`init`: it has not measured yet; the LiDAR
@@ -306,7 +326,7 @@ static uint8_t stale(uint8_t i, uint8_t init, uint8_t ready)
     }
     if (watch[i].repeats < 255)
         watch[i].repeats++;
-    return watch[i].repeats >= STALE_REPEATS ? PODA_FAULT_STALE : f;
+    return watch[i].repeats >= stale_repeats[i] ? PODA_FAULT_STALE : f;
 }
 
 /* One device's part of the tick: a probe if it is missing and one is due,
@@ -424,8 +444,16 @@ static void read_sensors(void)
     tick.health = 0;
     tick.reinit = 0;
     not_ready = 0;
-    for (uint8_t i = 0; i < N_DEVICES; i++)
+    for (uint8_t i = 0; i < N_DEVICES; i++) {
+        uint8_t bit = (uint8_t)(1u << i);
+        if (watch[i].read_wait != 0 && (present & bit) && !(failing & bit)) {
+            watch[i].read_wait--; /* not due: not read, nothing wrong */
+            tick.faults[i] = 0;
+            continue;
+        }
+        watch[i].read_wait = (uint8_t)(read_every[i] - 1u);
         tick.faults[i] = sensor_step(i, probe_wait == 0);
+    }
     probe_wait = probe_wait == 0 ? (uint8_t)(REPROBE_TICKS - 1) : (uint8_t)(probe_wait - 1);
     for (uint8_t i = 0; i < N_DEVICES; i++)
         if (tick.health & (1u << i))

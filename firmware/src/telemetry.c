@@ -83,34 +83,69 @@ _Static_assert(sizeof(poda_config_t) <= CMD_BODY_MAX, "commands fit the command 
         }                                                                                                              \
     } while (0)
 
+_Static_assert(UART_TX_BUF >= RAW_MAX + RAW_MAX / 254u + 2u, "a transmit buffer holds the largest encoded frame");
+
+/* Encoded straight into a transmit buffer, which goes on the line as it is. */
 uint8_t telemetry_send(uint8_t type, const void *body, uint16_t n)
 {
-    static uint8_t enc[RAW_MAX + RAW_MAX / 254u + 2u];
     if (n + 3u > RAW_MAX)
         return 0;
+    static uint8_t stalled; /* static: no stack frame, so Y is free for the loop below */
+    stalled = 0;
+    uint8_t *enc = uart_tx_acquire(&stalled);
     uint8_t *code_p = enc, *o = enc + 1;
     uint8_t code = 1;
     uint16_t crc = crc_byte(0xFFFFu, type);
     COBS_PUT(type);
     const uint8_t *b = (const uint8_t *)body;
     const uint8_t *end = b + n;
-    while (b != end) { /* COBS_PUT, laid out for the compiler */
-        uint8_t v = *b++;
-        crc = crc_byte(crc, v);
-        if (v) {
-            *o++ = v;
-            if (++code != 0xFF)
-                continue;
-        }
-        *code_p = code;
-        code_p = o++;
-        code = 1;
-    }
+    /* The body: for each byte, crc = crc_byte(crc, v) and COBS_PUT(v), in
+     * assembly (28 cycles a byte where the compiler's loop took 41: it
+     * kept the four pointers in registers it had to shuffle each byte).
+     * Per byte: the table entry at (crc >> 8 ^ v) * 2 gives the new CRC,
+     * (crc << 8) ^ entry; a non-zero v is stored and lengthens the block;
+     * a zero, or a block of 254, stores the block's code at code_p and
+     * opens the next (code_p = o++, code = 1). */
+    uint8_t v;
+    __asm volatile("1:\n\t"
+                   "cp %A[b], %A[end]\n\t"
+                   "cpc %B[b], %B[end]\n\t"
+                   "breq 9f\n\t"
+                   "ld %[v], %a[b]+\n\t"
+                   "mov r30, %B[crc]\n\t"
+                   "eor r30, %[v]\n\t"
+                   "ldi r31, 0\n\t"
+                   "lsl r30\n\t"
+                   "rol r31\n\t"
+                   "subi r30, lo8(-(%[table]))\n\t"
+                   "sbci r31, hi8(-(%[table]))\n\t"
+                   "lpm __tmp_reg__, Z+\n\t"
+                   "lpm %B[crc], Z\n\t"
+                   "eor %B[crc], %A[crc]\n\t"
+                   "mov %A[crc], __tmp_reg__\n\t"
+                   "tst %[v]\n\t"
+                   "breq 2f\n\t"
+                   "st %a[o]+, %[v]\n\t"
+                   "inc %[code]\n\t"
+                   "cpi %[code], 0xFF\n\t"
+                   "brne 1b\n"
+                   "2:\n\t"
+                   "movw r30, %[cp]\n\t"
+                   "st Z, %[code]\n\t"
+                   "movw %[cp], %[o]\n\t"
+                   "adiw %[o], 1\n\t"
+                   "ldi %[code], 1\n\t"
+                   "rjmp 1b\n"
+                   "9:\n\t"
+                   : [b] "+x"(b), [o] "+y"(o), [cp] "+r"(code_p), [crc] "+r"(crc), [code] "+d"(code), [v] "=&r"(v)
+                   : [end] "r"(end), [table] "i"(crc_table)
+                   : "r30", "r31", "memory");
     COBS_PUT((uint8_t)crc);
     COBS_PUT((uint8_t)(crc >> 8));
     *code_p = code;
     *o++ = 0;
-    return uart_write(enc, (uint16_t)(o - enc));
+    uart_tx_send(enc, (uint16_t)(o - enc));
+    return stalled;
 }
 
 /* Host commands: COBS blocks ended by 0x00, with the same CRC. */

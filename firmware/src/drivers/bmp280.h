@@ -18,6 +18,9 @@ typedef struct {
  * 38 ms) as one (register, value) pair transaction. Returns PODA_FAULT_*
  * bits: 0 if present and configured, INVALID for another chip id. */
 uint8_t bmp280_init(uint8_t *id, uint8_t calib_raw[24]);
+/* Its conversions a second in that configuration, rounded down (37.5 ms
+ * typical + 0.5 ms standby: 26.3). */
+#define BMP280_RATE_HZ 26
 /* What a channel reads when it was skipped (or before the first conversion). */
 #define BMP280_SKIPPED 0x80000UL
 /* Reads the six data bytes 0xF7..0xFC in one burst (shadowed). Returns

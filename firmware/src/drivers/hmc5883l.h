@@ -7,6 +7,8 @@
  * 0x20 (±1.3 Ga, 1090 LSB/Ga), MR = 0x00 (continuous). Returns PODA_FAULT_* bits: 0 if present and
  * configured, INVALID for another identification. */
 uint8_t hmc5883l_init(uint8_t id[3]);
+/* Its sample rate in that configuration. */
+#define HMC5883L_ODR_HZ 75
 /* What an axis reads when its ADC over- or underflowed. */
 #define HMC5883L_OVERFLOW (-4096)
 /* Reads all six data bytes (X, Z, Y on the device) into x, y, z. Returns

@@ -72,59 +72,185 @@ static inline void t_done(uint8_t result)
     t_result = result;
 }
 
-ISR(TWI_vect)
+/* The TWI interrupt, one per status: the next step of the transaction, or
+ * STOP and the result (t_done). Written out in assembly, as the UART's:
+ * it saves the four registers it uses and SREG, and tests the statuses in
+ * the order they come most often (a data byte read, a byte written), about
+ * 65 cycles with the vector where the compiler's version (ten registers
+ * saved, a compare tree) took about 105. Per status:
+ *   START, REP_START: TWDR = t_sla, TWCR = GO (TWSTA cleared);
+ *   MT_SLA_ACK, MT_DATA_ACK: the next byte (t_left--, TWDR = *t_buf++, GO),
+ *     or t_done(TWI_OK) when none is left;
+ *   MT_SLA_NACK, MR_SLA_NACK: t_done(TWI_NACK_ADDR);
+ *   MT_DATA_NACK: t_done(TWI_NACK_DATA);
+ *   MR_SLA_ACK: t_done(TWI_OK) for no byte, else GO with TWEA (ACK) when
+ *     more than one byte is to come;
+ *   MR_DATA_ACK: an ACK was expected (t_left > 1): store TWDR, t_left--,
+ *     GO (TWEA while t_left > 1); else t_done(TWI_BUS_ERROR);
+ *   MR_DATA_NACK: the last byte (t_left == 1): store it, t_left = 0,
+ *     t_done(TWI_OK); else t_done(TWI_BUS_ERROR);
+ *   any other (a START that did not happen, arbitration lost, a bus
+ *     error): t_done(TWI_BUS_ERROR). */
+ISR(TWI_vect, ISR_NAKED)
 {
-    switch (TW_STATUS) {
-    case TW_START:
-    case TW_REP_START:
-        TWDR = t_sla;
-        TWCR = TWCR_GO; /* TWSTA cleared */
-        return;
-    case TW_MT_SLA_ACK:
-    case TW_MT_DATA_ACK:
-        if (t_left) {
-            t_left--;
-            TWDR = *t_buf++;
-            TWCR = TWCR_GO;
-        } else {
-            t_done(TWI_OK);
-        }
-        return;
-    case TW_MT_SLA_NACK:
-    case TW_MR_SLA_NACK:
-        t_done(TWI_NACK_ADDR);
-        return;
-    case TW_MT_DATA_NACK:
-        t_done(TWI_NACK_DATA);
-        return;
-    case TW_MR_SLA_ACK:
-        if (!t_left)
-            t_done(TWI_OK);
-        else /* ACK every byte but the last */
-            TWCR = (uint8_t)(TWCR_GO | (t_left > 1 ? _BV(TWEA) : 0));
-        return;
-    case TW_MR_DATA_ACK:
-        if (t_left > 1) { /* an ACK was expected */
-            *t_buf++ = TWDR;
-            t_left--;
-            TWCR = (uint8_t)(TWCR_GO | (t_left > 1 ? _BV(TWEA) : 0));
-        } else {
-            t_done(TWI_BUS_ERROR);
-        }
-        return;
-    case TW_MR_DATA_NACK:
-        if (t_left == 1) { /* the last byte, NACKed by us */
-            *t_buf = TWDR;
-            t_left = 0;
-            t_done(TWI_OK);
-        } else {
-            t_done(TWI_BUS_ERROR);
-        }
-        return;
-    default: /* a START that did not happen, arbitration lost, a bus error */
-        t_done(TWI_BUS_ERROR);
-        return;
-    }
+    __asm volatile("push r24\n\t"
+                   "in r24, __SREG__\n\t"
+                   "push r24\n\t"
+                   "push r25\n\t"
+                   "push r30\n\t"
+                   "push r31\n\t"
+                   "lds r24, %[twsr]\n\t"
+                   "andi r24, 0xF8\n\t"
+                   "cpi r24, %[mr_data_ack]\n\t"
+                   "brne 1f\n\t"
+                   "rjmp 20f\n"
+                   "1:\n\t"
+                   "cpi r24, %[mt_data_ack]\n\t"
+                   "brne 1f\n\t"
+                   "rjmp 12f\n"
+                   "1:\n\t"
+                   "cpi r24, %[mt_sla_ack]\n\t"
+                   "brne 1f\n\t"
+                   "rjmp 12f\n"
+                   "1:\n\t"
+                   "cpi r24, %[start]\n\t"
+                   "brne 1f\n\t"
+                   "rjmp 11f\n"
+                   "1:\n\t"
+                   "cpi r24, %[rep_start]\n\t"
+                   "brne 1f\n\t"
+                   "rjmp 11f\n"
+                   "1:\n\t"
+                   "cpi r24, %[mr_sla_ack]\n\t"
+                   "brne 1f\n\t"
+                   "rjmp 15f\n"
+                   "1:\n\t"
+                   "cpi r24, %[mr_data_nack]\n\t"
+                   "brne 1f\n\t"
+                   "rjmp 22f\n"
+                   "1:\n\t"
+                   "cpi r24, %[mt_sla_nack]\n\t"
+                   "brne 1f\n\t"
+                   "rjmp 30f\n"
+                   "1:\n\t"
+                   "cpi r24, %[mr_sla_nack]\n\t"
+                   "brne 1f\n\t"
+                   "rjmp 30f\n"
+                   "1:\n\t"
+                   "cpi r24, %[mt_data_nack]\n\t"
+                   "brne 1f\n\t"
+                   "rjmp 31f\n"
+                   "1:\n\t"
+                   "rjmp 32f\n"
+                   /* START, REP_START */
+                   "11:\n\t"
+                   "lds r24, %[sla]\n\t"
+                   "sts %[twdr], r24\n\t"
+                   "ldi r24, %[go]\n\t"
+                   "sts %[twcr], r24\n\t"
+                   "rjmp 90f\n"
+                   /* MT_SLA_ACK, MT_DATA_ACK */
+                   "12:\n\t"
+                   "lds r25, %[left]\n\t"
+                   "tst r25\n\t"
+                   "brne 1f\n\t"
+                   "rjmp 33f\n"
+                   "1:\n\t"
+                   "dec r25\n\t"
+                   "sts %[left], r25\n\t"
+                   "lds r30, %[buf]\n\t"
+                   "lds r31, %[buf]+1\n\t"
+                   "ld r24, Z+\n\t"
+                   "sts %[buf], r30\n\t"
+                   "sts %[buf]+1, r31\n\t"
+                   "sts %[twdr], r24\n\t"
+                   "ldi r24, %[go]\n\t"
+                   "sts %[twcr], r24\n\t"
+                   "rjmp 90f\n"
+                   /* MR_SLA_ACK */
+                   "15:\n\t"
+                   "lds r25, %[left]\n\t"
+                   "tst r25\n\t"
+                   "brne 1f\n\t"
+                   "rjmp 33f\n"
+                   "1:\n\t"
+                   "ldi r24, %[go]\n\t"
+                   "cpi r25, 2\n\t"
+                   "brlo 16f\n\t"
+                   "ori r24, %[twea]\n"
+                   "16:\n\t"
+                   "sts %[twcr], r24\n\t"
+                   "rjmp 90f\n"
+                   /* MR_DATA_ACK */
+                   "20:\n\t"
+                   "lds r25, %[left]\n\t"
+                   "cpi r25, 2\n\t"
+                   "brsh 1f\n\t"
+                   "rjmp 32f\n"
+                   "1:\n\t"
+                   "lds r30, %[buf]\n\t"
+                   "lds r31, %[buf]+1\n\t"
+                   "lds r24, %[twdr]\n\t"
+                   "st Z+, r24\n\t"
+                   "sts %[buf], r30\n\t"
+                   "sts %[buf]+1, r31\n\t"
+                   "dec r25\n\t"
+                   "sts %[left], r25\n\t"
+                   "ldi r24, %[go]\n\t"
+                   "cpi r25, 2\n\t"
+                   "brlo 21f\n\t"
+                   "ori r24, %[twea]\n"
+                   "21:\n\t"
+                   "sts %[twcr], r24\n\t"
+                   "rjmp 90f\n"
+                   /* MR_DATA_NACK */
+                   "22:\n\t"
+                   "lds r25, %[left]\n\t"
+                   "cpi r25, 1\n\t"
+                   "breq 1f\n\t"
+                   "rjmp 32f\n"
+                   "1:\n\t"
+                   "lds r30, %[buf]\n\t"
+                   "lds r31, %[buf]+1\n\t"
+                   "lds r24, %[twdr]\n\t"
+                   "st Z, r24\n\t"
+                   "ldi r25, 0\n\t"
+                   "sts %[left], r25\n\t"
+                   "rjmp 40f\n"
+                   /* the results: r25, then t_done */
+                   "30:\n\t"
+                   "ldi r25, %[nack_addr]\n\t"
+                   "rjmp 40f\n"
+                   "31:\n\t"
+                   "ldi r25, %[nack_data]\n\t"
+                   "rjmp 40f\n"
+                   "32:\n\t"
+                   "ldi r25, %[bus_error]\n\t"
+                   "rjmp 40f\n"
+                   "33:\n\t"
+                   "ldi r25, %[ok]\n"
+                   "40:\n\t"
+                   "ldi r24, %[stop]\n\t"
+                   "sts %[twcr], r24\n\t"
+                   "sts %[result], r25\n"
+                   "90:\n\t"
+                   "pop r31\n\t"
+                   "pop r30\n\t"
+                   "pop r25\n\t"
+                   "pop r24\n\t"
+                   "out __SREG__, r24\n\t"
+                   "pop r24\n\t"
+                   "reti\n\t"
+                   :
+                   : [twsr] "i"(_SFR_MEM_ADDR(TWSR)), [twdr] "i"(_SFR_MEM_ADDR(TWDR)), [twcr] "i"(_SFR_MEM_ADDR(TWCR)),
+                     [sla] "i"(&t_sla), [buf] "i"(&t_buf), [left] "i"(&t_left), [result] "i"(&t_result),
+                     [go] "M"(TWCR_GO), [twea] "M"(_BV(TWEA)), [stop] "M"(_BV(TWINT) | _BV(TWEN) | _BV(TWSTO)),
+                     [start] "M"(TW_START), [rep_start] "M"(TW_REP_START), [mt_sla_ack] "M"(TW_MT_SLA_ACK),
+                     [mt_data_ack] "M"(TW_MT_DATA_ACK), [mt_sla_nack] "M"(TW_MT_SLA_NACK),
+                     [mr_sla_nack] "M"(TW_MR_SLA_NACK), [mt_data_nack] "M"(TW_MT_DATA_NACK),
+                     [mr_sla_ack] "M"(TW_MR_SLA_ACK), [mr_data_ack] "M"(TW_MR_DATA_ACK),
+                     [mr_data_nack] "M"(TW_MR_DATA_NACK), [ok] "M"(TWI_OK), [nack_addr] "M"(TWI_NACK_ADDR),
+                     [nack_data] "M"(TWI_NACK_DATA), [bus_error] "M"(TWI_BUS_ERROR));
 }
 
 ISR(TIMER5_COMPA_vect)

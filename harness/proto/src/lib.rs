@@ -190,7 +190,7 @@ frame! {
         lidar_cm: u16,
         /// LIDAR-Lite v3 STATUS from the last poll.
         lidar_status: u8,
-        /// Devices whose read succeeded this tick (dev:: bits).
+        /// Devices whose read succeeded this tick (dev:: bits). A present, working part whose samples come slower than the tick is read only every few ticks (no faster than it makes samples: the BMP280 every 3rd tick at 100 Hz and every 9th at 250 Hz, the HMC5883L every 3rd at 250 Hz); on the others its bit and its fault bits are clear and the frame keeps its last values.
         health: u8,
         /// status:: bits.
         status: u8,
@@ -712,6 +712,14 @@ impl Frame {
 }
 
 impl Tick {
+    /// Device `i` (dev:: bit order) was read this tick, successfully
+    /// (`health`) or not (a fault bit). A present, working part slower than
+    /// the tick is not read every tick: then neither is set, and the frame
+    /// keeps its last values (docs/protocol.md, `health`).
+    pub fn read(&self, i: usize) -> bool {
+        self.health & (1 << i) != 0 || self.faults[i] != 0
+    }
+
     /// The devices whose values the estimator uses this tick: read (`health`)
     /// and not flagged invalid, stale or out of range (main.c does the same).
     pub fn usable(&self) -> u8 {

@@ -334,7 +334,9 @@ impl Session {
         if t.status & poda_proto::status::OVERRUN != 0 {
             self.stats.late_ticks += 1;
         }
-        self.last_health = Some(t.health);
+        // Per device, its last read's (a part slower than the tick is not read every tick).
+        let read: u8 = (0..5).filter(|&i| t.read(i)).map(|i| 1u8 << i).sum();
+        self.last_health = Some((self.last_health.unwrap_or(0) & !read) | (t.health & read));
     }
 
     /// A State frame goes right after its tick's frame: one whose tick was

@@ -14,6 +14,12 @@ pub struct DeviceSummary {
     pub present: bool,
     /// The ID the firmware read, as hex ("0xe5", "H43"; the LIDAR reports its STATUS).
     pub id: String,
+    /// Ticks in which it was read, successfully or not (its health bit or
+    /// a fault bit set): every tick, but for a part slower than the tick,
+    /// which the firmware reads no faster than it makes samples (main.c's
+    /// READ_EVERY: the BMP280 every 3rd tick at 100 Hz, every 9th at 250 Hz;
+    /// the HMC5883L every 3rd at 250 Hz).
+    pub read_ticks: u64,
     /// Ticks in which its read succeeded.
     pub healthy_ticks: u64,
     /// Ticks whose value the estimator used (read, not flagged invalid, stale or out of range).
@@ -189,6 +195,7 @@ impl Summary {
                 address: dev::ADDRESSES[i],
                 present: h.present & (1 << i) != 0,
                 id: ids[i].clone(),
+                read_ticks: out.ticks.iter().filter(|t| t.frame.read(i)).count() as u64,
                 healthy_ticks: out.ticks.iter().filter(|t| t.frame.health & (1 << i) != 0).count() as u64,
                 usable_ticks: out.ticks.iter().filter(|t| t.frame.usable() & (1 << i) != 0).count() as u64,
                 flagged: FlagSpans::of(&out.ticks, i),
@@ -256,14 +263,19 @@ impl Summary {
         );
         s += "  devices:\n";
         for d in &self.devices {
+            let of = if d.read_ticks < self.tick_frames && d.present {
+                format!("{} reads ({} ticks)", d.read_ticks, self.tick_frames)
+            } else {
+                format!("{} ticks", self.tick_frames)
+            };
             s += &format!(
-                "    {:<14} 0x{:02X}  {:<8} id {:<12} healthy in {} of {} ticks\n",
+                "    {:<14} 0x{:02X}  {:<8} id {:<12} healthy in {} of {}\n",
                 d.name,
                 d.address,
                 if d.present { "present" } else { "MISSING" },
                 d.id,
                 d.healthy_ticks,
-                self.tick_frames
+                of
             );
             for f in &d.flagged {
                 let spans: Vec<String> = f.spans.iter().map(|[a, b]| format!("{a:.1}–{b:.1} s")).collect();

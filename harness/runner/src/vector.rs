@@ -396,6 +396,9 @@ pub struct TickRecorder {
     period_ns: u64,
     /// Last raw values per device (held through unhealthy ticks).
     last: Option<poda_proto::Tick>,
+    /// Per device, the seq of the last tick that read it (a part slower
+    /// than the tick is not read every tick: `Tick::read`).
+    last_read: [Option<u32>; 5],
     /// The board reset: its tick times start again, so the sensor channels
     /// (a replayable vector of one boot) stop; telemetry goes on.
     frozen: bool,
@@ -421,7 +424,15 @@ impl TickRecorder {
             extra,
         })?;
         rec.add_telemetry_channels()?;
-        Ok(Self { rec, hello_t: None, period_ns: 100_000_000, last: None, frozen: false, error: None })
+        Ok(Self {
+            rec,
+            hello_t: None,
+            period_ns: 100_000_000,
+            last: None,
+            last_read: [None; 5],
+            frozen: false,
+            error: None,
+        })
     }
 
     /// Records one frame (after the board's first hello).
@@ -453,25 +464,42 @@ impl TickRecorder {
     }
 
     /// Tick k's values, stamped k periods (the replay moves each track onto
-    /// the simulated firmware's own read times: `run::aligned_tracks`).
+    /// the simulated firmware's own read times: `run::aligned_tracks`). A
+    /// device the tick did not read (a part slower than the tick) gets no
+    /// sample; the next read's is stamped one period after the read before
+    /// it, so on the replay it is what the device measures over the whole
+    /// span between those two reads, as on the board.
     fn sensors(&mut self, t: &poda_proto::Tick) -> Result<(), VectorError> {
         use poda_devices::{AccelSample, BaroSample, GyroSample, LidarSample, MagSample};
-        use poda_proto::dev;
         use poda_vectors::topics::SENSOR_TOPICS;
-        let stamp = u64::from(t.seq) * self.period_ns;
         let prev = self.last.unwrap_or(*t);
-        let pick = |bit: u8| if t.health & bit != 0 { t } else { &prev };
+        let mut stamps = [None; 5];
+        for (i, stamp) in stamps.iter_mut().enumerate() {
+            if t.read(i) {
+                let from = self.last_read[i].map_or(t.seq, |r| r.saturating_add(1).min(t.seq));
+                *stamp = Some(u64::from(from) * self.period_ns);
+                self.last_read[i] = Some(t.seq);
+            }
+        }
+        let pick = |i: usize| if t.health & (1 << i) != 0 { t } else { &prev };
         let w = &mut self.rec.w;
-        let a = pick(dev::ACCEL);
-        w.write_json(SENSOR_TOPICS[0], stamp, &AccelSample { raw: a.accel })?;
-        let g = pick(dev::GYRO);
-        w.write_json(SENSOR_TOPICS[1], stamp, &GyroSample { temp: g.gyro_temp, rate: g.gyro })?;
-        let m = pick(dev::MAG);
-        w.write_json(SENSOR_TOPICS[2], stamp, &MagSample { raw: m.mag })?;
-        let b = pick(dev::BARO);
-        w.write_json(SENSOR_TOPICS[3], stamp, &BaroSample { adc_t: b.baro_adc_t, adc_p: b.baro_adc_p })?;
-        let l = pick(dev::LIDAR);
-        w.write_json(SENSOR_TOPICS[4], stamp, &LidarSample { distance_cm: l.lidar_cm })?;
+        if let Some(at) = stamps[0] {
+            w.write_json(SENSOR_TOPICS[0], at, &AccelSample { raw: pick(0).accel })?;
+        }
+        if let Some(at) = stamps[1] {
+            let g = pick(1);
+            w.write_json(SENSOR_TOPICS[1], at, &GyroSample { temp: g.gyro_temp, rate: g.gyro })?;
+        }
+        if let Some(at) = stamps[2] {
+            w.write_json(SENSOR_TOPICS[2], at, &MagSample { raw: pick(2).mag })?;
+        }
+        if let Some(at) = stamps[3] {
+            let b = pick(3);
+            w.write_json(SENSOR_TOPICS[3], at, &BaroSample { adc_t: b.baro_adc_t, adc_p: b.baro_adc_p })?;
+        }
+        if let Some(at) = stamps[4] {
+            w.write_json(SENSOR_TOPICS[4], at, &LidarSample { distance_cm: pick(4).lidar_cm })?;
+        }
         self.last = Some(*t);
         Ok(())
     }
