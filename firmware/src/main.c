@@ -58,7 +58,6 @@
  * a value is stale at once when this many reads in a row found no new
  * sample, one more than a sample period holds ticks (1 at 10 Hz; 2 at
  * 100 Hz, 3 at 250 Hz, where the 100 Hz parts skip ticks by design). */
-#define READY_DEVICES (PODA_DEV_ACCEL | PODA_DEV_GYRO)
 _Static_assert(ADXL345_ODR_HZ == ITG3205_ODR_HZ, "one NOT_READY_READS for both");
 #define NOT_READY_READS ((uint8_t)(TICK_HZ / ADXL345_ODR_HZ + 1))
 /* The watchdog: 2.5 tick periods or more at 10 Hz and faster (the longest
@@ -79,20 +78,21 @@ static calib6_t cal;
 /* Devices configured (found at boot or brought back) and devices whose last
  * read failed; per device, the last raw value and how often it repeated. */
 static uint8_t present, failing;
-/* This tick's reads that found no new sample (READY_DEVICES). */
+/* This tick's reads that found no new sample (the ADXL345 and ITG-3205). */
 static uint8_t not_ready;
 static struct {
     uint8_t last[8];
     uint8_t repeats;
-    uint8_t not_ready; /* READY_DEVICES: reads in a row with no new sample */
+    uint8_t not_ready; /* ADXL345, ITG-3205: reads in a row with no new sample */
     uint8_t read_wait; /* ticks to its next due read (READ_EVERY) */
 } watch[N_DEVICES];
 /* Per device (PODA_DEV_* bit order): ticks between two reads, and the
  * repeated reads that make its value stale. */
-static const uint8_t read_every[N_DEVICES] = {1, 1, READ_EVERY(HMC5883L_ODR_HZ), READ_EVERY(BMP280_RATE_HZ), 1};
-static const uint8_t stale_repeats[N_DEVICES] = {
-    STALE_REPEATS(1), STALE_REPEATS(1), STALE_REPEATS(READ_EVERY(HMC5883L_ODR_HZ)),
-    STALE_REPEATS(READ_EVERY(BMP280_RATE_HZ)), STALE_REPEATS(1)};
+#define MAG_EVERY READ_EVERY(HMC5883L_ODR_HZ)
+#define BARO_EVERY READ_EVERY(BMP280_RATE_HZ)
+static const uint8_t read_every[N_DEVICES] = {1, 1, MAG_EVERY, BARO_EVERY, 1};
+static const uint8_t stale_repeats[N_DEVICES] = {STALE_REPEATS(1), STALE_REPEATS(1), STALE_REPEATS(MAG_EVERY),
+                                                 STALE_REPEATS(BARO_EVERY), STALE_REPEATS(1)};
 #endif
 
 /* Work that may take longer than the watchdog allows (EEPROM writes: up to
@@ -253,7 +253,7 @@ static uint8_t sensor_init(uint8_t i)
 }
 
 /* Device i's read into the tick frame; PODA_FAULT_* bits. *fresh: the
- * device said a new sample came (READY_DEVICES; the others leave it 1). */
+ * device said a new sample came (the ADXL345 and ITG-3205; the others leave it 1). */
 static uint8_t sensor_read(uint8_t i, uint8_t *fresh)
 {
     switch (i) {
@@ -299,7 +299,7 @@ static uint8_t sensor_raw(uint8_t i, const void **raw)
 
 /* STALE when the raw value has been the same as the last read's for
  * stale_repeats[i] reads in a row (a device frozen with its ready flag set),
- * when a READY_DEVICES part found no new sample for NOT_READY_READS reads
+ * when the ADXL345 or ITG-3205 found no new sample for NOT_READY_READS reads
  * in a row (`ready` 0: it stopped sampling), or when the device was
  * (re-)initialised this tick (`init`: it has not measured yet; the LiDAR
  * has: its read waits for the measurement its init started). */
