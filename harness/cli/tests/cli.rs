@@ -283,13 +283,17 @@ fn bad_envelopes_and_set_fields_are_errors_naming_the_key() {
         ("no_such=1", "no_such"),
         ("x[12]=1", "no element 12"),
         ("g", "FIELD=VALUE"),
-        ("gyro_bias_n=1.5", "gyro_bias_n"),
+        ("gyro_bias_n=1.5", "not an integer"),
+        ("fl_reinit_n=-3", "fl_reinit_n"),
     ] {
         let out = hil(&["run", "--duration", "1", "--set", spec]);
         assert_eq!(out.status.code(), Some(2), "{spec}");
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(needle) && !err.contains("panicked"), "{spec}: {err}");
     }
+    // An integer field takes an integer, and the firmware runs with it.
+    let out = hil(&["run", "--duration", "1", "--json", "--set", "fl_reinit_n=3"]);
+    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
 }
 
 #[test]

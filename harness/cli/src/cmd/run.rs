@@ -5,7 +5,7 @@
 //! (poda_runner::verdict) gives the exit status.
 
 use crate::progress::{self, Progress};
-use anyhow::{Context, Result};
+use anyhow::{bail, Context, Result};
 use poda_report::limit::LimitSummary;
 use poda_report::series::RunData;
 use poda_runner::accuracy::{AccuracyReport, Envelope, Truth};
@@ -165,6 +165,29 @@ fn load(args: &Args) -> Result<Loaded> {
     Ok(Loaded { source, scenario_json, scenario, truth, envelope, recorded_ticks, calibration })
 }
 
+/// A note when the vector samples the accelerometer or the LiDAR slower
+/// than the firmware ticks: the firmware then reads each sample on several
+/// ticks (the filters take it as that many measurements), and the
+/// vector's `[expect]` envelope was set for a tick no faster than its
+/// sensors (the committed vectors: 20 Hz sensors, the paper's 10 Hz tick).
+fn slow_sensors(r: &poda_vectors::scenario::Rates, tick_hz: u32) -> Option<String> {
+    let tick = f64::from(tick_hz);
+    // The firmware runs the ADXL345 at 100 Hz: above that, repeats are its own.
+    let slow: Vec<String> = [("accelerometer", r.accel_hz, tick.min(100.0)), ("LiDAR", r.lidar_hz, tick)]
+        .into_iter()
+        .filter(|(_, hz, below)| hz < below)
+        .map(|(name, hz, _)| (name, hz))
+        .map(|(name, hz)| format!("the {name} at {hz} Hz"))
+        .collect();
+    (!slow.is_empty()).then(|| {
+        format!(
+            "it samples {} below the {tick_hz} Hz tick: the firmware reads each sample on several ticks, and the \
+             vector's accuracy envelope was set for a tick no faster than its sensors",
+            slow.join(" and ")
+        )
+    })
+}
+
 /// `FIELD=VALUE` or `FIELD[i]=VALUE` applied to a configuration (through
 /// its JSON form, so every Config field is settable by its name).
 fn set_field(config: &mut poda_proto::Config, spec: &str) -> Result<()> {
@@ -186,7 +209,16 @@ fn set_field(config: &mut poda_proto::Config, spec: &str) -> Result<()> {
         Some(i) => slot.get_mut(i).with_context(|| format!("--set {spec:?}: {name} has no element {i}"))?,
         None => slot,
     };
-    *slot = serde_json::json!(value);
+    // An integer field takes an integer (`fl_reinit_n=5`), not the f64 5.0
+    // that serde would refuse.
+    *slot = if slot.is_u64() || slot.is_i64() {
+        if value.fract() != 0.0 || !value.is_finite() {
+            bail!("--set {spec:?}: {name} is an integer field; {value} is not an integer");
+        }
+        serde_json::json!(value as i64)
+    } else {
+        serde_json::json!(value)
+    };
     *config = serde_json::from_value(json).with_context(|| format!("--set {spec:?}: not a value for {name}"))?;
     Ok(())
 }
@@ -357,6 +389,11 @@ pub fn main(args: Args) -> Result<ExitCode> {
         crate::cmd::check_output_path(path, &inputs)?;
     }
     let loaded = load(&args)?;
+    if let (Some(s), false) = (&loaded.scenario, args.json || args.quiet) {
+        if let Some(w) = slow_sensors(&s.rates, args.tick_hz) {
+            eprintln!("warning: {}: {w}", loaded.source.name());
+        }
+    }
     let (mut config, calibration) = run_config(&args, &loaded)?;
     let power_up_eeprom = config.eeprom.clone();
     config.commands.extend(set_config(&args, power_up_eeprom.as_deref())?.map(|f| (1, f)));
@@ -571,5 +608,21 @@ fn source_name(s: u8) -> &'static str {
         cs::SIX_POSITION => "six-position calibration",
         cs::HOST => "host",
         _ => "unknown",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use poda_vectors::scenario::Rates;
+
+    #[test]
+    fn a_vector_whose_sensors_are_slower_than_the_tick_is_noted() {
+        let paper = Rates { accel_hz: 20.0, lidar_hz: 20.0, ..Rates::default() };
+        assert_eq!(slow_sensors(&paper, 10), None);
+        let w = slow_sensors(&paper, 100).expect("noted");
+        assert!(w.contains("accelerometer at 20 Hz and the LiDAR at 20 Hz below the 100 Hz tick"), "{w}");
+        assert_eq!(slow_sensors(&Rates::default(), 100), None);
+        assert_eq!(slow_sensors(&Rates::default(), 250), None, "the ADXL345 runs at 100 Hz");
     }
 }
