@@ -6,7 +6,7 @@
 
 #include <stdint.h>
 
-#define PODA_PROTO_VERSION 5u
+#define PODA_PROTO_VERSION 6u
 #define PODA_MAX_BODY 512u
 
 #define PODA_DEV_ACCEL 0x01u /* adxl345 @ 0x53 */
@@ -150,8 +150,9 @@ typedef struct __attribute__((packed)) {
     uint16_t fl_still_n; /* @284 Flight: ... for this many consecutive ticks. */
     uint16_t fl_still_counts; /* @286 Flight: ... each tick no raw accelerometer axis changing by more than this many counts (the motors' vibration always does). */
     float fl_att_tau; /* @288 Flight: time constant of the roll/pitch correction towards the accelerometer's gravity direction, s (≥ dt). */
+    float fl_p0_vz; /* @292 Flight: variance of the vertical velocity when the height starts from its first range (power-up), m²/s². */
 } poda_config_t;
-_Static_assert(sizeof(poda_config_t) == 292, "poda_config_t layout");
+_Static_assert(sizeof(poda_config_t) == 296, "poda_config_t layout");
 
 /* The result of a six-position calibration (Section 2.3, Eq. (3)). */
 #define PODA_FRAME_CALRESULT 0x04u

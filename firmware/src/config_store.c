@@ -68,6 +68,7 @@ void config_to_wire(const est_config_t *c, uint32_t effective_seq, uint8_t sourc
     w->fl_still_n = c->fl_still_n;
     w->fl_still_counts = c->fl_still_counts;
     w->fl_att_tau = c->fl_att_tau;
+    w->fl_p0_vz = c->fl_p0_vz;
 }
 
 void config_from_wire(const poda_config_t *w, est_config_t *c)
@@ -109,6 +110,7 @@ void config_from_wire(const poda_config_t *w, est_config_t *c)
     c->fl_still_n = w->fl_still_n;
     c->fl_still_counts = w->fl_still_counts;
     c->fl_att_tau = w->fl_att_tau;
+    c->fl_p0_vz = w->fl_p0_vz;
     est_config_derive(c);
 }
 
@@ -147,7 +149,8 @@ static uint8_t flight_valid(const poda_config_t *w)
     return positive(w->fl_acc_q) && positive(w->fl_hacc_q) && positive(w->fl_range_r) && positive(w->fl_gate_k2) &&
            w->fl_reinit_n > 0 && positive(w->fl_cos_tilt) && w->fl_cos_tilt <= 1.0f && positive(w->fl_vel_tau) &&
            positive(w->dt) && w->fl_vel_tau >= w->dt && positive(w->fl_zupt_r) && is_finite(w->fl_still_a2) &&
-           w->fl_still_a2 >= 0.0f && w->fl_still_n > 0 && positive(w->fl_att_tau) && w->fl_att_tau >= w->dt;
+           w->fl_still_a2 >= 0.0f && w->fl_still_n > 0 && positive(w->fl_att_tau) && w->fl_att_tau >= w->dt &&
+           positive(w->fl_p0_vz);
 }
 
 uint8_t config_valid(const poda_config_t *w)

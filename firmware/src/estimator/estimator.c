@@ -41,7 +41,9 @@ void est_config_default(est_config_t *c, float dt)
     c->fl_hacc_q = 0.32f;
     c->fl_range_r = 4.0e-4f;
     c->fl_gate_k2 = 25.0f;
-    c->fl_reinit_n = (uint16_t)(0.2f / dt + 0.5f);
+    c->fl_reinit_n = (uint16_t)(0.02f / dt + 0.5f);
+    if (c->fl_reinit_n < 2)
+        c->fl_reinit_n = 2;
     c->fl_cos_tilt = 0.70710677f;
     c->fl_vel_tau = 1.0f;
     c->fl_zupt_r = 1.0e-4f;
@@ -49,6 +51,7 @@ void est_config_default(est_config_t *c, float dt)
     c->fl_still_n = (uint16_t)(0.5f / dt + 0.5f);
     c->fl_still_counts = 6;
     c->fl_att_tau = 5.0f;
+    c->fl_p0_vz = 0.01f;
     est_config_derive(c);
 }
 

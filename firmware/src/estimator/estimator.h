@@ -135,6 +135,7 @@ typedef struct {
     uint16_t fl_still_n;  /* ... for this many consecutive ticks ... */
     uint16_t fl_still_counts; /* ... no raw accelerometer axis changing by more than this */
     float fl_att_tau;     /* roll/pitch correction towards gravity, time constant, s */
+    float fl_p0_vz;       /* vertical velocity variance at the first range, m^2/s^2 */
     /* derived from the fields above by est_config_derive (not on the wire) */
     float fl_gm;          /* 1 - dt / fl_vel_tau */
     float fl_dtgm;        /* dt * fl_gm */

@@ -41,7 +41,7 @@ void flight_init(est_state_t *s, const est_config_t *c)
 {
     s->fl_pz[0] = c->fl_range_r;
     s->fl_pz[1] = 0.0f;
-    s->fl_pz[2] = c->kf_p0_vel;
+    s->fl_pz[2] = c->fl_p0_vz;
     s->fl_pxy[0] = c->var_floor; /* the displacement starts at exactly 0 */
     s->fl_pxy[1] = 0.0f;
     s->fl_pxy[2] = c->kf_p0_vel;
@@ -177,7 +177,7 @@ uint8_t flight_range(est_state_t *s, const est_config_t *c, float range, float c
         s->vel[2] = 0.0f;
         p[0] = c->fl_range_r;
         p[1] = 0.0f;
-        p[2] = c->kf_p0_vel;
+        p[2] = c->fl_p0_vz;
         s->fl_h_init = 1;
         return 1;
     }

@@ -20,7 +20,7 @@ pub use decoder::{Decoder, DecoderStats, Event};
 pub use header::{c_header, json_schema, markdown_tables};
 
 /// Protocol version: bumped on any change to a layout or to the framing.
-pub const PROTO_VERSION: u16 = 5;
+pub const PROTO_VERSION: u16 = 6;
 
 /// Longest frame body any layout has; longer runs between zeros are garbage.
 pub const MAX_BODY: usize = 512;
@@ -304,6 +304,8 @@ frame! {
         fl_still_counts: u16,
         /// Flight: time constant of the roll/pitch correction towards the accelerometer's gravity direction, s (≥ dt).
         fl_att_tau: f32,
+        /// Flight: variance of the vertical velocity when the height starts from its first range (power-up), m²/s².
+        fl_p0_vz: f32,
     }
 }
 

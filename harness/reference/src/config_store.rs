@@ -43,6 +43,7 @@ impl EstConfig {
             fl_still_n: w.fl_still_n,
             fl_still_counts: w.fl_still_counts,
             fl_att_tau: w.fl_att_tau,
+            fl_p0_vz: w.fl_p0_vz,
             fl_gm: 0.0,
             fl_dtgm: 0.0,
             fl_qz: [0.0; 3],
@@ -98,6 +99,7 @@ impl EstConfig {
             fl_still_n: self.fl_still_n,
             fl_still_counts: self.fl_still_counts,
             fl_att_tau: self.fl_att_tau,
+            fl_p0_vz: self.fl_p0_vz,
         }
     }
 }
@@ -215,6 +217,9 @@ fn flight_check(w: &Config) -> Result<(), ConfigError> {
     }
     if !(finite(w.fl_att_tau) && w.fl_att_tau > 0.0 && w.fl_att_tau >= w.dt) {
         return bad("fl_att_tau", w.fl_att_tau, "positive, at least dt");
+    }
+    if !(finite(w.fl_p0_vz) && w.fl_p0_vz > 0.0) {
+        return bad("fl_p0_vz", w.fl_p0_vz, "positive");
     }
     Ok(())
 }

@@ -51,6 +51,9 @@ pub struct EstConfig {
     pub fl_still_n: u16,
     pub fl_still_counts: u16,
     pub fl_att_tau: f32,
+    /// Variance of the vertical velocity when the height starts from its
+    /// first range, m²/s².
+    pub fl_p0_vz: f32,
     /// Derived by [`EstConfig::derive`] (`est_config_derive`), not on the wire: 1 − dt/fl_vel_tau.
     pub fl_gm: f32,
     /// dt·fl_gm.
@@ -115,7 +118,7 @@ impl EstConfig {
             fl_hacc_q: 0.32,
             fl_range_r: 4.0e-4,
             fl_gate_k2: 25.0,
-            fl_reinit_n: (0.2f32 / dt + 0.5f32) as u16,
+            fl_reinit_n: ((0.02f32 / dt + 0.5f32) as u16).max(2),
             fl_cos_tilt: 0.70710677,
             fl_vel_tau: 1.0,
             fl_zupt_r: 1.0e-4,
@@ -123,6 +126,7 @@ impl EstConfig {
             fl_still_n: (0.5f32 / dt + 0.5f32) as u16,
             fl_still_counts: 6,
             fl_att_tau: 5.0,
+            fl_p0_vz: 0.01,
             fl_gm: 0.0,
             fl_dtgm: 0.0,
             fl_qz: [0.0; 3],

@@ -11,7 +11,7 @@ use crate::trig::trig_sincos;
 
 /// `flight_init`.
 pub fn flight_init(s: &mut EstState, c: &EstConfig) {
-    s.fl_pz = [c.fl_range_r, 0.0, c.kf_p0_vel];
+    s.fl_pz = [c.fl_range_r, 0.0, c.fl_p0_vz];
     s.fl_pxy = [c.var_floor, 0.0, c.kf_p0_vel];
     s.fl_h_init = false;
     s.fl_rejects = 0;
@@ -117,7 +117,7 @@ pub fn flight_range(s: &mut EstState, c: &EstConfig, range: f32, cos_tilt: f32) 
     if !s.fl_h_init {
         s.pos[2] = z;
         s.vel[2] = 0.0;
-        s.fl_pz = [c.fl_range_r, 0.0, c.kf_p0_vel];
+        s.fl_pz = [c.fl_range_r, 0.0, c.fl_p0_vz];
         s.fl_h_init = true;
         return true;
     }

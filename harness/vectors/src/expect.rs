@@ -100,6 +100,13 @@ expect_table! {
     touchdown_false_alarm_ticks,
     /// False-alarm ticks of the three flags together.
     false_alarm_ticks,
+    /// OBSTACLE's false-alarm time (its false-alarm ticks' periods), s: the
+    /// bound that means the same at every tick rate.
+    obstacle_false_alarm_s,
+    /// LANDING_ZONE's false-alarm time, s.
+    landing_zone_false_alarm_s,
+    /// TOUCHDOWN's false-alarm time, s.
+    touchdown_false_alarm_s,
     /// Truth crossings that a flag did not follow (the three flags together).
     misses,
 }
@@ -133,7 +140,7 @@ mod tests {
         assert!(Expect::default().is_empty());
         let err = toml::from_str::<Expect>("fused_h_rms = 2.0").expect_err("unknown key").to_string();
         assert!(err.contains("fused_h_rms"), "{err}");
-        assert_eq!(Expect::NAMES.len(), 24);
+        assert_eq!(Expect::NAMES.len(), 27);
         assert!(Expect::NAMES.contains(&"landing_zone_latency_s"));
     }
 

@@ -125,6 +125,10 @@ fn false_alarms(acc: &Accuracy, name: &str) -> Option<f64> {
     flag(acc, name).map(|f| f.false_alarm_ticks as f64)
 }
 
+fn false_alarm_s(acc: &Accuracy, name: &str) -> Option<f64> {
+    flag(acc, name).map(|f| f.false_alarm_s)
+}
+
 fn deg(e: Option<ErrorStats>) -> Option<f64> {
     e.map(|e| e.max_abs.to_degrees())
 }
@@ -161,6 +165,9 @@ pub fn metric(acc: &Accuracy, name: &str) -> Option<f64> {
         "false_alarm_ticks" => {
             (!acc.flags.is_empty()).then(|| acc.flags.iter().map(|f| f.false_alarm_ticks as f64).sum())
         }
+        "obstacle_false_alarm_s" => false_alarm_s(acc, "obstacle"),
+        "landing_zone_false_alarm_s" => false_alarm_s(acc, "landing_zone"),
+        "touchdown_false_alarm_s" => false_alarm_s(acc, "touchdown"),
         "misses" => (!acc.flags.is_empty()).then(|| acc.flags.iter().map(|f| f.misses as f64).sum()),
         _ => None,
     }

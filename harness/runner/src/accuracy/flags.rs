@@ -16,7 +16,9 @@
 //!   truth rises above threshold + hysteresis again; no such tick is a
 //!   **miss**;
 //! - a **false-alarm tick** is a tick with the flag on while the truth is
-//!   `false_alarm_margin_m` (10 cm) or more above the threshold.
+//!   `false_alarm_margin_m` (10 cm) or more above the threshold; the
+//!   false-alarm time is those ticks' periods summed (the same bound then
+//!   holds at every tick rate).
 //!
 //! No range (nothing within the LiDAR's reach) counts as far above every
 //! threshold.
@@ -40,6 +42,8 @@ pub struct FlagReport {
     pub latency_max_s: Option<f64>,
     pub misses: u64,
     pub false_alarm_ticks: u64,
+    /// The false-alarm ticks' periods summed, s.
+    pub false_alarm_s: f64,
     /// Ticks with the flag on.
     pub on_ticks: u64,
 }
@@ -98,12 +102,14 @@ fn report(spec: &Spec, aligned: &[Aligned], o: &Options) -> FlagReport {
         latency_max_s: None,
         misses: 0,
         false_alarm_ticks: 0,
+        false_alarm_s: 0.0,
         on_ticks: on.iter().filter(|x| **x).count() as u64,
     };
     let mut armed = true;
     for k in 0..n {
         if on[k] && v[k] >= thr[k] + o.false_alarm_margin_m {
             r.false_alarm_ticks += 1;
+            r.false_alarm_s += f64::from(aligned[k].config.dt);
         }
         if !armed {
             armed = v[k] > release[k];

@@ -103,7 +103,7 @@ impl Accuracy {
         for f in &self.flags {
             let _ = writeln!(
                 s,
-                "    {:<12} ({} < {:.2} m): {} crossings, latency max {} s, {} missed, {} false-alarm ticks, on in {} ticks",
+                "    {:<12} ({} < {:.2} m): {} crossings, latency max {} s, {} missed, {} false-alarm ticks ({:.2} s), on in {} ticks",
                 f.flag,
                 f.truth,
                 f.threshold_m,
@@ -111,6 +111,7 @@ impl Accuracy {
                 opt(f.latency_max_s, 2),
                 f.misses,
                 f.false_alarm_ticks,
+                f.false_alarm_s,
                 f.on_ticks
             );
         }
