@@ -213,6 +213,12 @@ fn flags_latency_false_alarms_and_misses() {
     let ob = a.flags.iter().find(|f| f.flag == "obstacle").unwrap();
     assert_eq!(ob.latency_max_s, Some(0.0));
     assert_eq!(ob.false_alarm_ticks, 40, "{ob:?}");
+    // The false-alarm time: the ticks' periods (dt = 0.1 s) summed.
+    assert!(close(lz.false_alarm_s, 0.4, 1e-6) && close(ob.false_alarm_s, 4.0, 1e-5), "{lz:?} {ob:?}");
+    for (bound, met) in [(0.5, true), (0.3, false)] {
+        let env = Envelope { expect: Expect { landing_zone_false_alarm_s: Some(bound), ..Expect::default() } };
+        assert_eq!(env.verdict(&a).met(), met, "landing_zone_false_alarm_s ≤ {bound}");
+    }
 
     // The envelope names the metric, the value and the bound.
     let env = Envelope {
