@@ -89,8 +89,16 @@ void state_frame_fill(uint32_t seq, const est_state_t *s, const est_config_t *c,
 void state_frame_after_tick(uint32_t seq, const est_state_t *s, const est_config_t *c, const calib6_t *cal)
 {
 #if PODA_STATE_EVERY > 0
-    if ((seq + 1u) % PODA_STATE_EVERY != 0)
+    /* After the ticks seq with (seq + 1) % PODA_STATE_EVERY == 0: seq counts
+     * up by one a call from 0 at boot, so a countdown says the same without
+     * a 32-bit modulo (~600 cycles a tick). */
+    _Static_assert(PODA_STATE_EVERY <= 255, "the countdown is a uint8_t");
+    static uint8_t wait = (uint8_t)(PODA_STATE_EVERY - 1);
+    if (wait != 0) {
+        wait--;
         return;
+    }
+    wait = (uint8_t)(PODA_STATE_EVERY - 1);
     static poda_state_t w;
     state_frame_fill(seq, s, c, cal, &w);
     (void)telemetry_send(PODA_FRAME_STATE, &w, sizeof w);
