@@ -12,7 +12,11 @@
  * missing at boot is probed again every REPROBE_TICKS; a present device
  * whose read failed (a TWI error, the LiDAR's busy bound) is re-initialised
  * (its configuration written again) before its next read, every tick until
- * that succeeds. A value flagged invalid, stale or out of range is sent
+ * that succeeds; one whose read fails again right after a re-initialisation
+ * that succeeded (it answers, but still cannot be read: a LiDAR stuck busy)
+ * is then only read each tick, and re-initialised again every
+ * REPROBE_TICKS, so a part that stays broken does not cost a
+ * re-initialisation every tick. A value flagged invalid, stale or out of range is sent
  * but not given to the estimator. A watchdog resets a main loop that stops
  * coming round (the next hello's reset_cause has WDRF). */
 #include "drivers/adxl345.h"
@@ -78,6 +82,9 @@ static calib6_t cal;
 /* Devices configured (found at boot or brought back) and devices whose last
  * read failed; per device, the last raw value and how often it repeated. */
 static uint8_t present, failing;
+/* Failing devices whose read failed right after a re-initialisation that
+ * succeeded: re-initialised again only when a probe is due. */
+static uint8_t relapsed;
 /* This tick's reads that found no new sample (the ADXL345 and ITG-3205). */
 static uint8_t not_ready;
 static struct {
@@ -337,7 +344,7 @@ static uint8_t stale(uint8_t i, uint8_t init, uint8_t ready)
 static uint8_t sensor_step(uint8_t i, uint8_t probe_due)
 {
     uint8_t bit = (uint8_t)(1u << i), f;
-    if (!(present & bit) || (failing & bit)) {
+    if ((!(present & bit) || (failing & bit)) && (probe_due || !(relapsed & bit))) {
         if (!(present & bit) && !probe_due)
             return PODA_FAULT_MISSING;
         f = sensor_init(i);
@@ -352,9 +359,13 @@ static uint8_t sensor_step(uint8_t i, uint8_t probe_due)
     if (!fresh)
         not_ready |= bit;
     if (f & LINK_FAULTS) {
+        if (tick.reinit & bit)
+            relapsed |= bit;
         failing |= bit;
         return f;
     }
+    failing &= (uint8_t)~bit;
+    relapsed &= (uint8_t)~bit;
     tick.health |= bit;
     return f;
 }
@@ -387,6 +398,7 @@ static void boot(uint8_t reset_cause)
             found |= (uint8_t)(1u << i);
     present = found;
     failing = 0;
+    relapsed = 0;
 #endif
     hello.present = found;
     hello.boot_twi_timeouts = twi_timeouts;

@@ -3,10 +3,18 @@
 #include "hal/timer.h"
 #include "hal/twi.h"
 
-/* Each poll is a register write plus a one-byte read, about 70 us at
- * 400 kHz; 150 polls bound the wait at about 10 ms, past the ~4.5 ms a
- * bias-corrected measurement takes. */
+/* A measurement not done 10 ms after its acquisition command (past the
+ * ~4.5 ms a bias-corrected one takes) is a fault: the read polls STATUS
+ * until then at most. The command was sent at the end of the last read, a
+ * tick ago, so at 10 and 100 Hz the first poll decides (a part stuck busy
+ * costs one poll a tick, not 10 ms); after lidar_init, or at 250 Hz (4 ms),
+ * the read waits out the rest. Each poll is a register write plus a
+ * one-byte read, about 70 us at 400 kHz; 150 polls, about 10 ms, bound the
+ * loop as well. */
+#define LIDAR_MEASURE_CYCLES (10UL * (F_CPU / 1000UL))
 #define LIDAR_POLL_BOUND 150u
+/* When the last acquisition command was sent (cycles_now). */
+static uint32_t lidar_cmd_at;
 
 /* The measurement started at the end of each read. A bias-corrected one
  * (0x04) takes ~4.5 ms; where the tick period is shorter (TICK_HZ = 250:
@@ -54,7 +62,9 @@ uint8_t lidar_init(uint8_t *status)
     idle_ms(1);
     lidar_unstarted = 0;
     lidar_check_wait = 0;
-    return twi_fault(twi_write_reg(LIDAR_ADDR, 0x00, 0x04));
+    r = twi_write_reg(LIDAR_ADDR, 0x00, 0x04);
+    lidar_cmd_at = cycles_now();
+    return twi_fault(r);
 }
 
 uint8_t lidar_read(uint16_t *cm, uint8_t *status)
@@ -65,7 +75,7 @@ uint8_t lidar_read(uint16_t *cm, uint8_t *status)
     do {
         if ((r = twi_read_regs(LIDAR_ADDR, 0x01, &s, 1)) != TWI_OK)
             return twi_fault(r);
-    } while ((s & 0x01) && ++polls < LIDAR_POLL_BOUND);
+    } while ((s & 0x01) && ++polls < LIDAR_POLL_BOUND && cycles_now() - lidar_cmd_at < LIDAR_MEASURE_CYCLES);
     *status = s;
     uint8_t f = 0;
     if (s & 0x01) {
@@ -80,7 +90,9 @@ uint8_t lidar_read(uint16_t *cm, uint8_t *status)
         else if (lidar_unstarted)
             f = PODA_FAULT_STALE;
     }
-    if ((r = twi_write_reg(LIDAR_ADDR, 0x00, LIDAR_ACQ_COMMAND)) != TWI_OK)
+    r = twi_write_reg(LIDAR_ADDR, 0x00, LIDAR_ACQ_COMMAND);
+    lidar_cmd_at = cycles_now();
+    if (r != TWI_OK)
         return twi_fault(r);
     /* the new measurement must show busy at once */
     if (lidar_check_wait == 0) {
