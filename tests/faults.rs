@@ -106,6 +106,37 @@ fn lidar_busy_30_to_40_is_seen_in_exactly_its_ticks() {
     assert_eq!(listed, ["lidar_lite_v3:busy@30..40"]);
 }
 
+/// At 100 Hz a LiDAR stuck busy costs one STATUS poll a tick (its
+/// measurement was due 10 ms after the previous read's command) and is
+/// re-initialised only every tick_hz/4 ticks once a re-initialisation did
+/// not help: the window's ticks are all there and flagged, and only the
+/// re-initialising ticks (the init's waits and the read after it waiting
+/// out its measurement) run late. Before, it was re-initialised before
+/// every read with a 10 ms poll, and 382 ticks of a 10 s window ran late.
+#[test]
+fn at_100_hz_a_lidar_stuck_busy_is_not_re_initialised_every_tick() {
+    let source = landing();
+    let mut config = RunConfig::new(firmware::prebuilt(100).unwrap(), 10_000_000_000);
+    config.eeprom = source.power_up_eeprom();
+    config.faults.push("lidar_lite_v3:busy@4..8".parse::<FaultSpec>().unwrap());
+    let out = run(&config, &source).unwrap();
+    assert!(out.stall.is_none() && out.check.clean(), "{:#?} {:?}", out.check.first, out.check.errors);
+    assert_eq!(out.check.ticks_checked, out.ticks.len() as u64);
+    let at = |t: &poda_runner::Received<poda_proto::Tick>| t.t_ns as f64 / 1e9;
+    let window: Vec<_> = out.ticks.iter().filter(|t| (4.02..7.98).contains(&at(t))).collect();
+    assert!(window.iter().all(|t| t.frame.faults[4] & fault::TIMEOUT != 0), "every window tick flagged timeout");
+    let reinit = window.iter().filter(|t| t.frame.reinit & dev::LIDAR != 0).count();
+    let late = out.ticks.iter().filter(|t| t.frame.status & poda_proto::status::OVERRUN != 0).count();
+    let every = fault::reprobe_ticks(100) as usize;
+    assert!(reinit <= 396 / every + 2, "{reinit} re-initialisations in {} ticks", window.len());
+    assert!(late <= reinit + 2, "{late} late ticks, {reinit} re-initialisations");
+    // A re-initialising tick takes about 15 ms, so a tick after it is lost:
+    // the window holds its 396 ticks less at most two per re-initialisation
+    // (measured: 373 ticks, 16 re-initialisations, 18 late).
+    assert!(window.len() + 2 * reinit >= 394, "{} ticks in the 4 s window", window.len());
+    assert!(out.ticks.iter().filter(|t| at(t) >= 8.05).all(|t| t.frame.usable() & dev::LIDAR != 0), "recovered");
+}
+
 /// The fault campaign: every kind on a device that has it, on the landing,
 /// a 3 s window from 3 s, 10 Hz: the run stays checkable end to end, the
 /// firmware flags what it sees in the window's ticks and only there, and
