@@ -3,18 +3,27 @@
 #include "hal/timer.h"
 #include "hal/twi.h"
 
-/* A measurement not done 10 ms after its acquisition command (past the
- * ~4.5 ms a bias-corrected one takes) is a fault: the read polls STATUS
- * until then at most. The command was sent at the end of the last read, a
- * tick ago, so at 10 and 100 Hz the first poll decides (a part stuck busy
- * costs one poll a tick, not 10 ms); after lidar_init, or at 250 Hz (4 ms),
- * the read waits out the rest. Each poll is a register write plus a
- * one-byte read, about 70 us at 400 kHz; 150 polls, about 10 ms, bound the
- * loop as well. */
-#define LIDAR_MEASURE_CYCLES (10UL * (F_CPU / 1000UL))
+/* Each poll is a register write plus a one-byte read, about 70 us at
+ * 400 kHz; 150 polls bound the wait at about 10 ms, past the ~4.5 ms a
+ * bias-corrected measurement takes. At 10 and 100 Hz the wait also ends
+ * 10 ms after the acquisition command, which was sent at the end of the
+ * last read, normally a tick ago: the first poll decides, and a part
+ * stuck busy costs one poll a tick, not 10 ms; after lidar_init, or in a
+ * late tick that follows the last one closely, the read waits out the
+ * rest. (At 250 Hz the 4 ms period is shorter than a measurement: a read
+ * may well wait, and reading the clock at each poll would cost it ~300
+ * cycles a tick, so there only the poll count bounds it.) */
 #define LIDAR_POLL_BOUND 150u
+#if TICK_HZ <= 100
+#define LIDAR_MEASURE_CYCLES (10UL * (F_CPU / 1000UL))
 /* When the last acquisition command was sent (cycles_now). */
 static uint32_t lidar_cmd_at;
+#define LIDAR_COMMAND_SENT() (lidar_cmd_at = cycles_now())
+#define LIDAR_WAITING() (cycles_now() - lidar_cmd_at < LIDAR_MEASURE_CYCLES)
+#else
+#define LIDAR_COMMAND_SENT() ((void)0)
+#define LIDAR_WAITING() 1
+#endif
 
 /* The measurement started at the end of each read. A bias-corrected one
  * (0x04) takes ~4.5 ms; where the tick period is shorter (TICK_HZ = 250:
@@ -63,7 +72,7 @@ uint8_t lidar_init(uint8_t *status)
     lidar_unstarted = 0;
     lidar_check_wait = 0;
     r = twi_write_reg(LIDAR_ADDR, 0x00, 0x04);
-    lidar_cmd_at = cycles_now();
+    LIDAR_COMMAND_SENT();
     return twi_fault(r);
 }
 
@@ -75,7 +84,7 @@ uint8_t lidar_read(uint16_t *cm, uint8_t *status)
     do {
         if ((r = twi_read_regs(LIDAR_ADDR, 0x01, &s, 1)) != TWI_OK)
             return twi_fault(r);
-    } while ((s & 0x01) && ++polls < LIDAR_POLL_BOUND && cycles_now() - lidar_cmd_at < LIDAR_MEASURE_CYCLES);
+    } while ((s & 0x01) && ++polls < LIDAR_POLL_BOUND && LIDAR_WAITING());
     *status = s;
     uint8_t f = 0;
     if (s & 0x01) {
@@ -91,7 +100,7 @@ uint8_t lidar_read(uint16_t *cm, uint8_t *status)
             f = PODA_FAULT_STALE;
     }
     r = twi_write_reg(LIDAR_ADDR, 0x00, LIDAR_ACQ_COMMAND);
-    lidar_cmd_at = cycles_now();
+    LIDAR_COMMAND_SENT();
     if (r != TWI_OK)
         return twi_fault(r);
     /* the new measurement must show busy at once */
