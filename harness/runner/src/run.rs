@@ -438,6 +438,10 @@ impl RunOutput {
     }
 }
 
+/// Tick frames that may still be inside the board when a run stops: the one
+/// being built and the firmware's two transmit buffers (uart.c).
+const IN_FLIGHT_FRAMES: usize = 3;
+
 /// [`RunOutput::served_mismatches`]: the tick frames, and what differs so far.
 struct ServedCheck<'a> {
     ticks: Vec<&'a Tick>,
@@ -470,10 +474,43 @@ impl ServedCheck<'_> {
                 None => self.out.push(format!("tick {}: {name} read reported but the device served nothing", t.seq)),
             }
         }
-        // At most one read may be left: the last tick's, if its frame was still leaving the UART.
+        // Reads of the last ticks whose frames had not left the board when
+        // the run stopped may be left: a tick's reads come before its frame
+        // is encoded, and the firmware holds two frames (one on the line,
+        // one queued; at 250 Hz, with the loop behind its tick, both are
+        // often full). More than that were lost.
         let left = it.count();
-        if left > 1 {
+        if left > IN_FLIGHT_FRAMES {
             self.out.push(format!("{name}: {left} reads served that no tick frame reports"));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use poda_devices::Served;
+
+    fn check(reported: &[u16], served: &[u16]) -> Vec<String> {
+        let ticks: Vec<Tick> = reported
+            .iter()
+            .enumerate()
+            .map(|(i, &cm)| Tick { seq: i as u32, lidar_cm: cm, health: poda_proto::dev::LIDAR, ..Tick::default() })
+            .collect();
+        let served: Vec<Served<u16>> = served.iter().map(|&cm| Served { t_ns: 0, sample: cm }).collect();
+        let mut m = ServedCheck { ticks: ticks.iter().collect(), out: Vec::new() };
+        m.device("lidar", poda_proto::dev::LIDAR, Some(&served), |t| t.lidar_cm, |s| *s);
+        m.out
+    }
+
+    #[test]
+    fn reads_whose_frames_were_still_in_the_board_are_not_lost_ones() {
+        assert!(check(&[100, 101], &[100, 101]).is_empty());
+        assert!(check(&[100, 101], &[100, 101, 102, 103, 104]).is_empty(), "three frames in flight");
+        let lost = check(&[100, 101], &[100, 101, 102, 103, 104, 105]);
+        assert_eq!(lost, ["lidar: 4 reads served that no tick frame reports"]);
+        let wrong = check(&[100, 7], &[100, 101]);
+        assert_eq!(wrong.len(), 1);
+        assert!(wrong[0].starts_with("tick 1: lidar telemetry 7, device served 101"), "{wrong:?}");
     }
 }
