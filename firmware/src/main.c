@@ -16,8 +16,8 @@
  * that succeeded (it answers, but still cannot be read: a LiDAR stuck busy)
  * is then only read each tick, and re-initialised again every
  * REPROBE_TICKS, so a part that stays broken does not cost a
- * re-initialisation every tick. A value flagged invalid, stale or out of range is sent
- * but not given to the estimator. A watchdog resets a main loop that stops
+ * re-initialisation every tick. A value flagged invalid, stale or out of
+ * range is sent but not given to the estimator. A watchdog resets a main loop that stops
  * coming round (the next hello's reset_cause has WDRF). */
 #include "drivers/adxl345.h"
 #include "drivers/bmp280.h"

@@ -91,7 +91,8 @@ void state_frame_after_tick(uint32_t seq, const est_state_t *s, const est_config
 #if PODA_STATE_EVERY > 0
     /* After the ticks seq with (seq + 1) % PODA_STATE_EVERY == 0: seq counts
      * up by one a call from 0 at boot, so a countdown says the same without
-     * a 32-bit modulo (~600 cycles a tick). */
+     * the modulo (at 250 Hz, every 25, a 32-bit division: ~600 cycles a
+     * tick). */
     _Static_assert(PODA_STATE_EVERY <= 255, "the countdown is a uint8_t");
     static uint8_t wait = (uint8_t)(PODA_STATE_EVERY - 1);
     if (wait != 0) {
