@@ -351,8 +351,7 @@ static uint8_t sensor_step(uint8_t i, uint8_t probe_due)
         if (f != 0)
             return (present & bit) ? f : (uint8_t)(f | PODA_FAULT_MISSING);
         present |= bit;
-        failing &= (uint8_t)~bit;
-        tick.reinit |= bit;
+        tick.reinit |= bit; /* failing clears with the read below, if it succeeds */
     }
     uint8_t fresh = 1;
     f = sensor_read(i, &fresh);

@@ -65,32 +65,26 @@ void twi_init(void)
     TIMSK5 = _BV(OCIE5A);
 }
 
-/* Ends the transaction: STOP, and the result for the caller. */
-static inline void t_done(uint8_t result)
-{
-    TWCR = _BV(TWINT) | _BV(TWEN) | _BV(TWSTO);
-    t_result = result;
-}
-
 /* The TWI interrupt, one per status: the next step of the transaction, or
- * STOP and the result (t_done). Written out in assembly, as the UART's:
+ * done(result): STOP (TWCR = TWINT | TWEN | TWSTO) and t_result = result
+ * for the caller. Written out in assembly, as the UART's:
  * it saves the four registers it uses and SREG, and tests the statuses in
  * the order they come most often (a data byte read, a byte written), about
  * 65 cycles with the vector where the compiler's version (ten registers
  * saved, a compare tree) took about 105. Per status:
  *   START, REP_START: TWDR = t_sla, TWCR = GO (TWSTA cleared);
  *   MT_SLA_ACK, MT_DATA_ACK: the next byte (t_left--, TWDR = *t_buf++, GO),
- *     or t_done(TWI_OK) when none is left;
- *   MT_SLA_NACK, MR_SLA_NACK: t_done(TWI_NACK_ADDR);
- *   MT_DATA_NACK: t_done(TWI_NACK_DATA);
- *   MR_SLA_ACK: t_done(TWI_OK) for no byte, else GO with TWEA (ACK) when
+ *     or done(TWI_OK) when none is left;
+ *   MT_SLA_NACK, MR_SLA_NACK: done(TWI_NACK_ADDR);
+ *   MT_DATA_NACK: done(TWI_NACK_DATA);
+ *   MR_SLA_ACK: done(TWI_OK) for no byte, else GO with TWEA (ACK) when
  *     more than one byte is to come;
  *   MR_DATA_ACK: an ACK was expected (t_left > 1): store TWDR, t_left--,
- *     GO (TWEA while t_left > 1); else t_done(TWI_BUS_ERROR);
+ *     GO (TWEA while t_left > 1); else done(TWI_BUS_ERROR);
  *   MR_DATA_NACK: the last byte (t_left == 1): store it, t_left = 0,
- *     t_done(TWI_OK); else t_done(TWI_BUS_ERROR);
+ *     done(TWI_OK); else done(TWI_BUS_ERROR);
  *   any other (a START that did not happen, arbitration lost, a bus
- *     error): t_done(TWI_BUS_ERROR). */
+ *     error): done(TWI_BUS_ERROR). */
 ISR(TWI_vect, ISR_NAKED)
 {
     __asm volatile("push r24\n\t"
@@ -217,7 +211,7 @@ ISR(TWI_vect, ISR_NAKED)
                    "ldi r25, 0\n\t"
                    "sts %[left], r25\n\t"
                    "rjmp 40f\n"
-                   /* the results: r25, then t_done */
+                   /* the results: r25, then done */
                    "30:\n\t"
                    "ldi r25, %[nack_addr]\n\t"
                    "rjmp 40f\n"

@@ -335,7 +335,7 @@ impl Session {
             self.stats.late_ticks += 1;
         }
         // Per device, its last read's (a part slower than the tick is not read every tick).
-        let read: u8 = (0..5).filter(|&i| t.read(i)).map(|i| 1u8 << i).sum();
+        let read: u8 = (0..poda_proto::dev::NAMES.len()).filter(|&i| t.read(i)).map(|i| 1u8 << i).sum();
         self.last_health = Some((self.last_health.unwrap_or(0) & !read) | (t.health & read));
     }
 
