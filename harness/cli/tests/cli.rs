@@ -201,7 +201,8 @@ fn gen_writes_a_vector_that_run_checks_clean() {
 #[test]
 fn run_compares_the_fused_height_with_the_achievable_limit() {
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
-    let path = user_landing(dir, "landing-limit", "[expect]\nfused_h_limit_ratio = 0.2\n");
+    let path =
+        user_landing(dir, "landing-limit", "[expect]\nfused_h_limit_ratio = 0.2\nstation_fused_h_limit_ratio = 0.2\n");
     let p = path.to_str().unwrap();
     let out = hil(&["run", p, "--json"]);
     assert_eq!(out.status.code(), Some(1), "{}", String::from_utf8_lossy(&out.stderr));
@@ -216,9 +217,17 @@ fn run_compares_the_fused_height_with_the_achievable_limit() {
     assert!(l["limit_smoother_rms_m"].as_f64().unwrap() < lim, "{l}");
     assert_eq!(v["accuracy"]["fused_h_limit_ratio"].as_f64(), Some(ratio));
     assert_eq!(l["stations"].as_array().unwrap().len(), 3, "1.1, 0.8, 0.45 m: {l}");
+    // The worst station's own ratio to the filter at that station.
+    let worst = l["stations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["firmware_fused_h_rms_m"].as_f64().unwrap() / s["limit_filter_rms_m"].as_f64().unwrap())
+        .fold(0.0, f64::max);
+    assert_eq!(v["accuracy"]["station_fused_h_limit_ratio"].as_f64(), Some(worst));
     let exceeded: Vec<&str> =
         v["envelope"]["exceeded"].as_array().unwrap().iter().map(|e| e["metric"].as_str().unwrap()).collect();
-    assert_eq!(exceeded, ["fused_h_limit_ratio"]);
+    assert_eq!(exceeded, ["fused_h_limit_ratio", "station_fused_h_limit_ratio"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains("accuracy envelope exceeded: fused_h_limit_ratio = ") && err.contains("exceeds its bound 0.2"),
@@ -228,6 +237,7 @@ fn run_compares_the_fused_height_with_the_achievable_limit() {
     let text = String::from_utf8_lossy(&human.stdout);
     assert!(text.contains("achievable limit: fused_h ") && text.contains("x the causal limit filter's"), "{text}");
     assert!(text.contains("at the stations (cm: height firmware/limit filter): 110 "), "{text}");
+    assert!(text.contains(&format!("; worst {worst:.2}x")), "{text}");
 }
 
 /// The hole issue 8 closes: a deliberately wrong estimator configuration
@@ -300,6 +310,9 @@ fn bad_envelopes_and_set_fields_are_errors_naming_the_key() {
 fn a_recording_interrupted_by_ctrl_c_is_a_valid_mcap() {
     let (mut sim, pty) = common::sim_pty(&["--pty", "--duration", "60", "--speed", "2"]);
     let rec = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("ctrl-c.mcap");
+    // A file left by an earlier run would pass the first wait at once and
+    // set the second's mark beyond anything this recording writes.
+    let _ = std::fs::remove_file(&rec);
     let mut record = Command::new(env!("CARGO_BIN_EXE_hil"))
         .args(["record", "--port", &pty, "-o", rec.to_str().unwrap()])
         .stdout(std::process::Stdio::null())
