@@ -1,21 +1,18 @@
 //! The accuracy machinery end to end, on the simulated firmware: tick
 //! times line up with the devices' reads, flags are timed against the
-//! truth under the configuration the firmware announces, and the metrics of
-//! every committed vector are snapshotted (insta) at a stable precision, so
-//! a change to the estimator shows up as a diff in what it gets right.
-//! Whether each vector meets its envelope is tests/accuracy_envelopes.rs.
+//! truth under the configuration the firmware announces. The metrics of
+//! every committed vector, snapshotted, and their envelopes are
+//! tests/committed_vectors.rs.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use poda_proto::{est, Frame};
-use poda_report::RunData;
-use poda_runner::accuracy::{self, AccuracyReport, Envelope, Truth};
+use poda_runner::accuracy::{self, Truth};
 use poda_runner::vector::VectorSource;
 use poda_runner::{firmware, run, RunConfig, RunOutput, SampleSource};
 use poda_vectors::scenario::{self, Scenario};
 use poda_vectors::{generate::generate, mcap_format};
-use std::fmt::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// A scenario as a vector in memory, and its truth.
 fn vector_of(s: &Scenario, seed: u64) -> (VectorSource, Truth) {
@@ -98,100 +95,4 @@ fn a_hover_below_the_obstacle_threshold_is_flagged_from_the_start() {
     let expected = accuracy::tick_times_ns(&out)[first_on] as f64 / 1e9 - accuracy::tick_times_ns(&out)[0] as f64 / 1e9;
     assert!((ob.latency_max_s.unwrap() - expected).abs() < 1e-9, "{ob:?} vs {expected}");
     assert!(expected <= 0.3, "{expected}");
-}
-
-fn f(v: Option<f64>, scale: f64, digits: usize) -> String {
-    v.map_or_else(|| "-".into(), |x| format!("{:.digits$}", x * scale))
-}
-
-/// The metrics at a stable precision (0.01 cm, 1 mm, 1 mm/s, 0.01°).
-fn digest(name: &str, r: &AccuracyReport) -> String {
-    let a = &r.accuracy;
-    let mut s = String::new();
-    let _ = writeln!(s, "vector: {name}\nticks compared {} of {}", a.ticks_compared, a.ticks_total);
-    let mut row = |label: &str, e: Option<accuracy::ErrorStats>, scale: f64, digits: usize| {
-        let _ = match e {
-            Some(e) => writeln!(
-                s,
-                "{label:<8} rms {} bias {} max {}",
-                f(Some(e.rms), scale, digits),
-                f(Some(e.bias), scale, digits),
-                f(Some(e.max_abs), scale, digits)
-            ),
-            None => writeln!(s, "{label:<8} -"),
-        };
-    };
-    row("fused_h", a.fused_h, 100.0, 2);
-    row("range_f", a.range_f, 100.0, 2);
-    row("pos.x", a.pos.x, 1.0, 3);
-    row("pos.y", a.pos.y, 1.0, 3);
-    row("pos.z", a.pos.z, 1.0, 3);
-    row("vel.x", a.vel.x, 1.0, 3);
-    row("vel.y", a.vel.y, 1.0, 3);
-    row("vel.z", a.vel.z, 1.0, 3);
-    let deg = 180.0 / std::f64::consts::PI;
-    row("roll", a.att.roll, deg, 2);
-    row("pitch", a.att.pitch, deg, 2);
-    row("yaw", a.att.yaw, deg, 2);
-    let _ = writeln!(s, "|vel| max {:.3} m/s, horizontal error max {:.3} m", a.vel_abs_max_ms, a.pos_xy_abs_max_m);
-    if let Some(r) = a.fused_h_limit_ratio {
-        let _ = writeln!(s, "fused_h / limit filter RMS {r:.2}");
-    }
-    let _ = writeln!(s, "stations: h_m, L_raw, L_f, fused (cm2), a_raw x/y, a_f x/y (m2/s4), h rms/bias (cm)");
-    for st in &a.stations {
-        let _ = writeln!(
-            s,
-            "  {:>6.1}-{:<6.1} {} {} {} {} {}/{} {}/{} {}/{}",
-            st.from_s,
-            st.to_s,
-            f(st.height_m, 1.0, 3),
-            f(st.lidar_raw_var_cm2, 1.0, 2),
-            f(st.range_f_var_cm2, 1.0, 2),
-            f(st.fused_h_var_cm2, 1.0, 2),
-            f(st.acc_raw_var_ms4[0], 1.0, 3),
-            f(st.acc_raw_var_ms4[1], 1.0, 3),
-            f(st.acc_f_var_ms4[0], 1.0, 3),
-            f(st.acc_f_var_ms4[1], 1.0, 3),
-            f(st.fused_h_rms_cm, 1.0, 2),
-            f(st.fused_h_bias_cm, 1.0, 2),
-        );
-    }
-    for fl in &a.flags {
-        let _ = writeln!(
-            s,
-            "{}: crossings {} latency max {} missed {} false alarms {} on {}",
-            fl.flag,
-            fl.crossings,
-            f(fl.latency_max_s, 1.0, 2),
-            fl.misses,
-            fl.false_alarm_ticks,
-            fl.on_ticks
-        );
-    }
-    if let Some(v) = &r.envelope {
-        let _ = writeln!(s, "envelope: {} bounds, {} exceeded", v.bounds.bounds().len(), v.exceeded.len());
-        for e in &v.exceeded {
-            let _ = writeln!(s, "  {}", e.metric);
-        }
-    }
-    s
-}
-
-/// Every committed vector through the firmware: its accuracy, snapshotted.
-#[test]
-fn metrics_of_every_committed_vector() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("vectors");
-    for (name, _) in scenario::builtin() {
-        let path = dir.join(format!("{name}.mcap"));
-        let source = VectorSource::open(&path).unwrap();
-        let meta = source.vector.meta.scenario.clone().expect("a synthetic vector has its scenario");
-        let s: Scenario = serde_json::from_value(meta.clone()).unwrap();
-        let envelope = Envelope::from_scenario_json(&meta).unwrap();
-        assert!(envelope.is_some(), "{name} has an [expect] envelope");
-        let truth = Truth::new(source.vector.truth.clone(), Some(&s));
-        let out = run_source(&source, |_| {});
-        let mut report = AccuracyReport::of_run(&out, &truth, envelope.as_ref());
-        RunData::limit_into(&s, &out, &source.vector.truth, &mut report, envelope.as_ref()).unwrap();
-        insta::assert_snapshot!(name.to_string(), digest(name, &report));
-    }
 }

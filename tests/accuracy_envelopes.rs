@@ -1,57 +1,21 @@
-//! Accuracy gates (issue 8): every committed vector meets the `[expect]`
-//! envelope its scenario carries, through the default firmware, with every
-//! bound measured; and so does a landing a user writes, with other
-//! stations, speeds, landing point and seed. This is the file CI fails on
-//! when the estimator gets worse (not only when it diverges from the
-//! reference); the metrics themselves are snapshotted in tests/accuracy.rs.
-//!
-//! The envelopes are issue 8's "Must show" targets where the default
-//! firmware meets them; where it does not yet (the 30 cm and ground
-//! stations at 2.3-2.8 cm against 2 cm, gvi-2's velocity and LANDING_ZONE
-//! ticks, six-position's two turn-over ticks), the scenario
-//! file says where it stands and bounds it there, so CI fails on any
-//! regression (docs/accuracy.md, "Where the default firmware stands").
+//! Accuracy gates (issue 8) on a landing a user writes, with other
+//! stations, speeds, landing point and seed than the committed vectors
+//! (whose envelopes tests/committed_vectors.rs checks): it meets issue 8's
+//! "Must show" envelope through the default firmware, every bound measured.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use poda_report::RunData;
-use poda_runner::accuracy::{AccuracyReport, Envelope, EnvelopeVerdict, Truth};
+use poda_runner::accuracy::EnvelopeVerdict;
 use poda_runner::vector::VectorSource;
-use poda_runner::{firmware, run, RunConfig, SampleSource};
-use poda_vectors::scenario::{self, Scenario};
+use poda_vectors::scenario::Scenario;
 use poda_vectors::{generate::generate, mcap_format};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-/// Runs a vector as `hil run` does (the board calibrated as the vector
-/// says) and checks it against the envelope in its metadata.
+/// The envelope's verdict on a vector, and the report as `hil run` prints it.
 fn verdict_of(source: &VectorSource) -> (EnvelopeVerdict, String) {
-    let meta = source.vector.meta.scenario.clone().expect("a synthetic vector has its scenario");
-    let s: Scenario = serde_json::from_value(meta.clone()).unwrap();
-    let envelope = Envelope::from_scenario_json(&meta).unwrap().expect("an [expect] envelope");
-    let mut config = RunConfig::new(firmware::default_elf(), source.duration_ns());
-    config.eeprom = source.power_up_eeprom();
-    let out = run(&config, source).unwrap();
-    assert!(out.check.clean(), "{}: {:#?}", s.name, out.check.first);
-    let mut report = AccuracyReport::of_run(&out, &Truth::new(source.vector.truth.clone(), Some(&s)), Some(&envelope));
-    // As hil run: the fused height's ratio to the achievable limit.
-    RunData::limit_into(&s, &out, &source.vector.truth, &mut report, Some(&envelope)).unwrap();
+    let (_, _, report) = poda_hil::run_against_envelope(source);
     let text = report.human();
-    (report.envelope.unwrap(), text)
-}
-
-#[test]
-fn every_committed_vector_meets_its_envelope() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("vectors");
-    let mut failures = Vec::new();
-    for (name, _) in scenario::builtin() {
-        let source = VectorSource::open(&dir.join(format!("{name}.mcap"))).unwrap();
-        let (v, text) = verdict_of(&source);
-        assert!(v.not_measured.is_empty(), "{name}: bounds this vector cannot measure: {:?}", v.not_measured);
-        if !v.met() {
-            failures.push(format!("{name}:\n{text}"));
-        }
-    }
-    assert!(failures.is_empty(), "{} vectors exceed their envelope:\n{}", failures.len(), failures.join("\n"));
+    (report.envelope.expect("an [expect] envelope"), text)
 }
 
 /// issue 8's "Must show" on a landing that is not one of the committed ones.

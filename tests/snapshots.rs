@@ -1,4 +1,5 @@
-//! Snapshot tests (insta) of whole runs: for each scenario, a digest a
+//! Snapshot tests (insta) of whole runs from the generator (the committed
+//! vectors' are in tests/committed_vectors.rs): for each, a digest a
 //! reviewer can read (summary figures, the hash of the whole frame stream,
 //! a decimated trace of the estimates). Any change to the firmware, the
 //! devices or the sources that changes a single byte of telemetry shows up
@@ -9,34 +10,6 @@
 
 use poda_devices::Fault;
 use poda_hil::{digest, run_hover};
-use poda_runner::vector::VectorSource;
-use poda_runner::{firmware, run, RunConfig, SampleSource};
-
-/// Every vector in vectors/ through the firmware and the checker.
-#[test]
-fn every_vector() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("vectors");
-    let mut paths: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
-        .collect();
-    paths.sort();
-    assert!(paths.len() >= 10);
-    for path in paths {
-        let source = VectorSource::open(&path).unwrap();
-        // As `hil run` does: the board calibrated as the vector says.
-        let mut config = RunConfig::new(firmware::default_elf(), source.duration_ns());
-        config.eeprom = source.power_up_eeprom();
-        let out = run(&config, &source).unwrap();
-        let name = path.file_stem().unwrap().to_string_lossy().to_string();
-        assert!(out.check.clean(), "{name}: {:#?}", out.check.first);
-        assert_eq!(out.served_mismatches(), Vec::<String>::new(), "{name}");
-        assert_eq!(out.decoder.corrupt_frames, 0, "{name}");
-        let every = (out.ticks.len() / 24).max(1);
-        insta::assert_snapshot!(format!("vector__{name}"), digest(&format!("vectors/{name}.mcap"), &out, every));
-    }
-}
 
 #[test]
 fn hover_10hz() {

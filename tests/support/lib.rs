@@ -4,8 +4,11 @@
 pub mod rng;
 
 use poda_devices::Fault;
+use poda_runner::accuracy::{AccuracyReport, Envelope, Truth};
 use poda_runner::synthetic::Hover;
-use poda_runner::{firmware, run, RunConfig, RunOutput};
+use poda_runner::vector::VectorSource;
+use poda_runner::{firmware, run, RunConfig, RunOutput, SampleSource};
+use poda_vectors::scenario::Scenario;
 
 /// Runs the prebuilt firmware at `tick_hz` on a hover of `seconds` virtual
 /// seconds, with the given faults.
@@ -18,6 +21,26 @@ pub fn run_hover(tick_hz: u32, seconds: f64, faults: &[(&str, Fault)]) -> RunOut
         Ok(out) => out,
         Err(e) => panic!("run failed: {e}"),
     }
+}
+
+/// Runs a synthetic vector as `hil run` does (the board calibrated as the
+/// vector says; bit-exact against the reference, or the test fails) and
+/// judges its accuracy against the `[expect]` envelope in its metadata,
+/// the fused height's ratio to the achievable limit included. Returns the
+/// scenario, the run and the report (its `envelope` is the verdict).
+pub fn run_against_envelope(source: &VectorSource) -> (Scenario, RunOutput, AccuracyReport) {
+    let meta = source.vector.meta.scenario.clone().expect("a synthetic vector has its scenario");
+    let s: Scenario = serde_json::from_value(meta.clone()).expect("the scenario in the metadata parses");
+    let envelope = Envelope::from_scenario_json(&meta).expect("its envelope parses").expect("an [expect] envelope");
+    let mut config = RunConfig::new(firmware::default_elf(), source.duration_ns());
+    config.eeprom = source.power_up_eeprom();
+    let out = run(&config, source).unwrap_or_else(|e| panic!("{}: run failed: {e}", s.name));
+    assert!(out.check.clean(), "{}: {:#?}", s.name, out.check.first);
+    let truth = Truth::new(source.vector.truth.clone(), Some(&s));
+    let mut report = AccuracyReport::of_run(&out, &truth, Some(&envelope));
+    poda_report::RunData::limit_into(&s, &out, &source.vector.truth, &mut report, Some(&envelope))
+        .unwrap_or_else(|e| panic!("{}: the achievable limit: {e}", s.name));
+    (s, out, report)
 }
 
 /// FNV-1a, 64 bit: a stable fingerprint of a whole byte stream for snapshots.
