@@ -73,6 +73,9 @@ fn a_board_calibrated_on_the_bench_flies_closer_to_the_truth_than_a_fresh_one() 
     std::fs::create_dir_all(&dir).unwrap();
     let ee = dir.join("board.eep");
     let ee_s = ee.to_str().unwrap();
+    // The fresh board flies while the bench calibrates the other.
+    let fresh_imu = std::thread::spawn(|| fly("static-imu", None));
+    let fresh_land = std::thread::spawn(|| fly("landing-2min", None));
 
     let out = hil(&["calibrate", "accel", vector("six-position").to_str().unwrap(), "--eeprom", ee_s, "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -93,8 +96,12 @@ fn a_board_calibrated_on_the_bench_flies_closer_to_the_truth_than_a_fresh_one() 
     let stored_table: Vec<[f32; 2]> = stored.lidar_bias.unwrap().points().into_iter().map(|(a, b)| [a, b]).collect();
     assert_eq!(stored_table, table);
 
-    let (_, fresh_imu) = fly("static-imu", None);
-    let (_, cal_imu) = fly("static-imu", Some(image.clone()));
+    let cal_land = {
+        let image = image.clone();
+        std::thread::spawn(move || fly("landing-2min", Some(image)))
+    };
+    let (_, fresh_imu) = fresh_imu.join().unwrap();
+    let (_, cal_imu) = fly("static-imu", Some(image));
     assert_eq!(fresh_imu.hello.frame.calib_source, config_source::DEFAULT);
     assert_eq!(fresh_imu.hello.frame.lidar_bias_source, config_source::DEFAULT);
     assert_eq!(cal_imu.hello.frame.calib_source, config_source::EEPROM);
@@ -106,8 +113,8 @@ fn a_board_calibrated_on_the_bench_flies_closer_to_the_truth_than_a_fresh_one() 
     assert!(norm(fresh) > 0.1, "the generator's accelerometer has offsets: {fresh:?}");
     assert!(norm(cal) < norm(fresh) / 4.0, "fresh {fresh:?}, calibrated {cal:?}");
 
-    let (src, fresh_land) = fly("landing-2min", None);
-    let (_, cal_land) = fly("landing-2min", Some(image));
+    let (src, fresh_land) = fresh_land.join().unwrap();
+    let (_, cal_land) = cal_land.join().unwrap();
     let (fresh, cal) = (station_errors(&src, &fresh_land), station_errors(&src, &cal_land));
     println!("range_f - true range at the landing-2min stations (cm):");
     for ((d, f), (_, c)) in fresh.iter().zip(&cal) {

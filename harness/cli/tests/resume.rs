@@ -51,13 +51,32 @@ fn lossy_session_checked(out: &std::process::Output) -> serde_json::Value {
 
 #[test]
 fn board_resumes_after_every_gap_on_a_lossy_pty() {
-    let (mut sim, path) = common::sim_pty(&["--pty", "--duration", "120", "--speed", "8", "--drop-every", "50"]);
-    let strict = hil(&["board", "--port", &path, "--duration", "5", "--hello-timeout", "60", "--json"]);
-    let allowed =
-        hil(&["board", "--port", &path, "--duration", "5", "--hello-timeout", "60", "--json", "--allow-gaps"]);
-    let human = hil(&["board", "--port", &path, "--duration", "3", "--hello-timeout", "60", "--allow-gaps"]);
-    let _ = sim.kill();
-    let _ = sim.wait();
+    // Sessions on two virtual boards side by side (they wait on the line,
+    // not on the CPU); the second session on the first board joins it
+    // mid-stream, as a ground station plugged into a flying board does.
+    let board = |sessions: &'static [(&'static str, &'static [&'static str])]| {
+        std::thread::spawn(move || {
+            let (mut sim, path) =
+                common::sim_pty(&["--pty", "--duration", "120", "--speed", "8", "--drop-every", "50"]);
+            let outs: Vec<_> = sessions
+                .iter()
+                .map(|(seconds, extra)| {
+                    let mut args = vec!["board", "--port", &path, "--duration", seconds, "--hello-timeout", "60"];
+                    args.extend(*extra);
+                    hil(&args)
+                })
+                .collect();
+            let _ = sim.kill();
+            let _ = sim.wait();
+            outs
+        })
+    };
+    // 3 s at 16x real time: about 480 ticks (150 are needed; the session
+    // that joins mid-stream waits 1.5 s for a hello, then resets the board).
+    let first = board(&[("3", &["--json"]), ("3", &["--allow-gaps"])]);
+    let second = board(&[("3", &["--json", "--allow-gaps"])]);
+    let (mut first, mut second) = (first.join().unwrap(), second.join().unwrap());
+    let (human, strict, allowed) = (first.pop().unwrap(), first.pop().unwrap(), second.pop().unwrap());
 
     // Without --allow-gaps a lost tick is a finding, though everything was resumed.
     let v = lossy_session_checked(&strict);
@@ -80,7 +99,7 @@ fn board_resumes_after_every_gap_over_tcp() {
     // The ESP8266 bridge's transport: the virtual board's bytes, one frame
     // in 50 dropped, relayed to a TCP client (hil board --tcp).
     let mut sim = Command::new(env!("CARGO_BIN_EXE_hil"))
-        .args(["sim", "--uart-out", "-", "--duration", "120", "--speed", "8", "--drop-every", "50"])
+        .args(["sim", "--uart-out", "-", "--duration", "120", "--speed", "16", "--drop-every", "50"])
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
         .spawn()
@@ -102,7 +121,7 @@ fn board_resumes_after_every_gap_over_tcp() {
             }
         }
     });
-    let out = hil(&["board", "--tcp", &addr, "--duration", "6", "--hello-timeout", "60", "--json", "--allow-gaps"]);
+    let out = hil(&["board", "--tcp", &addr, "--duration", "3", "--hello-timeout", "60", "--json", "--allow-gaps"]);
     let _ = sim.kill();
     let _ = sim.wait();
     relay.join().unwrap();

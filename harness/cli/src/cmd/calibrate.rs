@@ -350,6 +350,9 @@ pub(crate) fn print_lidar(stations: &[(f64, f64, usize)], table: &[[f32; 2]]) {
 
 fn lidar_sim(a: &LidarArgs, file: Option<&[StationEntry]>) -> Result<ExitCode> {
     let source = a.board.vector()?;
+    // A station file that cannot fit the vector is an error before the run,
+    // not after minutes of it (the stations' times wait for the first tick).
+    stations_for(&source, file, 0)?;
     let out = run_on(&a.board, &source, Vec::new(), a.board.power_up_eeprom()?)?;
     let first_tick = out.ticks.first().map_or(0, |t| t.t_ns);
     let stations = stations_for(&source, file, first_tick)?;
