@@ -128,8 +128,11 @@ fn metrics(out: &RunOutput, truth: &[TruthSample]) -> Metrics {
 #[test]
 fn flight_profile_meets_the_landing_envelope() {
     let mut failures = Vec::new();
-    for name in ["landing-2min", "landing-150cm", "takeoff-climb", "gvi-1", "random-flight-3min"] {
-        let (out, truth) = run_vector(name, profile::FLIGHT);
+    // The five runs side by side, their findings in this order.
+    let names = ["landing-2min", "landing-150cm", "takeoff-climb", "gvi-1", "random-flight-3min"];
+    let runs: Vec<_> = names.map(|name| std::thread::spawn(move || run_vector(name, profile::FLIGHT))).into();
+    for (name, run) in names.into_iter().zip(runs) {
+        let (out, truth) = run.join().unwrap();
         let m = metrics(&out, &truth);
         let est_max = out.ticks.iter().map(|t| t.frame.est_cycles).max().unwrap();
         let stages: Vec<u16> =

@@ -249,5 +249,15 @@ fn report_puts_both_profiles_side_by_side() {
     for stem in ["fig15-landing-150cm-paper", "fig15-landing-150cm-flight"] {
         assert!(dir.join(format!("{stem}.png")).exists() && dir.join(format!("{stem}.svg")).exists(), "{stem}");
     }
+    // The two runs went side by side (every core); one thread writes the same report.
+    let one = temp_dir("profiles-1-thread");
+    let v = vector("landing-150cm.mcap");
+    let args =
+        ["report", &v, "--profile", "paper", "--profile", "flight", "--threads", "1", "-o", one.to_str().unwrap()];
+    let out = hil(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(std::fs::read_to_string(one.join("report.md")).unwrap() == md, "the same report.md on 1 thread");
+    assert_eq!(hil(&["report", &v, "--threads", "0", "-o", one.to_str().unwrap()]).status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&one);
 }

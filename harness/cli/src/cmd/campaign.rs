@@ -112,11 +112,7 @@ fn run(args: RunArgs) -> Result<ExitCode> {
     let (Some(seeds), Some(out)) = (args.seeds, args.out.as_ref()) else {
         bail!("a campaign needs --seeds FIRST..LAST and -o DIR (or: hil campaign merge DIR... -o DIR)");
     };
-    let threads = match args.threads {
-        Some(0) => bail!("--threads must be at least 1"),
-        Some(k) => k,
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
+    let threads = super::threads(args.threads)?;
     let inputs = args.inputs.iter().map(|a| Input::resolve(a)).collect::<Result<Vec<_>, _>>()?;
     let elf = args.firmware.elf()?;
     let total = inputs.len() as u64 * seeds.count();

@@ -51,6 +51,16 @@ impl FirmwareArgs {
 }
 
 /// Checks that a recording can be written there before anything runs.
+/// `--threads K`: K worker threads, one simulator each; every core when
+/// not given.
+pub fn threads(arg: Option<usize>) -> anyhow::Result<usize> {
+    match arg {
+        Some(0) => anyhow::bail!("--threads must be at least 1"),
+        Some(k) => Ok(k),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+    }
+}
+
 pub fn check_output_path(path: &std::path::Path, inputs: &[&std::path::Path]) -> anyhow::Result<()> {
     let same = |a: &std::path::Path, b: &std::path::Path| match (a.canonicalize(), b.canonicalize()) {
         (Ok(x), Ok(y)) => x == y,

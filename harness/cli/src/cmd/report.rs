@@ -2,8 +2,9 @@
 //! and figures from our runs, the achievable limit and the GVI field map,
 //! as `report.md`, a self-contained `report.html` and PNG + SVG figures.
 //!
-//! A vector is run first (the firmware under simavr, as `hil run`); a run
-//! recording (`hil run --record`) is read as it is. Progress goes to stderr.
+//! A vector is run first (the firmware under simavr, as `hil run`; the
+//! inputs side by side, one simulator per core); a run recording (`hil run
+//! --record`) is read as it is. Progress goes to stderr.
 
 use crate::progress::{self, Progress};
 use anyhow::{bail, Context, Result};
@@ -40,6 +41,10 @@ pub struct Args {
     /// are read as they are.
     #[arg(long, value_enum, value_name = "PROFILE")]
     profile: Vec<super::run::Profile>,
+    /// Worker threads, one simulator each (default: every core); the
+    /// report is the same for any number.
+    #[arg(long, value_name = "K")]
+    threads: Option<usize>,
     /// No progress bar and no progress lines on stderr.
     #[arg(long, short = 'q')]
     quiet: bool,
@@ -145,20 +150,28 @@ pub fn main(args: Args) -> Result<ExitCode> {
             bar.println(line);
         }
     };
+    let threads = super::threads(args.threads)?;
+    // Every (input, profile), in the report's order; run side by side, and
+    // the first error in that order is the one reported.
+    let jobs: Vec<(usize, Option<super::run::Profile>)> =
+        (0..total).flat_map(|i| profiles.iter().map(move |&p| (i, p))).collect();
+    let loaded = poda_runner::campaign::parallel_map(jobs.len(), threads, &|j| {
+        let (i, p) = jobs[j];
+        let mut progress = |m: &str| {
+            bar.set_message(m.to_string());
+            log(&format!("[{}/{total}] {m}", i + 1));
+        };
+        let run = load(&args.inputs[i], &elf, args.firmware.tick_hz, p, profiles.len() > 1, &mut progress);
+        bar.inc(1);
+        run
+    })?;
     let mut runs = Vec::new();
-    for (i, path) in args.inputs.iter().enumerate() {
-        let mut seen = std::collections::BTreeSet::new();
-        for &p in &profiles {
-            let mut progress = |m: &str| {
-                bar.set_message(m.to_string());
-                log(&format!("[{}/{total}] {m}", i + 1));
-            };
-            let run = load(path, &elf, args.firmware.tick_hz, p, profiles.len() > 1, &mut progress)?;
-            bar.inc(1);
-            // A recording is read once, whatever the profiles.
-            if seen.insert(run.label.clone()) {
-                runs.push(run);
-            }
+    let mut seen = std::collections::BTreeSet::new();
+    for ((i, _), run) in jobs.iter().zip(loaded) {
+        let run = run?;
+        // A recording is read once, whatever the profiles.
+        if seen.insert((*i, run.label.clone())) {
+            runs.push(run);
         }
     }
     let reports = poda_report::write_report(&runs, &args.out, &mut |m| {
