@@ -40,31 +40,27 @@ fn awake_cycles_are_counted_apart_from_sleep() {
 fn the_250_hz_build_runs_the_whole_pipeline_bit_exact() {
     // The TICK_HZ=250 build, the whole pipeline (five sensors read, the
     // estimator, a tick frame each tick), checked frame by frame against
-    // the reference. Whether every tick keeps its 4 ms period is `hil
-    // bench`'s `overruns_250hz` (not yet 0: the step and the frame take
-    // about a whole period); here: a tick that came more than one period
-    // after the one before is flagged OVERRUN, so none is lost silently.
+    // the reference, every tick in its 4 ms period: none late (the cycles
+    // are exact, so this is a fact of the firmware, not of the machine;
+    // `hil bench`'s `overruns_250hz` is the same over 60 s). Before the
+    // LiDAR was read every 2nd tick, each read waited for the measurement
+    // the last one started and the loop ran behind its tick.
     let out = poda_hil::run_hover(250, 10.0, &[]);
     assert_eq!(out.hello.frame.tick_hz, 250);
-    assert!(out.ticks.len() >= 2000, "{} ticks in 10 s", out.ticks.len());
+    // 10 s less the boot before the first tick (about 60 ms): 2485.
+    assert!(out.ticks.len() >= 2480, "{} ticks in 10 s", out.ticks.len());
     for w in out.ticks.windows(2) {
         let gap = w[1].frame.t_us - w[0].frame.t_us;
-        assert!(gap >= 4_000 && gap % 4_000 == 0, "tick {}: {gap} us after the one before", w[1].frame.seq);
-        if gap > 4_000 {
-            assert_ne!(
-                w[1].frame.status & poda_proto::status::OVERRUN,
-                0,
-                "tick {}: late, not flagged",
-                w[1].frame.seq
-            );
-        }
+        assert_eq!(gap, 4_000, "tick {}: {gap} us after the one before", w[1].frame.seq);
+        assert_eq!(w[1].frame.status & poda_proto::status::OVERRUN, 0, "tick {}: late", w[1].frame.seq);
     }
     // The parts slower than the tick are read no faster than they make
     // samples (main.c READ_EVERY): the HMC5883L (75 Hz) every 3rd tick,
-    // the BMP280 (26 Hz) every 9th; the others every tick. A tick that does
-    // not read one has its health and fault bits clear; each one's last
-    // read was healthy.
-    for (i, every) in [(0usize, 1u32), (1, 1), (2, 3), (3, 9), (4, 1)] {
+    // the BMP280 (26 Hz) every 9th, the LiDAR (each read starting its next
+    // 4.5 ms measurement) every 2nd; the others every tick. A tick that
+    // does not read one has its health and fault bits clear; each one's
+    // last read was healthy.
+    for (i, every) in [(0usize, 1u32), (1, 1), (2, 3), (3, 9), (4, 2)] {
         let reads: Vec<u32> = out.ticks.iter().filter(|t| t.frame.read(i)).map(|t| t.frame.seq).collect();
         for w in reads.windows(2) {
             assert_eq!(w[1] - w[0], every, "{}: read at seq {} then {}", dev::NAMES[i], w[0], w[1]);

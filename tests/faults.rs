@@ -107,14 +107,18 @@ fn lidar_busy_30_to_40_is_seen_in_exactly_its_ticks() {
 }
 
 /// At 100 Hz a LiDAR stuck busy costs one STATUS poll a tick (its
-/// measurement was due 10 ms after the previous read's command) and is
-/// re-initialised only every tick_hz/4 ticks once a re-initialisation did
-/// not help: the window's ticks are all there and flagged, and only the
-/// re-initialising ticks (the init's waits and the read after it waiting
-/// out its measurement) run late. Before, it was re-initialised before
-/// every read with a 10 ms poll, and 382 ticks of a 10 s window ran late.
+/// measurement was due 8 ms after the previous read's command, a period
+/// before) and is re-initialised only every tick_hz/4 ticks once a
+/// re-initialisation did not help; a re-initialising tick does not read it
+/// (the measurement its init started is read at the next tick). So no tick
+/// runs late: every one of the window's 400 is there, and each is flagged
+/// timeout but the re-initialising ones, which report the part re-initialised
+/// and not read. Before, the poll bound of a whole period let the loop
+/// saturate (a mean step of 90 k cycles in the window) and every
+/// re-initialising tick ran late; earlier still, it was re-initialised
+/// before every read, and 382 ticks of a 10 s window ran late.
 #[test]
-fn at_100_hz_a_lidar_stuck_busy_is_not_re_initialised_every_tick() {
+fn at_100_hz_a_lidar_stuck_busy_is_not_re_initialised_every_tick_and_no_tick_runs_late() {
     let source = landing();
     let mut config = RunConfig::new(firmware::prebuilt(100).unwrap(), 10_000_000_000);
     config.eeprom = source.power_up_eeprom();
@@ -124,16 +128,20 @@ fn at_100_hz_a_lidar_stuck_busy_is_not_re_initialised_every_tick() {
     assert_eq!(out.check.ticks_checked, out.ticks.len() as u64);
     let at = |t: &poda_runner::Received<poda_proto::Tick>| t.t_ns as f64 / 1e9;
     let window: Vec<_> = out.ticks.iter().filter(|t| (4.02..7.98).contains(&at(t))).collect();
-    assert!(window.iter().all(|t| t.frame.faults[4] & fault::TIMEOUT != 0), "every window tick flagged timeout");
-    let reinit = window.iter().filter(|t| t.frame.reinit & dev::LIDAR != 0).count();
+    assert_eq!(window.len(), 396, "every tick of the window");
     let late = out.ticks.iter().filter(|t| t.frame.status & poda_proto::status::OVERRUN != 0).count();
+    assert_eq!(late, 0, "late ticks");
+    let (reinit, read): (Vec<&&poda_runner::Received<poda_proto::Tick>>, Vec<_>) =
+        window.iter().partition(|t| t.frame.reinit & dev::LIDAR != 0);
+    assert!(read.iter().all(|t| t.frame.faults[4] & fault::TIMEOUT != 0), "every tick it was read in flagged timeout");
+    assert!(reinit.iter().all(|t| !t.frame.read(4)), "a re-initialising tick does not read it");
     let every = fault::reprobe_ticks(100) as usize;
-    assert!(reinit <= 396 / every + 2, "{reinit} re-initialisations in {} ticks", window.len());
-    assert!(late <= reinit + 2, "{late} late ticks, {reinit} re-initialisations");
-    // A re-initialising tick takes about 15 ms, so a tick after it is lost:
-    // the window holds its 396 ticks less at most two per re-initialisation
-    // (measured: 373 ticks, 16 re-initialisations, 18 late).
-    assert!(window.len() + 2 * reinit >= 394, "{} ticks in the 4 s window", window.len());
+    assert!(!reinit.is_empty() && reinit.len() <= 396 / every + 2, "{} re-initialisations", reinit.len());
+    // The window's one span of timeout, across the ticks it was not read in.
+    let spans = poda_runner::summary::FlagSpans::of(&out.ticks, 4);
+    let timeout: Vec<_> = spans.iter().filter(|f| f.flag == "timeout").collect();
+    assert_eq!(timeout.len(), 1);
+    assert_eq!(timeout[0].spans.len(), 1, "{:?}", timeout[0].spans);
     assert!(out.ticks.iter().filter(|t| at(t) >= 8.05).all(|t| t.frame.usable() & dev::LIDAR != 0), "recovered");
 }
 

@@ -90,7 +90,7 @@ typedef struct __attribute__((packed)) {
     uint32_t baro_p_pa; /* @40 BMP280 pressure in Pa (datasheet 32-bit integer compensation). */
     uint16_t lidar_cm; /* @44 LIDAR-Lite v3 distance in cm. */
     uint8_t lidar_status; /* @46 LIDAR-Lite v3 STATUS from the last poll. */
-    uint8_t health; /* @47 Devices whose read succeeded this tick (dev:: bits). A present, working part whose samples come slower than the tick is read only every few ticks (no faster than it makes samples: the BMP280 every 3rd tick at 100 Hz and every 9th at 250 Hz, the HMC5883L every 3rd at 250 Hz); on the others its bit and its fault bits are clear and the frame keeps its last values. */
+    uint8_t health; /* @47 Devices whose read succeeded this tick (dev:: bits). A present, working part whose samples come slower than the tick is read only every few ticks (no faster than it makes samples: the BMP280 every 3rd tick at 100 Hz and every 9th at 250 Hz, the HMC5883L every 3rd at 250 Hz; and the LiDAR, each read starting its next measurement, every 2nd at 250 Hz); on the others its bit and its fault bits are clear and the frame keeps its last values. */
     uint8_t status; /* @48 status:: bits. */
     uint32_t step_cycles; /* @49 CPU cycles from the tick interrupt to the end of the step (sensor reads and estimator), before telemetry. */
     float acc_cal[3]; /* @53 Calibrated acceleration, Eq. (2), m/s² (x, y, z). */

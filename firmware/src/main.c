@@ -49,7 +49,8 @@
  * the BMP280's 26 Hz: every tick at 10 Hz; the BMP280 every 3rd at 100 Hz;
  * at 250 Hz the HMC5883L every 3rd and the BMP280 every 9th, each still at
  * or above its rate, so no sample is missed that a read every tick would
- * have seen). A tick that does not read a present, working part leaves
+ * have seen; and the LiDAR, whose every read starts its next measurement,
+ * every 2nd tick at 250 Hz, LIDAR_RATE_HZ). A tick that does not read a present, working part leaves
  * its health bit clear and its fault bits 0 (not read, nothing wrong); the
  * tick frame keeps its last values. A missing or failing part is probed or
  * re-initialised on its own schedule, due or not. */
@@ -87,6 +88,18 @@ static uint8_t present, failing;
 static uint8_t relapsed;
 /* This tick's reads that found no new sample (the ADXL345 and ITG-3205). */
 static uint8_t not_ready;
+/* TICK_HZ >= 100: a LiDAR re-initialised in a tick is read at the next one.
+ * lidar_init ends by starting a measurement (about 4.5 ms), and waiting for
+ * it after the init's own 3 ms made each re-initialising tick late; its
+ * tick reports it re-initialised and not read (neither health nor a fault,
+ * as a part not due), and the next read counts as the re-initialisation's
+ * for the relapse rule (`deferred`). At 10 Hz the wait fits in the tick. */
+#define LIDAR_READ_NEXT_TICK (TICK_HZ >= 100)
+#define LIDAR_INDEX 4u
+_Static_assert(PODA_DEV_LIDAR == 1u << LIDAR_INDEX, "the LiDAR is device 4");
+#if LIDAR_READ_NEXT_TICK
+static uint8_t deferred;
+#endif
 static struct {
     uint8_t last[8];
     uint8_t repeats;
@@ -97,7 +110,8 @@ static struct {
  * repeated reads that make its value stale. */
 #define MAG_EVERY READ_EVERY(HMC5883L_ODR_HZ)
 #define BARO_EVERY READ_EVERY(BMP280_RATE_HZ)
-static const uint8_t read_every[N_DEVICES] = {1, 1, MAG_EVERY, BARO_EVERY, 1};
+#define LIDAR_EVERY READ_EVERY(LIDAR_RATE_HZ)
+static const uint8_t read_every[N_DEVICES] = {1, 1, MAG_EVERY, BARO_EVERY, LIDAR_EVERY};
 static const uint8_t stale_repeats[N_DEVICES] = {STALE_REPEATS(1), STALE_REPEATS(1), STALE_REPEATS(MAG_EVERY),
                                                  STALE_REPEATS(BARO_EVERY), STALE_REPEATS(1)};
 #endif
@@ -352,13 +366,25 @@ static uint8_t sensor_step(uint8_t i, uint8_t probe_due)
             return (present & bit) ? f : (uint8_t)(f | PODA_FAULT_MISSING);
         present |= bit;
         tick.reinit |= bit; /* failing clears with the read below, if it succeeds */
+#if LIDAR_READ_NEXT_TICK
+        if (i == LIDAR_INDEX) {
+            failing &= (uint8_t)~bit;
+            deferred |= bit;
+            return 0;
+        }
+#endif
     }
     uint8_t fresh = 1;
     f = sensor_read(i, &fresh);
     if (!fresh)
         not_ready |= bit;
+    uint8_t first_read = tick.reinit & bit;
+#if LIDAR_READ_NEXT_TICK
+    first_read |= deferred & bit;
+    deferred &= (uint8_t)~bit;
+#endif
     if (f & LINK_FAULTS) {
-        if (tick.reinit & bit)
+        if (first_read)
             relapsed |= bit;
         failing |= bit;
         return f;
@@ -398,6 +424,9 @@ static void boot(uint8_t reset_cause)
     present = found;
     failing = 0;
     relapsed = 0;
+#if LIDAR_READ_NEXT_TICK
+    deferred = 0;
+#endif
 #endif
     hello.present = found;
     hello.boot_twi_timeouts = twi_timeouts;

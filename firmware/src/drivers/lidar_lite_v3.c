@@ -6,16 +6,22 @@
 /* Each poll is a register write plus a one-byte read, about 70 us at
  * 400 kHz; 150 polls bound the wait at about 10 ms, past the ~4.5 ms a
  * bias-corrected measurement takes. At 10 and 100 Hz the wait also ends
- * 10 ms after the acquisition command, which was sent at the end of the
- * last read, normally a tick ago: the first poll decides, and a part
- * stuck busy costs one poll a tick, not 10 ms; after lidar_init, or in a
- * late tick that follows the last one closely, the read waits out the
- * rest. (At 250 Hz the 4 ms period is shorter than a measurement: a read
- * may well wait, and reading the clock at each poll would cost it ~300
- * cycles a tick, so there only the poll count bounds it.) */
+ * 10 ms, or 0.8 of a period if that is shorter (8 ms at 100 Hz), after the
+ * acquisition command, which was sent at the end of the last read,
+ * normally a tick ago: the first poll decides, and a part stuck busy
+ * costs one poll a tick; in a late tick that follows the last one closely
+ * the read waits out the rest. (A bound of a whole period would not do:
+ * the first poll of the next tick comes about a period after the command,
+ * and when it came a little early each tick's wait pushed the next
+ * command later, until at 100 Hz every tick of a busy window polled for
+ * 10 ms.) (At 250 Hz the 4 ms period is shorter than a measurement: a
+ * read may well wait, and reading the clock at each poll would cost it
+ * ~300 cycles a tick, so there only the poll count bounds it.) */
 #define LIDAR_POLL_BOUND 150u
 #if TICK_HZ <= 100
-#define LIDAR_MEASURE_CYCLES (10UL * (F_CPU / 1000UL))
+#define LIDAR_BOUND_10MS (10UL * (F_CPU / 1000UL))
+#define LIDAR_BOUND_PERIOD (F_CPU / TICK_HZ / 5UL * 4UL)
+#define LIDAR_MEASURE_CYCLES (LIDAR_BOUND_PERIOD < LIDAR_BOUND_10MS ? LIDAR_BOUND_PERIOD : LIDAR_BOUND_10MS)
 /* When the last acquisition command was sent (cycles_now). */
 static uint32_t lidar_cmd_at;
 #define LIDAR_COMMAND_SENT() (lidar_cmd_at = cycles_now())
@@ -25,28 +31,21 @@ static uint32_t lidar_cmd_at;
 #define LIDAR_WAITING() 1
 #endif
 
-/* The measurement started at the end of each read. A bias-corrected one
- * (0x04) takes ~4.5 ms; where the tick period is shorter (TICK_HZ = 250:
- * 4 ms) it would still be busy at the next read, so there the plain
- * acquisition (0x03, ~3.7 ms) is used, with a bias correction once every
- * 100 measurements as the LIDAR-Lite v3 manual recommends. */
-#if TICK_HZ > 200
-static uint8_t lidar_acq_count;
-#define LIDAR_ACQ_COMMAND (lidar_acq_count++ % 100u == 0 ? 0x04 : 0x03)
-#else
+/* The measurement started at the end of each read: bias-corrected
+ * (0x04, ~4.5 ms), at every rate, since the reads are at least 8 ms apart
+ * (LIDAR_RATE_HZ). */
 #define LIDAR_ACQ_COMMAND 0x04
-#endif
 
 /* The last acquisition command was not taken: STATUS read idle right after
  * it, where a measurement keeps the part busy for milliseconds (a part
  * whose registers froze: the distance the next read finds is not new). */
 static uint8_t lidar_unstarted;
-/* Commands between two such checks: every one, but at 250 Hz one in 25
- * (ten a second, as the 10 Hz build checks), where the STATUS read's
- * 0.1 ms would be a twentieth of the tick's room. Between two checks the
- * last one's finding holds. */
+/* Commands between two such checks: every one, but at 250 Hz (125 reads a
+ * second) one in 12 (ten a second, as the 10 Hz build checks), where the
+ * STATUS read's 0.1 ms would be a fortieth of the tick's room. Between two
+ * checks the last one's finding holds. */
 #if TICK_HZ > 200
-#define LIDAR_CHECK_EVERY 25u
+#define LIDAR_CHECK_EVERY 12u
 #else
 #define LIDAR_CHECK_EVERY 1u
 #endif

@@ -18,6 +18,12 @@ uint8_t lidar_init(uint8_t *status);
  * command before was not taken (STATUS idle right after it: the distance is
  * not a new one). */
 uint8_t lidar_read(uint16_t *cm, uint8_t *status);
+/* The fastest the firmware reads it (main.c READ_EVERY: every 2nd tick of
+ * the 250 Hz build, every tick below): each read starts the next
+ * bias-corrected measurement, about 4.5 ms, which a read 4 ms later had to
+ * wait for; at 250 Hz reading it every tick with the plain 3.7 ms
+ * acquisition kept the loop behind its tick (123 late ticks in 60 s). */
+#define LIDAR_RATE_HZ 125
 /* Readings at or below this are not ranges (1 cm: no return). */
 #define LIDAR_INVALID_CM 1u
 #endif

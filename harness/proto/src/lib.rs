@@ -190,7 +190,7 @@ frame! {
         lidar_cm: u16,
         /// LIDAR-Lite v3 STATUS from the last poll.
         lidar_status: u8,
-        /// Devices whose read succeeded this tick (dev:: bits). A present, working part whose samples come slower than the tick is read only every few ticks (no faster than it makes samples: the BMP280 every 3rd tick at 100 Hz and every 9th at 250 Hz, the HMC5883L every 3rd at 250 Hz); on the others its bit and its fault bits are clear and the frame keeps its last values.
+        /// Devices whose read succeeded this tick (dev:: bits). A present, working part whose samples come slower than the tick is read only every few ticks (no faster than it makes samples: the BMP280 every 3rd tick at 100 Hz and every 9th at 250 Hz, the HMC5883L every 3rd at 250 Hz; and the LiDAR, each read starting its next measurement, every 2nd at 250 Hz); on the others its bit and its fault bits are clear and the frame keeps its last values.
         health: u8,
         /// status:: bits.
         status: u8,
