@@ -406,6 +406,19 @@ pub struct StationLimit {
     pub limit_smoother_rms_m: f64,
 }
 
+impl LimitSummary {
+    /// The largest, over the stations, of the firmware's fused-height RMS
+    /// as a ratio to the limit filter's at the same station (None without
+    /// stations, or where the filter's RMS is 0).
+    pub fn worst_station_ratio(&self) -> Option<f64> {
+        self.stations
+            .iter()
+            .filter(|s| s.limit_filter_rms_m > 0.0)
+            .map(|s| s.firmware_fused_h_rms_m / s.limit_filter_rms_m)
+            .reduce(f64::max)
+    }
+}
+
 impl StationLimit {
     /// The station `[from_s, to_s]` at `height_m`: the ticks read (vector
     /// time `times_s`) within it that have a truth height.
@@ -620,6 +633,36 @@ mod tests {
         assert!(st.limit_smoother_rms_m.abs() < 1e-12, "{st:?}");
         // No tick inside: no row.
         assert!(StationLimit::of((5.0, 6.0, 1.0), &times, &fw, &run, &truth).is_none());
+    }
+
+    /// The worst station's ratio is the largest firmware/filter ratio, not
+    /// the ratio of the largest RMS values; a station where the filter is
+    /// exact (RMS 0) has no ratio.
+    #[test]
+    fn the_worst_station_ratio_is_the_largest_per_station_ratio() {
+        let station = |fw: f64, filter: f64| StationLimit {
+            from_s: 0.0,
+            to_s: 1.0,
+            height_m: 1.0,
+            ticks: 10,
+            firmware_fused_h_rms_m: fw,
+            limit_filter_rms_m: filter,
+            limit_smoother_rms_m: 0.0,
+        };
+        let summary = |stations| LimitSummary {
+            ticks: 10,
+            firmware_fused_h_rms_m: 0.02,
+            limit_filter_rms_m: 0.02,
+            limit_smoother_rms_m: 0.01,
+            ratio_to_filter: 1.0,
+            ratio_to_smoother: 2.0,
+            surface_steps: 0,
+            stations,
+        };
+        // 3 cm against 2.9 cm (1.03), 1.4 cm against 1.0 cm (1.4): 1.4.
+        let r = summary(vec![station(0.03, 0.029), station(0.014, 0.010), station(0.01, 0.0)]).worst_station_ratio();
+        assert!((r.expect("a ratio") - 1.4).abs() < 1e-9, "{r:?}");
+        assert_eq!(summary(Vec::new()).worst_station_ratio(), None);
     }
 
     fn still() -> poda_vectors::models::Vibration {

@@ -163,7 +163,7 @@ impl RunData {
         );
         let summary = run.limit_of()?;
         if let Some(l) = &summary {
-            report.set_limit_ratio(l.ratio_to_filter, envelope);
+            report.set_limit_ratio(l.ratio_to_filter, l.worst_station_ratio(), envelope);
         }
         Ok(summary)
     }

@@ -41,13 +41,16 @@ pub struct FlagSpans {
 }
 
 impl FlagSpans {
-    /// Device `i`'s flags over `ticks` (consecutive: adjacent in the list).
+    /// Device `i`'s flags over `ticks` (consecutive: adjacent in the list,
+    /// the ticks in which the device was not read left out: a part slower
+    /// than the tick, or a LiDAR re-initialised at 100 Hz, whose read is the
+    /// next tick's, does not split a span).
     pub fn of(ticks: &[crate::Received<poda_proto::Tick>], i: usize) -> Vec<FlagSpans> {
         let mut out = Vec::new();
         for (name, bit, _) in poda_proto::fault::TABLE {
             let mut f = FlagSpans { flag: name.to_ascii_lowercase(), ticks: 0, spans: Vec::new() };
             let mut prev = false;
-            for t in ticks {
+            for t in ticks.iter().filter(|t| t.frame.read(i)) {
                 let on = t.frame.faults[i] & bit != 0;
                 let at = t.t_ns as f64 / 1e9;
                 if on {
@@ -345,5 +348,34 @@ impl Summary {
             self.virtual_seconds, self.wall_seconds, self.real_time_factor, self.simulated_cycles
         );
         s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use poda_proto::{dev, fault, Tick};
+
+    /// A flag's spans join across the ticks the device was not read in,
+    /// and break at a tick it was read without the flag.
+    #[test]
+    fn flag_spans_skip_the_ticks_a_device_was_not_read_in() {
+        let lidar = 4;
+        let tick = |k: u64, health: u8, f: u8| {
+            let mut frame = Tick { seq: k as u32, health, ..Tick::default() };
+            frame.faults[lidar] = f;
+            crate::Received { t_ns: k * 10_000_000, frame }
+        };
+        let ticks = [
+            tick(0, 0, fault::TIMEOUT),
+            tick(1, 0, 0), // re-initialised, read at the next tick
+            tick(2, 0, fault::TIMEOUT),
+            tick(3, dev::LIDAR, 0),
+            tick(4, 0, fault::TIMEOUT),
+        ];
+        let spans = FlagSpans::of(&ticks, lidar);
+        assert_eq!(spans.len(), 1);
+        assert_eq!((spans[0].flag.as_str(), spans[0].ticks), ("timeout", 3));
+        assert_eq!(spans[0].spans, vec![[0.0, 0.02], [0.04, 0.04]]);
     }
 }

@@ -61,6 +61,12 @@ expect_table! {
     /// noise model (`hil report`, docs/accuracy.md). Measured by `hil run`
     /// on a synthetic vector with a height truth.
     fused_h_limit_ratio,
+    /// The largest, over the hovering stations, of the fused-height RMS at
+    /// a station as a ratio to the same limit filter's RMS there (`hil run`
+    /// prints both per station): a bound that holds for any seed, where an
+    /// absolute one in cm fails the seeds whose noise no causal filter
+    /// averages below it. Measured as `fused_h_limit_ratio` is.
+    station_fused_h_limit_ratio,
     /// Largest |fused height error| while a fault is applied and for
     /// `FAULT_RECOVERY_S` after it, cm (the other metrics leave those ticks out).
     fault_fused_h_abs_max_cm,
@@ -140,7 +146,7 @@ mod tests {
         assert!(Expect::default().is_empty());
         let err = toml::from_str::<Expect>("fused_h_rms = 2.0").expect_err("unknown key").to_string();
         assert!(err.contains("fused_h_rms"), "{err}");
-        assert_eq!(Expect::NAMES.len(), 27);
+        assert_eq!(Expect::NAMES.len(), 28);
         assert!(Expect::NAMES.contains(&"landing_zone_latency_s"));
     }
 

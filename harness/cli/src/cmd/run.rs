@@ -42,7 +42,7 @@ pub struct Args {
     #[arg(long, value_name = "FILE")]
     record: Option<PathBuf>,
     /// Tick rate of the prebuilt firmware to use (10, 100 or 250 Hz).
-    #[arg(long, default_value_t = 10, value_name = "HZ")]
+    #[arg(long, default_value_t = PAPER_TICK_HZ, value_name = "HZ")]
     tick_hz: u32,
     /// Run this firmware ELF instead of the prebuilt one.
     #[arg(long, value_name = "PATH")]
@@ -168,9 +168,16 @@ fn load(args: &Args) -> Result<Loaded> {
 /// A note when the vector samples the accelerometer or the LiDAR slower
 /// than the firmware ticks: the firmware then reads each sample on several
 /// ticks (the filters take it as that many measurements), and the
-/// vector's `[expect]` envelope was set for a tick no faster than its
-/// sensors (the committed vectors: 20 Hz sensors, the paper's 10 Hz tick).
+/// vector's `[expect]` envelope was set at the paper's 10 Hz tick (the
+/// committed vectors: 20 Hz sensors; lidar-static's 4 Hz LiDAR is the
+/// paper's own, at 10 Hz, so the default tick is never noted).
+/// The tick the committed vectors' envelopes were set at (`--tick-hz`'s default).
+const PAPER_TICK_HZ: u32 = 10;
+
 fn slow_sensors(r: &poda_vectors::scenario::Rates, tick_hz: u32) -> Option<String> {
+    if tick_hz <= PAPER_TICK_HZ {
+        return None;
+    }
     let tick = f64::from(tick_hz);
     // The firmware runs the ADXL345 at 100 Hz: above that, repeats are its own.
     let slow: Vec<String> = [("accelerometer", r.accel_hz, tick.min(100.0)), ("LiDAR", r.lidar_hz, tick)]
@@ -182,7 +189,7 @@ fn slow_sensors(r: &poda_vectors::scenario::Rates, tick_hz: u32) -> Option<Strin
     (!slow.is_empty()).then(|| {
         format!(
             "it samples {} below the {tick_hz} Hz tick: the firmware reads each sample on several ticks, and the \
-             vector's accuracy envelope was set for a tick no faster than its sensors",
+             vector's accuracy envelope was set at the paper's {PAPER_TICK_HZ} Hz tick",
             slow.join(" and ")
         )
     })
@@ -316,7 +323,11 @@ impl Limit {
                             )
                         })
                         .collect();
-                    s += &format!("    at the stations (cm: height firmware/limit filter): {}\n", rows.join(", "));
+                    let worst = l.worst_station_ratio().map_or(String::new(), |r| format!("; worst {r:.2}x"));
+                    s += &format!(
+                        "    at the stations (cm: height firmware/limit filter): {}{worst}\n",
+                        rows.join(", ")
+                    );
                 }
                 s
             }
@@ -620,6 +631,9 @@ mod tests {
     fn a_vector_whose_sensors_are_slower_than_the_tick_is_noted() {
         let paper = Rates { accel_hz: 20.0, lidar_hz: 20.0, ..Rates::default() };
         assert_eq!(slow_sensors(&paper, 10), None);
+        // lidar-static's 4 Hz LiDAR at the default tick: the paper's own rates.
+        assert_eq!(slow_sensors(&Rates { lidar_hz: 4.0, ..paper }, 10), None);
+        assert!(slow_sensors(&Rates { lidar_hz: 4.0, ..paper }, 20).expect("noted").contains("LiDAR at 4 Hz"));
         let w = slow_sensors(&paper, 100).expect("noted");
         assert!(w.contains("accelerometer at 20 Hz and the LiDAR at 20 Hz below the 100 Hz tick"), "{w}");
         assert_eq!(slow_sensors(&Rates::default(), 100), None);

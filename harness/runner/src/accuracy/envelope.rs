@@ -142,6 +142,7 @@ pub fn metric(acc: &Accuracy, name: &str) -> Option<f64> {
     match name {
         "fused_h_rms_cm" => cm(acc.fused_h, |e| e.rms),
         "fused_h_limit_ratio" => acc.fused_h_limit_ratio,
+        "station_fused_h_limit_ratio" => acc.station_fused_h_limit_ratio,
         "fault_fused_h_abs_max_cm" => cm(acc.during_faults.as_ref().and_then(|d| d.fused_h), |e| e.max_abs),
         "fused_h_abs_max_cm" => cm(acc.fused_h, |e| e.max_abs),
         "station_fused_h_rms_cm" => st(|s| s.fused_h_rms_cm),

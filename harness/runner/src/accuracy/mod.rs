@@ -311,6 +311,11 @@ pub struct Accuracy {
     /// ([`AccuracyReport::set_limit_ratio`]); this crate cannot.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fused_h_limit_ratio: Option<f64>,
+    /// The largest, over the hovering stations, of the fused-height RMS
+    /// there as a ratio to the limit filter's RMS at the same station (set
+    /// with `fused_h_limit_ratio`, when there are stations).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub station_fused_h_limit_ratio: Option<f64>,
     /// OBSTACLE, LANDING_ZONE, TOUCHDOWN (the last two need the true height).
     pub flags: Vec<FlagReport>,
     pub options: Options,
@@ -333,11 +338,13 @@ impl AccuracyReport {
         Self { accuracy, envelope }
     }
 
-    /// Records the fused height's ratio to the achievable limit and checks
-    /// `envelope` again with it (its `fused_h_limit_ratio` bound is not
-    /// measured until then).
-    pub fn set_limit_ratio(&mut self, ratio: f64, envelope: Option<&Envelope>) {
+    /// Records the fused height's ratio to the achievable limit, over the
+    /// run and at its worst station, and checks `envelope` again with them
+    /// (its `fused_h_limit_ratio` and `station_fused_h_limit_ratio` bounds
+    /// are not measured until then).
+    pub fn set_limit_ratio(&mut self, ratio: f64, station_ratio: Option<f64>, envelope: Option<&Envelope>) {
         self.accuracy.fused_h_limit_ratio = Some(ratio);
+        self.accuracy.station_fused_h_limit_ratio = station_ratio;
         self.envelope = envelope.map(|e| e.verdict(&self.accuracy));
     }
 
@@ -485,6 +492,7 @@ pub fn compute(ticks: &[Tick], times_ns: &[Nanos], truth: &Truth, configs: &[Con
         stations: stations::find(truth, options).into_iter().filter_map(|w| stations::row(w, &aligned)).collect(),
         flags: flags::reports(&aligned, truth.has_height, options),
         fused_h_limit_ratio: None,
+        station_fused_h_limit_ratio: None,
         during_faults: during_faults(ticks, times_ns, truth),
         options: *options,
     }

@@ -296,7 +296,9 @@ fn every_expect_key_is_a_metric() {
     let mut a = compute(&tk, &times, &tr, &[config()], &Options::default());
     // The limit ratio is the caller's to compute (poda_report; hil run does).
     assert_eq!(envelope::metric(&a, "fused_h_limit_ratio"), None);
+    assert_eq!(envelope::metric(&a, "station_fused_h_limit_ratio"), None);
     a.fused_h_limit_ratio = Some(1.2);
+    a.station_fused_h_limit_ratio = Some(1.1);
     // The during-faults metrics need a run with faults (the excluded spans).
     assert_eq!(envelope::metric(&a, "fault_fused_h_abs_max_cm"), None);
     a.during_faults = Some(DuringFaults { windows_s: vec![(1.0, Some(2.0))], ticks: 10, fused_h: a.fused_h });
