@@ -281,14 +281,12 @@ impl Summary {
                 of
             );
             for f in &d.flagged {
-                let spans: Vec<String> = f.spans.iter().map(|[a, b]| format!("{a:.1}–{b:.1} s")).collect();
-                s += &format!("      flagged {} in {} ticks: {}\n", f.flag, f.ticks, spans.join(", "));
+                let spans = first_few(f.spans.iter().map(|[a, b]| span_s(*a, *b)));
+                s += &format!("      flagged {} in {} ticks: {spans}\n", f.flag, f.ticks);
             }
             if !d.reinit_s.is_empty() {
-                let at: Vec<String> = d.reinit_s.iter().take(8).map(|t| format!("{t:.1} s")).collect();
-                let more =
-                    if d.reinit_s.len() > 8 { format!(" (+{} more)", d.reinit_s.len() - 8) } else { String::new() };
-                s += &format!("      re-initialised at {}{more}\n", at.join(", "));
+                s +=
+                    &format!("      re-initialised at {}\n", first_few(d.reinit_s.iter().map(|t| format!("{t:.1} s"))));
             }
         }
         for r in &self.resets {
@@ -351,6 +349,30 @@ impl Summary {
     }
 }
 
+/// A span of ticks, one tick as its time alone.
+fn span_s(a: f64, b: f64) -> String {
+    let (a, b) = (format!("{a:.1}"), format!("{b:.1}"));
+    if a == b {
+        format!("{a} s")
+    } else {
+        format!("{a}–{b} s")
+    }
+}
+
+/// The first [`SHOWN`] items, comma-separated, and how many more there
+/// are (`--json` has them all): a device probed every few ticks while it
+/// is missing would otherwise fill a screen with one-tick spans.
+fn first_few(items: impl ExactSizeIterator<Item = String>) -> String {
+    const SHOWN: usize = 8;
+    let n = items.len();
+    let shown: Vec<String> = items.take(SHOWN).collect();
+    if n > SHOWN {
+        format!("{} (+{} more; --json lists them all)", shown.join(", "), n - SHOWN)
+    } else {
+        shown.join(", ")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -377,5 +399,16 @@ mod tests {
         assert_eq!(spans.len(), 1);
         assert_eq!((spans[0].flag.as_str(), spans[0].ticks), ("timeout", 3));
         assert_eq!(spans[0].spans, vec![[0.0, 0.02], [0.04, 0.04]]);
+    }
+
+    /// A device probed every other tick while missing: its one-tick spans
+    /// are shown as times, the first eight of them, and counted beyond.
+    #[test]
+    fn a_long_list_of_spans_is_cut_to_its_first_eight() {
+        assert_eq!(span_s(0.1, 0.1), "0.1 s");
+        assert_eq!(span_s(30.0, 40.04), "30.0–40.0 s");
+        let spans = first_few((0..50).map(|k| span_s(0.1 + 0.2 * f64::from(k), 0.1 + 0.2 * f64::from(k))));
+        assert_eq!(spans, "0.1 s, 0.3 s, 0.5 s, 0.7 s, 0.9 s, 1.1 s, 1.3 s, 1.5 s (+42 more; --json lists them all)");
+        assert_eq!(first_few(["a".to_string(), "b".to_string()].into_iter()), "a, b");
     }
 }

@@ -31,6 +31,13 @@ impl Accuracy {
             "  accuracy against the truth ({} of {} ticks compared; error = estimate - truth):",
             self.ticks_compared, self.ticks_total
         );
+        if self.ticks_compared == 0 {
+            // Every tick was inside a fault window (or its recovery), or
+            // none had a truth sample: no error to show, no threshold known.
+            let _ = writeln!(s, "    nothing to compare: no tick outside the faults had a truth sample");
+            self.during_faults_line(&mut s);
+            return s;
+        }
         line(&mut s, "fused_h", self.fused_h, 100.0, "cm");
         line(&mut s, "range_f", self.range_f, 100.0, "cm");
         line(&mut s, "pos.x", self.pos.x, 1.0, "m");
@@ -52,28 +59,7 @@ impl Accuracy {
             "    |vel| max {:.3} m/s (true speed max {:.3} m/s); horizontal error max {:.3} m",
             self.vel_abs_max_ms, self.truth_speed_max_ms, self.pos_xy_abs_max_m
         );
-        if let Some(d) = &self.during_faults {
-            let spans: Vec<String> = d
-                .windows_s
-                .iter()
-                .map(|(a, b)| match b {
-                    Some(b) => format!("{a:.1}-{b:.1} s"),
-                    None => format!("{a:.1} s-end"),
-                })
-                .collect();
-            let _ = match d.fused_h {
-                Some(e) => writeln!(
-                    s,
-                    "    during the faults ({}; with {} s of recovery; left out of everything above and below): {} ticks, fused_h rms {:.2} cm, max {:.2} cm",
-                    spans.join(", "),
-                    super::FAULT_RECOVERY_S,
-                    d.ticks,
-                    e.rms * 100.0,
-                    e.max_abs * 100.0
-                ),
-                None => writeln!(s, "    during the faults ({}): no truth height there", spans.join(", ")),
-            };
-        }
+        self.during_faults_line(&mut s);
         if !self.stations.is_empty() {
             let _ = writeln!(
                 s,
@@ -116,6 +102,35 @@ impl Accuracy {
             );
         }
         s
+    }
+
+    /// The line on the ticks left out for faults, if any were.
+    fn during_faults_line(&self, s: &mut String) {
+        if let Some(d) = &self.during_faults {
+            // Faults on several devices over one window: the window once.
+            let mut windows = d.windows_s.clone();
+            windows.sort_by(|x, y| x.partial_cmp(y).unwrap_or(std::cmp::Ordering::Equal));
+            windows.dedup();
+            let spans: Vec<String> = windows
+                .iter()
+                .map(|(a, b)| match b {
+                    Some(b) => format!("{a:.1}-{b:.1} s"),
+                    None => format!("{a:.1} s-end"),
+                })
+                .collect();
+            let _ = match d.fused_h {
+                Some(e) => writeln!(
+                    s,
+                    "    during the faults ({}; with {} s of recovery; left out of everything above and below): {} ticks, fused_h rms {:.2} cm, max {:.2} cm",
+                    spans.join(", "),
+                    super::FAULT_RECOVERY_S,
+                    d.ticks,
+                    e.rms * 100.0,
+                    e.max_abs * 100.0
+                ),
+                None => writeln!(s, "    during the faults ({}): no truth height there", spans.join(", ")),
+            };
+        }
     }
 }
 

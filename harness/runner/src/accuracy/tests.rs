@@ -348,3 +348,19 @@ fn excluded_spans_are_judged_on_their_own() {
     assert!(close(d.fused_h.unwrap().max_abs, 0.5, 1e-6));
     assert!(close(envelope::metric(&a, "fault_fused_h_abs_max_cm").unwrap(), 50.0, 1e-4));
 }
+
+/// Every tick inside a fault window: the summary says there was nothing
+/// to compare (no table of dashes, no unknown thresholds) and shows the
+/// window once however many devices it was applied to.
+#[test]
+fn a_run_with_nothing_to_compare_says_so() {
+    let tr = truth(10.0, |_| ([0.0, 0.0, 1.0], [0.0; 3]));
+    let (tk, times) = ticks(10.0, |_, _, t| t.fused_h = 1.5);
+    let tr = tr.excluding(vec![(0, Nanos::MAX), (0, Nanos::MAX)]);
+    let a = compute(&tk, &times, &tr, &[config()], &Options::default());
+    assert_eq!(a.ticks_compared, 0);
+    let h = a.human();
+    assert!(h.contains("nothing to compare"), "{h}");
+    assert!(!h.contains("NaN") && !h.contains("crossings"), "{h}");
+    assert!(h.contains("during the faults (0.0 s-end;"), "{h}");
+}
