@@ -57,7 +57,7 @@ fn board_resumes_after_every_gap_on_a_lossy_pty() {
     let board = |sessions: &'static [(&'static str, &'static [&'static str])]| {
         std::thread::spawn(move || {
             let (mut sim, path) =
-                common::sim_pty(&["--pty", "--duration", "120", "--speed", "8", "--drop-every", "50"]);
+                common::sim_pty(&["--pty", "--duration", "120", "--speed", "16", "--drop-every", "50"]);
             let outs: Vec<_> = sessions
                 .iter()
                 .map(|(seconds, extra)| {
@@ -71,10 +71,10 @@ fn board_resumes_after_every_gap_on_a_lossy_pty() {
             outs
         })
     };
-    // 3 s at 16x real time: about 480 ticks (150 are needed; the session
+    // 2 s at 16x real time: about 320 ticks (150 are needed; the session
     // that joins mid-stream waits 1.5 s for a hello, then resets the board).
-    let first = board(&[("3", &["--json"]), ("3", &["--allow-gaps"])]);
-    let second = board(&[("3", &["--json", "--allow-gaps"])]);
+    let first = board(&[("2", &["--json"]), ("2", &["--allow-gaps"])]);
+    let second = board(&[("2", &["--json", "--allow-gaps"])]);
     let (mut first, mut second) = (first.join().unwrap(), second.join().unwrap());
     let (human, strict, allowed) = (first.pop().unwrap(), first.pop().unwrap(), second.pop().unwrap());
 
@@ -121,7 +121,7 @@ fn board_resumes_after_every_gap_over_tcp() {
             }
         }
     });
-    let out = hil(&["board", "--tcp", &addr, "--duration", "3", "--hello-timeout", "60", "--json", "--allow-gaps"]);
+    let out = hil(&["board", "--tcp", &addr, "--duration", "2", "--hello-timeout", "60", "--json", "--allow-gaps"]);
     let _ = sim.kill();
     let _ = sim.wait();
     relay.join().unwrap();
