@@ -371,6 +371,18 @@ fn campaign_wall(elf: &Path, opts: &BenchOptions, threads: usize) -> Result<f64,
     Ok(started.elapsed().as_secs_f64())
 }
 
+/// The campaign on 1 thread and on `threads`, `repeats` times, the two
+/// side by side each time (so a slow spell of a shared machine falls on
+/// both): the walls of the repeat with the median speed-up.
+fn campaign_walls(elf: &Path, opts: &BenchOptions, threads: usize) -> Result<(f64, f64), BenchError> {
+    let mut pairs = Vec::new();
+    for _ in 0..opts.repeats.max(1) {
+        pairs.push((campaign_wall(elf, opts, 1)?, campaign_wall(elf, opts, threads)?));
+    }
+    pairs.sort_by(|a, b| (a.0 / a.1).total_cmp(&(b.0 / b.1)));
+    Ok(pairs[pairs.len() / 2])
+}
+
 /// Function symbols of an AVR ELF (byte address, size, name) from
 /// `avr-nm`, sorted by address.
 pub fn elf_functions(elf: &Path) -> Result<Vec<(u32, u32, String)>, BenchError> {
@@ -515,8 +527,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
     let stack = stack_high_water(&landing_out.data_space, sizes.end_of_static()).unwrap_or(0);
 
     let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    let one = campaign_wall(&elf10, opts, 1)?;
-    let all = campaign_wall(&elf10, opts, threads)?;
+    let (one, all) = campaign_walls(&elf10, opts, threads)?;
 
     let mut r = BenchReport {
         harness_vs_bare: bare_wall_s / harness_wall_s,
