@@ -139,7 +139,16 @@ impl EnvelopeVerdict {
     pub fn human(&self) -> String {
         let mut s = String::new();
         let n = self.bounds.bounds().len();
-        if self.met() {
+        if self.met() && self.not_measured.len() == n {
+            // Every tick inside a fault window, say: the bit-exact check
+            // still ran, the accuracy one had nothing to judge.
+            let _ = writeln!(
+                s,
+                "  envelope: NOT CHECKED, none of its {n} bounds measurable in this run ({})",
+                self.not_measured.join(", ")
+            );
+            return s;
+        } else if self.met() {
             let _ = write!(s, "  envelope: all {} bounds met", n - self.not_measured.len());
         } else {
             let _ = write!(s, "  envelope: {} of {} bounds EXCEEDED", self.exceeded.len(), n);

@@ -363,4 +363,23 @@ fn a_run_with_nothing_to_compare_says_so() {
     assert!(h.contains("nothing to compare"), "{h}");
     assert!(!h.contains("NaN") && !h.contains("crossings"), "{h}");
     assert!(h.contains("during the faults (0.0 s-end;"), "{h}");
+    // No false alarm and no miss over no tick is not a bound met.
+    for name in ["misses", "false_alarm_ticks", "landing_zone_false_alarm_ticks", "obstacle_latency_s"] {
+        assert_eq!(envelope::metric(&a, name), None, "{name}");
+    }
+}
+
+/// An envelope none of whose bounds the run could measure says it was not
+/// checked, not that its bounds were met.
+#[test]
+fn an_envelope_with_nothing_measured_is_not_checked() {
+    let tr = truth(10.0, |_| ([0.0, 0.0, 1.0], [0.0; 3]));
+    let (tk, times) = ticks(10.0, |_, _, t| t.fused_h = 1.5);
+    let a = compute(&tk, &times, &tr.excluding(vec![(0, Nanos::MAX)]), &[config()], &Options::default());
+    let json = serde_json::json!({ "name": "x", "expect": { "misses": 0.0, "fused_h_rms_cm": 2.0 } });
+    let env = Envelope::from_scenario_json(&json).unwrap().unwrap();
+    let v = env.verdict(&a);
+    assert!(v.met() && v.not_measured.len() == 2, "{v:?}");
+    let h = v.human();
+    assert!(h.contains("NOT CHECKED, none of its 2 bounds") && !h.contains("met"), "{h}");
 }
