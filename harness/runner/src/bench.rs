@@ -119,6 +119,11 @@ pub struct BenchReport {
     /// Independent runs: wall time on 1 thread over wall time on all cores.
     pub campaign_speedup: f64,
     pub campaign_threads: usize,
+    /// CPU seconds the campaign took on all cores over those it took on 1
+    /// thread (the same runs): 1.0 when the cores do not slow each other
+    /// down; above it, the speed-up's ceiling is threads / ratio whatever
+    /// the harness does. None where /proc/self/stat cannot be read.
+    pub campaign_cpu_ratio: Option<f64>,
     /// Ticks of the landing run that overran their period (status OVERRUN).
     pub overruns_landing_10hz: u64,
     pub overruns_hover_100hz: u64,
@@ -170,8 +175,13 @@ impl BenchReport {
         let _ = writeln!(s, "  reference (checker)     {:>10.0} frames/s", self.reference_frames_per_s);
         let _ = writeln!(
             s,
-            "  campaign speed-up       {:>10.2}   ({} threads)",
-            self.campaign_speedup, self.campaign_threads
+            "  campaign speed-up       {:>10.2}   ({} threads{})",
+            self.campaign_speedup,
+            self.campaign_threads,
+            self.campaign_cpu_ratio.map_or(String::new(), |r| format!(
+                "; the runs took {r:.2}x the CPU they take one at a time: at most {:.2} on these cores",
+                self.campaign_threads as f64 / r
+            ))
         );
         let _ = writeln!(
             s,
@@ -355,9 +365,30 @@ fn reference_throughput(out: &RunOutput) -> f64 {
     checked as f64 / started.elapsed().as_secs_f64()
 }
 
-/// `n` independent hover runs (seeds 1..=n) on `threads` threads: wall s.
-fn campaign_wall(elf: &Path, opts: &BenchOptions, threads: usize) -> Result<f64, BenchError> {
+/// CPU seconds this process has used, all its threads (finished ones
+/// included): /proc/self/stat's utime + stime, in USER_HZ ticks (100 a
+/// second on Linux whatever the kernel's own HZ). None without that file.
+fn process_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // The command name (field 2) may hold spaces: count from its ')'.
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    // fields[0] is field 3 (state): utime is field 14, stime 15.
+    let utime: f64 = fields.get(11)?.parse().ok()?;
+    let stime: f64 = fields.get(12)?.parse().ok()?;
+    Some((utime + stime) / 100.0)
+}
+
+/// One campaign's wall and CPU seconds.
+#[derive(Debug, Clone, Copy)]
+struct Spent {
+    wall_s: f64,
+    cpu_s: Option<f64>,
+}
+
+/// `n` independent hover runs (seeds 1..=n) on `threads` threads.
+fn campaign_wall(elf: &Path, opts: &BenchOptions, threads: usize) -> Result<Spent, BenchError> {
     let seconds = opts.hover_s / 2.0;
+    let cpu0 = process_cpu_s();
     let started = Instant::now();
     let results = crate::campaign::parallel_map(opts.campaign_runs, threads, &|i| {
         let source = Hover { duration_s: seconds, seed: i as u64 + 1, ..Hover::default() };
@@ -368,18 +399,19 @@ fn campaign_wall(elf: &Path, opts: &BenchOptions, threads: usize) -> Result<f64,
     for r in results {
         r?;
     }
-    Ok(started.elapsed().as_secs_f64())
+    let wall_s = started.elapsed().as_secs_f64();
+    Ok(Spent { wall_s, cpu_s: cpu0.zip(process_cpu_s()).map(|(a, b)| b - a) })
 }
 
 /// The campaign on 1 thread and on `threads`, `repeats` times, the two
 /// side by side each time (so a slow spell of a shared machine falls on
 /// both): the walls of the repeat with the median speed-up.
-fn campaign_walls(elf: &Path, opts: &BenchOptions, threads: usize) -> Result<(f64, f64), BenchError> {
+fn campaign_walls(elf: &Path, opts: &BenchOptions, threads: usize) -> Result<(Spent, Spent), BenchError> {
     let mut pairs = Vec::new();
     for _ in 0..opts.repeats.max(1) {
         pairs.push((campaign_wall(elf, opts, 1)?, campaign_wall(elf, opts, threads)?));
     }
-    pairs.sort_by(|a, b| (a.0 / a.1).total_cmp(&(b.0 / b.1)));
+    pairs.sort_by(|a, b| (a.0.wall_s / a.1.wall_s).total_cmp(&(b.0.wall_s / b.1.wall_s)));
     Ok(pairs[pairs.len() / 2])
 }
 
@@ -550,8 +582,9 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
         stack_high_water_bytes: stack,
         decoder_frames_per_s: decoder_throughput(&landing_out),
         reference_frames_per_s: reference_throughput(&landing_out),
-        campaign_speedup: one / all,
+        campaign_speedup: one.wall_s / all.wall_s,
         campaign_threads: threads,
+        campaign_cpu_ratio: one.cpu_s.zip(all.cpu_s).and_then(|(a, b)| (a > 0.0).then(|| b / a)),
         overruns_landing_10hz: overruns(&landing_out),
         overruns_hover_100hz: overruns(&hover_out),
         targets: Vec::new(),
@@ -585,6 +618,26 @@ pub fn targets(r: &BenchReport) -> Vec<Target> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The process's CPU time, threads included, counts work done on
+    /// another thread (polled: ticks are 10 ms, the bound is generous).
+    #[test]
+    #[cfg(target_os = "linux")]
+    fn process_cpu_counts_every_thread() {
+        let before = process_cpu_s().expect("/proc/self/stat is read");
+        let worker = std::thread::spawn(move || {
+            let mut x = 0u64;
+            for k in 0..2_000_000_000u64 {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(k);
+                if k % 1_000_000 == 0 && process_cpu_s().is_some_and(|c| c > before) {
+                    return x;
+                }
+            }
+            x
+        });
+        worker.join().expect("the worker ran");
+        assert!(process_cpu_s().expect("read again") > before);
+    }
 
     #[test]
     fn avr_size_output_is_parsed() {
