@@ -359,7 +359,7 @@ fn span_s(a: f64, b: f64) -> String {
     }
 }
 
-/// The first [`SHOWN`] items, comma-separated, and how many more there
+/// The first eight items, comma-separated, and how many more there
 /// are (`--json` has them all): a device probed every few ticks while it
 /// is missing would otherwise fill a screen with one-tick spans.
 fn first_few(items: impl ExactSizeIterator<Item = String>) -> String {
