@@ -386,7 +386,7 @@ struct Spent {
 }
 
 /// `n` independent hover runs (seeds 1..=n) on `threads` threads.
-fn campaign_wall(elf: &Path, opts: &BenchOptions, threads: usize) -> Result<Spent, BenchError> {
+fn campaign_spent(elf: &Path, opts: &BenchOptions, threads: usize) -> Result<Spent, BenchError> {
     let seconds = opts.hover_s / 2.0;
     let cpu0 = process_cpu_s();
     let started = Instant::now();
@@ -405,11 +405,11 @@ fn campaign_wall(elf: &Path, opts: &BenchOptions, threads: usize) -> Result<Spen
 
 /// The campaign on 1 thread and on `threads`, `repeats` times, the two
 /// side by side each time (so a slow spell of a shared machine falls on
-/// both): the walls of the repeat with the median speed-up.
-fn campaign_walls(elf: &Path, opts: &BenchOptions, threads: usize) -> Result<(Spent, Spent), BenchError> {
+/// both): the pair whose wall-time ratio is the median.
+fn campaign_pair(elf: &Path, opts: &BenchOptions, threads: usize) -> Result<(Spent, Spent), BenchError> {
     let mut pairs = Vec::new();
     for _ in 0..opts.repeats.max(1) {
-        pairs.push((campaign_wall(elf, opts, 1)?, campaign_wall(elf, opts, threads)?));
+        pairs.push((campaign_spent(elf, opts, 1)?, campaign_spent(elf, opts, threads)?));
     }
     pairs.sort_by(|a, b| (a.0.wall_s / a.1.wall_s).total_cmp(&(b.0.wall_s / b.1.wall_s)));
     Ok(pairs[pairs.len() / 2])
@@ -559,7 +559,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
     let stack = stack_high_water(&landing_out.data_space, sizes.end_of_static()).unwrap_or(0);
 
     let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    let (one, all) = campaign_walls(&elf10, opts, threads)?;
+    let (one, all) = campaign_pair(&elf10, opts, threads)?;
 
     let mut r = BenchReport {
         harness_vs_bare: bare_wall_s / harness_wall_s,

@@ -106,8 +106,20 @@ fn max_of(it: impl Iterator<Item = Option<f64>>) -> Option<f64> {
     it.flatten().reduce(f64::max)
 }
 
+/// The flags' reports, as the metrics see them: none over no compared
+/// tick, where a flag has no miss and no false alarm only vacuously
+/// (every tick inside a fault window, say), so a bound on them is not
+/// reported met.
+fn flag_reports(acc: &Accuracy) -> &[FlagReport] {
+    if acc.ticks_compared > 0 {
+        &acc.flags
+    } else {
+        &[]
+    }
+}
+
 fn flag<'a>(acc: &'a Accuracy, name: &str) -> Option<&'a FlagReport> {
-    acc.flags.iter().find(|f| f.flag == name)
+    flag_reports(acc).iter().find(|f| f.flag == name)
 }
 
 /// A flag's latency metric: the largest latency, infinite after a miss,
@@ -139,10 +151,7 @@ fn deg(e: Option<ErrorStats>) -> Option<f64> {
 pub fn metric(acc: &Accuracy, name: &str) -> Option<f64> {
     let cm = |e: Option<ErrorStats>, f: fn(&ErrorStats) -> f64| e.map(|e| f(&e) * 100.0);
     let st = |f: fn(&super::Station) -> Option<f64>| max_of(acc.stations.iter().map(f));
-    // Over no compared tick a flag has no miss and no false alarm only
-    // vacuously: its metrics are not measured (every tick inside a fault
-    // window, say), so a bound on them is not reported met.
-    let flags = |v: Option<f64>| v.filter(|_| acc.ticks_compared > 0);
+    let flags = flag_reports(acc);
     match name {
         "fused_h_rms_cm" => cm(acc.fused_h, |e| e.rms),
         "fused_h_limit_ratio" => acc.fused_h_limit_ratio,
@@ -161,19 +170,17 @@ pub fn metric(acc: &Accuracy, name: &str) -> Option<f64> {
         "vel_err_rms_ms" => (acc.ticks_compared > 0).then_some(acc.vel_err_rms_ms),
         "att_abs_max_deg" => max_of([deg(acc.att.roll), deg(acc.att.pitch)].into_iter()),
         "yaw_abs_max_deg" => deg(acc.att.yaw),
-        "obstacle_latency_s" => flags(latency(acc, "obstacle")),
-        "landing_zone_latency_s" => flags(latency(acc, "landing_zone")),
-        "touchdown_latency_s" => flags(latency(acc, "touchdown")),
-        "obstacle_false_alarm_ticks" => flags(false_alarms(acc, "obstacle")),
-        "landing_zone_false_alarm_ticks" => flags(false_alarms(acc, "landing_zone")),
-        "touchdown_false_alarm_ticks" => flags(false_alarms(acc, "touchdown")),
-        "false_alarm_ticks" => {
-            flags((!acc.flags.is_empty()).then(|| acc.flags.iter().map(|f| f.false_alarm_ticks as f64).sum()))
-        }
-        "obstacle_false_alarm_s" => flags(false_alarm_s(acc, "obstacle")),
-        "landing_zone_false_alarm_s" => flags(false_alarm_s(acc, "landing_zone")),
-        "touchdown_false_alarm_s" => flags(false_alarm_s(acc, "touchdown")),
-        "misses" => flags((!acc.flags.is_empty()).then(|| acc.flags.iter().map(|f| f.misses as f64).sum())),
+        "obstacle_latency_s" => latency(acc, "obstacle"),
+        "landing_zone_latency_s" => latency(acc, "landing_zone"),
+        "touchdown_latency_s" => latency(acc, "touchdown"),
+        "obstacle_false_alarm_ticks" => false_alarms(acc, "obstacle"),
+        "landing_zone_false_alarm_ticks" => false_alarms(acc, "landing_zone"),
+        "touchdown_false_alarm_ticks" => false_alarms(acc, "touchdown"),
+        "false_alarm_ticks" => (!flags.is_empty()).then(|| flags.iter().map(|f| f.false_alarm_ticks as f64).sum()),
+        "obstacle_false_alarm_s" => false_alarm_s(acc, "obstacle"),
+        "landing_zone_false_alarm_s" => false_alarm_s(acc, "landing_zone"),
+        "touchdown_false_alarm_s" => false_alarm_s(acc, "touchdown"),
+        "misses" => (!flags.is_empty()).then(|| flags.iter().map(|f| f.misses as f64).sum()),
         _ => None,
     }
 }
