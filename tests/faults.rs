@@ -4,9 +4,9 @@
 //! faulted devices served, the estimates bit-exact with the reference,
 //! which leaves out the values the firmware flagged as it does) and no
 //! hang; the firmware's fault flag for the kind is raised in exactly the
-//! ticks inside its window (± one tick; a stale value of a part without a
-//! read-cleared ready flag, or a frozen one, once it has repeated for
-//! 0.5 s) and nowhere else, and the device is usable again after it.
+//! ticks inside its window (± one tick; a stale value of the BMP280, which
+//! has no ready flag in normal mode, once it has repeated for 0.5 s) and
+//! nowhere else, and the device is usable again after it.
 //! A device missing at boot is found again; a hung main loop is reset by
 //! the watchdog and the check goes on.
 
@@ -158,7 +158,7 @@ fn at_100_hz_a_lidar_stuck_busy_is_not_re_initialised_every_tick_and_no_tick_run
 fn fault_campaign_every_kind_is_flagged_in_its_window_and_recovers() {
     let source = landing();
     let (start, end, seconds) = (3.0, 6.0, 8.0);
-    let cases: [(&str, usize, u8, bool); 22] = [
+    let cases: [(&str, usize, u8, bool); 26] = [
         ("lidar_lite_v3:nack", 4, fault::NACK, true),
         // The firmware's TWI_NACK_DATA path, and its TWI_BUS_ERROR path
         // (an arbitration loss at the address byte).
@@ -167,14 +167,22 @@ fn fault_campaign_every_kind_is_flagged_in_its_window_and_recovers() {
         ("itg3205:absent", 1, fault::NACK, true),
         ("hmc5883l:silent", 2, fault::NACK, true),
         ("lidar_lite_v3:slow,delay_ms=5", 4, fault::NACK, true),
+        // Frozen with the ready flag set: it is still set right after the
+        // read that repeated the value, where a working part's read has
+        // just cleared it.
         ("adxl345:stuck", 0, fault::STALE, false),
+        ("itg3205:stuck", 1, fault::STALE, false),
+        ("hmc5883l:stuck", 2, fault::STALE, false),
         // STATUS frozen idle: the acquisition command shows no busy.
         ("lidar_lite_v3:stuck", 4, fault::STALE, false),
         ("lidar_lite_v3:dropout", 4, fault::STALE, false),
-        ("hmc5883l:dropout", 2, fault::STALE, false),
         // The ready flag cleared by the last read stays clear: stale at once.
+        ("hmc5883l:dropout", 2, fault::STALE, false),
         ("adxl345:dropout", 0, fault::STALE, false),
         ("itg3205:dropout", 1, fault::STALE, false),
+        // No ready flag: stale once the value has repeated for 0.5 s.
+        ("bmp280:stuck", 3, fault::STALE, false),
+        ("bmp280:dropout", 3, fault::STALE, false),
         ("adxl345:noise,sigma=2.0", 0, 0, false),
         ("bmp280:bias,step=120", 3, 0, false),
         ("lidar_lite_v3:spike,rate=2,size=80,width_ms=100", 4, 0, false),
@@ -208,12 +216,12 @@ fn fault_campaign_every_kind_is_flagged_in_its_window_and_recovers() {
         if bits == 0 {
             assert!(out.ticks.iter().all(|t| t.frame.faults == [0; 5]), "{spec}: a device flagged");
         } else {
-            // A stale value is known at once from a ready flag the read
-            // clears (the ADXL345 and the ITG-3205 in a dropout) or from a
-            // command not taken (the LiDAR), else once it has repeated for
-            // 0.5 s (frozen with the ready flag set; the HMC5883L, whose
-            // flag is not read).
-            let by_repeats = ["adxl345:stuck", "hmc5883l:dropout"].contains(&name);
+            // A stale value is known at once from a ready flag (clear after
+            // the read that cleared it: a dropout; still set right after a
+            // read that repeated the value: stuck) or from a command not
+            // taken (the LiDAR); the BMP280's, which has no ready flag in
+            // normal mode, once it has repeated for 0.5 s.
+            let by_repeats = name.starts_with("bmp280:") && bits == fault::STALE;
             let lag = if by_repeats { 0.5 } else { 0.0 };
             assert_flagged_in(&out, i, bits, (start, end), lag, spec);
         }

@@ -59,12 +59,13 @@
 #define STALE_REPEATS(every)                                                                                           \
     (TICK_HZ * STALE_MS / 1000UL / (every) >= 2 ? (uint8_t)(TICK_HZ * STALE_MS / 1000UL / (every)) : (uint8_t)2)
 /* The devices whose read says whether a sample came since the last read
- * (ADXL345 DATA_READY, ITG-3205 RAW_DATA_RDY: both cleared by the read):
- * a value is stale at once when this many reads in a row found no new
- * sample, one more than a sample period holds ticks (1 at 10 Hz; 2 at
- * 100 Hz, 3 at 250 Hz, where the 100 Hz parts skip ticks by design). */
-_Static_assert(ADXL345_ODR_HZ == ITG3205_ODR_HZ, "one NOT_READY_READS for both");
-#define NOT_READY_READS ((uint8_t)(TICK_HZ / ADXL345_ODR_HZ + 1))
+ * (ADXL345 DATA_READY, ITG-3205 RAW_DATA_RDY, HMC5883L RDY: each cleared
+ * by the read): a value is stale at once when this many reads in a row
+ * found no new sample, one more than a sample period holds reads at
+ * `read_hz` (the ADXL345 and ITG-3205 at 100 Hz: 1 at 10 Hz, 2 at 100 Hz,
+ * 3 at 250 Hz, where they skip ticks by design; the HMC5883L at 75 Hz, read
+ * at 10, 100 and 83 Hz: 1, 2, 2). */
+#define NOT_READY_READS(read_hz, odr_hz) ((uint8_t)((read_hz) / (odr_hz) + 1))
 /* The watchdog: 2.5 tick periods or more at 10 Hz and faster (the longest
  * step, re-probes included, is well under one period), 2 s below. */
 #define WDT_TIMEOUT (TICK_HZ >= 8 ? WDTO_250MS : WDTO_2S)
@@ -86,8 +87,11 @@ static uint8_t present, failing;
 /* Failing devices whose read failed right after a re-initialisation that
  * succeeded: re-initialised again only when a probe is due. */
 static uint8_t relapsed;
-/* This tick's reads that found no new sample (the ADXL345 and ITG-3205). */
-static uint8_t not_ready;
+/* This tick's reads that found no new sample (the ADXL345, ITG-3205 and
+ * HMC5883L), and those whose ready flag was still set right after a read
+ * that found the value of the last read: a part frozen with its flag set
+ * (a working one has just cleared it: sensor_step). */
+static uint8_t not_ready, frozen;
 /* TICK_HZ >= 100: a LiDAR re-initialised in a tick is read at the next one.
  * lidar_init ends by starting a measurement (about 4.5 ms), and waiting for
  * it after the init's own 3 ms made each re-initialising tick late; its
@@ -103,7 +107,7 @@ static uint8_t deferred;
 static struct {
     uint8_t last[8];
     uint8_t repeats;
-    uint8_t not_ready; /* ADXL345, ITG-3205: reads in a row with no new sample */
+    uint8_t not_ready; /* ADXL345, ITG-3205, HMC5883L: reads in a row with no new sample */
     uint8_t read_wait; /* ticks to its next due read (READ_EVERY) */
 } watch[N_DEVICES];
 /* Per device (PODA_DEV_* bit order): ticks between two reads, and the
@@ -114,6 +118,12 @@ static struct {
 static const uint8_t read_every[N_DEVICES] = {1, 1, MAG_EVERY, BARO_EVERY, LIDAR_EVERY};
 static const uint8_t stale_repeats[N_DEVICES] = {STALE_REPEATS(1), STALE_REPEATS(1), STALE_REPEATS(MAG_EVERY),
                                                  STALE_REPEATS(BARO_EVERY), STALE_REPEATS(1)};
+/* The devices with a ready flag (the first three) and their NOT_READY_READS
+ * (the BMP280 and the LiDAR have none: their reads are always fresh). */
+#define READY_DEVICES 3u
+static const uint8_t not_ready_reads[N_DEVICES] = {NOT_READY_READS(TICK_HZ, ADXL345_ODR_HZ),
+                                                   NOT_READY_READS(TICK_HZ, ITG3205_ODR_HZ),
+                                                   NOT_READY_READS(TICK_HZ / MAG_EVERY, HMC5883L_ODR_HZ), 1, 1};
 #endif
 
 /* Work that may take longer than the watchdog allows (EEPROM writes: up to
@@ -274,7 +284,8 @@ static uint8_t sensor_init(uint8_t i)
 }
 
 /* Device i's read into the tick frame; PODA_FAULT_* bits. *fresh: the
- * device said a new sample came (the ADXL345 and ITG-3205; the others leave it 1). */
+ * device said a new sample came (the ADXL345, ITG-3205 and HMC5883L; the
+ * others leave it 1). */
 static uint8_t sensor_read(uint8_t i, uint8_t *fresh)
 {
     switch (i) {
@@ -283,7 +294,7 @@ static uint8_t sensor_read(uint8_t i, uint8_t *fresh)
     case 1:
         return itg3205_read(&tick.gyro_temp, tick.gyro, fresh);
     case 2:
-        return hmc5883l_read(tick.mag);
+        return hmc5883l_read(tick.mag, fresh);
     case 3: {
         uint8_t f = bmp280_read(&tick.baro_adc_t, &tick.baro_adc_p);
         if (!(f & LINK_FAULTS))
@@ -292,6 +303,19 @@ static uint8_t sensor_read(uint8_t i, uint8_t *fresh)
     }
     default:
         return lidar_read(&tick.lidar_cm, &tick.lidar_status);
+    }
+}
+
+/* Device i's ready flag read again (i < READY_DEVICES); PODA_FAULT_* bits. */
+static uint8_t sensor_ready(uint8_t i, uint8_t *set)
+{
+    switch (i) {
+    case 0:
+        return adxl345_ready(set);
+    case 1:
+        return itg3205_ready(set);
+    default:
+        return hmc5883l_ready(set);
     }
 }
 
@@ -319,24 +343,26 @@ static uint8_t sensor_raw(uint8_t i, const void **raw)
 }
 
 /* STALE when the raw value has been the same as the last read's for
- * stale_repeats[i] reads in a row (a device frozen with its ready flag set),
- * when the ADXL345 or ITG-3205 found no new sample for NOT_READY_READS reads
- * in a row (`ready` 0: it stopped sampling), or when the device was
+ * stale_repeats[i] reads in a row (the BMP280, which has no ready flag in
+ * normal mode, frozen), when a device with a ready flag found no new
+ * sample for not_ready_reads[i] reads in a row (`ready` 0: it stopped
+ * sampling) or showed it still set right after a read that repeated the
+ * last value (`stuck`: frozen with the flag set), or when the device was
  * (re-)initialised this tick (`init`: it has not measured yet; the LiDAR
  * has: its read waits for the measurement its init started). */
-static uint8_t stale(uint8_t i, uint8_t init, uint8_t ready)
+static uint8_t stale(uint8_t i, uint8_t init, uint8_t ready, uint8_t stuck)
 {
     const void *raw = 0;
     uint8_t n = sensor_raw(i, &raw);
     if (n == 0)
         return 0;
-    uint8_t f = 0;
+    uint8_t f = stuck ? PODA_FAULT_STALE : 0;
     if (init || ready) {
         watch[i].not_ready = 0;
     } else {
         if (watch[i].not_ready < 255)
             watch[i].not_ready++;
-        if (watch[i].not_ready >= NOT_READY_READS)
+        if (watch[i].not_ready >= not_ready_reads[i])
             f = PODA_FAULT_STALE;
     }
     uint8_t same = !init && memcmp(watch[i].last, raw, n) == 0;
@@ -383,6 +409,20 @@ static uint8_t sensor_step(uint8_t i, uint8_t probe_due)
     first_read |= deferred & bit;
     deferred &= (uint8_t)~bit;
 #endif
+    if (!(f & LINK_FAULTS) && fresh && i < READY_DEVICES && !first_read) {
+        /* A new sample, says the flag, but the value of the last read: a
+         * working part's samples rarely repeat exactly (at rest the gyro's
+         * do, up to 3 reads), and its read has just cleared the flag; a
+         * frozen part's flag stays set. Ask again, at once. */
+        const void *raw = 0;
+        uint8_t n = sensor_raw(i, &raw);
+        if (memcmp(watch[i].last, raw, n) == 0) {
+            uint8_t set = 0;
+            f |= sensor_ready(i, &set);
+            if (set)
+                frozen |= bit;
+        }
+    }
     if (f & LINK_FAULTS) {
         if (first_read)
             relapsed |= bit;
@@ -484,6 +524,7 @@ static void read_sensors(void)
     tick.health = 0;
     tick.reinit = 0;
     not_ready = 0;
+    frozen = 0;
     for (uint8_t i = 0; i < N_DEVICES; i++) {
         uint8_t bit = (uint8_t)(1u << i);
         if (watch[i].read_wait != 0 && (present & bit) && !(failing & bit)) {
@@ -497,7 +538,7 @@ static void read_sensors(void)
     probe_wait = probe_wait == 0 ? (uint8_t)(REPROBE_TICKS - 1) : (uint8_t)(probe_wait - 1);
     for (uint8_t i = 0; i < N_DEVICES; i++)
         if (tick.health & (1u << i))
-            tick.faults[i] |= stale(i, (tick.reinit >> i) & 1u, !((not_ready >> i) & 1u));
+            tick.faults[i] |= stale(i, (tick.reinit >> i) & 1u, !((not_ready >> i) & 1u), (frozen >> i) & 1u);
     tick.present = present;
 }
 #endif

@@ -36,3 +36,11 @@ uint8_t adxl345_read(int16_t xyz[3], uint8_t *fresh)
     }
     return f;
 }
+
+uint8_t adxl345_ready(uint8_t *set)
+{
+    uint8_t b = 0;
+    twi_result_t r = twi_read_regs(ADXL345_ADDR, 0x30, &b, 1);
+    *set = (b & 0x80) != 0; /* INT_SOURCE DATA_READY: reading it does not clear it */
+    return twi_fault(r);
+}

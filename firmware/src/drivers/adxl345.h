@@ -19,4 +19,9 @@ uint8_t adxl345_init(uint8_t *devid);
  * PODA_FAULT_* bits: a TWI failure, or RANGE for an axis at the end of the
  * range. */
 uint8_t adxl345_read(int16_t xyz[3], uint8_t *fresh);
+/* Reads INT_SOURCE alone; *set is its DATA_READY. Right after a data read
+ * (which clears it) a working part shows it clear, unless a sample came in
+ * the ~100 us since; a part frozen with it set shows it set still. Returns
+ * PODA_FAULT_* bits: a TWI failure. */
+uint8_t adxl345_ready(uint8_t *set);
 #endif

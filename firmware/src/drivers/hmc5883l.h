@@ -11,7 +11,15 @@ uint8_t hmc5883l_init(uint8_t id[3]);
 #define HMC5883L_ODR_HZ 75
 /* What an axis reads when its ADC over- or underflowed. */
 #define HMC5883L_OVERFLOW (-4096)
-/* Reads all six data bytes (X, Z, Y on the device) into x, y, z. Returns
- * PODA_FAULT_* bits: a TWI failure, or RANGE for an axis at -4096. */
-uint8_t hmc5883l_read(int16_t xyz[3]);
+/* Reads SR, then all six data bytes (X, Z, Y on the device) into x, y, z.
+ * *fresh is SR's RDY before the data read: a measurement was placed in the
+ * output since the last full read, which clears it (SENSORS.md §5.1.5; the
+ * pointer goes from 0x08 back to 0x03, so SR is a transaction of its own).
+ * Returns PODA_FAULT_* bits: a TWI failure, or RANGE for an axis at -4096. */
+uint8_t hmc5883l_read(int16_t xyz[3], uint8_t *fresh);
+/* Reads SR alone; *set is its RDY. Right after hmc5883l_read a working part
+ * shows it clear, unless a measurement came in the ~100 us since; a part
+ * frozen with it set shows it set still. Returns PODA_FAULT_* bits: a TWI
+ * failure. */
+uint8_t hmc5883l_ready(uint8_t *set);
 #endif

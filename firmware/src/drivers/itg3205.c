@@ -43,3 +43,11 @@ uint8_t itg3205_read(int16_t *temp, int16_t xyz[3], uint8_t *fresh)
     }
     return f;
 }
+
+uint8_t itg3205_ready(uint8_t *set)
+{
+    uint8_t b = 0;
+    twi_result_t r = twi_read_regs(ITG3205_ADDR, 0x1A, &b, 1);
+    *set = b & 0x01; /* INT_STATUS RAW_DATA_RDY */
+    return twi_fault(r);
+}

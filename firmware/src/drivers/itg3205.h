@@ -14,4 +14,9 @@ uint8_t itg3205_init(uint8_t *whoami);
  * INT_STATUS, which clears it (SENSORS.md §4). Returns PODA_FAULT_* bits: a
  * TWI failure, or RANGE for a rate at -32768 or 32767. */
 uint8_t itg3205_read(int16_t *temp, int16_t xyz[3], uint8_t *fresh);
+/* Reads INT_STATUS alone; *set is its RAW_DATA_RDY (the read clears it).
+ * Right after itg3205_read a working part shows it clear, unless a sample
+ * came in the ~100 us since; a part frozen with it set shows it set still.
+ * Returns PODA_FAULT_* bits: a TWI failure. */
+uint8_t itg3205_ready(uint8_t *set);
 #endif
