@@ -56,6 +56,11 @@ fn bad_arguments_are_clear_errors_not_panics() {
     let out = hil(&["run", "--tick-hz", "50"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("50 Hz"));
+
+    let out = hil(&["run", "--crystal-ppm", "-20000"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--crystal-ppm") && err.contains("-20000") && err.contains("10000"), "{err}");
 }
 
 /// `hil board --port <path printed by hil sim --pty> --json`: frames, 0 divergences.

@@ -481,7 +481,7 @@ pub fn awake_profile(elf: &Path, seconds: f64) -> Result<AwakeProfile, BenchErro
     let run_err = |source: RunError| BenchError::Run { what: what.to_string(), source };
     let source = Hover { duration_s: seconds, ..Hover::default() };
     let tracks = crate::run::aligned_tracks(elf, &source, None).map_err(run_err)?;
-    let mut avr = crate::run::power_up(elf, crate::run::platform_bus(tracks), None).map_err(run_err)?;
+    let mut avr = crate::run::power_up(elf, crate::run::platform_bus(tracks), None, F_CPU).map_err(run_err)?;
     let end = poda_sim::ns_to_cycles((seconds * 1e9) as u64, F_CPU);
     let mut by_fn = vec![0u64; functions.len() + 1];
     let mut session = crate::session::Session::at_boot();

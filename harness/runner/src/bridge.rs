@@ -55,9 +55,9 @@ pub fn serve(
     stop: &dyn Fn() -> bool,
 ) -> Result<BridgeEnd, BridgeError> {
     let bus = platform_bus(crate::run::aligned_tracks(&config.elf, source, config.eeprom.as_deref())?);
-    let mut avr = crate::run::power_up(&config.elf, bus, config.eeprom.as_deref())?;
+    let mut avr = crate::run::power_up(&config.elf, bus, config.eeprom.as_deref(), F_CPU)?;
     let mut anchor = (Instant::now(), 0u64);
-    let slice = poda_sim::ns_to_cycles(2_000_000, F_CPU); // 2 ms of virtual time
+    let slice = poda_sim::ns_to_cycles(2_000_000, avr.frequency()); // 2 ms of virtual time
     let (mut bytes_out, mut bytes_in) = (0u64, 0u64);
     let mut buf = [0u8; 512];
     let mut output_closed = false;

@@ -33,6 +33,12 @@ pub struct RunConfig {
     /// Raw bytes for the firmware's serial input, sent like `commands`
     /// (line noise, damaged commands: the firmware must reject them).
     pub host_bytes: Vec<(Nanos, Vec<u8>)>,
+    /// The board's crystal off its 16 MHz by this many parts per million
+    /// ([`crate::crystal_hz`]): the firmware's clock, its tick among it,
+    /// runs that much fast (or slow) against the sensors' clocks and the
+    /// vector's samples, so their phases drift over a run as on a real
+    /// board, where they are fixed in a simulation at 0.
+    pub crystal_ppm: i32,
 }
 
 impl RunConfig {
@@ -46,6 +52,7 @@ impl RunConfig {
             commands: Vec::new(),
             eeprom: None,
             host_bytes: Vec::new(),
+            crystal_ppm: 0,
         }
     }
 }
@@ -78,6 +85,9 @@ pub struct RunOutput {
     /// Every byte the firmware sent, in order.
     pub uart: Vec<u8>,
     pub virtual_ns: Nanos,
+    /// The MCU's clock in the run, Hz ([`crate::F_CPU`] but for a crystal
+    /// off by some ppm: `RunConfig::crystal_ppm`).
+    pub mcu_hz: u32,
     /// The firmware stopped sending frames: the run was stopped there.
     pub stall: Option<Stall>,
     pub wall: Duration,
@@ -192,9 +202,10 @@ impl Capture {
 }
 
 /// The simulated board at power-up: `elf` loaded, `bus` attached, the
-/// EEPROM as given (None: as simavr starts it).
-pub fn power_up(elf: &std::path::Path, bus: Bus, eeprom: Option<&[u8]>) -> Result<Avr, RunError> {
-    let mut avr = Avr::load(MCU, F_CPU, elf)?;
+/// EEPROM as given (None: as simavr starts it), its clock at `frequency` Hz
+/// ([`F_CPU`], or [`crate::crystal_hz`] of a crystal off by some ppm).
+pub fn power_up(elf: &std::path::Path, bus: Bus, eeprom: Option<&[u8]>, frequency: u32) -> Result<Avr, RunError> {
+    let mut avr = Avr::load(MCU, frequency, elf)?;
     avr.attach_bus(bus);
     if let Some(ee) = eeprom {
         avr.set_eeprom(ee)?;
@@ -230,7 +241,7 @@ pub fn aligned_tracks(
     }
     // The same EEPROM as the run: loading a calibration takes boot time,
     // which moves every tick.
-    let mut avr = power_up(elf, platform_bus(tracks.clone()), eeprom)?;
+    let mut avr = power_up(elf, platform_bus(tracks.clone()), eeprom, F_CPU)?;
     let mut session = Session::at_boot();
     avr.run_until(3_000_000_000, "the first tick (to align a recording)", |a| {
         session.push(&a.take_uart_output(), a.time_ns());
@@ -271,7 +282,7 @@ pub fn run_observed(
 ) -> Result<RunOutput, RunError> {
     let bus = faulted_bus(config, source)?;
     let started = Instant::now();
-    let mut avr = power_up(&config.elf, bus, config.eeprom.as_deref())?;
+    let mut avr = power_up(&config.elf, bus, config.eeprom.as_deref(), crate::crystal_hz(config.crystal_ppm))?;
     let mut cap = Capture::new(host_queue(config));
     let mut shown = Shown { observe, count: 0, stopped: false };
     boot(&mut avr, &mut cap, &mut shown, config.hello_budget_ns)?;
@@ -298,6 +309,7 @@ pub fn run_observed(
         stream,
         uart: cap.uart,
         virtual_ns: avr.time_ns(),
+        mcu_hz: avr.frequency(),
         stall,
         wall,
         cycles: avr.cycle(),
@@ -353,7 +365,7 @@ impl Shown<'_> {
 
 /// Boot: the hello frame must arrive within its budget.
 fn boot(avr: &mut Avr, cap: &mut Capture, shown: &mut Shown, budget: Nanos) -> Result<(), RunError> {
-    avr.run_for(poda_sim::ns_to_cycles(budget, F_CPU), |a| {
+    avr.run_for(poda_sim::ns_to_cycles(budget, avr.frequency()), |a| {
         cap.take(a);
         shown.show(cap) || cap.hello.is_some() || cap.fatal.is_some()
     })?;
@@ -382,8 +394,8 @@ fn run_ticks(
 ) -> Result<Option<Stall>, RunError> {
     let hz = cap.hello.as_ref().map_or(10, |h| h.frame.tick_hz.max(1));
     let period_ns = 1_000_000_000 / u64::from(hz);
-    let end_cycle = poda_sim::ns_to_cycles(duration_ns, F_CPU);
-    let chunk = poda_sim::ns_to_cycles(period_ns, F_CPU);
+    let end_cycle = poda_sim::ns_to_cycles(duration_ns, avr.frequency());
+    let chunk = poda_sim::ns_to_cycles(period_ns, avr.frequency());
     let limit = crate::verdict::sim_stall_limit_ns(u32::from(hz));
     // The simulator's cycles run on across an MCU reset (one timeline).
     while avr.cycle() < end_cycle {

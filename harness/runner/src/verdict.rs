@@ -322,7 +322,10 @@ pub fn of_run(out: &crate::RunOutput) -> Verdict {
         );
     } else {
         let span = out.virtual_ns.saturating_sub(out.hello.t_ns);
-        let expected = expected_ticks(span, period);
+        // The tick runs on the MCU's clock: a crystal off by some ppm
+        // makes its period that much off the nominal one.
+        let mcu_period = (u128::from(period) * u128::from(crate::F_CPU) / u128::from(out.mcu_hz.max(1))) as u64;
+        let expected = expected_ticks(span, mcu_period);
         let got = out.ticks.len() as u64;
         if got + 2 < expected {
             v.finding(

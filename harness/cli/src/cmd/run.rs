@@ -47,6 +47,13 @@ pub struct Args {
     /// Run this firmware ELF instead of the prebuilt one.
     #[arg(long, value_name = "PATH")]
     elf: Option<PathBuf>,
+    /// The board's crystal off its 16 MHz by this many parts per million
+    /// (-10000..=10000): its tick drifts against the sensors' clocks and
+    /// the vector's samples, as on a real board (in simulation at 0 their
+    /// phases are fixed).
+    #[arg(long, default_value_t = 0, value_name = "PPM", allow_hyphen_values = true,
+          value_parser = clap::value_parser!(i32).range(-10_000..=10_000))]
+    crystal_ppm: i32,
     /// Hover height of the synthetic scenario, metres.
     #[arg(long, default_value_t = 1.2, value_name = "M")]
     height: f64,
@@ -474,6 +481,7 @@ fn run_config(args: &Args, loaded: &Loaded) -> Result<(RunConfig, String)> {
         None => source.duration_ns(),
     };
     let mut config = RunConfig::new(elf, duration_ns);
+    config.crystal_ppm = args.crystal_ppm;
     // The vector's faults (its scenario's [[faults]]), then the command line's.
     config
         .faults
