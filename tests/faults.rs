@@ -230,6 +230,47 @@ fn fault_campaign_every_kind_is_flagged_in_its_window_and_recovers() {
     }
 }
 
+/// The ready-flag checks against a board whose crystal is off: its tick
+/// drifts across the sensors' sample clocks and the vector's samples, so
+/// every phase of a read against a sample comes by (in a simulation at
+/// 0 ppm one phase stays for the whole run). Fault-free, no device with a
+/// ready flag (ADXL345, ITG-3205, HMC5883L) is ever flagged stale: a
+/// sample that comes during a read's burst, between the flag's read and
+/// the data's, or in the ~100 us before a second look is not taken for a
+/// missing or a frozen one. At 100 Hz the vector's 20 Hz accelerometer
+/// and gyro samples repeat on four reads of five, so the second look runs
+/// on most reads. (The BMP280, with no ready flag, has its 0.5 s repeat
+/// rule, which the vector's whole-pascal pressure can meet at rest: at
+/// +1000 ppm on one tick in 120 s.) Also: the run's verdict counts the
+/// ticks the fast or slow clock makes.
+#[test]
+fn no_ready_flag_false_alarm_at_any_phase_of_the_tick_against_the_sample_clocks() {
+    let source = landing();
+    for (tick_hz, seconds) in [(10u32, 40.0), (100, 15.0)] {
+        for ppm in [-1000, 1000] {
+            let what = format!("{tick_hz} Hz, crystal {ppm:+} ppm");
+            let elf = firmware::prebuilt(tick_hz).unwrap();
+            let mut config = RunConfig::new(elf, (seconds * 1e9) as u64);
+            config.eeprom = source.power_up_eeprom();
+            config.crystal_ppm = ppm;
+            let out = run(&config, &source).unwrap_or_else(|e| panic!("{what}: {e}"));
+            assert_eq!(out.mcu_hz, poda_runner::crystal_hz(ppm), "{what}");
+            assert!(out.check.clean(), "{what}: {:#?}", out.check.first);
+            assert!(out.served_mismatches().is_empty(), "{what}");
+            let verdict = poda_runner::verdict::of_run(&out);
+            assert_eq!(verdict.exit_code(), 0, "{what}: {verdict:?}");
+            // Ticks come at the crystal's rate from the hello on.
+            let span_s = (out.virtual_ns - out.hello.t_ns) as f64 / 1e9;
+            let due = span_s * f64::from(tick_hz) * (1.0 + f64::from(ppm) * 1e-6);
+            assert!((out.ticks.len() as f64 - due).abs() < 3.0, "{what}: {} ticks, {due:.1} due", out.ticks.len());
+            for i in [0, 1, 2] {
+                let stale = flagged(&out, i, fault::STALE);
+                assert!(stale.is_empty(), "{what}: {} flagged stale at {stale:?}", dev::NAMES[i]);
+            }
+        }
+    }
+}
+
 /// What the firmware flagged and re-initialised, device by device, as runs
 /// of consecutive ticks (their first and last tick times, s).
 fn timeline(spec: &str, out: &RunOutput) -> String {

@@ -61,11 +61,14 @@
 /* The devices whose read says whether a sample came since the last read
  * (ADXL345 DATA_READY, ITG-3205 RAW_DATA_RDY, HMC5883L RDY: each cleared
  * by the read): a value is stale at once when this many reads in a row
- * found no new sample, one more than a sample period holds reads at
- * `read_hz` (the ADXL345 and ITG-3205 at 100 Hz: 1 at 10 Hz, 2 at 100 Hz,
- * 3 at 250 Hz, where they skip ticks by design; the HMC5883L at 75 Hz, read
- * at 10, 100 and 83 Hz: 1, 2, 2). */
+ * found no new sample and the same value, one more than a sample period
+ * holds reads at `read_hz` (the ADXL345 and ITG-3205 at 100 Hz: 1 at
+ * 10 Hz, 2 at 100 Hz, 3 at 250 Hz, where they skip ticks by design). */
 #define NOT_READY_READS(read_hz, odr_hz) ((uint8_t)((read_hz) / (odr_hz) + 1))
+/* The HMC5883L loses a measurement that completes while its output is
+ * locked, during the data's burst (SENSORS.md §5.1.5): its gap is up to two
+ * periods, so it counts reads at twice its read rate: 1 at 10 Hz, 3 at 100
+ * and at 83 Hz. */
 /* The watchdog: 2.5 tick periods or more at 10 Hz and faster (the longest
  * step, re-probes included, is well under one period), 2 s below. */
 #define WDT_TIMEOUT (TICK_HZ >= 8 ? WDTO_250MS : WDTO_2S)
@@ -108,6 +111,7 @@ static struct {
     uint8_t last[8];
     uint8_t repeats;
     uint8_t not_ready; /* ADXL345, ITG-3205, HMC5883L: reads in a row with no new sample */
+    uint8_t consumed;  /* ADXL345, ITG-3205: look_again cleared a sample's flag */
     uint8_t read_wait; /* ticks to its next due read (READ_EVERY) */
 } watch[N_DEVICES];
 /* Per device (PODA_DEV_* bit order): ticks between two reads, and the
@@ -123,7 +127,7 @@ static const uint8_t stale_repeats[N_DEVICES] = {STALE_REPEATS(1), STALE_REPEATS
 #define READY_DEVICES 3u
 static const uint8_t not_ready_reads[N_DEVICES] = {NOT_READY_READS(TICK_HZ, ADXL345_ODR_HZ),
                                                    NOT_READY_READS(TICK_HZ, ITG3205_ODR_HZ),
-                                                   NOT_READY_READS(TICK_HZ / MAG_EVERY, HMC5883L_ODR_HZ), 1, 1};
+                                                   NOT_READY_READS(2 * TICK_HZ / MAG_EVERY, HMC5883L_ODR_HZ), 1, 1};
 #endif
 
 /* Work that may take longer than the watchdog allows (EEPROM writes: up to
@@ -342,6 +346,41 @@ static uint8_t sensor_raw(uint8_t i, const void **raw)
     }
 }
 
+/* After a read of device i (< READY_DEVICES) whose flag said a new sample
+ * came: if the value is the last read's, its flag is looked at again at
+ * once. A working part's read has just cleared it (samples rarely repeat
+ * exactly; at rest the gyro's do, up to 3 reads); a frozen part's stays
+ * set: `frozen`. Set, it may also be a sample that came in the ~100 us
+ * since, so a working part's flag is cleared and looked at a third time:
+ * the ITG-3205's look clears it, the ADXL345's clears with a read of a
+ * data byte (DATAZ1, 0x37: not the burst's first, and the data registers
+ * keep the sample). The HMC5883L's clears only with all six data bytes
+ * read (a partial read locks its output), so its one look decides. A flag
+ * cleared so was a sample's: the next read may find it clear (`consumed`).
+ * PODA_FAULT_* bits of the looks. */
+static uint8_t look_again(uint8_t i)
+{
+    const void *raw = 0;
+    uint8_t n = sensor_raw(i, &raw);
+    if (memcmp(watch[i].last, raw, n) != 0)
+        return 0;
+    uint8_t set = 0, f = sensor_ready(i, &set);
+    if (!set || f || i == 2) {
+        if (set && !f)
+            frozen |= (uint8_t)(1u << i);
+        return f;
+    }
+    if (i == 0 && (f = adxl345_clear_ready()) != 0)
+        return f;
+    if ((f = sensor_ready(i, &set)) != 0)
+        return f;
+    if (set)
+        frozen |= (uint8_t)(1u << i);
+    else
+        watch[i].consumed = 1;
+    return 0;
+}
+
 /* STALE when the raw value has been the same as the last read's for
  * stale_repeats[i] reads in a row (the BMP280, which has no ready flag in
  * normal mode, frozen), when a device with a ready flag found no new
@@ -357,7 +396,10 @@ static uint8_t stale(uint8_t i, uint8_t init, uint8_t ready, uint8_t stuck)
     if (n == 0)
         return 0;
     uint8_t f = stuck ? PODA_FAULT_STALE : 0;
-    if (init || ready) {
+    uint8_t same = !init && memcmp(watch[i].last, raw, n) == 0;
+    /* A changed value is a new sample, whatever the flag said (one that
+     * came between the flag's read and the data's). */
+    if (init || ready || !same) {
         watch[i].not_ready = 0;
     } else {
         if (watch[i].not_ready < 255)
@@ -365,7 +407,6 @@ static uint8_t stale(uint8_t i, uint8_t init, uint8_t ready, uint8_t stuck)
         if (watch[i].not_ready >= not_ready_reads[i])
             f = PODA_FAULT_STALE;
     }
-    uint8_t same = !init && memcmp(watch[i].last, raw, n) == 0;
     memcpy(watch[i].last, raw, n);
     if (!same) {
         watch[i].repeats = 0;
@@ -402,27 +443,22 @@ static uint8_t sensor_step(uint8_t i, uint8_t probe_due)
     }
     uint8_t fresh = 1;
     f = sensor_read(i, &fresh);
-    if (!fresh)
-        not_ready |= bit;
     uint8_t first_read = tick.reinit & bit;
 #if LIDAR_READ_NEXT_TICK
     first_read |= deferred & bit;
     deferred &= (uint8_t)~bit;
 #endif
-    if (!(f & LINK_FAULTS) && fresh && i < READY_DEVICES && !first_read) {
-        /* A new sample, says the flag, but the value of the last read: a
-         * working part's samples rarely repeat exactly (at rest the gyro's
-         * do, up to 3 reads), and its read has just cleared the flag; a
-         * frozen part's flag stays set. Ask again, at once. */
-        const void *raw = 0;
-        uint8_t n = sensor_raw(i, &raw);
-        if (memcmp(watch[i].last, raw, n) == 0) {
-            uint8_t set = 0;
-            f |= sensor_ready(i, &set);
-            if (set)
-                frozen |= bit;
-        }
+    if (!(f & LINK_FAULTS) && i < READY_DEVICES) {
+        /* A flag the last look found set and cleared was a sample's: this
+         * read may find it clear, and it is not a missed sample. */
+        if (watch[i].consumed)
+            fresh = 1;
+        watch[i].consumed = 0;
+        if (fresh && !first_read)
+            f |= look_again(i);
     }
+    if (!fresh)
+        not_ready |= bit;
     if (f & LINK_FAULTS) {
         if (first_read)
             relapsed |= bit;

@@ -44,3 +44,9 @@ uint8_t adxl345_ready(uint8_t *set)
     *set = (b & 0x80) != 0; /* INT_SOURCE DATA_READY: reading it does not clear it */
     return twi_fault(r);
 }
+
+uint8_t adxl345_clear_ready(void)
+{
+    uint8_t z1;
+    return twi_fault(twi_read_regs(ADXL345_ADDR, 0x37, &z1, 1));
+}

@@ -24,4 +24,7 @@ uint8_t adxl345_read(int16_t xyz[3], uint8_t *fresh);
  * the ~100 us since; a part frozen with it set shows it set still. Returns
  * PODA_FAULT_* bits: a TWI failure. */
 uint8_t adxl345_ready(uint8_t *set);
+/* Reads DATAZ1 (0x37) alone: a data read clears DATA_READY, and the data
+ * registers keep their sample. Returns PODA_FAULT_* bits: a TWI failure. */
+uint8_t adxl345_clear_ready(void);
 #endif

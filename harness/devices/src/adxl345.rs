@@ -27,7 +27,9 @@
 //!   track sample, or a tick of the output data rate from BW_RATE (anchored
 //!   when Measure is set or BW_RATE is written), so a driver that polls
 //!   DATA_READY (salvato, §3.6) sees it at the ODR even on a constant track.
-//!   Reading any data register clears it. INT_SOURCE also holds the
+//!   Reading any data register clears it, but for a sample that came during
+//!   the read's burst (the held registers do not show it yet: it is the
+//!   next read's). INT_SOURCE also holds the
 //!   Watermark bit 1 at its documented reset value (0x02, ❓ §3.2): the
 //!   FIFO, Overrun and tap/activity interrupts are not emulated.
 //! * The output follows the track sample-and-hold at the time of the read;
@@ -112,6 +114,10 @@ pub struct Adxl345Model {
     /// Anchor of the ODR tick grid while measuring; `None` in standby.
     tick_anchor: Option<Nanos>,
     data_ready: bool,
+    /// A sample came during a read burst: the data registers, held still
+    /// for the burst, do not show it yet, so reading them does not clear
+    /// its DATA_READY; it is published when the burst ends.
+    unpublished: bool,
     /// Sample events up to this time have been looked at.
     checked_until: Nanos,
 }
@@ -192,10 +198,12 @@ impl RegisterDevice for Adxl345Model {
                     || periods_elapsed(anchor, period, now) > periods_elapsed(anchor, period, from))
             {
                 self.data_ready = true;
+                self.unpublished = chip.regs.in_read_burst();
             }
         }
         self.checked_until = self.checked_until.max(now);
         if !chip.regs.in_read_burst() {
+            self.unpublished = false;
             self.publish(chip, now);
         }
         self.set_int_source(&mut chip.regs);
@@ -230,9 +238,10 @@ impl RegisterDevice for Adxl345Model {
         }
     }
 
-    /// Reading any data register clears DATA_READY.
+    /// Reading any data register clears DATA_READY (not that of a sample
+    /// that came during the burst, which the held registers do not show).
     fn after_read(&mut self, chip: &mut Chip<AccelSample>, r: u8) {
-        if (reg::DATAX0..=reg::DATAZ1).contains(&r) {
+        if (reg::DATAX0..=reg::DATAZ1).contains(&r) && !self.unpublished {
             self.data_ready = false;
             self.set_int_source(&mut chip.regs);
         }
@@ -437,5 +446,28 @@ mod tests {
         assert_eq!(b, vec![1, 0, 1, 0, 1, 0]);
         assert_eq!(dev(&bus).served()[0], Served { t_ns: ms(9), sample: accel(1, 1, 1) });
         assert_eq!(dev(&bus).reg(reg::DATAX0), 2, "updated once the burst ended");
+    }
+
+    /// A sample that comes during a burst of INT_SOURCE and the data (the
+    /// firmware's read) is not the one the held registers gave: its
+    /// DATA_READY survives the burst's data reads, and the next read sees
+    /// it with its data.
+    #[test]
+    fn a_sample_during_a_burst_stays_ready_after_it() {
+        let track = Track::new(vec![(0, accel(1, 1, 1)), (ms(10), accel(2, 2, 2))]).expect("valid track");
+        let mut bus = bus_with(track);
+        write_regs(&mut bus, A, reg::POWER_CTL, &[0x08], 0);
+        let _ = read_regs(&mut bus, A, reg::INT_SOURCE, 8, ms(5));
+        write_raw(&mut bus, A, &[reg::INT_SOURCE], ms(9));
+        bus.start(A << 1 | 1, ms(9));
+        let int_source = bus.read(true, ms(9));
+        let rest: Vec<u8> = (1..8).map(|i| bus.read(i < 7, ms(11))).collect();
+        bus.stop(ms(11));
+        assert_eq!(int_source & INT_DATA_READY, 0, "no sample since 5 ms when the burst began");
+        assert_eq!(rest[1..], [1, 0, 1, 0, 1, 0], "the held sample");
+        let next = read_regs(&mut bus, A, reg::INT_SOURCE, 8, ms(12));
+        assert_eq!(next[0] & INT_DATA_READY, INT_DATA_READY, "the 10 ms sample, not yet read");
+        assert_eq!(next[2..], [2, 0, 2, 0, 2, 0]);
+        assert_eq!(read_regs(&mut bus, A, reg::INT_SOURCE, 1, ms(13))[0] & INT_DATA_READY, 0, "read now");
     }
 }

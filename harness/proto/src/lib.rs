@@ -74,7 +74,7 @@ pub mod fault {
         ("BUS_ERROR", BUS_ERROR, "The read failed: the TWI reported an unexpected status (TWI_BUS_ERROR: a bus error, an arbitration loss)."),
         ("TIMEOUT", TIMEOUT, "The read failed: a TWI status wait hit its bound (TWI_TIMEOUT; the TWI was reset), or the LIDAR-Lite's busy flag did not clear within its poll bound (no new distance; `lidar_cm` is the previous one)."),
         ("INVALID", INVALID, "Read, but not a measurement: LIDAR-Lite 1 cm or less (no return), BMP280 pressure or temperature 0x80000 (skipped)."),
-        ("STALE", STALE, "Read, but not a new sample: the device's ready flag (ADXL345 DATA_READY, ITG-3205 RAW_DATA_RDY, HMC5883L RDY, each cleared by the read) was clear in `not_ready_reads` reads in a row (1 at 10 Hz: the device stopped sampling), or was still set when read again right after a read that found the last read's raw value (a working part's read has just cleared it: the device is frozen); or the same raw value as the previous reads for 0.5 s (5 repeats at 10 Hz; at least 2: ADXL345 and HMC5883L all three axes, ITG-3205 temperature and axes, BMP280 both channels; the BMP280 has no ready flag in normal mode; not the LiDAR, whose distance may well repeat): the device stopped updating; or, the LiDAR, the acquisition command before the read was not taken (STATUS idle right after it, where a measurement keeps it busy for milliseconds). Also the read in the tick the device was (re-)initialised: it has not measured yet (not the LiDAR, whose read waits for the measurement its init started)."),
+        ("STALE", STALE, "Read, but not a new sample: the device's ready flag (ADXL345 DATA_READY, ITG-3205 RAW_DATA_RDY, HMC5883L RDY, each cleared by the read) was clear, with the raw value unchanged, in `not_ready_reads` reads in a row (1 at 10 Hz: the device stopped sampling), or was still set when looked at again right after a read that found the last read's raw value (a working part's read has just cleared it; set, the ITG-3205's and ADXL345's is cleared and looked at a third time: the device is frozen); or the same raw value as the previous reads for 0.5 s (5 repeats at 10 Hz; at least 2: ADXL345 and HMC5883L all three axes, ITG-3205 temperature and axes, BMP280 both channels; the BMP280 has no ready flag in normal mode; not the LiDAR, whose distance may well repeat): the device stopped updating; or, the LiDAR, the acquisition command before the read was not taken (STATUS idle right after it, where a measurement keeps it busy for milliseconds). Also the read in the tick the device was (re-)initialised: it has not measured yet (not the LiDAR, whose read waits for the measurement its init started)."),
         ("RANGE", RANGE, "Read, but at the end of the range: ADXL345 an axis at −4096 or 4095 (±16 g, full resolution), ITG-3205 at −32768 or 32767, HMC5883L −4096 (overflow)."),
         ("MISSING", MISSING, "Not present: not found at boot (or another ID); probed again every tick_hz/4 ticks (a quarter second); found, it is configured and its `reinit` bit is set."),
     ];
@@ -88,11 +88,21 @@ pub mod fault {
     pub const READY_ODR_HZ: u32 = 100;
     /// The HMC5883L's, as the firmware sets it (CRA 0x18).
     pub const MAG_ODR_HZ: u32 = 75;
-    /// Reads in a row with no new sample (the ready flag clear) that make
-    /// a value stale, for a device sampling at `odr_hz` read at `read_hz`
-    /// (main.c's NOT_READY_READS: one more than a sample period holds
-    /// reads): the ADXL345 and ITG-3205 1, 2 and 3 at 10, 100 and 250 Hz,
-    /// the HMC5883L (read at 10, 100 and 83 Hz) 1, 2 and 2.
+    /// Reads in a row with no new sample (the ready flag clear, the value
+    /// unchanged) that make a value stale, for a device sampling at
+    /// `odr_hz` read at `read_hz` (main.c's NOT_READY_READS: one more than
+    /// a sample period holds reads): the ADXL345 and ITG-3205 1, 2 and 3 at
+    /// 10, 100 and 250 Hz; the HMC5883L, which loses a measurement that
+    /// completes during the data's burst, counts at twice its read rate
+    /// (10, 100 and 83 Hz): 1, 3 and 3.
+    ///
+    /// ```
+    /// use poda_proto::fault::{not_ready_reads, MAG_ODR_HZ, READY_ODR_HZ};
+    /// let adxl: Vec<u32> = [10, 100, 250].map(|hz| not_ready_reads(hz, READY_ODR_HZ)).into();
+    /// assert_eq!(adxl, [1, 2, 3]);
+    /// let hmc: Vec<u32> = [10, 100, 250 / 3].map(|hz| not_ready_reads(2 * hz, MAG_ODR_HZ)).into();
+    /// assert_eq!(hmc, [1, 3, 3]);
+    /// ```
     pub fn not_ready_reads(read_hz: u32, odr_hz: u32) -> u32 {
         read_hz / odr_hz + 1
     }
