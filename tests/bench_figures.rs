@@ -56,11 +56,12 @@ fn the_250_hz_build_runs_the_whole_pipeline_bit_exact() {
     }
     // The parts slower than the tick are read no faster than they make
     // samples (main.c READ_EVERY): the HMC5883L (75 Hz) every 3rd tick,
-    // the BMP280 (26 Hz) every 9th, the LiDAR (each read starting its next
-    // 4.5 ms measurement) every 2nd; the others every tick. A tick that
+    // the BMP280 (each read starting its next conversion, 43.2 ms at most:
+    // 20 Hz) every 12th, the LiDAR (each read starting its next 4.5 ms
+    // measurement) every 2nd; the others every tick. A tick that
     // does not read one has its health and fault bits clear; each one's
     // last read was healthy.
-    for (i, every) in [(0usize, 1u32), (1, 1), (2, 3), (3, 9), (4, 2)] {
+    for (i, every) in [(0usize, 1u32), (1, 1), (2, 3), (3, 12), (4, 2)] {
         let reads: Vec<u32> = out.ticks.iter().filter(|t| t.frame.read(i)).map(|t| t.frame.seq).collect();
         for w in reads.windows(2) {
             assert_eq!(w[1] - w[0], every, "{}: read at seq {} then {}", dev::NAMES[i], w[0], w[1]);

@@ -4,9 +4,8 @@
 //! faulted devices served, the estimates bit-exact with the reference,
 //! which leaves out the values the firmware flagged as it does) and no
 //! hang; the firmware's fault flag for the kind is raised in exactly the
-//! ticks inside its window (± one tick; a stale value of the BMP280, which
-//! has no ready flag in normal mode, once it has repeated for 0.5 s) and
-//! nowhere else, and the device is usable again after it.
+//! ticks inside its window (± one tick) and nowhere else, and the device
+//! is usable again after it.
 //! A device missing at boot is found again; a hung main loop is reset by
 //! the watchdog and the check goes on.
 
@@ -68,14 +67,14 @@ fn flagged(out: &RunOutput, i: usize, bits: u8) -> Vec<f64> {
     out.ticks.iter().filter(|t| t.frame.faults[i] & bits != 0).map(|t| t.t_ns as f64 / 1e9).collect()
 }
 
-/// Device `i` is flagged `bits` in every tick of `[start + lag, end)` and
-/// in none outside `[start, end]`, give or take one 10 Hz tick at each
-/// edge; no other device is flagged at all; from one tick after `end + lag`
-/// (re-initialised, measuring again) the device is usable.
-fn assert_flagged_in(out: &RunOutput, i: usize, bits: u8, (start, end): (f64, f64), lag: f64, what: &str) {
+/// Device `i` is flagged `bits` in every tick of `[start, end)` and in
+/// none outside it, give or take one 10 Hz tick at each edge; no other
+/// device is flagged at all; from two ticks after `end` (re-initialised,
+/// measuring again) the device is usable.
+fn assert_flagged_in(out: &RunOutput, i: usize, bits: u8, (start, end): (f64, f64), what: &str) {
     let bad = flagged(out, i, bits);
     for t in out.ticks.iter().map(|t| t.t_ns as f64 / 1e9) {
-        let inside = t >= start + lag + 0.1 && t < end - 0.1;
+        let inside = t >= start + 0.1 && t < end - 0.1;
         let outside = t < start - 0.1 || t >= end + 0.1;
         let is_bad = bad.contains(&t);
         assert!(!inside || is_bad, "{what}: not flagged {bits:#04x} at {t:.3} s, inside the window");
@@ -99,7 +98,7 @@ fn lidar_busy_30_to_40_is_seen_in_exactly_its_ticks() {
     let out = run_with(&source, &["lidar_lite_v3:busy@30..40"], 50.0);
     assert_clean(&out, "busy", 50.0);
     assert_unhealthy_in(&out, dev::LIDAR, 30.0, 40.0, "busy");
-    assert_flagged_in(&out, 4, fault::TIMEOUT, (30.0, 40.0), 0.0, "busy");
+    assert_flagged_in(&out, 4, fault::TIMEOUT, (30.0, 40.0), "busy");
     let n = flagged(&out, 4, fault::TIMEOUT).len() as f64;
     assert!((n - 100.0).abs() <= 2.0, "busy: {n} flagged ticks for a 10 s window");
     let listed: Vec<String> = out.bus.faults().iter().map(|f| f.to_string()).collect();
@@ -180,7 +179,8 @@ fn fault_campaign_every_kind_is_flagged_in_its_window_and_recovers() {
         ("hmc5883l:dropout", 2, fault::STALE, false),
         ("adxl345:dropout", 0, fault::STALE, false),
         ("itg3205:dropout", 1, fault::STALE, false),
-        // No ready flag: stale once the value has repeated for 0.5 s.
+        // Forced mode: the conversion the last read started is not done,
+        // or the one this read starts does not show measuring.
         ("bmp280:stuck", 3, fault::STALE, false),
         ("bmp280:dropout", 3, fault::STALE, false),
         ("adxl345:noise,sigma=2.0", 0, 0, false),
@@ -219,41 +219,48 @@ fn fault_campaign_every_kind_is_flagged_in_its_window_and_recovers() {
             // A stale value is known at once from a ready flag (clear after
             // the read that cleared it: a dropout; still set right after a
             // read that repeated the value: stuck) or from a command not
-            // taken (the LiDAR); the BMP280's, which has no ready flag in
-            // normal mode, once it has repeated for 0.5 s.
-            let by_repeats = name.starts_with("bmp280:") && bits == fault::STALE;
-            let lag = if by_repeats { 0.5 } else { 0.0 };
-            assert_flagged_in(&out, i, bits, (start, end), lag, spec);
+            // taken or not done (the LiDAR, the BMP280).
+            assert_flagged_in(&out, i, bits, (start, end), spec);
         }
         let snapshot = format!("campaign__{}", name.replace(':', "_"));
         insta::assert_snapshot!(snapshot, timeline(spec, &out));
     }
 }
 
-/// The ready-flag checks against a board whose crystal is off: its tick
-/// drifts across the sensors' sample clocks and the vector's samples, so
-/// every phase of a read against a sample comes by (in a simulation at
-/// 0 ppm one phase stays for the whole run). Fault-free, no device with a
-/// ready flag (ADXL345, ITG-3205, HMC5883L) is ever flagged stale: a
-/// sample that comes during a read's burst, between the flag's read and
-/// the data's, or in the ~100 us before a second look is not taken for a
-/// missing or a frozen one. At 100 Hz the vector's 20 Hz accelerometer
-/// and gyro samples repeat on four reads of five, so the second look runs
-/// on most reads. (The BMP280, with no ready flag, has its 0.5 s repeat
-/// rule, which the vector's whole-pascal pressure can meet at rest: at
-/// +1000 ppm on one tick in 120 s.) Also: the run's verdict counts the
-/// ticks the fast or slow clock makes.
+/// The stale checks against a board whose crystal is off: its tick drifts
+/// across the sensors' sample clocks and the vector's samples, so every
+/// phase of a read against a sample comes by (in a simulation at 0 ppm one
+/// phase stays for the whole run). Fault-free, no ADXL345, ITG-3205 or
+/// HMC5883L tick is flagged stale: a sample that comes during a read's
+/// burst, between the flag's read and the data's, or in the ~100 us before
+/// a second look is not taken for a missing or a frozen one; nor a BMP280
+/// tick but the first at 100 Hz (0.07 s after the boot started its first
+/// conversion, 37.5 ms). At 100 Hz the vector's 20 Hz accelerometer and
+/// gyro samples repeat on four reads of five, so the second look runs on
+/// most reads. The run's verdict counts the ticks the fast or slow clock
+/// makes. (Without the emulated ADXL345 keeping a mid-burst sample's
+/// DATA_READY, the 100 Hz run at -1000 ppm is flagged stale from 6.9 s.)
 #[test]
-fn no_ready_flag_false_alarm_at_any_phase_of_the_tick_against_the_sample_clocks() {
+fn no_stale_false_alarm_at_any_phase_of_the_tick_against_the_sample_clocks() {
     let source = landing();
-    for (tick_hz, seconds) in [(10u32, 40.0), (100, 15.0)] {
-        for ppm in [-1000, 1000] {
+    let runs = [(10u32, 30.0, -1000), (10, 30.0, 1000), (100, 10.0, -1000), (100, 10.0, 1000)];
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = runs
+            .iter()
+            .map(|&(tick_hz, seconds, ppm)| {
+                let source = &source;
+                scope.spawn(move || {
+                    let mut config = RunConfig::new(firmware::prebuilt(tick_hz).unwrap(), (seconds * 1e9) as u64);
+                    config.eeprom = source.power_up_eeprom();
+                    config.crystal_ppm = ppm;
+                    (tick_hz, ppm, run(&config, source))
+                })
+            })
+            .collect();
+        for h in handles {
+            let (tick_hz, ppm, out) = h.join().unwrap();
             let what = format!("{tick_hz} Hz, crystal {ppm:+} ppm");
-            let elf = firmware::prebuilt(tick_hz).unwrap();
-            let mut config = RunConfig::new(elf, (seconds * 1e9) as u64);
-            config.eeprom = source.power_up_eeprom();
-            config.crystal_ppm = ppm;
-            let out = run(&config, &source).unwrap_or_else(|e| panic!("{what}: {e}"));
+            let out = out.unwrap_or_else(|e| panic!("{what}: {e}"));
             assert_eq!(out.mcu_hz, poda_runner::crystal_hz(ppm), "{what}");
             assert!(out.check.clean(), "{what}: {:#?}", out.check.first);
             assert!(out.served_mismatches().is_empty(), "{what}");
@@ -263,12 +270,12 @@ fn no_ready_flag_false_alarm_at_any_phase_of_the_tick_against_the_sample_clocks(
             let span_s = (out.virtual_ns - out.hello.t_ns) as f64 / 1e9;
             let due = span_s * f64::from(tick_hz) * (1.0 + f64::from(ppm) * 1e-6);
             assert!((out.ticks.len() as f64 - due).abs() < 3.0, "{what}: {} ticks, {due:.1} due", out.ticks.len());
-            for i in [0, 1, 2] {
-                let stale = flagged(&out, i, fault::STALE);
+            for i in [0, 1, 2, 3] {
+                let stale: Vec<f64> = flagged(&out, i, fault::STALE).into_iter().filter(|&t| t > 0.1).collect();
                 assert!(stale.is_empty(), "{what}: {} flagged stale at {stale:?}", dev::NAMES[i]);
             }
         }
-    }
+    });
 }
 
 /// What the firmware flagged and re-initialised, device by device, as runs

@@ -45,11 +45,12 @@
  * row at 10 Hz (the gyro and the barometer at rest), never 5. */
 #define STALE_MS 500UL
 /* Parts whose samples come slower than the tick are read no faster than
- * they make them: every READ_EVERY(rate) ticks (the HMC5883L's 75 Hz and
- * the BMP280's 26 Hz: every tick at 10 Hz; the BMP280 every 3rd at 100 Hz;
- * at 250 Hz the HMC5883L every 3rd and the BMP280 every 9th, each still at
- * or above its rate, so no sample is missed that a read every tick would
- * have seen; and the LiDAR, whose every read starts its next measurement,
+ * they make them: every READ_EVERY(rate) ticks (the HMC5883L's 75 Hz:
+ * every tick at 10 and 100 Hz, every 3rd at 250 Hz, still at or above its
+ * rate, so no sample is missed that a read every tick would have seen; the
+ * BMP280 and the LiDAR, whose every read starts the next conversion or
+ * measurement, no faster than it completes: the BMP280 at 20 Hz, every
+ * tick at 10 Hz, every 5th at 100 Hz, every 12th at 250 Hz, and the LiDAR
  * every 2nd tick at 250 Hz, LIDAR_RATE_HZ). A tick that does not read a present, working part leaves
  * its health bit clear and its fault bits 0 (not read, nothing wrong); the
  * tick frame keeps its last values. A missing or failing part is probed or
@@ -241,8 +242,8 @@ static uint8_t handle_commands(uint32_t next_seq)
 
 #ifndef PODA_INJECT
 /* The BMP280's compensated temperature and pressure for the tick frame's
- * raw values. The part converts every ~38 ms, so at 100 and 250 Hz most
- * reads find the same raw pair: the last result is kept with the pair it
+ * raw values. The raw pair often repeats (a conversion not done, a
+ * pressure at rest): the last result is kept with the pair it
  * came from (and forgotten when the part is initialised, which reads its
  * trimming again), and the datasheet's integer compensation (~3 000
  * cycles, a 32-bit division among them) runs only for a new pair. */
@@ -382,8 +383,7 @@ static uint8_t look_again(uint8_t i)
 }
 
 /* STALE when the raw value has been the same as the last read's for
- * stale_repeats[i] reads in a row (the BMP280, which has no ready flag in
- * normal mode, frozen), when a device with a ready flag found no new
+ * stale_repeats[i] reads in a row (a backstop), when a device with a ready flag found no new
  * sample for not_ready_reads[i] reads in a row (`ready` 0: it stopped
  * sampling) or showed it still set right after a read that repeated the
  * last value (`stuck`: frozen with the flag set), or when the device was

@@ -1,5 +1,8 @@
 /* BMP280 driver. Writes are (register, value) pairs: the BMP280 does not
- * auto-increment on writes (SENSORS.md §6.5). */
+ * auto-increment on writes (SENSORS.md §6.5). Forced mode: each read takes
+ * the conversion the last one started and starts the next, so a part that
+ * stopped converting (no data-ready flag tells it in normal mode) is seen
+ * at the read: the last conversion not done, or the new one not started. */
 #include "drivers/bmp280.h"
 #include "drivers/fault.h"
 #include "hal/timer.h"
@@ -30,7 +33,7 @@ uint8_t bmp280_init(uint8_t *id, uint8_t calib_raw[24])
     if ((r = twi_read_regs(BMP280_ADDR, 0x88, calib_raw, 24)) != TWI_OK)
         return twi_fault(r);
     bmp280_set_calibration(calib_raw);
-    const uint8_t cfg[4] = {0xF5, 0x00, 0xF4, 0x57};
+    const uint8_t cfg[4] = {0xF5, 0x00, 0xF4, BMP280_CTRL_MEAS};
     return twi_fault(twi_write(BMP280_ADDR, cfg, 4));
 }
 
@@ -53,13 +56,28 @@ void bmp280_set_calibration(const uint8_t calib_raw[24])
 
 uint8_t bmp280_read(uint32_t *adc_t, uint32_t *adc_p)
 {
-    uint8_t b[6];
-    twi_result_t r = twi_read_regs(BMP280_ADDR, 0xF7, b, 6);
+    /* status, ctrl_meas, config, 0xF6 (reserved, reads 0), then the data */
+    uint8_t b[10];
+    twi_result_t r = twi_read_regs(BMP280_ADDR, 0xF3, b, 10);
     if (r != TWI_OK)
         return twi_fault(r);
-    *adc_p = ((uint32_t)b[0] << 12) | ((uint32_t)b[1] << 4) | (b[2] >> 4);
-    *adc_t = ((uint32_t)b[3] << 12) | ((uint32_t)b[4] << 4) | (b[5] >> 4);
-    return (*adc_p == BMP280_SKIPPED || *adc_t == BMP280_SKIPPED) ? PODA_FAULT_INVALID : 0;
+    const uint8_t *d = b + 4;
+    *adc_p = ((uint32_t)d[0] << 12) | ((uint32_t)d[1] << 4) | (d[2] >> 4);
+    *adc_t = ((uint32_t)d[3] << 12) | ((uint32_t)d[4] << 4) | (d[5] >> 4);
+    uint8_t f = (*adc_p == BMP280_SKIPPED || *adc_t == BMP280_SKIPPED) ? PODA_FAULT_INVALID : 0;
+    /* The conversion the last read started is not done: measuring, or the
+     * mode bits not back to sleep. */
+    if ((b[0] & BMP280_STATUS_MEASURING) || (b[1] & 0x03))
+        f |= PODA_FAULT_STALE;
+    if ((r = twi_write_reg(BMP280_ADDR, 0xF4, BMP280_CTRL_MEAS)) != TWI_OK)
+        return twi_fault(r);
+    /* The next one must show measuring at once. */
+    uint8_t status = 0;
+    if ((r = twi_read_regs(BMP280_ADDR, 0xF3, &status, 1)) != TWI_OK)
+        return twi_fault(r);
+    if (!(status & BMP280_STATUS_MEASURING))
+        f |= PODA_FAULT_STALE;
+    return f;
 }
 
 int32_t bmp280_compensate_t(const bmp280_calib_t *c, int32_t adc_t, int32_t *t_fine)

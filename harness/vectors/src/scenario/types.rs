@@ -50,8 +50,10 @@ pub struct Rates {
     pub gyro_hz: f64,
     /// HMC5883L, Hz (0.75–160; default 75, CRA DO = 110).
     pub mag_hz: f64,
-    /// BMP280 conversion period, ms (5.5–4065.5; default 38: normal mode,
-    /// ×2 T, ×16 P, t_sb 0.5 ms, as the firmware configures it).
+    /// BMP280 sample period of the track, ms (5.5–4065.5; default 38: a
+    /// conversion at the firmware's ×2 T, ×16 P oversampling, 37.5 ms, with
+    /// normal mode's 0.5 ms standby; the firmware runs one forced conversion
+    /// a read, at 20 Hz at most).
     pub baro_period_ms: f64,
     /// LIDAR-Lite v3, Hz (up to 1000; default 500; the paper's
     /// characterisation used 4).
