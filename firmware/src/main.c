@@ -65,11 +65,11 @@
  * found no new sample and the same value, one more than a sample period
  * holds reads at `read_hz` (the ADXL345 and ITG-3205 at 100 Hz: 1 at
  * 10 Hz, 2 at 100 Hz, 3 at 250 Hz, where they skip ticks by design). */
-#define NOT_READY_READS(read_hz, odr_hz) ((uint8_t)((read_hz) / (odr_hz) + 1))
 /* The HMC5883L loses a measurement that completes while its output is
  * locked, during the data's burst (SENSORS.md §5.1.5): its gap is up to two
  * periods, so it counts reads at twice its read rate: 1 at 10 Hz, 3 at 100
- * and at 83 Hz. */
+ * and at 83 Hz (not_ready_reads below). */
+#define NOT_READY_READS(read_hz, odr_hz) ((uint8_t)((read_hz) / (odr_hz) + 1))
 /* The watchdog: 2.5 tick periods or more at 10 Hz and faster (the longest
  * step, re-probes included, is well under one period), 2 s below. */
 #define WDT_TIMEOUT (TICK_HZ >= 8 ? WDTO_250MS : WDTO_2S)
@@ -383,10 +383,12 @@ static uint8_t look_again(uint8_t i)
 }
 
 /* STALE when the raw value has been the same as the last read's for
- * stale_repeats[i] reads in a row (a backstop), when a device with a ready flag found no new
- * sample for not_ready_reads[i] reads in a row (`ready` 0: it stopped
- * sampling) or showed it still set right after a read that repeated the
- * last value (`stuck`: frozen with the flag set), or when the device was
+ * stale_repeats[i] reads in a row (a backstop), when a device with a ready
+ * flag found no new sample and the same value for not_ready_reads[i] reads
+ * in a row (`ready` 0: it stopped sampling) or showed it still set right
+ * after a read that repeated the last value (`stuck`: look_again), when the
+ * BMP280's read found its conversion not done or not started (its driver's
+ * STALE), or when the device was
  * (re-)initialised this tick (`init`: it has not measured yet; the LiDAR
  * has: its read waits for the measurement its init started). */
 static uint8_t stale(uint8_t i, uint8_t init, uint8_t ready, uint8_t stuck)

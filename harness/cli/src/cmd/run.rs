@@ -50,7 +50,8 @@ pub struct Args {
     /// The board's crystal off its 16 MHz by this many parts per million
     /// (-10000..=10000): its tick drifts against the sensors' clocks and
     /// the vector's samples, as on a real board (in simulation at 0 their
-    /// phases are fixed).
+    /// phases are fixed). A board recording replays at its board's timing
+    /// at 0; at another value its replay comparison says what differs.
     #[arg(long, default_value_t = 0, value_name = "PPM", allow_hyphen_values = true,
           value_parser = clap::value_parser!(i32).range(-10_000..=10_000))]
     crystal_ppm: i32,
