@@ -107,11 +107,8 @@ impl Accuracy {
     /// The line on the ticks left out for faults, if any were.
     fn during_faults_line(&self, s: &mut String) {
         if let Some(d) = &self.during_faults {
-            // Faults on several devices over one window: the window once.
-            let mut windows = d.windows_s.clone();
-            windows.sort_by(|x, y| x.partial_cmp(y).unwrap_or(std::cmp::Ordering::Equal));
-            windows.dedup();
-            let spans: Vec<String> = windows
+            let spans: Vec<String> = d
+                .windows_s
                 .iter()
                 .map(|(a, b)| match b {
                     Some(b) => format!("{a:.1}-{b:.1} s"),

@@ -112,9 +112,18 @@ impl Truth {
 
     /// The same truth with the spans `windows` (virtual ns, [start, end))
     /// left out of the comparison: the ticks there are not compared and
-    /// count only in [`Accuracy::during_faults`].
-    pub fn excluding(mut self, windows: Vec<(Nanos, Nanos)>) -> Self {
-        self.excluded = windows;
+    /// count only in [`Accuracy::during_faults`]. Kept as their union, in
+    /// order: faults on several devices over one window leave it out once.
+    pub fn excluding(mut self, mut windows: Vec<(Nanos, Nanos)>) -> Self {
+        windows.sort_unstable();
+        let mut union: Vec<(Nanos, Nanos)> = Vec::with_capacity(windows.len());
+        for (a, b) in windows {
+            match union.last_mut() {
+                Some(last) if a <= last.1 => last.1 = last.1.max(b),
+                _ => union.push((a, b)),
+            }
+        }
+        self.excluded = union;
         self
     }
 

@@ -346,6 +346,18 @@ fn excluded_spans_are_judged_on_their_own() {
     let d = a.during_faults.clone().expect("judged on their own");
     assert_eq!((d.ticks, d.windows_s.clone()), (20, vec![(4.0, Some(6.0))]));
     assert!(close(d.fused_h.unwrap().max_abs, 0.5, 1e-6));
+    // Faults on two devices over one window, one overlapping it, one apart
+    // and one to the end: the union, in order.
+    let tr = truth(10.0, |_| ([0.0, 0.0, 1.0], [0.0; 3])).excluding(vec![
+        (8 * S, Nanos::MAX),
+        (4 * S, 6 * S),
+        (5 * S, 7 * S),
+        (4 * S, 6 * S),
+        (S, 2 * S),
+    ]);
+    assert_eq!(tr.excluded, vec![(S, 2 * S), (4 * S, 7 * S), (8 * S, Nanos::MAX)]);
+    let d = compute(&tk, &times, &tr, &[config()], &Options::default()).during_faults.expect("faults");
+    assert_eq!(d.windows_s, vec![(1.0, Some(2.0)), (4.0, Some(7.0)), (8.0, None)]);
     assert!(close(envelope::metric(&a, "fault_fused_h_abs_max_cm").unwrap(), 50.0, 1e-4));
 }
 
