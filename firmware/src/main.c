@@ -96,6 +96,10 @@ static uint8_t relapsed;
  * that found the value of the last read: a part frozen with its flag set
  * (a working one has just cleared it: sensor_step). */
 static uint8_t not_ready, frozen;
+/* This tick's reads that found the raw value of the device's last read
+ * (not counting a read in the tick it was (re-)initialised): compared once,
+ * in sensor_step, for look_again and stale. */
+static uint8_t repeated;
 /* TICK_HZ >= 100: a LiDAR re-initialised in a tick is read at the next one.
  * lidar_init ends by starting a measurement (about 4.5 ms), and waiting for
  * it after the init's own 3 ms made each re-initialising tick late; its
@@ -348,7 +352,7 @@ static uint8_t sensor_raw(uint8_t i, const void **raw)
 }
 
 /* After a read of device i (< READY_DEVICES) whose flag said a new sample
- * came: if the value is the last read's, its flag is looked at again at
+ * came but whose value is the last read's: its flag is looked at again at
  * once. A working part's read has just cleared it (samples rarely repeat
  * exactly; at rest the gyro's do, up to 3 reads); a frozen part's stays
  * set: `frozen`. Set, it may also be a sample that came in the ~100 us
@@ -361,10 +365,6 @@ static uint8_t sensor_raw(uint8_t i, const void **raw)
  * PODA_FAULT_* bits of the looks. */
 static uint8_t look_again(uint8_t i)
 {
-    const void *raw = 0;
-    uint8_t n = sensor_raw(i, &raw);
-    if (memcmp(watch[i].last, raw, n) != 0)
-        return 0;
     uint8_t set = 0, f = sensor_ready(i, &set);
     if (!set || f || i == 2) {
         if (set && !f)
@@ -382,8 +382,8 @@ static uint8_t look_again(uint8_t i)
     return 0;
 }
 
-/* STALE when the raw value has been the same as the last read's for
- * stale_repeats[i] reads in a row (a backstop), when a device with a ready
+/* STALE when the raw value has been the same as the last read's (`same`,
+ * from sensor_step) for stale_repeats[i] reads in a row (a backstop), when a device with a ready
  * flag found no new sample and the same value for not_ready_reads[i] reads
  * in a row (`ready` 0: it stopped sampling) or showed it still set right
  * after a read that repeated the last value (`stuck`: look_again), when the
@@ -391,14 +391,13 @@ static uint8_t look_again(uint8_t i)
  * STALE), or when the device was
  * (re-)initialised this tick (`init`: it has not measured yet; the LiDAR
  * has: its read waits for the measurement its init started). */
-static uint8_t stale(uint8_t i, uint8_t init, uint8_t ready, uint8_t stuck)
+static uint8_t stale(uint8_t i, uint8_t init, uint8_t ready, uint8_t stuck, uint8_t same)
 {
     const void *raw = 0;
     uint8_t n = sensor_raw(i, &raw);
     if (n == 0)
         return 0;
     uint8_t f = stuck ? PODA_FAULT_STALE : 0;
-    uint8_t same = !init && memcmp(watch[i].last, raw, n) == 0;
     /* A changed value is a new sample, whatever the flag said (one that
      * came between the flag's read and the data's). */
     if (init || ready || !same) {
@@ -450,13 +449,19 @@ static uint8_t sensor_step(uint8_t i, uint8_t probe_due)
     first_read |= deferred & bit;
     deferred &= (uint8_t)~bit;
 #endif
+    if (!(f & LINK_FAULTS) && !first_read) {
+        const void *raw = 0;
+        uint8_t n = sensor_raw(i, &raw);
+        if (n != 0 && memcmp(watch[i].last, raw, n) == 0)
+            repeated |= bit;
+    }
     if (!(f & LINK_FAULTS) && i < READY_DEVICES) {
         /* A flag the last look found set and cleared was a sample's: this
          * read may find it clear, and it is not a missed sample. */
         if (watch[i].consumed)
             fresh = 1;
         watch[i].consumed = 0;
-        if (fresh && !first_read)
+        if (fresh && (repeated & bit))
             f |= look_again(i);
     }
     if (!fresh)
@@ -563,6 +568,7 @@ static void read_sensors(void)
     tick.reinit = 0;
     not_ready = 0;
     frozen = 0;
+    repeated = 0;
     for (uint8_t i = 0; i < N_DEVICES; i++) {
         uint8_t bit = (uint8_t)(1u << i);
         if (watch[i].read_wait != 0 && (present & bit) && !(failing & bit)) {
@@ -576,7 +582,8 @@ static void read_sensors(void)
     probe_wait = probe_wait == 0 ? (uint8_t)(REPROBE_TICKS - 1) : (uint8_t)(probe_wait - 1);
     for (uint8_t i = 0; i < N_DEVICES; i++)
         if (tick.health & (1u << i))
-            tick.faults[i] |= stale(i, (tick.reinit >> i) & 1u, !((not_ready >> i) & 1u), (frozen >> i) & 1u);
+            tick.faults[i] |= stale(i, (tick.reinit >> i) & 1u, !((not_ready >> i) & 1u), (frozen >> i) & 1u,
+                                    (repeated >> i) & 1u);
     tick.present = present;
 }
 #endif
