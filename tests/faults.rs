@@ -21,11 +21,18 @@ fn landing() -> VectorSource {
     VectorSource::open(&Path::new(env!("CARGO_MANIFEST_DIR")).join("vectors/landing-2min.mcap")).unwrap()
 }
 
+/// Firmware `elf` on `source` for `seconds`, booted as `hil run` boots the
+/// vector's board (its EEPROM).
+fn board_config(source: &VectorSource, elf: std::path::PathBuf, seconds: f64) -> RunConfig {
+    let mut config = RunConfig::new(elf, (seconds * 1e9) as u64);
+    config.eeprom = source.power_up_eeprom();
+    config
+}
+
 /// The prebuilt 10 Hz firmware on `source` for `seconds`, booted as `hil run`
 /// boots the vector's board, with the faults `specs` (command-line form).
 fn run_with(source: &VectorSource, specs: &[&str], seconds: f64) -> RunOutput {
-    let mut config = RunConfig::new(firmware::default_elf(), (seconds * 1e9) as u64);
-    config.eeprom = source.power_up_eeprom();
+    let mut config = board_config(source, firmware::default_elf(), seconds);
     config.faults.extend(specs.iter().map(|s| s.parse::<FaultSpec>().unwrap()));
     run(&config, source).unwrap_or_else(|e| panic!("{specs:?}: {e}"))
 }
@@ -119,8 +126,7 @@ fn lidar_busy_30_to_40_is_seen_in_exactly_its_ticks() {
 #[test]
 fn at_100_hz_a_lidar_stuck_busy_is_not_re_initialised_every_tick_and_no_tick_runs_late() {
     let source = landing();
-    let mut config = RunConfig::new(firmware::prebuilt(100).unwrap(), 10_000_000_000);
-    config.eeprom = source.power_up_eeprom();
+    let mut config = board_config(&source, firmware::prebuilt(100).unwrap(), 10.0);
     config.faults.push("lidar_lite_v3:busy@4..8".parse::<FaultSpec>().unwrap());
     let out = run(&config, &source).unwrap();
     assert!(out.stall.is_none() && out.check.clean(), "{:#?} {:?}", out.check.first, out.check.errors);
@@ -250,8 +256,7 @@ fn no_stale_false_alarm_at_any_phase_of_the_tick_against_the_sample_clocks() {
             .map(|&(tick_hz, seconds, ppm)| {
                 let source = &source;
                 scope.spawn(move || {
-                    let mut config = RunConfig::new(firmware::prebuilt(tick_hz).unwrap(), (seconds * 1e9) as u64);
-                    config.eeprom = source.power_up_eeprom();
+                    let mut config = board_config(source, firmware::prebuilt(tick_hz).unwrap(), seconds);
                     config.crystal_ppm = ppm;
                     (tick_hz, ppm, run(&config, source))
                 })
@@ -390,9 +395,7 @@ fn twi_timeouts_are_flagged_timeout() {
 fn a_hung_main_loop_is_reset_by_the_watchdog_and_the_check_resumes() {
     use poda_proto::Frame;
     let source = landing();
-    let mut config = RunConfig::new(firmware::hang_elf(), 10_000_000_000);
-    config.eeprom = source.power_up_eeprom();
-    let out = run(&config, &source).unwrap();
+    let out = run(&board_config(&source, firmware::hang_elf(), 10.0), &source).unwrap();
     // The run stops a firmware silent for 5 tick periods: the reset came sooner.
     assert!(out.stall.is_none(), "the watchdog did not reset it: {:?}", out.stall);
     assert_eq!(out.hello.frame.reset_cause & reset_cause::WDRF, 0, "first boot: {:#04x}", out.hello.frame.reset_cause);
