@@ -383,3 +383,31 @@ fn eeprom_file_is_kept_across_runs_and_bad_files_are_errors() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `hil bench --profile HZ --vector V`: the awake profile over a vector's
+/// whole length (its board booted calibrated), the estimator's functions
+/// in it; a vector that is not there is an error naming it.
+#[test]
+fn bench_profile_over_a_vector_charges_the_estimator_and_names_a_missing_file() {
+    let v = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../vectors/landing-150cm.mcap");
+    let out = hil(&["bench", "--profile", "10", "--vector", v.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let p: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let ticks = p["ticks"].as_u64().unwrap();
+    assert!((245..=251).contains(&ticks), "25 s at 10 Hz: {ticks} ticks");
+    assert_eq!(p["overruns"], 0);
+    let functions = p["functions"].as_array().unwrap();
+    let cycles = |name: &str| {
+        functions.iter().find(|f| f[0] == name).and_then(|f| f[1].as_f64()).unwrap_or_else(|| panic!("{name} in {p}"))
+    };
+    // the flight filter and the LiDAR correction run on this vector (a hover
+    // does not read a table: its board is uncalibrated)
+    assert!(cycles("flight_step") > 100.0 && cycles("lidar_correct") > 50.0, "{p}");
+    let total: f64 = functions.iter().map(|f| f[1].as_f64().unwrap()).sum();
+    assert!((30_000.0..160_000.0).contains(&total), "awake cycles a tick: {total}");
+
+    let out = hil(&["bench", "--profile", "10", "--vector", "no-such-vector.mcap"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("no-such-vector.mcap"), "{err}");
+}

@@ -476,13 +476,23 @@ pub struct AwakeProfile {
 /// to the function its PC lies in (the sleeps left out), divided by the
 /// ticks (boot included).
 pub fn awake_profile(elf: &Path, seconds: f64) -> Result<AwakeProfile, BenchError> {
+    let source = Hover { duration_s: seconds, ..Hover::default() };
+    awake_profile_of(elf, &source, None)
+}
+
+/// [`awake_profile`] over any source (a vector: its whole length, the board
+/// booted with `eeprom`, as `hil run` boots it).
+pub fn awake_profile_of(
+    elf: &Path,
+    source: &dyn SampleSource,
+    eeprom: Option<&[u8]>,
+) -> Result<AwakeProfile, BenchError> {
     let functions = elf_functions(elf)?;
     let what = "the awake profile";
     let run_err = |source: RunError| BenchError::Run { what: what.to_string(), source };
-    let source = Hover { duration_s: seconds, ..Hover::default() };
-    let tracks = crate::run::aligned_tracks(elf, &source, None).map_err(run_err)?;
-    let mut avr = crate::run::power_up(elf, crate::run::platform_bus(tracks), None, F_CPU).map_err(run_err)?;
-    let end = poda_sim::ns_to_cycles((seconds * 1e9) as u64, F_CPU);
+    let tracks = crate::run::aligned_tracks(elf, source, eeprom).map_err(run_err)?;
+    let mut avr = crate::run::power_up(elf, crate::run::platform_bus(tracks), eeprom, F_CPU).map_err(run_err)?;
+    let end = poda_sim::ns_to_cycles(source.duration_ns(), F_CPU);
     let mut by_fn = vec![0u64; functions.len() + 1];
     let mut session = crate::session::Session::at_boot();
     while avr.cycle() < end {

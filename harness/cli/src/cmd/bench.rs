@@ -3,12 +3,15 @@
 //! ELF); wall-clock figures are medians of `--repeats` runs, so run it on
 //! an otherwise idle machine. Exit status 1 when a target is missed.
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use poda_runner::bench::{run_bench, BenchOptions};
+use poda_runner::source::SampleSource;
 use std::process::ExitCode;
 
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  hil bench\n  hil bench --json --repeats 5")]
+#[command(
+    after_help = "Examples:\n  hil bench\n  hil bench --json --repeats 5\n  hil bench --profile 10 --vector vectors/random-flight-3min.mcap"
+)]
 pub struct Args {
     /// Print one JSON object (the figures, then `targets`).
     #[arg(long)]
@@ -23,12 +26,16 @@ pub struct Args {
     #[arg(long, default_value_t = 8, value_name = "N")]
     campaign_runs: usize,
     /// Print only the awake profile instead: awake cycles per tick by
-    /// firmware function, over a 10 s hover at this tick rate (exact).
+    /// firmware function, over a 10 s hover (or --vector) at this tick rate (exact).
     #[arg(long, value_name = "HZ")]
     profile: Option<u32>,
     /// With --profile: this ELF instead of the prebuilt one (built at that rate).
     #[arg(long, value_name = "PATH", requires = "profile")]
     elf: Option<std::path::PathBuf>,
+    /// With --profile: over this vector, its whole length, the board booted
+    /// with its calibration (as `hil run` boots it), instead of the hover.
+    #[arg(long, value_name = "PATH", requires = "profile")]
+    vector: Option<std::path::PathBuf>,
 }
 
 pub fn main(args: Args) -> Result<ExitCode> {
@@ -44,13 +51,22 @@ pub fn main(args: Args) -> Result<ExitCode> {
             None => poda_runner::firmware::prebuilt(hz)
                 .ok_or_else(|| anyhow::anyhow!("--profile {hz}: no prebuilt firmware at {hz} Hz (10, 100, 250)"))?,
         };
-        let profile = poda_runner::bench::awake_profile(&elf, 10.0)?;
+        let (profile, over) = match &args.vector {
+            None => (poda_runner::bench::awake_profile(&elf, 10.0)?, "10 s hover".to_string()),
+            Some(path) => {
+                let v = poda_runner::vector::VectorSource::open(path)
+                    .with_context(|| format!("--vector {}", path.display()))?;
+                let eeprom = v.power_up_eeprom();
+                let p = poda_runner::bench::awake_profile_of(&elf, &v, eeprom.as_deref())?;
+                (p, format!("{} ({:.1} s)", path.display(), v.duration_ns() as f64 / 1e9))
+            }
+        };
         if args.json {
             println!("{}", serde_json::to_string_pretty(&profile)?);
         } else {
             let total: f64 = profile.functions.iter().map(|p| p.1).sum();
             println!(
-                "awake cycles per tick by function, 10 s hover at {hz} Hz (boot included): {total:.0}; {} ticks, {} overran",
+                "awake cycles per tick by function, {over} at {hz} Hz (boot included): {total:.0}; {} ticks, {} overran",
                 profile.ticks, profile.overruns
             );
             for (name, c) in &profile.functions {
