@@ -187,6 +187,7 @@ static void finish_calibration(uint32_t next_seq)
     if (r.ok) {
         for (uint8_t i = 0; i < 12; i++)
             config.x[i] = x[i];
+        est_config_derive(&config); /* g X */
         est_config_changed(&est);
         config_source = PODA_CONFIG_SOURCE_SIX_POSITION;
         slow_begin();
@@ -518,6 +519,7 @@ static void boot(uint8_t reset_cause)
     config_source = config_load_x(config.x) ? PODA_CONFIG_SOURCE_EEPROM : PODA_CONFIG_SOURCE_DEFAULT;
     lidar_bias_source = config_load_lidar_bias(&config) && config.lidar_bias_n ? PODA_CONFIG_SOURCE_EEPROM
                                                                                : PODA_CONFIG_SOURCE_DEFAULT;
+    est_config_derive(&config); /* with the stored X (g X) */
     est_init(&est, &config);
     for (uint8_t i = 0; i < 12; i++)
         hello.calib_x[i] = config.x[i];

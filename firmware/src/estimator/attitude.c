@@ -11,9 +11,9 @@ void gyro_bias_add(est_state_t *s, const int16_t raw[3], uint16_t n)
         s->gyro_sum[i] += raw[i];
     s->gyro_n++;
     if (s->gyro_n == n) {
-        float fn = (float)n;
+        float inv_n = 1.0f / (float)n; /* one division for the three axes */
         for (uint8_t i = 0; i < 3; i++)
-            s->gyro_bias[i] = (float)s->gyro_sum[i] / fn;
+            s->gyro_bias[i] = (float)s->gyro_sum[i] * inv_n;
     }
 }
 

@@ -22,13 +22,12 @@ void calib_default(float x[12])
 }
 
 /* Eq. (2): a_c = X [a_x a_y a_z 1]^T, then times g (m/s^2). */
-void calib_apply(const float x[12], float g, const int16_t raw[3], float out[3])
+void calib_apply(const float xg[12], const int16_t raw[3], float out[3])
 {
     float ax = (float)raw[0], ay = (float)raw[1], az = (float)raw[2];
     for (uint8_t i = 0; i < 3; i++) {
-        const float *row = x + 4 * i;
-        float a = row[0] * ax + row[1] * ay + row[2] * az + row[3];
-        out[i] = a * g;
+        const float *row = xg + 4 * i;
+        out[i] = row[0] * ax + row[1] * ay + row[2] * az + row[3];
     }
 }
 

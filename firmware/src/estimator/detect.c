@@ -7,10 +7,12 @@
 #include "estimator/estimator.h"
 #include "poda_proto.h"
 
-uint8_t detect_flag(uint8_t on, float value, float threshold, float hysteresis)
+/* on: clears above `clear` (the threshold plus the hysteresis band,
+ * est_config_derive); off: raised below `threshold`. */
+uint8_t detect_flag(uint8_t on, float value, float threshold, float clear)
 {
     if (on)
-        return value > threshold + hysteresis ? 0 : 1;
+        return value > clear ? 0 : 1;
     return value < threshold ? 1 : 0;
 }
 
@@ -18,11 +20,11 @@ uint8_t detect_step(uint8_t flags, const est_config_t *c, float range, uint8_t r
                     uint8_t height_ok)
 {
     uint8_t out = flags & (uint8_t)~(PODA_EST_OBSTACLE | PODA_EST_LANDING_ZONE | PODA_EST_TOUCHDOWN);
-    if (range_valid && detect_flag(flags & PODA_EST_OBSTACLE, range, c->obstacle_m, c->hysteresis_m))
+    if (range_valid && detect_flag(flags & PODA_EST_OBSTACLE, range, c->obstacle_m, c->obstacle_clear_m))
         out |= PODA_EST_OBSTACLE;
-    if (height_ok && detect_flag(flags & PODA_EST_LANDING_ZONE, height, c->landing_m, c->hysteresis_m))
+    if (height_ok && detect_flag(flags & PODA_EST_LANDING_ZONE, height, c->landing_m, c->landing_clear_m))
         out |= PODA_EST_LANDING_ZONE;
-    if (height_ok && detect_flag(flags & PODA_EST_TOUCHDOWN, height, c->touchdown_m, c->hysteresis_m))
+    if (height_ok && detect_flag(flags & PODA_EST_TOUCHDOWN, height, c->touchdown_m, c->touchdown_clear_m))
         out |= PODA_EST_TOUCHDOWN;
     return out;
 }

@@ -60,13 +60,21 @@ void est_config_derive(est_config_t *c)
 {
     float dt = c->dt;
     c->fl_gm = 1.0f - dt / c->fl_vel_tau;
+    c->fl_gm2 = c->fl_gm * c->fl_gm;
     c->fl_dtgm = dt * c->fl_gm;
     flight_q(c->fl_acc_q, dt, dt * dt, c->fl_qz);
     flight_q(c->fl_hacc_q, dt, dt * dt, c->fl_qxy);
     c->fl_g2 = c->g * c->g;
     c->fl_att_k = dt / c->fl_att_tau;
+    c->fl_att_1mk = 1.0f - c->fl_att_k;
     c->fl_half_g = 0.5f * c->g;
+    c->obstacle_clear_m = c->obstacle_m + c->hysteresis_m;
+    c->landing_clear_m = c->landing_m + c->hysteresis_m;
+    c->touchdown_clear_m = c->touchdown_m + c->hysteresis_m;
+    c->hysteresis2 = c->hysteresis_m * c->hysteresis_m;
     c->gyro_k_dt = GYRO_RAD_PER_COUNT * dt;
+    for (uint8_t i = 0; i < 12; i++)
+        c->xg[i] = c->x[i] * c->g;
     lidar_slopes(c);
 }
 
@@ -114,6 +122,7 @@ void est_config_changed(est_state_t *s)
     s->range_f.memo.set = 0;
     s->fl_pz_pred.set = 0;
     s->fl_pz_upd.set = 0;
+    s->fl_pxy_fixed = 0;
     s->cal_raw_set = 0;
 }
 
@@ -131,7 +140,7 @@ static uint32_t no_clock(void)
 static void est_flags_step(est_state_t *s, const est_config_t *c, uint8_t range_ok)
 {
     uint8_t height_ok = c->profile == EST_PROFILE_PAPER ||
-                        (s->fl_h_init && s->fl_pz[0] < c->hysteresis_m * c->hysteresis_m);
+                        (s->fl_h_init && est_lt_pos(s->fl_pz[0], c->hysteresis2));
     uint8_t flags = detect_step(s->flags, c, s->range_f.x, s->range_f.init, s->fused_h, height_ok);
     flags &= (uint8_t)~(PODA_EST_GYRO_BIAS_READY | PODA_EST_RANGE_VALID);
     if (s->gyro_n >= c->gyro_bias_n)
@@ -155,7 +164,7 @@ void est_step(est_state_t *s, const est_config_t *c, const est_input_t *in, est_
      *    configuration: est_config_changed forgets the sample) */
     if ((in->health & PODA_DEV_ACCEL) &&
         (!s->cal_raw_set || memcmp(s->cal_raw, in->accel, sizeof s->cal_raw) != 0)) {
-        calib_apply(c->x, c->g, in->accel, s->acc_cal);
+        calib_apply(c->xg, in->accel, s->acc_cal);
         memcpy(s->cal_raw, in->accel, sizeof s->cal_raw);
         s->cal_raw_set = 1;
     }

@@ -54,12 +54,13 @@ static inline int32_t est_ibits(float f)
     v.f = f;
     return v.i;
 }
-/* a < b for b > 0 (a negative a, -0 included, has a negative pattern) */
+/* a < b where a > 0 or b > 0, neither NaN (a negative value, -0
+ * included, has a negative pattern, below every positive one) */
 static inline uint8_t est_lt_pos(float a, float b)
 {
     return est_ibits(a) < est_ibits(b);
 }
-/* a > b for b > 0 */
+/* a > b, on the same terms */
 static inline uint8_t est_gt_pos(float a, float b)
 {
     return est_ibits(a) > est_ibits(b);
@@ -138,13 +139,20 @@ typedef struct {
     float fl_p0_vz;       /* vertical velocity variance at the first range, m^2/s^2 */
     /* derived from the fields above by est_config_derive (not on the wire) */
     float fl_gm;          /* 1 - dt / fl_vel_tau */
+    float fl_gm2;         /* fl_gm^2 */
     float fl_dtgm;        /* dt * fl_gm */
     float fl_qz[3];       /* vertical Q = fl_acc_q G G^T, G = [dt^2; dt] */
     float fl_qxy[3];      /* horizontal Q = fl_hacc_q G G^T, G = [dt^2; dt] */
     float fl_g2;          /* g^2 */
     float fl_att_k;       /* dt / fl_att_tau */
+    float fl_att_1mk;     /* 1 - fl_att_k */
     float fl_half_g;      /* g / 2: the correction needs an upright vehicle */
+    float obstacle_clear_m;  /* obstacle_m + hysteresis_m: OBSTACLE clears above (detect.c) */
+    float landing_clear_m;   /* landing_m + hysteresis_m */
+    float touchdown_clear_m; /* touchdown_m + hysteresis_m */
+    float hysteresis2;       /* hysteresis_m^2: the flight height is known while P_hh is below */
     float gyro_k_dt;      /* rad per gyro count per tick (attitude.c) */
+    float xg[12];         /* g X: Eq. (2) in m/s^2 (calib_apply) */
     float lidar_slope[EST_LIDAR_BIAS_MAX]; /* bias slope into point i (lidar.c) */
 } est_config_t;
 
@@ -191,6 +199,8 @@ typedef struct {
     uint8_t fl_prev_set;
     est_memo_t fl_pz_pred; /* the vertical covariance prediction's memo */
     est_memo_t fl_pz_upd;  /* the vertical range update's (gain and covariance) */
+    float fl_pxy_inc;      /* the horizontal prediction's pp increment, once ... */
+    uint8_t fl_pxy_fixed;  /* ... its velocity terms are at their fixed point (a memo) */
     /* the raw sample acc_cal was calibrated from (a memo: est_step) */
     int16_t cal_raw[3];
     uint8_t cal_raw_set;
@@ -213,7 +223,7 @@ typedef uint32_t (*est_clock_t)(void);
 
 /* calib.c */
 void calib_default(float x[12]);
-void calib_apply(const float x[12], float g, const int16_t raw[3], float out[3]);
+void calib_apply(const float xg[12], const int16_t raw[3], float out[3]);
 void calib6_start(calib6_t *c, uint16_t n, uint16_t settle);
 uint8_t calib6_classify(const int16_t raw[3]);
 uint8_t calib6_add(calib6_t *c, const int16_t raw[3]);
@@ -242,11 +252,12 @@ void trig_sincos(float x, float *s, float *c);
 /* flight.c */
 void flight_init(est_state_t *s, const est_config_t *c);
 void flight_rotate(const float sc[6], const float a[3], float w[3]);
-void flight_cov_predict(float p[3], float b, float a, const float q[3], float floor);
+float flight_cov_predict(float p[3], float b, float a, float a2, const float q[3], float floor);
+void flight_cov_predict_xy(est_state_t *s, const est_config_t *c);
 void flight_cov_predict_cv(float p[3], float dt, const float q[3], float floor);
 void flight_cov_predict_cv_memo(est_memo_t *m, float p[3], float dt, const float q[3], float floor);
 void flight_q(float q, float dt, float g0, float out[3]);
-void flight_pos_gain(float p[3], float sv, float floor, float k[2]);
+void flight_pos_gain(float p[3], float sv, float r, float floor, float k[2]);
 void flight_pos_update(float *pos, float *vel, const float k[2], float nu);
 void flight_zupt(est_state_t *s, const est_config_t *c);
 uint8_t flight_range(est_state_t *s, const est_config_t *c, float range, float cos_tilt);
@@ -258,7 +269,7 @@ void flight_step(est_state_t *s, const est_config_t *c, const int16_t raw[3], ui
 /* fusion.c */
 float fusion_height(float z_l, float z_acc, float sigma2_lidar, float sigma2_acc);
 /* detect.c */
-uint8_t detect_flag(uint8_t on, float value, float threshold, float hysteresis);
+uint8_t detect_flag(uint8_t on, float value, float threshold, float clear);
 uint8_t detect_step(uint8_t flags, const est_config_t *c, float range, uint8_t range_valid, float height,
                     uint8_t height_ok);
 /* estimator.c */

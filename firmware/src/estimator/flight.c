@@ -45,6 +45,7 @@ void flight_init(est_state_t *s, const est_config_t *c)
     s->fl_pxy[0] = c->var_floor; /* the displacement starts at exactly 0 */
     s->fl_pxy[1] = 0.0f;
     s->fl_pxy[2] = c->kf_p0_vel;
+    s->fl_pxy_fixed = 0;
     s->fl_h_init = 0;
     s->fl_rejects = 0;
     s->fl_still = 0;
@@ -63,23 +64,46 @@ void flight_rotate(const float sc[6], const float a[3], float w[3])
     w[1] = sc[4] * x2 + sc[5] * y1;
 }
 
-/* P = A P A^T + Q for A = [1 b; 0 a], Q = {qpp, qpv, qvv}. */
-void flight_cov_predict(float p[3], float b, float a, const float q[3], float floor)
+/* P = A P A^T + Q for A = [1 b; 0 a] (a2 = a^2), Q = {qpp, qpv, qvv}:
+ * pp + (2 b pv + b^2 vv + qpp) as pp + inc, inc = b (pv + (pv + b vv)) + qpp,
+ * a function of pv and vv only. Returns inc. */
+float flight_cov_predict(float p[3], float b, float a, float a2, const float q[3], float floor)
 {
     float pv = p[1] + b * p[2];
-    float pp = p[0] + b * p[1] + b * pv + q[0];
-    float vv = a * (a * p[2]) + q[2];
+    float inc = b * (p[1] + pv) + q[0];
+    float pp = p[0] + inc;
+    float vv = a2 * p[2] + q[2];
     pv = a * pv + q[1];
     p[0] = est_lt_pos(pp, floor) ? floor : pp;
     p[1] = pv;
     p[2] = est_lt_pos(vv, floor) ? floor : vv;
+    return inc;
+}
+
+/* The horizontal covariance's prediction. Its velocity terms do not depend
+ * on pp, and with no measurement they reach a fixed point (a few seconds
+ * after a zero-velocity update, at 1 - a^2 a tick); a prediction from there
+ * leaves them as they are and adds the same inc to pp, which is then all
+ * this computes: the same bits as the whole prediction (fl_pxy_fixed, a
+ * memo: flight_zupt and est_config_changed clear it). */
+void flight_cov_predict_xy(est_state_t *s, const est_config_t *c)
+{
+    float *p = s->fl_pxy;
+    if (s->fl_pxy_fixed) {
+        float pp = p[0] + s->fl_pxy_inc;
+        p[0] = est_lt_pos(pp, c->var_floor) ? c->var_floor : pp;
+        return;
+    }
+    int32_t pv = est_ibits(p[1]), vv = est_ibits(p[2]);
+    s->fl_pxy_inc = flight_cov_predict(p, c->fl_dtgm, c->fl_gm, c->fl_gm2, c->fl_qxy, c->var_floor);
+    s->fl_pxy_fixed = est_ibits(p[1]) == pv && est_ibits(p[2]) == vv;
 }
 
 /* The same for A = [1 dt; 0 1] (the vertical filter). */
 void flight_cov_predict_cv(float p[3], float dt, const float q[3], float floor)
 {
     float pv = p[1] + dt * p[2];
-    float pp = p[0] + dt * p[1] + dt * pv + q[0];
+    float pp = p[0] + dt * (p[1] + pv) + q[0];
     float vv = p[2] + q[2];
     pv = pv + q[1];
     p[0] = est_lt_pos(pp, floor) ? floor : pp;
@@ -115,15 +139,16 @@ void flight_q(float q, float dt, float g0, float out[3])
     out[2] = dt * (dt * q);
 }
 
-/* The gain k = P H^T / S (H = [1 0], S = sv) and the updated covariance
- * P = (I - k H) P of a measurement of the position component. */
-void flight_pos_gain(float p[3], float sv, float floor, float k[2])
+/* The gain k = P H^T / S (H = [1 0], S = sv = pp + r) and the updated
+ * covariance P = (I - k H) P of a measurement of the position component,
+ * its first row as pp - k0 pp = k0 r, pv - k0 pv = k1 r. */
+void flight_pos_gain(float p[3], float sv, float r, float floor, float k[2])
 {
     float inv_s = 1.0f / sv;
     float k0 = p[0] * inv_s;
     float k1 = p[1] * inv_s;
-    float pp = p[0] - k0 * p[0];
-    float pv = p[1] - k0 * p[1];
+    float pp = k0 * r;
+    float pv = k1 * r;
     float vv = p[2] - k1 * p[1];
     p[0] = est_lt_pos(pp, floor) ? floor : pp;
     p[1] = pv;
@@ -158,6 +183,7 @@ void flight_zupt(est_state_t *s, const est_config_t *c)
         s->vel[i] = 0.0f;
     s->fl_pxy[1] = 0.0f;
     s->fl_pxy[2] = r;
+    s->fl_pxy_fixed = 0;
     s->fl_pz[1] = 0.0f;
     s->fl_pz[2] = r;
     if (s->fl_h_init)
@@ -207,7 +233,7 @@ uint8_t flight_range(est_state_t *s, const est_config_t *c, float range, float c
         k[0] = v[3];
         k[1] = v[4];
     } else {
-        flight_pos_gain(p, sv, c->var_floor, k);
+        flight_pos_gain(p, sv, c->fl_range_r, c->var_floor, k);
         float val[EST_MEMO_VAL] = {p[0], p[1], p[2], k[0], k[1]};
         est_memo_store(m, key, val);
     }
@@ -233,11 +259,10 @@ void flight_tilt(est_state_t *s, const est_config_t *c)
     const float *a = s->acc_cal;
     if (!est_gt_pos(a[2], c->fl_half_g))
         return;
-    float inv = 1.0f / a[2];
-    float roll_g = a[1] * inv;
-    float pitch_g = -a[0] * inv;
-    s->att[0] = s->att[0] + c->fl_att_k * (roll_g - s->att[0]);
-    s->att[1] = s->att[1] + c->fl_att_k * (pitch_g - s->att[1]);
+    /* att + k (g_angle - att) as (1 - k) att + (k / a_z) a */
+    float kinv = c->fl_att_k / a[2];
+    s->att[0] = c->fl_att_1mk * s->att[0] + kinv * a[1];
+    s->att[1] = c->fl_att_1mk * s->att[1] - kinv * a[0];
 }
 
 /* 1 if no raw axis changed by more than `counts` since the last tick
@@ -294,7 +319,7 @@ void flight_step(est_state_t *s, const est_config_t *c, const int16_t raw[3], ui
                     /* no range for fl_vel_tau: the height holds */
                     s->vel[2] = c->fl_gm * s->vel[2];
                     s->pos[2] = s->pos[2] + dt * s->vel[2];
-                    flight_cov_predict(s->fl_pz, c->fl_dtgm, c->fl_gm, c->fl_qz, c->var_floor);
+                    flight_cov_predict(s->fl_pz, c->fl_dtgm, c->fl_gm, c->fl_gm2, c->fl_qz, c->var_floor);
                 } else {
                     float u = w[2] - c->g;
                     s->vel[2] = s->vel[2] + dt * u;
@@ -307,7 +332,7 @@ void flight_step(est_state_t *s, const est_config_t *c, const int16_t raw[3], ui
                 s->vel[i] = c->fl_gm * s->vel[i] + dt * w[i];
                 s->pos[i] = s->pos[i] + dt * s->vel[i];
             }
-            flight_cov_predict(s->fl_pxy, c->fl_dtgm, c->fl_gm, c->fl_qxy, c->var_floor);
+            flight_cov_predict_xy(s, c);
         }
     }
     if (range_ok && flight_range(s, c, range, sc[1] * sc[3]))

@@ -25,15 +25,17 @@ float lidar_correct(const est_config_t *c, float reading)
         return reading;
     const float *at = c->lidar_bias_at;
     const float *b = c->lidar_bias;
-    if (!(reading > at[0]))
+    /* a reading is positive (est_step: over 1 cm), so its comparisons
+     * with the points are those of the bit patterns */
+    if (!est_gt_pos(reading, at[0]))
         return reading - b[0];
-    if (!(reading < at[n - 1]))
+    if (!est_lt_pos(reading, at[n - 1]))
         return reading - b[n - 1];
     /* bisection: at[lo] <= reading < at[hi] */
     uint8_t lo = 0, hi = (uint8_t)(n - 1);
     while (hi - lo > 1) {
         uint8_t mid = (uint8_t)((lo + hi) >> 1);
-        if (reading < at[mid])
+        if (est_lt_pos(reading, at[mid]))
             hi = mid;
         else
             lo = mid;

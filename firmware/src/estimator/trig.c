@@ -27,12 +27,11 @@ void trig_sincos(float x, float *s, float *c)
     int32_t q = 0;
     float r = x;
     if (!est_abs_lt(x, PIO4)) { /* |x| < pi/4 (estimator.h: on the bit patterns) */
-        if (x > 1.0e5f)
-            x = 1.0e5f;
-        if (x < -1.0e5f)
-            x = -1.0e5f;
+        /* the clamp and the sign on the bit patterns (|x| >= pi/4 here) */
+        if (!est_abs_lt(x, 1.0e5f))
+            x = est_ibits(x) < 0 ? -1.0e5f : 1.0e5f;
         float t = x * TWO_OVER_PI;
-        q = (int32_t)(t < 0.0f ? t - 0.5f : t + 0.5f);
+        q = (int32_t)(est_ibits(t) < 0 ? t - 0.5f : t + 0.5f);
         float fq = (float)q;
         r = (x - fq * PIO2_HI) + fq * PIO2_LO_NEG;
     }

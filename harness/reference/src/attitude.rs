@@ -13,9 +13,9 @@ pub fn gyro_bias_add(s: &mut EstState, raw: [i16; 3], n: u16) {
     }
     s.gyro_n += 1;
     if s.gyro_n == n {
-        let fnn = n as f32;
+        let inv_n = 1.0f32 / n as f32;
         for i in 0..3 {
-            s.gyro_bias[i] = s.gyro_sum[i] as f32 / fnn;
+            s.gyro_bias[i] = s.gyro_sum[i] as f32 * inv_n;
         }
     }
 }

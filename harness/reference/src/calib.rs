@@ -16,13 +16,13 @@ pub fn calib_default() -> [f32; 12] {
     x
 }
 
-/// `calib_apply`, Eq. (2): a_c = X [a_x a_y a_z 1]ᵀ, then × g (m/s²).
-pub fn calib_apply(x: &[f32; 12], g: f32, raw: [i16; 3], out: &mut [f32; 3]) {
+/// `calib_apply`, Eq. (2) in m/s²: a_c = (g X) [a_x a_y a_z 1]ᵀ, `xg` = g X
+/// ([`EstConfig::derive`](crate::EstConfig::derive)).
+pub fn calib_apply(xg: &[f32; 12], raw: [i16; 3], out: &mut [f32; 3]) {
     let (ax, ay, az) = (raw[0] as f32, raw[1] as f32, raw[2] as f32);
     for i in 0..3 {
-        let row = &x[4 * i..4 * i + 4];
-        let a = row[0] * ax + row[1] * ay + row[2] * az + row[3];
-        out[i] = a * g;
+        let row = &xg[4 * i..4 * i + 4];
+        out[i] = row[0] * ax + row[1] * ay + row[2] * az + row[3];
     }
 }
 

@@ -5,10 +5,11 @@
 use crate::estimator::EstConfig;
 use poda_proto::est;
 
-/// `detect_flag`.
-pub fn detect_flag(on: bool, value: f32, threshold: f32, hysteresis: f32) -> bool {
+/// `detect_flag`: on, it clears above `clear` (the threshold plus the
+/// hysteresis band, [`EstConfig::derive`]); off, it is raised below `threshold`.
+pub fn detect_flag(on: bool, value: f32, threshold: f32, clear: f32) -> bool {
     if on {
-        return !(value > threshold + hysteresis);
+        return !(value > clear);
     }
     value < threshold
 }
@@ -16,13 +17,13 @@ pub fn detect_flag(on: bool, value: f32, threshold: f32, hysteresis: f32) -> boo
 /// `detect_step`.
 pub fn detect_step(flags: u8, c: &EstConfig, range: f32, range_valid: bool, height: f32, height_ok: bool) -> u8 {
     let mut out = flags & !(est::OBSTACLE | est::LANDING_ZONE | est::TOUCHDOWN);
-    if range_valid && detect_flag(flags & est::OBSTACLE != 0, range, c.obstacle_m, c.hysteresis_m) {
+    if range_valid && detect_flag(flags & est::OBSTACLE != 0, range, c.obstacle_m, c.obstacle_clear_m) {
         out |= est::OBSTACLE;
     }
-    if height_ok && detect_flag(flags & est::LANDING_ZONE != 0, height, c.landing_m, c.hysteresis_m) {
+    if height_ok && detect_flag(flags & est::LANDING_ZONE != 0, height, c.landing_m, c.landing_clear_m) {
         out |= est::LANDING_ZONE;
     }
-    if height_ok && detect_flag(flags & est::TOUCHDOWN != 0, height, c.touchdown_m, c.hysteresis_m) {
+    if height_ok && detect_flag(flags & est::TOUCHDOWN != 0, height, c.touchdown_m, c.touchdown_clear_m) {
         out |= est::TOUCHDOWN;
     }
     out

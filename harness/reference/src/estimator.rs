@@ -56,6 +56,8 @@ pub struct EstConfig {
     pub fl_p0_vz: f32,
     /// Derived by [`EstConfig::derive`] (`est_config_derive`), not on the wire: 1 − dt/fl_vel_tau.
     pub fl_gm: f32,
+    /// fl_gm².
+    pub fl_gm2: f32,
     /// dt·fl_gm.
     pub fl_dtgm: f32,
     /// Vertical Q = fl_acc_q·G·Gᵀ as [pp, pv, vv], G = [dt², dt].
@@ -66,10 +68,22 @@ pub struct EstConfig {
     pub fl_g2: f32,
     /// dt/fl_att_tau.
     pub fl_att_k: f32,
+    /// 1 − fl_att_k.
+    pub fl_att_1mk: f32,
     /// g/2.
     pub fl_half_g: f32,
+    /// obstacle_m + hysteresis_m: OBSTACLE clears above it (`detect.c`).
+    pub obstacle_clear_m: f32,
+    /// landing_m + hysteresis_m.
+    pub landing_clear_m: f32,
+    /// touchdown_m + hysteresis_m.
+    pub touchdown_clear_m: f32,
+    /// hysteresis_m²: the flight height is known while P_hh is below it.
+    pub hysteresis2: f32,
     /// GYRO_RAD_PER_COUNT·dt.
     pub gyro_k_dt: f32,
+    /// g·X: Eq. (2) in m/s² (`calib_apply`).
+    pub xg: [f32; 12],
     /// Bias slope into each table point (`lidar_slopes`).
     pub lidar_slope: [f32; LIDAR_BIAS_MAX],
 }
@@ -81,13 +95,22 @@ impl EstConfig {
     pub fn derive(&mut self) {
         let dt = self.dt;
         self.fl_gm = 1.0f32 - dt / self.fl_vel_tau;
+        self.fl_gm2 = self.fl_gm * self.fl_gm;
         self.fl_dtgm = dt * self.fl_gm;
         self.fl_qz = flight_q(self.fl_acc_q, dt, dt * dt);
         self.fl_qxy = flight_q(self.fl_hacc_q, dt, dt * dt);
         self.fl_g2 = self.g * self.g;
         self.fl_att_k = dt / self.fl_att_tau;
+        self.fl_att_1mk = 1.0f32 - self.fl_att_k;
         self.fl_half_g = 0.5f32 * self.g;
+        self.obstacle_clear_m = self.obstacle_m + self.hysteresis_m;
+        self.landing_clear_m = self.landing_m + self.hysteresis_m;
+        self.touchdown_clear_m = self.touchdown_m + self.hysteresis_m;
+        self.hysteresis2 = self.hysteresis_m * self.hysteresis_m;
         self.gyro_k_dt = GYRO_RAD_PER_COUNT * dt;
+        for i in 0..12 {
+            self.xg[i] = self.x[i] * self.g;
+        }
         lidar_slopes(self);
     }
 
@@ -128,13 +151,20 @@ impl EstConfig {
             fl_att_tau: 5.0,
             fl_p0_vz: 0.01,
             fl_gm: 0.0,
+            fl_gm2: 0.0,
             fl_dtgm: 0.0,
             fl_qz: [0.0; 3],
             fl_qxy: [0.0; 3],
             fl_g2: 0.0,
             gyro_k_dt: 0.0,
+            xg: [0.0; 12],
             fl_att_k: 0.0,
+            fl_att_1mk: 0.0,
             fl_half_g: 0.0,
+            obstacle_clear_m: 0.0,
+            landing_clear_m: 0.0,
+            touchdown_clear_m: 0.0,
+            hysteresis2: 0.0,
             lidar_slope: [0.0; LIDAR_BIAS_MAX],
         };
         c.derive();
@@ -175,14 +205,15 @@ impl EstConfig {
     }
 }
 
-/// `est_lt_pos` (estimator.h): a < b for b > 0, on the bit patterns (f32
-/// values of one sign order as their patterns do as integers; the result
+/// `est_lt_pos` (estimator.h): a < b where a > 0 or b > 0, neither NaN, on
+/// the bit patterns (f32 values of one sign order as their patterns do as
+/// integers, and a negative pattern is below every positive one; the result
 /// is the float comparison's).
 pub fn est_lt_pos(a: f32, b: f32) -> bool {
     (a.to_bits() as i32) < (b.to_bits() as i32)
 }
 
-/// `est_gt_pos`: a > b for b > 0.
+/// `est_gt_pos`: a > b, on the same terms.
 pub fn est_gt_pos(a: f32, b: f32) -> bool {
     (a.to_bits() as i32) > (b.to_bits() as i32)
 }
@@ -236,6 +267,7 @@ pub fn est_config_changed(s: &mut EstState) {
     s.range_f.memo.set = 0;
     s.fl_pz_pred.set = 0;
     s.fl_pz_upd.set = 0;
+    s.fl_pxy_fixed = None;
     s.cal_raw = None;
 }
 
@@ -274,6 +306,10 @@ pub struct EstState {
     pub fl_pz_pred: EstMemo,
     /// The vertical range update's memo (covariance and gain).
     pub fl_pz_upd: EstMemo,
+    /// `fl_pxy_fixed`, `fl_pxy_inc`: the horizontal prediction's pp
+    /// increment once its velocity terms are at their fixed point (a memo,
+    /// [`flight_cov_predict_xy`](crate::flight::flight_cov_predict_xy)).
+    pub fl_pxy_fixed: Option<f32>,
     /// `cal_raw`, `cal_raw_set`: the raw sample `acc_cal` was calibrated
     /// from (a memo, as the covariance memos).
     pub cal_raw: Option<[i16; 3]>,
@@ -318,11 +354,12 @@ impl Estimator {
         Self { config, state }
     }
 
-    /// A new configuration from the next step on (`config_from_wire` then
-    /// `est_config_changed` in the firmware's SetConfig handling); the state
-    /// is kept.
+    /// A new configuration from the next step on (`config_from_wire`, which
+    /// derives, then `est_config_changed` in the firmware's SetConfig
+    /// handling); the state is kept.
     pub fn set_config(&mut self, config: EstConfig) {
         self.config = config;
+        self.config.derive();
         est_config_changed(&mut self.state);
     }
 
@@ -335,7 +372,7 @@ impl Estimator {
         //    acc_cal came from (the same sample read again gives the same
         //    acc_cal; set_config forgets it)
         if accel_ok && s.cal_raw != Some(input.accel) {
-            calib_apply(&c.x, c.g, input.accel, &mut s.acc_cal);
+            calib_apply(&c.xg, input.accel, &mut s.acc_cal);
             s.cal_raw = Some(input.accel);
         }
         // 2. pre-filters
@@ -461,7 +498,7 @@ impl Outputs {
 /// status bits. The height is known under the paper profile always, under
 /// the flight profile while P_hh < hysteresis^2 (estimator.c).
 fn est_flags_step(s: &mut EstState, c: &EstConfig, range_ok: bool) {
-    let height_ok = c.profile == profile::PAPER || (s.fl_h_init && s.fl_pz[0] < c.hysteresis_m * c.hysteresis_m);
+    let height_ok = c.profile == profile::PAPER || (s.fl_h_init && est_lt_pos(s.fl_pz[0], c.hysteresis2));
     let mut flags = detect_step(s.flags, c, s.range_f.x, s.range_f.init, s.fused_h, height_ok);
     flags &= !(est::GYRO_BIAS_READY | est::RANGE_VALID);
     if s.gyro_n >= c.gyro_bias_n {
@@ -482,7 +519,7 @@ mod tests {
     fn next_p(p: f32, q: f32, r: f32) -> f32 {
         let pp = p + q;
         let k = pp / (pp + r);
-        (1.0f32 - k) * pp
+        k * r
     }
 
     /// Flight profile, LiDAR gone for 10 s while the accelerometer reads a
@@ -545,7 +582,7 @@ mod tests {
         assert_eq!(e.state.cal_raw, None);
         e.step(&input);
         let mut expect = [0.0f32; 3];
-        crate::calib::calib_apply(&c.x, c.g, input.accel, &mut expect);
+        crate::calib::calib_apply(&e.config.xg, input.accel, &mut expect);
         assert_eq!(e.state.acc_cal.map(f32::to_bits), expect.map(f32::to_bits));
         assert_ne!(expect[0].to_bits(), first[0].to_bits());
     }

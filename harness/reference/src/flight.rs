@@ -13,6 +13,7 @@ use crate::trig::trig_sincos;
 pub fn flight_init(s: &mut EstState, c: &EstConfig) {
     s.fl_pz = [c.fl_range_r, 0.0, c.fl_p0_vz];
     s.fl_pxy = [c.var_floor, 0.0, c.kf_p0_vel];
+    s.fl_pxy_fixed = None;
     s.fl_h_init = false;
     s.fl_rejects = 0;
     s.fl_still = 0;
@@ -30,21 +31,42 @@ pub fn flight_rotate(sc: &[f32; 6], a: &[f32; 3]) -> [f32; 3] {
     [w0, w1, w2]
 }
 
-/// `flight_cov_predict`: P = A P Aᵀ + Q, A = [1 b; 0 a].
-pub fn flight_cov_predict(p: &mut [f32; 3], b: f32, a: f32, q: &[f32; 3], floor: f32) {
+/// `flight_cov_predict`: P = A P Aᵀ + Q, A = [1 b; 0 a], `a2` = a²; pp +
+/// (2b·pv + b²·vv + qpp) as pp + inc, inc = b·(pv + (pv + b·vv)) + qpp, a
+/// function of pv and vv only. Returns inc.
+pub fn flight_cov_predict(p: &mut [f32; 3], b: f32, a: f32, a2: f32, q: &[f32; 3], floor: f32) -> f32 {
     let pv = p[1] + b * p[2];
-    let pp = p[0] + b * p[1] + b * pv + q[0];
-    let vv = a * (a * p[2]) + q[2];
+    let inc = b * (p[1] + pv) + q[0];
+    let pp = p[0] + inc;
+    let vv = a2 * p[2] + q[2];
     let pv = a * pv + q[1];
     p[0] = if est_lt_pos(pp, floor) { floor } else { pp };
     p[1] = pv;
     p[2] = if est_lt_pos(vv, floor) { floor } else { vv };
+    inc
+}
+
+/// `flight_cov_predict_xy`: the horizontal covariance's prediction; once its
+/// velocity terms are at their fixed point, only pp + inc (the same bits as
+/// the whole prediction; `flight_zupt` and `est_config_changed` forget it).
+pub fn flight_cov_predict_xy(s: &mut EstState, c: &EstConfig) {
+    let floor = c.var_floor;
+    if let Some(inc) = s.fl_pxy_fixed {
+        let pp = s.fl_pxy[0] + inc;
+        s.fl_pxy[0] = if est_lt_pos(pp, floor) { floor } else { pp };
+        return;
+    }
+    let (pv, vv) = (s.fl_pxy[1].to_bits(), s.fl_pxy[2].to_bits());
+    let inc = flight_cov_predict(&mut s.fl_pxy, c.fl_dtgm, c.fl_gm, c.fl_gm2, &c.fl_qxy, floor);
+    if s.fl_pxy[1].to_bits() == pv && s.fl_pxy[2].to_bits() == vv {
+        s.fl_pxy_fixed = Some(inc);
+    }
 }
 
 /// `flight_cov_predict_cv`: the same for A = [1 dt; 0 1].
 pub fn flight_cov_predict_cv(p: &mut [f32; 3], dt: f32, q: &[f32; 3], floor: f32) {
     let pv = p[1] + dt * p[2];
-    let pp = p[0] + dt * p[1] + dt * pv + q[0];
+    let pp = p[0] + dt * (p[1] + pv) + q[0];
     let vv = p[2] + q[2];
     let pv = pv + q[1];
     p[0] = if est_lt_pos(pp, floor) { floor } else { pp };
@@ -71,13 +93,13 @@ pub fn flight_q(q: f32, dt: f32, g0: f32) -> [f32; 3] {
 }
 
 /// `flight_pos_gain`: the gain P Hᵀ / S (H = [1 0], S = `sv`) and the
-/// updated covariance (I − k H) P.
-pub fn flight_pos_gain(p: &mut [f32; 3], sv: f32, floor: f32) -> [f32; 2] {
+/// updated covariance (I − k H) P, S = pp + r, its first row as k0·r, k1·r.
+pub fn flight_pos_gain(p: &mut [f32; 3], sv: f32, r: f32, floor: f32) -> [f32; 2] {
     let inv_s = 1.0f32 / sv;
     let k0 = p[0] * inv_s;
     let k1 = p[1] * inv_s;
-    let pp = p[0] - k0 * p[0];
-    let pv = p[1] - k0 * p[1];
+    let pp = k0 * r;
+    let pv = k1 * r;
     let vv = p[2] - k1 * p[1];
     p[0] = if est_lt_pos(pp, floor) { floor } else { pp };
     p[1] = pv;
@@ -100,6 +122,7 @@ pub fn flight_zupt(s: &mut EstState, c: &EstConfig) {
     s.vel = [0.0; 3];
     s.fl_pxy[1] = 0.0;
     s.fl_pxy[2] = r;
+    s.fl_pxy_fixed = None;
     s.fl_pz[1] = 0.0;
     s.fl_pz[2] = r;
     if s.fl_h_init {
@@ -144,7 +167,7 @@ pub fn flight_range(s: &mut EstState, c: &EstConfig, range: f32, cos_tilt: f32) 
         p.copy_from_slice(&v[..3]);
         [v[3], v[4]]
     } else {
-        let k = flight_pos_gain(p, sv, c.var_floor);
+        let k = flight_pos_gain(p, sv, c.fl_range_r, c.var_floor);
         m.store(&key, &[p[0], p[1], p[2], k[0], k[1]]);
         k
     };
@@ -166,11 +189,10 @@ pub fn flight_tilt(s: &mut EstState, c: &EstConfig) {
     if !est_gt_pos(a[2], c.fl_half_g) {
         return;
     }
-    let inv = 1.0f32 / a[2];
-    let roll_g = a[1] * inv;
-    let pitch_g = -a[0] * inv;
-    s.att[0] = s.att[0] + c.fl_att_k * (roll_g - s.att[0]);
-    s.att[1] = s.att[1] + c.fl_att_k * (pitch_g - s.att[1]);
+    // att + k·(g_angle − att) as (1 − k)·att + (k/a_z)·a
+    let kinv = c.fl_att_k / a[2];
+    s.att[0] = c.fl_att_1mk * s.att[0] + kinv * a[1];
+    s.att[1] = c.fl_att_1mk * s.att[1] - kinv * a[0];
 }
 
 /// `flight_calm`: no raw axis changed by more than `counts` since the last tick.
@@ -223,7 +245,7 @@ pub fn flight_step(s: &mut EstState, c: &EstConfig, raw: [i16; 3], accel_ok: boo
                     // no range for fl_vel_tau: the height holds
                     s.vel[2] = c.fl_gm * s.vel[2];
                     s.pos[2] = s.pos[2] + dt * s.vel[2];
-                    flight_cov_predict(&mut s.fl_pz, c.fl_dtgm, c.fl_gm, &c.fl_qz, c.var_floor);
+                    flight_cov_predict(&mut s.fl_pz, c.fl_dtgm, c.fl_gm, c.fl_gm2, &c.fl_qz, c.var_floor);
                 } else {
                     let u = w[2] - c.g;
                     s.vel[2] = s.vel[2] + dt * u;
@@ -235,7 +257,7 @@ pub fn flight_step(s: &mut EstState, c: &EstConfig, raw: [i16; 3], accel_ok: boo
                 s.vel[i] = c.fl_gm * s.vel[i] + dt * w[i];
                 s.pos[i] = s.pos[i] + dt * s.vel[i];
             }
-            flight_cov_predict(&mut s.fl_pxy, c.fl_dtgm, c.fl_gm, &c.fl_qxy, c.var_floor);
+            flight_cov_predict_xy(s, c);
         }
     }
     if range_ok && flight_range(s, c, range, sc[1] * sc[3]) {

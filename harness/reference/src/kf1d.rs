@@ -22,7 +22,7 @@ pub fn kf1d_gain(p: &mut f32, par: &Kf1dParams, floor: f32, m: &mut EstMemo) -> 
     }
     let pp = *p + par.q;
     let k = pp / (pp + par.r);
-    let pn = (1.0f32 - k) * pp;
+    let pn = k * par.r; // (1 − k)·pp = k·r
     *p = if est_lt_pos(pn, floor) { floor } else { pn };
     m.store(&key, &[*p, k, 0.0, 0.0, 0.0]);
     k

@@ -2,7 +2,7 @@
 //! (Section 2.2, the residual bias the paper removes before its campaigns),
 //! applied in both profiles before the range pre-filter.
 
-use crate::estimator::EstConfig;
+use crate::estimator::{est_gt_pos, est_lt_pos, EstConfig};
 use poda_proto::LIDAR_BIAS_MAX;
 
 /// `lidar_slopes`: the bias slope into each point (`EstConfig::derive`).
@@ -26,16 +26,17 @@ pub fn lidar_correct(c: &EstConfig, reading: f32) -> f32 {
     }
     let at = &c.lidar_bias_at;
     let b = &c.lidar_bias;
-    if !(reading > at[0]) {
+    // a reading is positive (over 1 cm): its comparisons are the bit patterns'
+    if !est_gt_pos(reading, at[0]) {
         return reading - b[0];
     }
-    if !(reading < at[n - 1]) {
+    if !est_lt_pos(reading, at[n - 1]) {
         return reading - b[n - 1];
     }
     let (mut lo, mut hi) = (0usize, n - 1);
     while hi - lo > 1 {
         let mid = (lo + hi) >> 1;
-        if reading < at[mid] {
+        if est_lt_pos(reading, at[mid]) {
             hi = mid;
         } else {
             lo = mid;

@@ -21,14 +21,12 @@ pub fn trig_sincos(x: f32) -> (f32, f32) {
     let mut q: i32 = 0;
     let mut r = x;
     if !est_abs_lt(x, PIO4) {
-        if x > 1.0e5 {
-            x = 1.0e5;
-        }
-        if x < -1.0e5 {
-            x = -1.0e5;
+        // the clamp and the sign on the bit patterns (|x| ≥ π/4 here)
+        if !est_abs_lt(x, 1.0e5) {
+            x = if (x.to_bits() as i32) < 0 { -1.0e5 } else { 1.0e5 };
         }
         let t = x * TWO_OVER_PI;
-        q = (if t < 0.0 { t - 0.5f32 } else { t + 0.5f32 }) as i32;
+        q = (if (t.to_bits() as i32) < 0 { t - 0.5f32 } else { t + 0.5f32 }) as i32;
         let fq = q as f32;
         r = (x - fq * PIO2_HI) + fq * PIO2_LO_NEG;
     }
