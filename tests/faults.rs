@@ -351,8 +351,7 @@ fn the_same_seed_gives_the_same_run() {
 #[test]
 fn at_100_hz_the_watchdog_resets_a_hung_loop_before_it_is_called_a_stall() {
     use poda_proto::Frame;
-    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
-    let elf = firmware::build_variant(dir, "hang-100hz", 100, "-DPODA_HANG_AT_SEQ=200").expect("variant builds");
+    let elf = firmware::hang_100hz_elf();
     let out = run(&RunConfig::new(elf, 4_000_000_000), &poda_runner::synthetic::Hover::default()).unwrap();
     assert!(out.stall.is_none(), "called a stall before the watchdog fired: {:?}", out.stall);
     assert_eq!(out.resets.len(), 1, "one reset");
@@ -372,8 +371,7 @@ fn at_100_hz_the_watchdog_resets_a_hung_loop_before_it_is_called_a_stall() {
 /// (every tick_hz/4 = 2 ticks at 10 Hz), timed out too.
 #[test]
 fn twi_timeouts_are_flagged_timeout() {
-    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
-    let elf = firmware::build_variant(dir, "twi-bound-3-flags", 10, "-DTWI_POLL_BOUND=3").expect("variant builds");
+    let elf = firmware::twi_bound_3_elf();
     let out = run(&RunConfig::new(elf, 3_000_000_000), &poda_runner::synthetic::Hover::default()).unwrap();
     assert_eq!(out.hello.frame.present, 0);
     assert!(out.ticks.len() >= 28, "{} ticks", out.ticks.len());

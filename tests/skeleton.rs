@@ -171,9 +171,7 @@ fn twi_waits_are_bounded_so_a_stuck_bus_cannot_hang_the_loop() {
     // variant whose bound is far below one byte time: every status wait
     // then times out, as on a bus held low. The firmware must reset the
     // TWI, flag the timeouts and keep ticking.
-    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
-    let elf =
-        poda_runner::firmware::build_variant(dir, "twi-bound-3", 10, "-DTWI_POLL_BOUND=3").expect("variant builds");
+    let elf = poda_runner::firmware::twi_bound_3_elf();
     let config = poda_runner::RunConfig::new(elf, 3_000_000_000);
     let out = poda_runner::run(&config, &poda_runner::synthetic::Hover { duration_s: 3.0, ..Default::default() })
         .expect("the firmware still boots and reports");

@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// Tick-rate variants built ahead of time; others are built on demand by
-/// `poda_runner::firmware::build_variant`.
+/// Tick-rate variants built ahead of time (with the test builds below;
+/// `poda_runner::firmware::build_patched` builds patched copies on demand).
 const VARIANTS: &[u32] = &[10, 100, 250];
 
 fn main() {
@@ -39,6 +39,16 @@ fn main() {
     let build = out.join("fw-hang");
     make(&firmware, &build, 10, &["EXTRA_CFLAGS=-DPODA_HANG_AT_SEQ=50"]);
     println!("cargo:rustc-env=PODA_ELF_HANG={}", build.join("poda.elf").display());
+    // The same at 100 Hz, hanging at tick 200 (the watchdog against the stall limit).
+    let build = out.join("fw-hang-100hz");
+    make(&firmware, &build, 100, &["EXTRA_CFLAGS=-DPODA_HANG_AT_SEQ=200"]);
+    println!("cargo:rustc-env=PODA_ELF_HANG_100HZ={}", build.join("poda.elf").display());
+    // The TWI bound test build (tests/skeleton.rs, tests/faults.rs): every
+    // status wait bounded at 3 polls, far below a byte time, so every
+    // transaction times out as on a bus held low.
+    let build = out.join("fw-twi-bound-3");
+    make(&firmware, &build, 10, &["EXTRA_CFLAGS=-DTWI_POLL_BOUND=3"]);
+    println!("cargo:rustc-env=PODA_ELF_TWI_BOUND_3={}", build.join("poda.elf").display());
 
     // The float conformance program (firmware/conformance, checked by tests/float_conformance).
     println!("cargo:rerun-if-changed={}", firmware.join("conformance").display());

@@ -1,4 +1,4 @@
-//! Where the firmware ELFs are, and building variants of it on demand.
+//! Where the firmware ELFs are, and building patched copies of it on demand.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -22,6 +22,17 @@ pub fn prebuilt(tick_hz: u32) -> Option<PathBuf> {
 /// hangs at tick 50 unless the boot was a watchdog reset.
 pub fn hang_elf() -> PathBuf {
     PathBuf::from(env!("PODA_ELF_HANG"))
+}
+
+/// [`hang_elf`] at 100 Hz, hanging at tick 200.
+pub fn hang_100hz_elf() -> PathBuf {
+    PathBuf::from(env!("PODA_ELF_HANG_100HZ"))
+}
+
+/// The TWI bound test build (10 Hz, `TWI_POLL_BOUND=3`): every status wait
+/// times out, as on a bus held low.
+pub fn twi_bound_3_elf() -> PathBuf {
+    PathBuf::from(env!("PODA_ELF_TWI_BOUND_3"))
 }
 
 /// The injection build (10 Hz): sensor values come from the host's Inject
@@ -50,14 +61,6 @@ pub enum BuildError {
     Failed { name: String, log: String },
 }
 
-/// Builds a firmware variant into `dir` with `make TICK_HZ=… EXTRA_CFLAGS=…`
-/// and returns the ELF path. `make` only rebuilds what changed.
-pub fn build_variant(dir: &Path, name: &str, tick_hz: u32, extra_cflags: &str) -> Result<PathBuf, BuildError> {
-    let build = dir.join(name);
-    make(source_dir(), &build, tick_hz, extra_cflags)?;
-    Ok(build.join("poda.elf"))
-}
-
 /// One text replacement in a firmware source file, for a patched variant.
 #[derive(Debug, Clone)]
 pub struct Patch<'a> {
@@ -78,6 +81,8 @@ pub enum PatchError {
     Build(#[from] BuildError),
 }
 
+/// Copies a tree, each file keeping its modification time (so `make` sees a
+/// copied source as old as the original, and a copied object as new as its).
 fn copy_tree(from: &Path, to: &Path) -> std::io::Result<()> {
     std::fs::create_dir_all(to)?;
     for entry in std::fs::read_dir(from)? {
@@ -89,6 +94,8 @@ fn copy_tree(from: &Path, to: &Path) -> std::io::Result<()> {
             }
         } else {
             std::fs::copy(entry.path(), &target)?;
+            let modified = entry.metadata()?.modified()?;
+            std::fs::File::options().write(true).open(&target)?.set_modified(modified)?;
         }
     }
     Ok(())
@@ -97,9 +104,30 @@ fn copy_tree(from: &Path, to: &Path) -> std::io::Result<()> {
 /// Copies the firmware sources to `dir/name/src`, applies `patches`, and
 /// builds that copy (the real sources are not touched). Used to show the
 /// checker catches a deliberate change, e.g. one ulp in one stage.
+///
+/// At a rate the build script built (10, 100, 250 Hz), the copy's build
+/// starts from that build's objects (the same flags): the sources keep
+/// their times and the objects theirs, so `make` compiles only the patched
+/// files and links.
 pub fn build_patched(dir: &Path, name: &str, tick_hz: u32, patches: &[Patch]) -> Result<PathBuf, PatchError> {
     let tree = dir.join(name).join("src");
     copy_tree(source_dir(), &tree).map_err(|source| PatchError::Copy { dir: tree.clone(), source })?;
+    let build = dir.join(name).join("build");
+    if let Some(prebuilt) = prebuilt(tick_hz).as_deref().and_then(Path::parent) {
+        std::fs::create_dir_all(&build).map_err(|source| PatchError::Copy { dir: build.clone(), source })?;
+        for part in ["cflags", "obj"] {
+            let (from, to) = (prebuilt.join(part), build.join(part));
+            let copied = if from.is_dir() {
+                copy_tree(&from, &to)
+            } else {
+                std::fs::copy(&from, &to).and_then(|_| {
+                    let modified = std::fs::metadata(&from)?.modified()?;
+                    std::fs::File::options().write(true).open(&to)?.set_modified(modified)
+                })
+            };
+            copied.map_err(|source| PatchError::Copy { dir: to, source })?;
+        }
+    }
     for p in patches {
         let path = tree.join(p.file);
         let text = std::fs::read_to_string(&path).map_err(|source| PatchError::Copy { dir: path.clone(), source })?;
@@ -109,18 +137,18 @@ pub fn build_patched(dir: &Path, name: &str, tick_hz: u32, patches: &[Patch]) ->
         std::fs::write(&path, text.replacen(p.from, p.to, 1))
             .map_err(|source| PatchError::Copy { dir: path, source })?;
     }
-    let build = dir.join(name).join("build");
-    make(&tree, &build, tick_hz, "")?;
+    make(&tree, &build, tick_hz)?;
     Ok(build.join("poda.elf"))
 }
 
-fn make(src: &Path, build: &Path, tick_hz: u32, extra_cflags: &str) -> Result<(), BuildError> {
+/// `make` of the firmware at `src` into `build`, with the default flags
+/// (the build script's for that rate).
+fn make(src: &Path, build: &Path, tick_hz: u32) -> Result<(), BuildError> {
     let output = Command::new("make")
         .arg("-C")
         .arg(src)
         .arg(format!("BUILD={}", build.display()))
         .arg(format!("TICK_HZ={tick_hz}"))
-        .arg(format!("EXTRA_CFLAGS={extra_cflags}"))
         .output()
         .map_err(BuildError::Spawn)?;
     if !output.status.success() {
