@@ -136,11 +136,14 @@ static uint32_t no_clock(void)
  * written), under the flight profile while its standard deviation is
  * within the hysteresis band (P_hh < hysteresis^2): with the LIDAR
  * blind (turned away from the floor, out of range) the dead-reckoned
- * height soon is not, and raises no landing flag. */
+ * height soon is not, and raises no landing flag; and while the last
+ * range was not rejected by the gate (fl_rejects == 0): a range that far
+ * from the height (the edge of a step such as the GVI plate, until the
+ * height restarts from it, or an outlier) puts the height in doubt. */
 static void est_flags_step(est_state_t *s, const est_config_t *c, uint8_t range_ok)
 {
     uint8_t height_ok = c->profile == EST_PROFILE_PAPER ||
-                        (s->fl_h_init && est_lt_pos(s->fl_pz[0], c->hysteresis2));
+                        (s->fl_h_init && s->fl_rejects == 0 && est_lt_pos(s->fl_pz[0], c->hysteresis2));
     uint8_t flags = detect_step(s->flags, c, s->range_f.x, s->range_f.init, s->fused_h, height_ok);
     flags &= (uint8_t)~(PODA_EST_GYRO_BIAS_READY | PODA_EST_RANGE_VALID);
     if (s->gyro_n >= c->gyro_bias_n)

@@ -496,9 +496,11 @@ impl Outputs {
 
 /// `est_flags_step`: stage 6 of `est_step`, the detection flags and the
 /// status bits. The height is known under the paper profile always, under
-/// the flight profile while P_hh < hysteresis^2 (estimator.c).
+/// the flight profile while P_hh < hysteresis^2 and the last range was not
+/// rejected by the gate (estimator.c).
 fn est_flags_step(s: &mut EstState, c: &EstConfig, range_ok: bool) {
-    let height_ok = c.profile == profile::PAPER || (s.fl_h_init && est_lt_pos(s.fl_pz[0], c.hysteresis2));
+    let height_ok =
+        c.profile == profile::PAPER || (s.fl_h_init && s.fl_rejects == 0 && est_lt_pos(s.fl_pz[0], c.hysteresis2));
     let mut flags = detect_step(s.flags, c, s.range_f.x, s.range_f.init, s.fused_h, height_ok);
     flags &= !(est::GYRO_BIAS_READY | est::RANGE_VALID);
     if s.gyro_n >= c.gyro_bias_n {
