@@ -524,6 +524,36 @@ mod tests {
         k * r
     }
 
+    /// Flight profile over a step in the surface (the GVI plate's edge): at
+    /// 25 cm LANDING_ZONE is on; the first range from 70 cm is rejected by
+    /// the gate and the height, still at 25 cm, is in doubt, so the flag
+    /// clears at once; the next restarts the height at 70 cm.
+    #[test]
+    fn a_rejected_range_clears_the_landing_flags_until_the_height_restarts() {
+        let all = dev::ACCEL | dev::GYRO | dev::LIDAR;
+        let mut e = Estimator::new(EstConfig::default_for(0.1));
+        let input = |k: u32, lidar_cm: u16| {
+            let shake = if k.is_multiple_of(2) { 20 } else { -20 };
+            EstInput { accel: [shake, -shake, 264 + shake], gyro: [0; 3], lidar_cm, health: all }
+        };
+        for k in 0..100 {
+            e.step(&input(k, 25));
+        }
+        assert_ne!(e.state.flags & poda_proto::est::LANDING_ZONE, 0, "on at 25 cm: {}", e.outputs().fused_h);
+        e.step(&input(100, 70));
+        assert_eq!(e.state.fl_rejects, 1, "the step is rejected once");
+        assert!(e.outputs().fused_h < 0.3, "the height has not moved yet: {}", e.outputs().fused_h);
+        assert_eq!(
+            e.state.flags & (poda_proto::est::LANDING_ZONE | poda_proto::est::TOUCHDOWN),
+            0,
+            "but it is in doubt"
+        );
+        e.step(&input(101, 70));
+        assert_eq!(e.state.fl_rejects, 0);
+        assert!((e.outputs().fused_h - 0.7).abs() < 0.01, "restarted: {}", e.outputs().fused_h);
+        assert_eq!(e.state.flags & poda_proto::est::LANDING_ZONE, 0);
+    }
+
     /// Flight profile, LiDAR gone for 10 s while the accelerometer reads a
     /// vertical bias (z 8 counts high, ≈ 0.3 m/s², vibrating so no ZUPT):
     /// dead reckoning alone would put the height ~15 m off; after
