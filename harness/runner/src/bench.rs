@@ -549,7 +549,8 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
     let path = landing_vector();
     let landing =
         VectorSource::open(&path).map_err(|e| BenchError::Vector { path: path.clone(), message: e.to_string() })?;
-    let cfg = RunConfig::new(elf10.clone(), landing.duration_ns());
+    // booted as `hil run` boots it: with the vector's calibration (X and the LiDAR table)
+    let cfg = RunConfig { eeprom: landing.power_up_eeprom(), ..RunConfig::new(elf10.clone(), landing.duration_ns()) };
     let mut rtf = Vec::new();
     let mut last = None;
     for _ in 0..opts.repeats.max(1) {
