@@ -24,31 +24,27 @@ fn main() {
              Install the AVR toolchain with `ci/setup` (Debian: gcc-avr binutils-avr avr-libc make).\n\n"
         );
     }
+    // Each build: its folder under OUT_DIR, its rate, make's extra arguments,
+    // and the environment variable that names its ELF.
+    let elf = |dir: &str, hz: u32, extra: &[&str], var: &str| {
+        let build = out.join(dir);
+        make(&firmware, &build, hz, extra);
+        println!("cargo:rustc-env={var}={}", build.join("poda.elf").display());
+    };
     for hz in VARIANTS {
-        let build = out.join(format!("fw-{hz}hz"));
-        make(&firmware, &build, *hz, &[]);
-        println!("cargo:rustc-env=PODA_ELF_{hz}HZ={}", build.join("poda.elf").display());
+        elf(&format!("fw-{hz}hz"), *hz, &[], &format!("PODA_ELF_{hz}HZ"));
     }
     // The injection build (sensor values from host frames), at 10 Hz.
-    let build = out.join("fw-inject");
-    make(&firmware, &build, 10, &["INJECT=1"]);
-    println!("cargo:rustc-env=PODA_ELF_INJECT={}", build.join("poda.elf").display());
-
+    elf("fw-inject", 10, &["INJECT=1"], "PODA_ELF_INJECT");
     // The watchdog test build (tests/faults.rs): its main loop hangs at
     // tick 50 of its first boot; the watchdog resets it.
-    let build = out.join("fw-hang");
-    make(&firmware, &build, 10, &["EXTRA_CFLAGS=-DPODA_HANG_AT_SEQ=50"]);
-    println!("cargo:rustc-env=PODA_ELF_HANG={}", build.join("poda.elf").display());
+    elf("fw-hang", 10, &["EXTRA_CFLAGS=-DPODA_HANG_AT_SEQ=50"], "PODA_ELF_HANG");
     // The same at 100 Hz, hanging at tick 200 (the watchdog against the stall limit).
-    let build = out.join("fw-hang-100hz");
-    make(&firmware, &build, 100, &["EXTRA_CFLAGS=-DPODA_HANG_AT_SEQ=200"]);
-    println!("cargo:rustc-env=PODA_ELF_HANG_100HZ={}", build.join("poda.elf").display());
+    elf("fw-hang-100hz", 100, &["EXTRA_CFLAGS=-DPODA_HANG_AT_SEQ=200"], "PODA_ELF_HANG_100HZ");
     // The TWI bound test build (tests/skeleton.rs, tests/faults.rs): every
     // status wait bounded at 3 polls, far below a byte time, so every
     // transaction times out as on a bus held low.
-    let build = out.join("fw-twi-bound-3");
-    make(&firmware, &build, 10, &["EXTRA_CFLAGS=-DTWI_POLL_BOUND=3"]);
-    println!("cargo:rustc-env=PODA_ELF_TWI_BOUND_3={}", build.join("poda.elf").display());
+    elf("fw-twi-bound-3", 10, &["EXTRA_CFLAGS=-DTWI_POLL_BOUND=3"], "PODA_ELF_TWI_BOUND_3");
 
     // The float conformance program (firmware/conformance, checked by tests/float_conformance).
     println!("cargo:rerun-if-changed={}", firmware.join("conformance").display());

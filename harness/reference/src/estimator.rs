@@ -524,6 +524,13 @@ mod tests {
         k * r
     }
 
+    /// Tick k of a level board that vibrates (±20 counts on every axis, so
+    /// never a ZUPT), with the LiDAR reading `lidar_cm`.
+    fn vibrating(k: u32, lidar_cm: u16, health: u8) -> EstInput {
+        let shake = if k.is_multiple_of(2) { 20 } else { -20 };
+        EstInput { accel: [shake, -shake, 264 + shake], gyro: [0; 3], lidar_cm, health }
+    }
+
     /// Flight profile over a step in the surface (the GVI plate's edge): at
     /// 25 cm LANDING_ZONE is on; the first range from 70 cm is rejected by
     /// the gate and the height, still at 25 cm, is in doubt, so the flag
@@ -532,10 +539,7 @@ mod tests {
     fn a_rejected_range_clears_the_landing_flags_until_the_height_restarts() {
         let all = dev::ACCEL | dev::GYRO | dev::LIDAR;
         let mut e = Estimator::new(EstConfig::default_for(0.1));
-        let input = |k: u32, lidar_cm: u16| {
-            let shake = if k.is_multiple_of(2) { 20 } else { -20 };
-            EstInput { accel: [shake, -shake, 264 + shake], gyro: [0; 3], lidar_cm, health: all }
-        };
+        let input = |k: u32, lidar_cm: u16| vibrating(k, lidar_cm, all);
         for k in 0..100 {
             e.step(&input(k, 25));
         }
@@ -563,10 +567,7 @@ mod tests {
     fn without_a_range_the_flight_height_holds() {
         let all = dev::ACCEL | dev::GYRO | dev::LIDAR;
         let mut e = Estimator::new(EstConfig::default_for(0.1));
-        let input = |k: u32, health: u8| {
-            let shake = if k.is_multiple_of(2) { 20 } else { -20 };
-            EstInput { accel: [shake, -shake, 264 + shake], gyro: [0; 3], lidar_cm: 120, health }
-        };
+        let input = |k: u32, health: u8| vibrating(k, 120, health);
         for k in 0..100 {
             e.step(&input(k, all));
         }
