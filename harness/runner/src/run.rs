@@ -174,10 +174,10 @@ impl Capture {
     /// Takes the bytes the firmware sent since the last call; frames are
     /// stamped with the virtual time their last byte went out.
     fn take(&mut self, avr: &mut Avr) {
-        let bytes = avr.take_uart_output();
-        self.uart.extend_from_slice(&bytes);
+        let start = self.uart.len();
+        avr.append_uart_output(&mut self.uart);
         let t_ns = avr.time_ns();
-        for event in self.session.push(&bytes, t_ns) {
+        for event in self.session.push(&self.uart[start..], t_ns) {
             match event {
                 SessionEvent::Hello { hello, reset: true } => self.resets.push(Received { t_ns, frame: hello }),
                 SessionEvent::Hello { hello, reset: false } => self.hello = Some(Received { t_ns, frame: hello }),

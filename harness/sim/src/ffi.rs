@@ -256,18 +256,13 @@ impl RawAvr {
         }
     }
 
-    /// The stack pointer, read straight from the data space (SPL at
+    /// A reader of the stack pointer straight from the data space (SPL at
     /// 0x5D, SPH at 0x5E; every MCU simavr knows has them there and a
-    /// data space far larger). Falls back to [`RawAvr::sp`] when the data
-    /// space is not there.
+    /// data space far larger), for a loop to keep in a register. It falls
+    /// back to [`RawAvr::sp`] when the data space is not there.
     #[inline(always)]
-    pub(crate) fn sp_fast(&self) -> u16 {
-        match self.sp_bytes {
-            // SAFETY: sp_bytes points into avr->data, allocated by avr_init
-            // for ramend + 1 > 0x5E bytes and never reallocated while we own the avr_t.
-            Some(p) => u16::from_le_bytes(unsafe { p.as_ptr().read_unaligned() }),
-            None => self.sp(),
-        }
+    pub(crate) fn sp_reader(&self) -> SpReader {
+        SpReader(self.sp_bytes)
     }
 
     /// The stack pointer (SPH:SPL at data addresses 0x5E:0x5D).
@@ -326,6 +321,8 @@ unsafe extern "C" fn on_uart_byte(_irq: *mut sys::avr_irq_t, value: u32, param: 
     let shared = unsafe { &mut *(param as *mut Shared) };
     shared.uart_out.push(value as u8);
     shared.uart_total += 1;
+    // Avr::run_for stops at the end of this step.
+    shared.stop_raw = 0;
     if let Some(times) = shared.uart_times.as_mut() {
         let cycle = shared.cycle_base + unsafe { (*shared.twi_avr).cycle };
         times.push(cycles_to_ns(cycle, shared.frequency));
@@ -397,5 +394,27 @@ unsafe extern "C" fn on_twi_status(_irq: *mut sys::avr_irq_t, value: u32, param:
     unsafe {
         let twsr = (*avr).data.add(TWSR);
         *twsr = (*twsr & 0x07) | TW_ARB_LOST;
+    }
+}
+
+/// Reads SP through the pointer into the data space when there is one.
+#[derive(Clone, Copy)]
+pub(crate) struct SpReader(Option<NonNull<[u8; 2]>>);
+
+impl SpReader {
+    #[inline(always)]
+    pub(crate) fn read(self, raw: &RawAvr) -> u16 {
+        match self.0 {
+            // Two byte loads, not one 16-bit load: simavr has just stored
+            // the two bytes one at a time, and a load spanning two stores
+            // cannot take them from the store buffer (a stall each step).
+            // SAFETY: sp_bytes points into avr->data, allocated by avr_init
+            // for ramend + 1 > 0x5E bytes and never reallocated while we own the avr_t.
+            Some(p) => unsafe {
+                let b = p.as_ptr() as *const u8;
+                u16::from_le_bytes([b.read_volatile(), b.add(1).read_volatile()])
+            },
+            None => raw.sp(),
+        }
     }
 }

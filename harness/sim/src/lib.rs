@@ -63,6 +63,9 @@ pub struct Avr {
     /// The limit when it cannot move (no malloc linked: the end of the
     /// static data), for the check after every instruction.
     fixed_limit: Option<u16>,
+    /// The fast path's bound: the fixed limit once armed; above any SP
+    /// (every step takes the full check) before that or with a heap.
+    fast_floor: u16,
 }
 
 /// First SRAM address of the ATmega2560 (below: registers and I/O).
@@ -81,7 +84,7 @@ impl Avr {
         let info = std::fs::read(elf).ok().and_then(|b| elf::check(&b).ok()).unwrap_or_default();
         let raw = ffi::RawAvr::new(mcu, frequency, elf)?;
         let fixed_limit = if info.brkval.is_none() { info.heap_start } else { None };
-        Ok(Self { raw, elf: info, stack_armed: false, fixed_limit })
+        Ok(Self { raw, elf: info, stack_armed: false, fixed_limit, fast_floor: u16::MAX })
     }
 
     /// Stack pointer.
@@ -104,18 +107,10 @@ impl Avr {
         }
     }
 
-    /// The stack check after each instruction: one load and a compare
-    /// while the stack is above a fixed limit, else [`Avr::check_stack_full`].
-    #[inline(always)]
-    fn check_stack(&mut self) -> Result<(), SimError> {
-        if let (true, Some(limit)) = (self.stack_armed, self.fixed_limit) {
-            if self.raw.sp_fast() >= limit {
-                return Ok(());
-            }
-        }
-        self.check_stack_full()
-    }
-
+    /// The stack check after an instruction that left SP below the fast
+    /// path's floor ([`Avr::run_to_byte`] compares SP with it after every
+    /// instruction): arms the check once SP is first above the limit, then
+    /// fails when SP is below it.
     #[inline(never)]
     fn check_stack_full(&mut self) -> Result<(), SimError> {
         let sp = self.raw.sp();
@@ -126,6 +121,9 @@ impl Avr {
         };
         if !self.stack_armed {
             self.stack_armed = sp >= limit;
+            if self.stack_armed {
+                self.fast_floor = self.fixed_limit.unwrap_or(u16::MAX);
+            }
             return Ok(());
         }
         if sp < limit {
@@ -182,6 +180,11 @@ impl Avr {
         let shared = self.raw.shared_mut();
         if raw < shared.last_raw_cycle {
             shared.cycle_base += shared.last_raw_cycle;
+            // The stop point follows the counter's restart (unless a byte
+            // has already brought it down).
+            if shared.stop_raw != 0 {
+                shared.stop_raw = shared.stop_at.saturating_sub(shared.cycle_base);
+            }
         }
         shared.last_raw_cycle = raw;
         state
@@ -221,6 +224,14 @@ impl Avr {
     /// Takes the USART0 bytes sent so far.
     pub fn take_uart_output(&mut self) -> Vec<u8> {
         std::mem::take(&mut self.raw.shared_mut().uart_out)
+    }
+
+    /// Moves the USART0 bytes sent so far to the end of `to`; the capture
+    /// keeps its buffer (no allocation per byte in a per-byte loop).
+    pub fn append_uart_output(&mut self, to: &mut Vec<u8>) {
+        let out = &mut self.raw.shared_mut().uart_out;
+        to.extend_from_slice(out);
+        out.clear();
     }
 
     /// Virtual times (ns) at which each byte in [`Avr::uart_output`] went
@@ -277,11 +288,7 @@ impl Avr {
         let deadline = self.cycle().saturating_add(cycles);
         loop {
             let seen = self.raw.shared().uart_total;
-            while self.cycle() < deadline && self.raw.shared().uart_total == seen {
-                let state = self.step();
-                self.check_stack()?;
-                self.state_ok(state)?;
-            }
+            self.run_to_byte(deadline)?;
             if self.raw.shared().uart_total != seen && stop(self) {
                 return Ok(Stop::Condition);
             }
@@ -289,6 +296,29 @@ impl Avr {
                 return Ok(Stop::Deadline);
             }
         }
+    }
+
+    /// Steps until the cycle `deadline` or the end of the step in which
+    /// the firmware sent a USART byte, checking the stack after every
+    /// instruction. One compare a step decides both: the byte's callback
+    /// brings the stop point (`Shared::stop_raw`, on simavr's own counter)
+    /// down to 0.
+    fn run_to_byte(&mut self, deadline: u64) -> Result<(), SimError> {
+        let shared = self.raw.shared_mut();
+        shared.stop_at = deadline;
+        shared.stop_raw = deadline.saturating_sub(shared.cycle_base);
+        // The stack check's fast path, held in registers across the steps.
+        let mut floor = self.fast_floor;
+        let sp = self.raw.sp_reader();
+        while self.raw.cycle() < self.raw.shared().stop_raw {
+            let state = self.step();
+            if sp.read(&self.raw) < floor {
+                self.check_stack_full()?;
+                floor = self.fast_floor;
+            }
+            self.state_ok(state)?;
+        }
+        Ok(())
     }
 
     /// Runs `cycles` more cycles in the tightest loop simavr allows: no
@@ -342,9 +372,15 @@ impl Avr {
     }
 }
 
-/// Cycle count → virtual nanoseconds.
+/// Cycle count → virtual nanoseconds (rounded down).
+#[inline]
 pub fn cycles_to_ns(cycles: u64, frequency: u32) -> Nanos {
-    (cycles as u128 * 1_000_000_000 / frequency as u128) as Nanos
+    // In 64 bits while the product fits (the first 18 minutes at 16 MHz):
+    // the callbacks stamp every byte and bus message with it.
+    match cycles.checked_mul(1_000_000_000) {
+        Some(p) => p / u64::from(frequency),
+        None => (cycles as u128 * 1_000_000_000 / frequency as u128) as Nanos,
+    }
 }
 
 /// Virtual nanoseconds → cycles (rounded up).
@@ -376,6 +412,10 @@ pub(crate) struct Shared {
     /// restarts at one), and simavr's counter after the last step.
     pub(crate) cycle_base: u64,
     pub(crate) last_raw_cycle: u64,
+    /// [`Avr::run_for`]'s deadline (on the run's whole timeline) and the
+    /// same on simavr's counter, brought to 0 by each USART byte.
+    pub(crate) stop_at: u64,
+    pub(crate) stop_raw: u64,
 }
 
 impl Default for Shared {
@@ -395,6 +435,8 @@ impl Default for Shared {
             twi_lost: false,
             cycle_base: 0,
             last_raw_cycle: 0,
+            stop_at: 0,
+            stop_raw: 0,
         }
     }
 }

@@ -219,3 +219,16 @@ fn a_stack_running_into_the_heap_is_caught_there() {
     // The heap's end: above .bss by the 6000-byte block.
     assert!(limit > 0x200 + 6000 && sp < limit, "{err}");
 }
+
+/// Cycle counts become nanoseconds the same in 64-bit arithmetic (while
+/// the product fits) and past it.
+#[test]
+fn cycle_times_are_exact_on_both_sides_of_the_64_bit_product() {
+    let edge = u64::MAX / 1_000_000_000;
+    for f in [16_000_000u32, 15_984_000, 16_016_000, 1] {
+        for c in [0, 1, 15, 16, 1_000_003, edge - 1, edge, edge + 1, u64::MAX / 2, u64::MAX] {
+            let want = (c as u128 * 1_000_000_000 / f as u128) as u64;
+            assert_eq!(poda_sim::cycles_to_ns(c, f), want, "{c} cycles at {f} Hz");
+        }
+    }
+}
