@@ -71,9 +71,12 @@ fn board_resumes_after_every_gap_on_a_lossy_pty() {
             outs
         })
     };
-    // 2 s at 16x real time: about 320 ticks (150 are needed; the session
-    // that joins mid-stream waits 1.5 s for a hello, then resets the board).
-    let first = board(&[("2", &["--json"]), ("2", &["--allow-gaps"])]);
+    // 2 s at 16x real time: about 320 ticks (150 are needed). The session
+    // that joins mid-stream waits 1.5 s for a hello, then resets the board,
+    // and again 1.5 s later if the line lost the new hello (or resets at
+    // once if it lost the Config frame after it): 4.5 s leaves 1 s of
+    // ticks after a second reset.
+    let first = board(&[("2", &["--json"]), ("4.5", &["--allow-gaps"])]);
     let second = board(&[("2", &["--json", "--allow-gaps"])]);
     let (mut first, mut second) = (first.join().unwrap(), second.join().unwrap());
     let (human, strict, allowed) = (first.pop().unwrap(), first.pop().unwrap(), second.pop().unwrap());
@@ -92,6 +95,38 @@ fn board_resumes_after_every_gap_on_a_lossy_pty() {
     let text = String::from_utf8_lossy(&human.stdout);
     assert!(human.status.success(), "{text}");
     assert!(text.contains("gaps: ") && text.contains("resumed from the State frame of tick"), "{text}");
+}
+
+#[test]
+fn a_boot_whose_config_frame_was_lost_is_reset_and_then_checked() {
+    // The line loses frame 2, the boot's Config frame (after the hello):
+    // the reference cannot start, so hil board asks the board to reset
+    // and checks the new boot; checking having started again, the session
+    // is clean with --allow-gaps (without it the unchecked boot is a
+    // finding: verdict's unit test `a_lost_config_is_uncheckable`).
+    let (mut sim, path) = common::sim_pty(&["--pty", "--duration", "120", "--speed", "16", "--drop-frame", "2"]);
+    let out = hil(&["board", "--port", &path, "--duration", "2", "--hello-timeout", "60", "--json", "--allow-gaps"]);
+    let _ = sim.kill();
+    let _ = sim.wait();
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("came without its Config frame") && stderr.contains("asked the board to reset"),
+        "{stderr}"
+    );
+    assert_eq!(v["resets"], 1, "{v}");
+    let lost = v["lost_configs"].as_array().unwrap();
+    assert_eq!(lost.len(), 1, "{v}");
+    assert_eq!((&lost[0]["seq"], &lost[0]["recovered"]), (&serde_json::json!(0), &serde_json::json!(true)), "{v}");
+    let (received, checked, unchecked) = (
+        v["ticks_received"].as_u64().unwrap(),
+        v["ticks_checked"].as_u64().unwrap(),
+        v["ticks_unchecked"].as_u64().unwrap(),
+    );
+    assert!(unchecked >= 1 && unchecked == lost[0]["ticks"].as_u64().unwrap(), "{v}");
+    assert!(checked >= 150 && checked + unchecked == received && v["divergences"] == 0, "{v}");
+    assert!(out.status.success() && v["verdict"]["rules"].as_array().unwrap().is_empty(), "{v}");
 }
 
 #[test]

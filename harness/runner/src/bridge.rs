@@ -132,13 +132,18 @@ fn pace(anchor: &mut (Instant, Nanos), now_ns: Nanos, speed: f64) {
 
 /// A lossy line: passes a board's bytes through to `inner` but drops every
 /// `every`-th frame whole (its bytes and its delimiter), as a Wi-Fi bridge
-/// that loses a packet does; the zero bytes between frames are kept. Frames
-/// are counted from the first non-zero byte after a delimiter, so the
-/// board's leading sync zero is not one.
+/// that loses a packet does, and the frames listed by number
+/// ([`DropFrames::and_frames`]: a loss at a chosen place, such as the
+/// Config frame after a hello); the zero bytes between frames are kept.
+/// Frames are counted from 1 at the first non-zero byte after a delimiter,
+/// so the board's leading sync zero is not one.
 #[derive(Debug)]
 pub struct DropFrames<W> {
     inner: W,
+    /// 0: none dropped by count.
     every: u64,
+    /// Frame numbers dropped besides, ascending.
+    listed: Vec<u64>,
     /// Frames begun so far.
     frames: u64,
     /// Bytes of the current frame so far.
@@ -151,9 +156,29 @@ pub struct DropFrames<W> {
 }
 
 impl<W: Write> DropFrames<W> {
-    /// Drops frames `every`, 2·`every`, ... (`every` ≥ 1; 1 drops them all).
+    /// Drops frames `every`, 2·`every`, ... (1 drops them all; 0 none).
     pub fn new(inner: W, every: u64) -> Self {
-        DropFrames { inner, every: every.max(1), frames: 0, in_frame: 0, dropping: false, held: Vec::new(), dropped: 0 }
+        DropFrames {
+            inner,
+            every,
+            listed: Vec::new(),
+            frames: 0,
+            in_frame: 0,
+            dropping: false,
+            held: Vec::new(),
+            dropped: 0,
+        }
+    }
+
+    /// Drops these frames too (numbered from 1).
+    pub fn and_frames(mut self, frames: &[u64]) -> Self {
+        self.listed = frames.to_vec();
+        self.listed.sort_unstable();
+        self
+    }
+
+    fn drops(&self, frame: u64) -> bool {
+        (self.every > 0 && frame.is_multiple_of(self.every)) || self.listed.binary_search(&frame).is_ok()
     }
 
     /// The bytes of `data` that go on: those of the frames not dropped.
@@ -163,7 +188,7 @@ impl<W: Write> DropFrames<W> {
             if b != 0 {
                 if self.in_frame == 0 {
                     self.frames += 1;
-                    self.dropping = self.frames.is_multiple_of(self.every);
+                    self.dropping = self.drops(self.frames);
                     if self.dropping {
                         self.dropped += 1;
                     }
@@ -254,5 +279,25 @@ mod tests {
         let expected: Vec<u32> = (0..20).filter(|s| (s + 1) % 5 != 0).collect();
         assert_eq!(seqs, expected);
         assert_eq!(d.stats().corrupt_frames, 0);
+    }
+
+    #[test]
+    fn listed_frames_are_dropped_by_number() {
+        let mut wire = vec![0u8];
+        for seq in 0..6 {
+            wire.extend(Frame::Tick(Tick { seq, ..Tick::default() }).to_wire());
+        }
+        let mut out = DropFrames::new(Vec::new(), 0).and_frames(&[5, 2]);
+        out.write_all(&wire).unwrap();
+        let mut d = Decoder::new();
+        d.push(&out.inner);
+        let seqs: Vec<u32> = d
+            .by_ref()
+            .map(|e| match e {
+                Event::Frame(Frame::Tick(t)) => t.seq,
+                other => panic!("{other:?}"),
+            })
+            .collect();
+        assert_eq!((seqs, out.dropped), (vec![0, 2, 3, 5], 2));
     }
 }

@@ -87,8 +87,6 @@ impl std::fmt::Display for Divergence {
 /// What cannot be checked at all (as opposed to a divergence).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, schemars::JsonSchema, thiserror::Error)]
 pub enum CheckError {
-    #[error("tick {seq} arrived before any config frame: the reference cannot start")]
-    NoConfig { seq: u32 },
     #[error("tick {seq} follows tick {prev}: a repeated or out-of-order sequence number; checking stops until the next State frame or boot")]
     OutOfOrder { seq: u32, prev: u32 },
     #[error("the State frame of tick {seq} goes on with a configuration this host did not receive (CRC {firmware:#06x}, the last Config frame here gives {host:#06x}): a Config frame was lost; checking stays suspended")]
@@ -168,6 +166,34 @@ impl std::fmt::Display for Gap {
     }
 }
 
+/// A boot whose ticks came without its Config frame (sent right after the
+/// hello, lost on the line): the reference cannot start, and its ticks go
+/// unchecked until a later boot, or a State frame after a Config frame
+/// the host asked for, starts it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, schemars::JsonSchema)]
+pub struct LostConfig {
+    /// The first tick that came without a configuration.
+    pub seq: u32,
+    /// The ticks received without one.
+    pub ticks: u64,
+    /// A tick was checked after them.
+    pub recovered: bool,
+}
+
+impl std::fmt::Display for LostConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "tick {} arrived before any config frame (the boot's Config frame was lost): the reference could not start, {} received ticks unchecked",
+            self.seq, self.ticks
+        )?;
+        if self.recovered {
+            write!(f, "; checking started again after them")?;
+        }
+        Ok(())
+    }
+}
+
 /// The checker's counters and findings.
 #[derive(Debug, Clone, Default, Serialize, schemars::JsonSchema)]
 #[schemars(title = "poda.CheckReport")]
@@ -177,7 +203,8 @@ pub struct CheckReport {
     pub ticks_checked: u64,
     /// Sequence gaps, in order.
     pub gaps: Vec<Gap>,
-    /// Ticks lost in gaps, and received ticks left unchecked after them.
+    /// Ticks lost in gaps, and received ticks left unchecked: after gaps,
+    /// and those of a boot whose Config frame was lost.
     pub ticks_lost: u64,
     pub ticks_unchecked: u64,
     /// State frames checked against the reference's state while in step.
@@ -191,6 +218,8 @@ pub struct CheckReport {
     /// The first divergences, in order (at most [`Checker::KEEP`]).
     pub first: Vec<Divergence>,
     pub errors: Vec<CheckError>,
+    /// Boots whose Config frame was lost, in order.
+    pub lost_configs: Vec<LostConfig>,
     pub configs: u64,
     pub calibrations_checked: u64,
 }
@@ -206,7 +235,7 @@ impl CheckReport {
     /// True when everything checked agreed and nothing was uncheckable
     /// (gaps are not counted here: see [`CheckReport::gaps_resumed`]).
     pub fn clean(&self) -> bool {
-        self.divergences == 0 && self.errors.is_empty()
+        self.divergences == 0 && self.errors.is_empty() && self.lost_configs.is_empty()
     }
 
     /// True when the check resumed after every gap, or the session ended
@@ -246,6 +275,9 @@ pub struct Checker {
     config_reported: bool,
     /// A hello was seen: the first tick after it must be tick 0.
     booted: bool,
+    /// This boot's ticks came without its Config frame (the open entry of
+    /// `report.lost_configs`).
+    config_lost: bool,
     report: CheckReport,
 }
 
@@ -255,6 +287,12 @@ impl Checker {
 
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// This boot's ticks come without its Config frame (lost on the
+    /// line): a host can ask the board to reset.
+    pub fn config_missing(&self) -> bool {
+        self.config_lost && self.est.is_none()
     }
 
     /// A command the host sent to the firmware (so the reference can follow).
@@ -277,11 +315,17 @@ impl Checker {
                 self.suspended = false;
                 self.config_reported = false;
                 self.booted = true;
+                self.config_lost = false;
             }
             Frame::Config(c) => {
                 self.report.configs += 1;
                 if self.est.is_none() {
                     self.est = Some(Estimator::new(EstConfig::from_wire(c)));
+                    // After ticks that came without it, the firmware's state
+                    // is not the reference's fresh one: a State frame resumes.
+                    if self.config_lost {
+                        self.suspended = true;
+                    }
                 } else {
                     self.pending.push_back(*c);
                 }
@@ -332,8 +376,13 @@ impl Checker {
             return;
         }
         let Some(est) = self.est.as_mut() else {
-            if !self.report.errors.iter().any(|e| matches!(e, CheckError::NoConfig { .. })) {
-                self.report.errors.push(CheckError::NoConfig { seq: t.seq });
+            self.report.ticks_unchecked += 1;
+            match self.report.lost_configs.last_mut().filter(|_| self.config_lost) {
+                Some(open) => open.ticks += 1,
+                None => {
+                    self.config_lost = true;
+                    self.report.lost_configs.push(LostConfig { seq: t.seq, ticks: 1, recovered: false });
+                }
             }
             return;
         };
@@ -374,6 +423,9 @@ impl Checker {
             );
         }
         self.report.ticks_checked += 1;
+        for l in self.report.lost_configs.iter_mut().rev().take_while(|l| !l.recovered) {
+            l.recovered = true;
+        }
         if diverged > 0 {
             self.report.divergent_ticks += 1;
             self.report.divergences += diverged;
@@ -629,6 +681,64 @@ mod tests {
             }
             assert!(g[0].to_string().starts_with("gap after the boot: "), "{}", g[0]);
         }
+    }
+
+    #[test]
+    fn a_boot_whose_config_frame_was_lost_is_unchecked_until_a_boot_that_has_one() {
+        let config = EstConfig::default_for(0.1).to_wire(0, 0);
+        let frames = stream(&config, 20);
+        let mut c = Checker::new();
+        // The first boot's Config frame lost: its ticks cannot be checked.
+        c.frame(&Frame::Hello(poda_proto::Hello::default()), 0);
+        for f in frames.iter().filter(|f| !matches!(f, Frame::Config(_))) {
+            c.frame(f, 0);
+        }
+        let r = c.report();
+        assert!(c.config_missing() && !r.clean());
+        assert_eq!(r.lost_configs, [LostConfig { seq: 0, ticks: 20, recovered: false }]);
+        assert_eq!((r.ticks_checked, r.ticks_unchecked), (0, 20));
+        assert!(
+            r.lost_configs[0].to_string().starts_with("tick 0 arrived before any config frame"),
+            "{}",
+            r.lost_configs[0]
+        );
+        // A new boot (the host asked for a reset) with its Config frame.
+        c.frame(&Frame::Hello(poda_proto::Hello::default()), 0);
+        assert!(!c.config_missing(), "a new boot has not lost its Config frame yet");
+        for f in &frames {
+            c.frame(f, 0);
+        }
+        let r = c.report();
+        assert!(!c.config_missing());
+        assert_eq!(r.lost_configs, [LostConfig { seq: 0, ticks: 20, recovered: true }]);
+        assert_eq!((r.ticks_checked, r.ticks_unchecked, r.divergences), (20, 20, 0));
+    }
+
+    #[test]
+    fn a_config_frame_after_ticks_without_one_waits_for_a_state_frame() {
+        let config = EstConfig::default_for(0.1).to_wire(0, 0);
+        let frames = stream(&config, 20);
+        let mut c = Checker::new();
+        c.frame(&Frame::Hello(poda_proto::Hello::default()), 0);
+        // Ticks 0..=4 without a configuration, then one arrives (as after a
+        // SetConfig): the firmware's state is not a fresh reference's, so
+        // checking waits for the State frame of tick 5.
+        for f in frames.iter().filter(|f| matches!(f, Frame::Tick(t) if t.seq < 5)) {
+            c.frame(f, 0);
+        }
+        c.frame(&Frame::Config(config), 0);
+        for f in frames.iter().filter(|f| match f {
+            Frame::Tick(t) => t.seq >= 5,
+            Frame::State(w) => w.seq >= 5,
+            _ => false,
+        }) {
+            c.frame(f, 0);
+        }
+        let r = c.report();
+        assert_eq!(r.divergences, 0, "{:?}", r.first);
+        // Tick 5 waits (its State frame follows it); 6..=19 are checked.
+        assert_eq!((r.ticks_checked, r.ticks_unchecked), (14, 6));
+        assert!(r.lost_configs[0].recovered);
     }
 
     #[test]

@@ -162,16 +162,24 @@ fn push(
     Ok(notes)
 }
 
-/// When no hello has come this long after opening, the host asks the board
-/// to reset (a board already running when the port opened, a virtual board).
+/// When no hello has come this long after opening (or after the last
+/// reset it asked for), the host asks the board to reset (a board already
+/// running when the port opened, a virtual board, a hello lost on the line).
 pub const RESET_AFTER: std::time::Duration = std::time::Duration::from_millis(1500);
+
+/// At most this many resets a session: for a missed hello, and for a boot
+/// whose Config frame was lost (the reference cannot start without it).
+pub const MAX_RESETS: u32 = 3;
 
 /// Reads `input` (a serial port, a TCP stream) into a live session until
 /// the duration is up, the stream ends or fails, or `stop` says so (looked
 /// at every [`POLL`]). If no hello has come after [`RESET_AFTER`] and
 /// `output` is given, a reset command is sent on it (a real Arduino resets
-/// when the port opens; a board that did not, or a virtual one, needs it).
-/// `progress` is called about twice a second.
+/// when the port opens; a board that did not, or a virtual one, needs it),
+/// again after each [`RESET_AFTER`] without one; and when the ticks of a
+/// boot that began after the last reset come without its Config frame
+/// (lost on a lossy line), so nothing could be checked: [`MAX_RESETS`] in
+/// all. `progress` is called about twice a second.
 pub async fn live_loop(
     input: &mut Input<'_>,
     mut output: Option<&mut Output<'_>>,
@@ -185,20 +193,27 @@ pub async fn live_loop(
     let mut notes = Vec::new();
     let mut stream_error = None;
     let mut last_progress = 0.0f64;
-    let mut reset_sent = false;
+    // Resets asked for, when the last was, and the boots seen by then.
+    let (mut resets, mut last_reset, mut boots_then) = (0u32, std::time::Duration::ZERO, 0u64);
     let mut closed = false;
     loop {
         let elapsed = started.elapsed();
-        if session.hello().is_none() && !reset_sent && elapsed >= RESET_AFTER {
-            reset_sent = true;
-            if let Some(out) = output.as_deref_mut() {
-                if send_reset(out).await {
-                    notes.push(format!(
-                        "{}: no hello after {:.1} s: asked the board to reset",
-                        opts.name,
-                        elapsed.as_secs_f64()
-                    ));
-                }
+        let boots = u64::from(session.hello().is_some()) + session.stats().resets;
+        let why = if session.hello().is_none() && elapsed >= last_reset + RESET_AFTER {
+            Some(format!("no hello after {:.1} s", elapsed.as_secs_f64()))
+        } else if session.config_missing() && boots > boots_then {
+            Some(format!(
+                "ticks of the boot at {:.1} s came without its Config frame (lost on the line), so the reference cannot start",
+                session.stats().boot_ns.unwrap_or(0) as f64 / 1e9
+            ))
+        } else {
+            None
+        };
+        if let (Some(why), Some(out), true) = (why, output.as_deref_mut(), resets < MAX_RESETS) {
+            resets += 1;
+            (last_reset, boots_then) = (elapsed, boots);
+            if send_reset(out).await {
+                notes.push(format!("{}: {why}: asked the board to reset", opts.name));
             }
         }
         if stop() || opts.duration.is_some_and(|d| elapsed >= d) {

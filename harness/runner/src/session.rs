@@ -378,6 +378,12 @@ impl Session {
         self.checker.report()
     }
 
+    /// The current boot's ticks come without its Config frame
+    /// ([`crate::checker::Checker::config_missing`]).
+    pub fn config_missing(&self) -> bool {
+        self.checker.config_missing()
+    }
+
     /// Ends the session: finishes the recording, returns the checker's report.
     pub fn finish(self) -> Result<CheckReport, VectorError> {
         if let Some(r) = self.recorder {

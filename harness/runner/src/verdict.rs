@@ -357,7 +357,14 @@ pub fn checker_findings(v: &mut Verdict, c: &crate::checker::CheckReport) {
     for e in &c.errors {
         v.finding(rule::UNCHECKABLE, e.to_string(), json!({}));
     }
+    for l in &c.lost_configs {
+        v.finding(rule::UNCHECKABLE, l.to_string(), json!({ LOST_CONFIG: l }));
+    }
 }
+
+/// The detail key of the findings for boots whose Config frame was lost
+/// (`hil board --allow-gaps` lets those it recovered from pass).
+pub const LOST_CONFIG: &str = "lost_config";
 
 /// A live board's silence longer than this is a stall: [`STALL_PERIODS`]
 /// tick periods, but at least 2 s (a USB or Wi-Fi link delivers in bursts).
@@ -529,6 +536,28 @@ mod tests {
         assert_eq!(empty.rules(), [rule::NOTHING_CHECKED]);
         assert!(empty.human().contains("nothing_checked"), "{}", empty.human());
         assert_eq!(empty.json()["exit_code"], 1);
+    }
+
+    #[test]
+    fn a_lost_config_is_uncheckable() {
+        let report = crate::checker::CheckReport {
+            ticks_received: 30,
+            ticks_checked: 25,
+            ticks_unchecked: 5,
+            lost_configs: vec![crate::checker::LostConfig { seq: 0, ticks: 5, recovered: true }],
+            ..Default::default()
+        };
+        let mut v = Verdict::new(report.ticks_checked);
+        checker_findings(&mut v, &report);
+        v.close();
+        assert_eq!((v.exit_code(), v.rules()), (1, vec![rule::UNCHECKABLE]));
+        let f = &v.findings[0];
+        assert!(
+            f.message.contains("the boot's Config frame was lost") && f.message.contains("5 received ticks unchecked"),
+            "{}",
+            f.message
+        );
+        assert_eq!(f.data[LOST_CONFIG]["recovered"], true, "{}", f.data);
     }
 
     #[test]

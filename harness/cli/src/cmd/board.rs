@@ -234,9 +234,14 @@ fn few_answers(verdict: &mut Verdict, outcome: &LiveOutcome, injected: usize, in
 /// missing from the sequence are a finding (exit 1) unless `--allow-gaps`
 /// and the check resumed after every gap (the session's count of missing
 /// ticks since the hello all in the checker's gaps, none out of order). A
-/// gap not resumed is a finding whatever the flag says.
+/// gap not resumed is a finding whatever the flag says. So is a boot whose
+/// Config frame was lost, unless `--allow-gaps` and checking started again
+/// after it (the session asked the board to reset).
 fn gap_verdict(verdict: &mut Verdict, outcome: &LiveOutcome, allow: bool) {
     let (report, s) = (outcome.session.check(), outcome.session.stats());
+    if allow && report.lost_configs.iter().all(|l| l.recovered) {
+        verdict.findings.retain(|f| f.data.get(verdict::LOST_CONFIG).is_none());
+    }
     if !report.gaps_resumed() {
         for g in report.unresumed_gaps() {
             verdict.finding(
@@ -317,6 +322,7 @@ fn print_json(args: &Args, e: &Ended, verdict: &Verdict, injected: Option<usize>
         "ticks_lost": report.ticks_lost,
         "checked_fraction": report.checked_fraction(),
         "gaps": report.gaps,
+        "lost_configs": report.lost_configs,
         "states_checked": report.states_checked,
         "allow_gaps": args.conn.allow_gaps,
         "first_divergences": report.first.iter().take(10).collect::<Vec<_>>(),
@@ -377,7 +383,10 @@ fn print_human(args: &Args, e: &Ended, verdict: &Verdict) {
             println!("    ... {} more in --json", report.gaps.len() - 20);
         }
     }
-    if report.clean() {
+    for l in &report.lost_configs {
+        println!("  {l}");
+    }
+    if report.divergences == 0 && report.errors.is_empty() {
         println!("  checker: {} ticks bit-exact against the reference", report.ticks_checked);
     } else {
         println!("  checker: {} DIVERGENT fields over {} ticks", report.divergences, report.ticks_checked);

@@ -51,6 +51,11 @@ pub struct Args {
     /// after gaps (docs/architecture.md).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(2..))]
     drop_every: Option<u64>,
+    /// A lossy line that loses the K-th frame the board sends (from 1: the
+    /// first hello is 1, its Config frame 2), whole. Repeatable; with or
+    /// without --drop-every.
+    #[arg(long, value_name = "K", value_parser = clap::value_parser!(u64).range(1..))]
+    drop_frame: Vec<u64>,
     /// Also stream what the board sends, decoded and checked, to Foxglove:
     /// a Foxglove WebSocket server on ADDR (default 127.0.0.1:8765; port 0
     /// picks a free one; the URL is printed on stderr). docs/foxglove.md.
@@ -87,12 +92,11 @@ fn serve_on(
     stop: &dyn Fn() -> bool,
 ) -> Result<poda_runner::bridge::BridgeEnd> {
     let mut lossy;
-    let line: &mut dyn Write = match args.drop_every {
-        Some(n) => {
-            lossy = DropFrames::new(out, n);
-            &mut lossy
-        }
-        None => out,
+    let line: &mut dyn Write = if args.drop_every.is_some() || !args.drop_frame.is_empty() {
+        lossy = DropFrames::new(out, args.drop_every.unwrap_or(0)).and_frames(&args.drop_frame);
+        &mut lossy
+    } else {
+        out
     };
     let end = match &args.live {
         Some(addr) => {
