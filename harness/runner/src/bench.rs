@@ -86,7 +86,8 @@ pub struct Target {
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct BenchReport {
     /// Wall time of a bare simavr-ffi loop divided by the harness's, same ELF
-    /// and firmware work (every device detached in both): 1.0 = no overhead.
+    /// and firmware work (every device detached in both): 1.0 = no overhead
+    /// (the median over pairs of runs; the wall times are medians too).
     pub harness_vs_bare: f64,
     pub harness_wall_s: f64,
     pub bare_wall_s: f64,
@@ -223,25 +224,44 @@ fn run_named(what: &str, config: &RunConfig, source: &dyn SampleSource) -> Resul
 /// Harness and bare loop, same ELF, every device detached: the firmware
 /// takes the same path (every read NACKed) in both, so the wall times
 /// differ only by what the harness adds (decoding, checking, the TWI and
-/// UART callbacks, the per-byte loop).
-fn harness_vs_bare(elf: &Path, opts: &BenchOptions) -> Result<(f64, f64), BenchError> {
+/// UART callbacks, the per-byte loop). Timed in pairs, the order swapped
+/// each pair (at least [`HARNESS_VS_BARE_PAIRS`]: each run is a third of a
+/// second): the median of the pairs' ratios, and the median wall times.
+fn harness_vs_bare(elf: &Path, opts: &BenchOptions) -> Result<(f64, f64, f64), BenchError> {
     let source = Hover { duration_s: opts.hover_s, ..Hover::default() };
     let mut config = RunConfig::new(elf.to_path_buf(), (opts.hover_s * 1e9) as u64);
     for name in poda_proto::dev::NAMES {
         config.faults.push((name.to_string(), Fault::Detached));
     }
-    let (mut harness, mut bare) = (Vec::new(), Vec::new());
-    for _ in 0..opts.repeats.max(1) {
-        let out = run_named("with every device detached", &config, &source)?;
-        harness.push(out.wall.as_secs_f64());
-        let bare_err = |source| BenchError::Bare { elf: elf.to_path_buf(), source };
+    let bare_err = |source| BenchError::Bare { elf: elf.to_path_buf(), source };
+    let cycles = run_named("with every device detached", &config, &source)?.cycles;
+    let bare_run = || -> Result<f64, BenchError> {
         let mut avr = poda_sim::Avr::load(MCU, F_CPU, elf).map_err(bare_err)?;
         let started = Instant::now();
-        avr.run_bare(out.cycles).map_err(bare_err)?;
-        bare.push(started.elapsed().as_secs_f64());
+        avr.run_bare(cycles).map_err(bare_err)?;
+        Ok(started.elapsed().as_secs_f64())
+    };
+    let harness_run = || -> Result<f64, BenchError> {
+        Ok(run_named("with every device detached", &config, &source)?.wall.as_secs_f64())
+    };
+    let (mut harness, mut bare, mut ratio) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..opts.repeats.max(HARNESS_VS_BARE_PAIRS) {
+        let (h, b) = if k % 2 == 0 {
+            let h = harness_run()?;
+            (h, bare_run()?)
+        } else {
+            let b = bare_run()?;
+            (harness_run()?, b)
+        };
+        harness.push(h);
+        bare.push(b);
+        ratio.push(b / h);
     }
-    Ok((median(harness), median(bare)))
+    Ok((median(ratio), median(harness), median(bare)))
 }
+
+/// The fewest harness/bare pairs [`harness_vs_bare`] times.
+pub const HARNESS_VS_BARE_PAIRS: usize = 7;
 
 /// The hover at `hz` for `hover_s`, `repeats` times: the median real-time
 /// factor and the last run.
@@ -543,7 +563,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
     let elf10 = elf_for(10)?;
     let elf100 = elf_for(100)?;
 
-    let (harness_wall_s, bare_wall_s) = harness_vs_bare(&elf10, opts)?;
+    let (harness_vs_bare, harness_wall_s, bare_wall_s) = harness_vs_bare(&elf10, opts)?;
 
     // The 2-min landing at 10 Hz: RTF, awake cycles, stage cycles, stack.
     let path = landing_vector();
@@ -573,7 +593,7 @@ pub fn run_bench(opts: &BenchOptions) -> Result<BenchReport, BenchError> {
     let (one, all) = campaign_pair(&elf10, opts, threads)?;
 
     let mut r = BenchReport {
-        harness_vs_bare: bare_wall_s / harness_wall_s,
+        harness_vs_bare,
         harness_wall_s,
         bare_wall_s,
         rtf_landing_10hz,
