@@ -255,49 +255,47 @@ mod tests {
     use poda_proto::{Decoder, Event, Frame, Tick};
     use std::io::Write;
 
-    #[test]
-    fn every_nth_frame_is_dropped_whole_and_the_rest_decode() {
+    /// Tick frames 0..n on the wire, after the board's leading sync zero.
+    fn ticks_on_the_wire(n: u32) -> Vec<u8> {
         let mut wire = vec![0u8];
-        for seq in 0..20 {
+        for seq in 0..n {
             wire.extend(Frame::Tick(Tick { seq, ..Tick::default() }).to_wire());
         }
+        wire
+    }
+
+    /// The sequence numbers of the ticks that went on, all decoding.
+    fn ticks_kept(out: &DropFrames<Vec<u8>>) -> Vec<u32> {
+        let mut d = Decoder::new();
+        d.push(&out.inner);
+        let seqs = d
+            .by_ref()
+            .map(|e| match e {
+                Event::Frame(Frame::Tick(t)) => t.seq,
+                other => panic!("{other:?}"),
+            })
+            .collect();
+        assert_eq!(d.stats().corrupt_frames, 0);
+        seqs
+    }
+
+    #[test]
+    fn every_nth_frame_is_dropped_whole_and_the_rest_decode() {
+        let wire = ticks_on_the_wire(20);
         let mut out = DropFrames::new(Vec::new(), 5);
         // In odd pieces, as the simulation hands them over.
         for piece in wire.chunks(7) {
             out.write_all(piece).unwrap();
         }
         assert_eq!(out.dropped, 4);
-        let mut d = Decoder::new();
-        d.push(&out.inner);
-        let seqs: Vec<u32> = d
-            .by_ref()
-            .map(|e| match e {
-                Event::Frame(Frame::Tick(t)) => t.seq,
-                other => panic!("{other:?}"),
-            })
-            .collect();
         let expected: Vec<u32> = (0..20).filter(|s| (s + 1) % 5 != 0).collect();
-        assert_eq!(seqs, expected);
-        assert_eq!(d.stats().corrupt_frames, 0);
+        assert_eq!(ticks_kept(&out), expected);
     }
 
     #[test]
     fn listed_frames_are_dropped_by_number() {
-        let mut wire = vec![0u8];
-        for seq in 0..6 {
-            wire.extend(Frame::Tick(Tick { seq, ..Tick::default() }).to_wire());
-        }
         let mut out = DropFrames::new(Vec::new(), 0).and_frames(&[5, 2]);
-        out.write_all(&wire).unwrap();
-        let mut d = Decoder::new();
-        d.push(&out.inner);
-        let seqs: Vec<u32> = d
-            .by_ref()
-            .map(|e| match e {
-                Event::Frame(Frame::Tick(t)) => t.seq,
-                other => panic!("{other:?}"),
-            })
-            .collect();
-        assert_eq!((seqs, out.dropped), (vec![0, 2, 3, 5], 2));
+        out.write_all(&ticks_on_the_wire(6)).unwrap();
+        assert_eq!((ticks_kept(&out), out.dropped), (vec![0, 2, 3, 5], 2));
     }
 }
