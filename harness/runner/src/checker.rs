@@ -168,8 +168,8 @@ impl std::fmt::Display for Gap {
 
 /// A boot whose ticks came without its Config frame (sent right after the
 /// hello, lost on the line): the reference cannot start, and its ticks go
-/// unchecked until a later boot, or a State frame after a Config frame
-/// the host asked for, starts it.
+/// unchecked until a later boot starts it (or a Config frame that comes
+/// later, a SetConfig's answer, and then a State frame).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 pub struct LostConfig {
     /// The first tick that came without a configuration.
