@@ -230,7 +230,7 @@ uint8_t calib6_add(calib6_t *c, const int16_t raw[3]);
 uint8_t calib6_solve(const calib6_t *c, float x[12]);
 /* estimator.c */
 const float *est_memo_find(const est_memo_t *m, const float key[EST_MEMO_KEY]);
-void est_memo_store(est_memo_t *m, const float key[EST_MEMO_KEY], const float val[EST_MEMO_VAL]);
+float *est_memo_claim(est_memo_t *m, const float key[EST_MEMO_KEY]);
 void est_config_changed(est_state_t *s);
 /* kf1d.c */
 float kf1d_gain(float *p, const kf1d_params_t *par, float floor, est_memo_t *m);

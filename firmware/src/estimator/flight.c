@@ -117,16 +117,16 @@ void flight_cov_predict_cv(float p[3], float dt, const float q[3], float floor)
  * prediction's inputs are those it has seen before. */
 void flight_cov_predict_cv_memo(est_memo_t *m, float p[3], float dt, const float q[3], float floor)
 {
-    float key[EST_MEMO_KEY] = {p[0], p[1], p[2]};
-    const float *v = est_memo_find(m, key);
+    const float *v = est_memo_find(m, p); /* the key: p itself */
     if (v) {
         for (uint8_t i = 0; i < 3; i++)
             p[i] = v[i];
         return;
     }
+    float *val = est_memo_claim(m, p);
     flight_cov_predict_cv(p, dt, q, floor);
-    float val[EST_MEMO_VAL] = {p[0], p[1], p[2], 0.0f, 0.0f};
-    est_memo_store(m, key, val);
+    for (uint8_t i = 0; i < 3; i++)
+        val[i] = p[i];
 }
 
 /* Q = q G G^T, G = [g0; dt] (est_config_derive: g0 = dt^2 for the
@@ -224,18 +224,20 @@ uint8_t flight_range(est_state_t *s, const est_config_t *c, float range, float c
     /* the gain and the covariance depend on the covariance and the
      * configuration only: memoised (the fixed point of predict + update) */
     float k[2];
-    float key[EST_MEMO_KEY] = {p[0], p[1], p[2]};
     est_memo_t *m = &s->fl_pz_upd;
-    const float *v = est_memo_find(m, key);
+    const float *v = est_memo_find(m, p); /* the key: p itself */
     if (v) {
         for (uint8_t i = 0; i < 3; i++)
             p[i] = v[i];
         k[0] = v[3];
         k[1] = v[4];
     } else {
+        float *val = est_memo_claim(m, p);
         flight_pos_gain(p, sv, c->fl_range_r, c->var_floor, k);
-        float val[EST_MEMO_VAL] = {p[0], p[1], p[2], k[0], k[1]};
-        est_memo_store(m, key, val);
+        for (uint8_t i = 0; i < 3; i++)
+            val[i] = p[i];
+        val[3] = k[0];
+        val[4] = k[1];
     }
     flight_pos_update(&s->pos[2], &s->vel[2], k, nu);
     return 1;

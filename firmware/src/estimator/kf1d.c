@@ -22,8 +22,9 @@ float kf1d_gain(float *p, const kf1d_params_t *par, float floor, est_memo_t *m)
     float k = pp / (pp + par->r); /* gain */
     float pn = k * par->r;        /* correct: (1 - k) pp = k r */
     *p = est_lt_pos(pn, floor) ? floor : pn;
-    float val[EST_MEMO_VAL] = {*p, k, 0.0f, 0.0f, 0.0f};
-    est_memo_store(m, key, val);
+    float *val = est_memo_claim(m, key);
+    val[0] = *p;
+    val[1] = k;
     return k;
 }
 

@@ -251,13 +251,14 @@ impl EstMemo {
             .map(|j| self.val[j])
     }
 
-    /// `est_memo_store`: into the older slot.
-    pub fn store(&mut self, key: &[f32; MEMO_KEY], val: &[f32; MEMO_VAL]) {
+    /// `est_memo_claim`: the older slot takes the key, and the caller
+    /// writes the values it uses into the slot returned.
+    pub fn claim(&mut self, key: &[f32; MEMO_KEY]) -> &mut [f32; MEMO_VAL] {
         let j = self.next as usize;
         self.key[j] = key.map(f32::to_bits);
-        self.val[j] = *val;
         self.set |= 1 << j;
         self.next = ((j + 1) % MEMO_SLOTS) as u8;
+        &mut self.val[j]
     }
 }
 

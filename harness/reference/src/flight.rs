@@ -77,13 +77,13 @@ pub fn flight_cov_predict_cv(p: &mut [f32; 3], dt: f32, q: &[f32; 3], floor: f32
 /// `flight_cov_predict_cv_memo`: the same through a memo (the vertical
 /// covariance's fixed point or two-tick cycle in flight).
 pub fn flight_cov_predict_cv_memo(m: &mut EstMemo, p: &mut [f32; 3], dt: f32, q: &[f32; 3], floor: f32) {
-    let key = [p[0], p[1], p[2]];
-    if let Some(v) = m.find(&key) {
+    if let Some(v) = m.find(p) {
         p.copy_from_slice(&v[..3]);
         return;
     }
+    let val = m.claim(p);
     flight_cov_predict_cv(p, dt, q, floor);
-    m.store(&key, &[p[0], p[1], p[2], 0.0, 0.0]);
+    val[..3].copy_from_slice(p);
 }
 
 /// `flight_q`: Q = q G Gᵀ, G = [g0, dt].
@@ -161,14 +161,15 @@ pub fn flight_range(s: &mut EstState, c: &EstConfig, range: f32, cos_tilt: f32) 
     // the gain and the covariance depend on the covariance and the
     // configuration only: memoised (the fixed point of predict + update)
     let p = &mut s.fl_pz;
-    let key = [p[0], p[1], p[2]];
     let m = &mut s.fl_pz_upd;
-    let k = if let Some(v) = m.find(&key) {
+    let k = if let Some(v) = m.find(p) {
         p.copy_from_slice(&v[..3]);
         [v[3], v[4]]
     } else {
+        let val = m.claim(p);
         let k = flight_pos_gain(p, sv, c.fl_range_r, c.var_floor);
-        m.store(&key, &[p[0], p[1], p[2], k[0], k[1]]);
+        val[..3].copy_from_slice(p);
+        val[3..].copy_from_slice(&k);
         k
     };
     let (mut h, mut v) = (s.pos[2], s.vel[2]);

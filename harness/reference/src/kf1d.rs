@@ -24,7 +24,9 @@ pub fn kf1d_gain(p: &mut f32, par: &Kf1dParams, floor: f32, m: &mut EstMemo) -> 
     let k = pp / (pp + par.r);
     let pn = k * par.r; // (1 − k)·pp = k·r
     *p = if est_lt_pos(pn, floor) { floor } else { pn };
-    m.store(&key, &[*p, k, 0.0, 0.0, 0.0]);
+    let val = m.claim(&key);
+    val[0] = *p;
+    val[1] = k;
     k
 }
 
