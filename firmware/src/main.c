@@ -619,7 +619,7 @@ static void estimate(void)
             cal.active = 2; /* complete: solved after this tick's frame */
     }
     uint32_t t0 = cycles_now();
-    est_step(&est, &config, &in, cycles_now, tick.stage_cycles);
+    est_step(&est, &config, &in, cycles_now16, tick.stage_cycles);
     tick.est_cycles = cycles_now() - t0;
     for (uint8_t i = 0; i < 3; i++) {
         tick.acc_cal[i] = est.acc_cal[i];

@@ -111,6 +111,18 @@ const float *est_memo_find(const est_memo_t *m, const float key[EST_MEMO_KEY])
     return 0;
 }
 
+/* The same for a key of one float (the others zero: est_memo_claim1). */
+const float *est_memo_find1(const est_memo_t *m, float key)
+{
+    uint32_t k = (uint32_t)est_ibits(key);
+    uint8_t set = m->set;
+    if ((set & 1u) && m->key[0][0] == k)
+        return m->val[0];
+    if ((set & 2u) && m->key[1][0] == k)
+        return m->val[1];
+    return 0;
+}
+
 /* Takes the older slot for a result about to be computed from key: the
  * key goes in now (its floats may be overwritten by that computation),
  * and the caller writes what it computes into the returned values (nothing
@@ -127,6 +139,14 @@ float *est_memo_claim(est_memo_t *m, const float key[EST_MEMO_KEY])
     return m->val[j];
 }
 
+/* est_memo_claim for a key of one float: a memo used only through
+ * est_memo_find1 and this, whose other key words stay zero. */
+float *est_memo_claim1(est_memo_t *m, float key)
+{
+    float k[EST_MEMO_KEY] = {key, 0.0f, 0.0f};
+    return est_memo_claim(m, k);
+}
+
 /* A new configuration (SetConfig, a new X): the memos and acc_cal's raw
  * sample were computed with the old one. */
 void est_config_changed(est_state_t *s)
@@ -139,7 +159,7 @@ void est_config_changed(est_state_t *s)
     s->cal_raw_set = 0;
 }
 
-static uint32_t no_clock(void)
+static uint16_t no_clock(void)
 {
     return 0;
 }
@@ -171,7 +191,7 @@ void est_step(est_state_t *s, const est_config_t *c, const est_input_t *in, est_
 {
     if (!clock)
         clock = no_clock;
-    uint32_t t0 = clock(), t1;
+    uint16_t t0 = clock(), t1;
 
     /* 1. calibration, Eq. (2), of a raw sample other than the one acc_cal
      *    came from: where the tick is faster than the accelerometer's
@@ -179,9 +199,11 @@ void est_step(est_state_t *s, const est_config_t *c, const est_input_t *in, est_
      *    times, and Eq. (2) would give the same acc_cal (X is part of the
      *    configuration: est_config_changed forgets the sample) */
     if ((in->health & PODA_DEV_ACCEL) &&
-        (!s->cal_raw_set || memcmp(s->cal_raw, in->accel, sizeof s->cal_raw) != 0)) {
+        (!s->cal_raw_set || s->cal_raw[0] != in->accel[0] || s->cal_raw[1] != in->accel[1] ||
+         s->cal_raw[2] != in->accel[2])) {
         calib_apply(c->xg, in->accel, s->acc_cal);
-        memcpy(s->cal_raw, in->accel, sizeof s->cal_raw);
+        for (uint8_t i = 0; i < 3; i++)
+            s->cal_raw[i] = in->accel[i];
         s->cal_raw_set = 1;
     }
     t1 = clock();

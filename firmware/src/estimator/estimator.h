@@ -218,8 +218,9 @@ typedef struct {
 } est_input_t;
 
 #define EST_STAGES 6
-/* A cycle counter for per-stage costs, or 0 where there is none. */
-typedef uint32_t (*est_clock_t)(void);
+/* A cycle counter for per-stage costs (its low 16 bits: a stage takes
+ * fewer cycles, and stage_cycles[] are 16-bit), or 0 where there is none. */
+typedef uint16_t (*est_clock_t)(void);
 
 /* calib.c */
 void calib_default(float x[12]);
@@ -231,6 +232,8 @@ uint8_t calib6_solve(const calib6_t *c, float x[12]);
 /* estimator.c */
 const float *est_memo_find(const est_memo_t *m, const float key[EST_MEMO_KEY]);
 float *est_memo_claim(est_memo_t *m, const float key[EST_MEMO_KEY]);
+const float *est_memo_find1(const est_memo_t *m, float key);
+float *est_memo_claim1(est_memo_t *m, float key);
 void est_config_changed(est_state_t *s);
 /* kf1d.c */
 float kf1d_gain(float *p, const kf1d_params_t *par, float floor, est_memo_t *m);

@@ -12,8 +12,8 @@
  * (est_config_changed forgets it). */
 float kf1d_gain(float *p, const kf1d_params_t *par, float floor, est_memo_t *m)
 {
-    float key[EST_MEMO_KEY] = {*p, 0.0f, 0.0f};
-    const float *v = est_memo_find(m, key);
+    float key = *p;
+    const float *v = est_memo_find1(m, key);
     if (v) {
         *p = v[0];
         return v[1];
@@ -22,7 +22,7 @@ float kf1d_gain(float *p, const kf1d_params_t *par, float floor, est_memo_t *m)
     float k = pp / (pp + par->r); /* gain */
     float pn = k * par->r;        /* correct: (1 - k) pp = k r */
     *p = est_lt_pos(pn, floor) ? floor : pn;
-    float *val = est_memo_claim(m, key);
+    float *val = est_memo_claim1(m, key);
     val[0] = *p;
     val[1] = k;
     return k;

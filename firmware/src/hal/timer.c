@@ -64,6 +64,15 @@ uint32_t cycles_now(void)
     return c;
 }
 
+uint16_t cycles_now16(void)
+{
+    uint8_t s = SREG;
+    cli();
+    uint16_t c = TCNT3;
+    SREG = s;
+    return c;
+}
+
 ISR(TIMER1_COMPA_vect)
 {
     tick_stamp = cycles_locked();

@@ -13,6 +13,12 @@ void timer_init(void);
 void tick_start(void);
 /* CPU cycles since timer_init (wraps after 268 s). */
 uint32_t cycles_now(void);
+/* The low 16 bits of cycles_now (TCNT3 itself, read with interrupts
+ * masked: an interrupt that reads a Timer3 register between the two byte
+ * reads would change the latched high byte): differences of up to 65 535
+ * cycles, the estimator's stage clock (about 40 cycles a call less than
+ * cycles_now: 287 a step over its seven calls). */
+uint16_t cycles_now16(void);
 /* Timer ticks since timer_init, and the cycle count at the latest tick. */
 void tick_take(uint32_t *ticks, uint32_t *stamp);
 /* Number of tick interrupts not yet taken. */

@@ -251,6 +251,16 @@ impl EstMemo {
             .map(|j| self.val[j])
     }
 
+    /// `est_memo_find1`: the same for a key of one float (the others zero).
+    pub fn find1(&self, key: f32) -> Option<[f32; MEMO_VAL]> {
+        (0..MEMO_SLOTS).find(|&j| self.set & (1 << j) != 0 && self.key[j][0] == key.to_bits()).map(|j| self.val[j])
+    }
+
+    /// `est_memo_claim1`: [`EstMemo::claim`] for a key of one float.
+    pub fn claim1(&mut self, key: f32) -> &mut [f32; MEMO_VAL] {
+        self.claim(&[key, 0.0, 0.0])
+    }
+
     /// `est_memo_claim`: the older slot takes the key, and the caller
     /// writes the values it uses into the slot returned.
     pub fn claim(&mut self, key: &[f32; MEMO_KEY]) -> &mut [f32; MEMO_VAL] {

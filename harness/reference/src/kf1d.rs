@@ -15,8 +15,8 @@ use crate::estimator::{est_lt_pos, EstMemo};
 /// variance; the memo returns the stored result for a variance it was
 /// computed from (the recursion's fixed point: no division then).
 pub fn kf1d_gain(p: &mut f32, par: &Kf1dParams, floor: f32, m: &mut EstMemo) -> f32 {
-    let key = [*p, 0.0, 0.0];
-    if let Some(v) = m.find(&key) {
+    let key = *p;
+    if let Some(v) = m.find1(key) {
         *p = v[0];
         return v[1];
     }
@@ -24,7 +24,7 @@ pub fn kf1d_gain(p: &mut f32, par: &Kf1dParams, floor: f32, m: &mut EstMemo) -> 
     let k = pp / (pp + par.r);
     let pn = k * par.r; // (1 − k)·pp = k·r
     *p = if est_lt_pos(pn, floor) { floor } else { pn };
-    let val = m.claim(&key);
+    let val = m.claim1(key);
     val[0] = *p;
     val[1] = k;
     k
