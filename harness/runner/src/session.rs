@@ -326,6 +326,10 @@ impl Session {
                     self.stats.missing_before_hello += u64::from(missing);
                 }
             }
+            // Before the first hello a sequence that goes back is a boot
+            // whose hello was lost (a reset asked for mid-stream): nothing
+            // there is checked, so nothing repeated.
+            SeqStep::OutOfOrder { .. } if self.hello.is_none() => {}
             SeqStep::OutOfOrder { .. } => self.stats.out_of_order_ticks += 1,
             // After a hello the firmware counts from 0: the first ticks were lost.
             SeqStep::First if self.hello.is_some() => self.stats.missing_ticks += u64::from(t.seq),
@@ -459,6 +463,25 @@ mod tests {
         let e = s.push(&hello, 5);
         assert!(matches!(e[..], [SessionEvent::Hello { reset: true, .. }]), "{e:?}");
         assert_eq!(s.stats().resets, 1);
+    }
+
+    /// Joined mid-stream, a reset whose hello the line lost: the new boot's
+    /// ticks start again from 0 before any hello, which is no repeat.
+    #[test]
+    fn a_boot_before_the_first_hello_is_not_out_of_order() {
+        let tick = |seq| Frame::Tick(Tick { seq, ..Tick::default() }).to_wire();
+        let mut s = Session::new();
+        let mut wire = vec![0u8];
+        for seq in [40, 41, 0, 1] {
+            wire.extend(tick(seq));
+        }
+        s.push(&wire, 1);
+        assert_eq!((s.stats().before_hello, s.stats().out_of_order_ticks), (4, 0));
+        let hello = Frame::Hello(Hello { proto_version: poda_proto::PROTO_VERSION, ..Hello::default() }).to_wire();
+        s.push(&hello, 2);
+        s.push(&tick(0), 3);
+        s.push(&tick(0), 4);
+        assert_eq!(s.stats().out_of_order_ticks, 1, "after the hello a repeat is one");
     }
 
     /// A State frame whose tick frame was lost counts that tick missing at
