@@ -12,6 +12,16 @@ mod common;
 use std::io::{Read, Write};
 use std::process::{Command, Stdio};
 
+/// The tests here run their virtual boards one test at a time: each needs
+/// its simulations at 16x real time for its sessions' tick counts, and side
+/// by side on two loaded cores they fell behind (136 ticks in 2 s where 150
+/// are needed, in a CI run).
+static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn hil(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_hil")).args(args).output().expect("run hil")
 }
@@ -51,6 +61,7 @@ fn lossy_session_checked(out: &std::process::Output) -> serde_json::Value {
 
 #[test]
 fn board_resumes_after_every_gap_on_a_lossy_pty() {
+    let _line = one_at_a_time();
     // Sessions on two virtual boards side by side (they wait on the line,
     // not on the CPU); the second session on the first board joins it
     // mid-stream, as a ground station plugged into a flying board does.
@@ -99,6 +110,7 @@ fn board_resumes_after_every_gap_on_a_lossy_pty() {
 
 #[test]
 fn a_boot_whose_config_frame_was_lost_is_reset_and_then_checked() {
+    let _line = one_at_a_time();
     // The line loses frame 2, the boot's Config frame (after the hello):
     // the reference cannot start, so hil board asks the board to reset
     // and checks the new boot; checking having started again, the session
@@ -131,6 +143,7 @@ fn a_boot_whose_config_frame_was_lost_is_reset_and_then_checked() {
 
 #[test]
 fn board_resumes_after_every_gap_over_tcp() {
+    let _line = one_at_a_time();
     // The ESP8266 bridge's transport: the virtual board's bytes, one frame
     // in 50 dropped, relayed to a TCP client (hil board --tcp).
     let mut sim = Command::new(env!("CARGO_BIN_EXE_hil"))
