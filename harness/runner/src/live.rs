@@ -199,7 +199,10 @@ pub async fn live_loop(
     loop {
         let elapsed = started.elapsed();
         let boots = u64::from(session.hello().is_some()) + session.stats().resets;
-        let why = if session.hello().is_none() && elapsed >= last_reset + RESET_AFTER {
+        let can_reset = output.is_some() && resets < MAX_RESETS;
+        let why = if !can_reset {
+            None
+        } else if session.hello().is_none() && elapsed >= last_reset + RESET_AFTER {
             Some(format!("no hello after {:.1} s", elapsed.as_secs_f64()))
         } else if session.config_missing() && boots > boots_then {
             Some(format!(
@@ -209,7 +212,7 @@ pub async fn live_loop(
         } else {
             None
         };
-        if let (Some(why), Some(out), true) = (why, output.as_deref_mut(), resets < MAX_RESETS) {
+        if let (Some(why), Some(out)) = (why, output.as_deref_mut()) {
             resets += 1;
             (last_reset, boots_then) = (elapsed, boots);
             if send_reset(out).await {
