@@ -13,10 +13,17 @@
  * (the degree is the cycle budget's: the estimator uses these for tilts of
  * a few degrees, where the error is below f32 resolution; at the reduced
  * range's edge the 3e-4 is 3 mm/s^2 of gravity, far below the vibration).
+ * Below |x| < 1/32 rad (1.8 degrees: a level board's roll and pitch, a yaw
+ * near its start) one term less of each,
+ *   sin x = x - x^3/3!    (|error| <= x^5/5!: 2.5e-10, 8e-9 of sin x)
+ *   cos x = 1 - x^2/2!    (|error| <= x^4/4!: 4.1e-8, under one ulp of cos x)
+ * two multiplications and two additions less on the estimator's most
+ * frequent calls (its worst ticks are those of a still board).
  * |x| is clamped to 1e5 rad: beyond, an f32 angle has no fraction of a
  * turn left. */
 #include "estimator/estimator.h"
 
+#define SMALL 0.03125f /* 1/32, exact */
 #define PIO4 0.78539819f
 #define TWO_OVER_PI 0.63661975f
 #define PIO2_HI 1.5707964f
@@ -24,6 +31,12 @@
 
 void trig_sincos(float x, float *s, float *c)
 {
+    if (est_abs_lt(x, SMALL)) {
+        float x2 = x * x;
+        *s = x + (x * x2) * -1.6666667e-1f;
+        *c = 1.0f + x2 * -0.5f;
+        return;
+    }
     int32_t q = 0;
     float r = x;
     if (!est_abs_lt(x, PIO4)) { /* |x| < pi/4 (estimator.h: on the bit patterns) */

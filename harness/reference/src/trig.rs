@@ -7,6 +7,8 @@
 
 use crate::estimator::est_abs_lt;
 
+/// 1/32 rad, exact: below it one term less of each series.
+const SMALL: f32 = 0.03125;
 const PIO4: f32 = 0.78539819;
 const TWO_OVER_PI: f32 = 0.63661975;
 const PIO2_HI: f32 = 1.5707964;
@@ -15,8 +17,13 @@ const PIO2_LO_NEG: f32 = 4.3711388e-8;
 
 /// `trig_sincos`: (sin x, cos x). Reduction to |r| ≤ π/4 by the nearest
 /// multiple of π/2 (skipped when |x| < π/4), Taylor to r⁵ (sin) and r⁴ (cos):
-/// error ≤ r⁷/7! and r⁶/6! (3.7e-5 and 3.3e-4 at |r| = π/4).
+/// error ≤ r⁷/7! and r⁶/6! (3.7e-5 and 3.3e-4 at |r| = π/4); below
+/// |x| < 1/32, to x³ and x² (error ≤ x⁵/5! and x⁴/4!: 2.5e-10 and 4.1e-8).
 pub fn trig_sincos(x: f32) -> (f32, f32) {
+    if est_abs_lt(x, SMALL) {
+        let x2 = x * x;
+        return (x + (x * x2) * -1.6666667e-1f32, 1.0f32 + x2 * -0.5f32);
+    }
     let mut x = x;
     let mut q: i32 = 0;
     let mut r = x;
@@ -55,6 +62,22 @@ mod tests {
             worst = worst.max((s as f64 - es).abs()).max((c as f64 - ec).abs());
         }
         assert!(worst < 3.4e-4, "worst error {worst}");
+    }
+
+    /// Below 1/32 rad the shorter series are within one ulp of sin and cos
+    /// (and of the longer series), on both sides of the switch.
+    #[test]
+    fn small_angles_within_an_ulp() {
+        let mut x = -0.04f32;
+        while x < 0.04 {
+            let (s, c) = trig_sincos(x);
+            let (es, ec) = (x as f64).sin_cos();
+            let ulp = |v: f64| f32::EPSILON as f64 * v.abs().max(f32::MIN_POSITIVE as f64);
+            assert!((s as f64 - es).abs() <= ulp(es), "sin {x}: {s} vs {es}");
+            assert!((c as f64 - ec).abs() <= ulp(ec), "cos {x}: {c} vs {ec}");
+            x += 1.0e-5;
+        }
+        assert_eq!(trig_sincos(0.0), (0.0, 1.0));
     }
 
     #[test]
