@@ -47,6 +47,44 @@ fn set_config_takes_effect_at_the_announced_tick_and_the_checker_follows() {
 }
 
 #[test]
+fn get_config_sends_the_configuration_in_use_again_and_changes_nothing() {
+    let base = hover(6.0, |_| {});
+    let asked = hover(6.0, |c| {
+        c.commands.push((2_000_000_000, Frame::GetConfig(poda_proto::GetConfig { reserved: 0 })));
+        c.commands.push((4_000_000_000, Frame::GetConfig(poda_proto::GetConfig { reserved: 1 })));
+    });
+    assert!(asked.check.clean(), "{:#?}", asked.check.first);
+    let configs: Vec<_> =
+        asked.frames.iter().filter_map(|f| if let Frame::Config(c) = &f.frame { Some(*c) } else { None }).collect();
+    assert_eq!(configs.len(), 2, "the boot's and one answer (reserved 1 is rejected)");
+    let e = configs[1].effective_seq;
+    assert!((18..=22).contains(&e), "the answer says from tick {e}");
+    // The same configuration, from the same source: only effective_seq differs.
+    assert_eq!(poda_proto::Config { effective_seq: 0, ..configs[1] }, configs[0]);
+    // Every tick as without the commands (no reset, the estimator goes on),
+    // but the one after the rejected command, which says so; the cycle
+    // counts aside (the command's bytes arrive under interrupts).
+    assert_eq!(base.ticks.len(), asked.ticks.len());
+    let mut rejected = Vec::new();
+    for (b, a) in base.ticks.iter().zip(&asked.ticks) {
+        let (b, a) = (&b.frame, &a.frame);
+        if a.status & status::CMD_REJECTED != 0 {
+            rejected.push(a.seq);
+        }
+        let same = poda_proto::Tick {
+            status: b.status,
+            step_cycles: b.step_cycles,
+            stage_cycles: b.stage_cycles,
+            est_cycles: b.est_cycles,
+            ..*a
+        };
+        assert_eq!(same, *b, "tick {}", a.seq);
+    }
+    assert!(matches!(rejected[..], [k] if (38..=42).contains(&k)), "rejected at {rejected:?}");
+    assert_eq!(asked.check.ticks_checked, base.check.ticks_checked);
+}
+
+#[test]
 fn damaged_commands_and_line_noise_are_rejected_and_flagged() {
     let good = Frame::SetConfig(new_config()).to_wire();
     let mut bad_crc = good.clone();

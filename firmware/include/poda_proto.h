@@ -6,7 +6,7 @@
 
 #include <stdint.h>
 
-#define PODA_PROTO_VERSION 6u
+#define PODA_PROTO_VERSION 7u
 #define PODA_MAX_BODY 512u
 
 #define PODA_DEV_ACCEL 0x01u /* adxl345 @ 0x53 */
@@ -235,5 +235,12 @@ typedef struct __attribute__((packed)) {
     uint8_t health; /* @30 Devices to treat as healthy this tick (dev:: bits). */
 } poda_inject_t;
 _Static_assert(sizeof(poda_inject_t) == 31, "poda_inject_t layout");
+
+/* Host → firmware: send the Config frame in use again (a host that lost it on the line, or joined a running board), without resetting the board or changing anything. */
+#define PODA_FRAME_GETCONFIG 0x85u
+typedef struct __attribute__((packed)) {
+    uint8_t reserved; /* @0 Must be 0 (other values are reserved for other requests). */
+} poda_get_config_t;
+_Static_assert(sizeof(poda_get_config_t) == 1, "poda_get_config_t layout");
 
 #endif /* PODA_PROTO_H */

@@ -161,13 +161,19 @@ static poda_inject_t inject;
 static volatile uint8_t inject_pending;
 #endif
 
-static void send_config(uint32_t effective_seq)
+/* The Config frame of the configuration in use. */
+static void config_frame(uint32_t effective_seq)
 {
-    state_frame_config_changed(); /* every change of the configuration is announced here */
     poda_config_t w;
     config_to_wire(&config, effective_seq, config_source, &w);
     w.lidar_bias_source = lidar_bias_source;
     telemetry_send(PODA_FRAME_CONFIG, &w, sizeof w);
+}
+
+static void send_config(uint32_t effective_seq)
+{
+    state_frame_config_changed(); /* every change of the configuration is announced here */
+    config_frame(effective_seq);
 }
 
 /* Six-position calibration done: solve Eq. (3), store X, report. */
@@ -205,6 +211,7 @@ static uint8_t handle_commands(uint32_t next_seq)
         poda_config_t config;
         poda_start_calibration_t cal;
         poda_reset_t reset;
+        poda_get_config_t get_config;
 #ifdef PODA_INJECT
         poda_inject_t inject;
 #endif
@@ -226,6 +233,15 @@ static uint8_t handle_commands(uint32_t next_seq)
             config_store_lidar_bias(&config);
             slow_end();
             send_config(next_seq);
+        } else if (type == PODA_FRAME_GETCONFIG) {
+            /* the configuration in use again, for a host that lost its
+             * Config frame: nothing changes (the memos and the State
+             * frame's CRC stay valid) */
+            if (cmd.get_config.reserved != 0) {
+                rejected = 1;
+                continue;
+            }
+            config_frame(next_seq);
         } else if (type == PODA_FRAME_STARTCALIBRATION) {
             calib6_start(&cal, cmd.cal.n, cmd.cal.settle);
 #ifdef PODA_INJECT

@@ -162,6 +162,8 @@ static uint16_t expected_len(uint8_t type)
         return sizeof(poda_start_calibration_t);
     case PODA_FRAME_RESET:
         return sizeof(poda_reset_t);
+    case PODA_FRAME_GETCONFIG:
+        return sizeof(poda_get_config_t);
 #ifdef PODA_INJECT
     case PODA_FRAME_INJECT:
         return sizeof(poda_inject_t);

@@ -109,13 +109,14 @@ fn board_resumes_after_every_gap_on_a_lossy_pty() {
 }
 
 #[test]
-fn a_boot_whose_config_frame_was_lost_is_reset_and_then_checked() {
+fn a_boot_whose_config_frame_was_lost_is_asked_for_it_and_then_checked() {
     let _line = one_at_a_time();
     // The line loses frame 2, the boot's Config frame (after the hello):
-    // the reference cannot start, so hil board asks the board to reset
-    // and checks the new boot; checking having started again, the session
-    // is clean with --allow-gaps (without it the unchecked boot is a
-    // finding: verdict's unit test `a_lost_config_is_uncheckable`).
+    // the reference cannot start, so hil board asks the board for it
+    // (GetConfig; no reset: a board in flight goes on), and the check
+    // resumes from the next State frame; checking having started again,
+    // the session is clean with --allow-gaps (without it the unchecked
+    // ticks are a finding: verdict's unit test `a_lost_config_is_uncheckable`).
     let (mut sim, path) = common::sim_pty(&["--pty", "--duration", "120", "--speed", "16", "--drop-frame", "2"]);
     let out = hil(&["board", "--port", &path, "--duration", "2", "--hello-timeout", "60", "--json", "--allow-gaps"]);
     let _ = sim.kill();
@@ -124,10 +125,11 @@ fn a_boot_whose_config_frame_was_lost_is_reset_and_then_checked() {
         serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stderr)));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
-        stderr.contains("came without its Config frame") && stderr.contains("asked the board to reset"),
+        stderr.contains("came without its Config frame") && stderr.contains("asked the board for it (GetConfig)"),
         "{stderr}"
     );
-    assert_eq!(v["resets"], 1, "{v}");
+    assert!(!stderr.contains("asked the board to reset"), "{stderr}");
+    assert_eq!(v["resets"], 0, "{v}");
     let lost = v["lost_configs"].as_array().unwrap();
     assert_eq!(lost.len(), 1, "{v}");
     assert_eq!((&lost[0]["seq"], &lost[0]["recovered"]), (&serde_json::json!(0), &serde_json::json!(true)), "{v}");
@@ -136,7 +138,9 @@ fn a_boot_whose_config_frame_was_lost_is_reset_and_then_checked() {
         v["ticks_checked"].as_u64().unwrap(),
         v["ticks_unchecked"].as_u64().unwrap(),
     );
-    assert!(unchecked >= 1 && unchecked == lost[0]["ticks"].as_u64().unwrap(), "{v}");
+    // Unchecked: the ticks before the answer, and those until its State frame.
+    let before = lost[0]["ticks"].as_u64().unwrap();
+    assert!(before >= 1 && unchecked >= before && unchecked <= before + 2, "{v}");
     assert!(checked >= 150 && checked + unchecked == received && v["divergences"] == 0, "{v}");
     assert!(out.status.success() && v["verdict"]["rules"].as_array().unwrap().is_empty(), "{v}");
 }

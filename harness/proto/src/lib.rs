@@ -20,7 +20,7 @@ pub use decoder::{Decoder, DecoderStats, Event};
 pub use header::{c_header, json_schema, markdown_tables};
 
 /// Protocol version: bumped on any change to a layout or to the framing.
-pub const PROTO_VERSION: u16 = 6;
+pub const PROTO_VERSION: u16 = 7;
 
 /// Longest frame body any layout has; longer runs between zeros are garbage.
 pub const MAX_BODY: usize = 512;
@@ -527,6 +527,16 @@ frame! {
     }
 }
 
+frame! {
+    /// Host → firmware: send the Config frame in use again (a host that lost
+    /// it on the line, or joined a running board), without resetting the
+    /// board or changing anything.
+    pub struct GetConfig = 0x85 as "poda_get_config_t" {
+        /// Must be 0 (other values are reserved for other requests).
+        reserved: u8,
+    }
+}
+
 /// The only accepted [`Reset::magic`].
 pub const RESET_MAGIC: u8 = 0xA5;
 
@@ -560,7 +570,7 @@ pub mod reset_cause {
 
 /// Host → firmware commands and what the firmware answers to each:
 /// type byte, name, body, answer (docs/protocol.md is generated from it).
-pub const COMMANDS: [(u8, &str, &str, &str); 4] = [
+pub const COMMANDS: [(u8, &str, &str, &str); 5] = [
     (
         SET_CONFIG,
         "SetConfig",
@@ -585,6 +595,12 @@ pub const COMMANDS: [(u8, &str, &str, &str); 4] = [
         "the Inject layout",
         "Injection builds (Hello `mode` = 1) only: the firmware runs one step on the values and answers with that step's Tick frame. A sensor build rejects it (status CMD_REJECTED).",
     ),
+    (
+        GetConfig::TYPE,
+        "GetConfig",
+        "the GetConfig layout",
+        "With `reserved` = 0: a Config frame with the configuration in use, `effective_seq` = the next tick's `seq` (it has been in use since the last Config frame: nothing changes, the board is not reset, the estimator goes on), then, within `every` ticks, a State frame to resume checking from. Any other value: no answer, and the next tick frame has status CMD_REJECTED.",
+    ),
 ];
 
 /// A decoded frame.
@@ -604,6 +620,8 @@ pub enum Frame {
     Reset(Reset),
     /// Host → firmware (injection builds).
     Inject(Inject),
+    /// Host → firmware.
+    GetConfig(GetConfig),
 }
 
 /// Every layout, for the header generator and docs.
@@ -616,6 +634,7 @@ pub const LAYOUTS: &[wire::LayoutDesc] = &[
     StartCalibration::LAYOUT,
     Reset::LAYOUT,
     Inject::LAYOUT,
+    GetConfig::LAYOUT,
 ];
 
 /// Why a frame could not be decoded.
@@ -674,6 +693,7 @@ impl Frame {
             StartCalibration::TYPE => StartCalibration::decode(body).map(Frame::StartCalibration),
             Reset::TYPE => Reset::decode(body).map(Frame::Reset),
             Inject::TYPE => Inject::decode(body).map(Frame::Inject),
+            GetConfig::TYPE => GetConfig::decode(body).map(Frame::GetConfig),
             other => Err(FrameError::UnknownType { type_byte: other }),
         }
     }
@@ -716,6 +736,10 @@ impl Frame {
             }
             Frame::Inject(f) => {
                 raw.push(Inject::TYPE);
+                f.encode(&mut raw);
+            }
+            Frame::GetConfig(f) => {
+                raw.push(GetConfig::TYPE);
                 f.encode(&mut raw);
             }
         }

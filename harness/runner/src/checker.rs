@@ -333,7 +333,11 @@ impl Checker {
             Frame::Tick(t) => self.tick(t, t_ns),
             Frame::CalResult(r) => self.cal_result(r, t_ns),
             Frame::State(w) => self.state(w, t_ns),
-            Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => {}
+            Frame::SetConfig(_)
+            | Frame::StartCalibration(_)
+            | Frame::Reset(_)
+            | Frame::Inject(_)
+            | Frame::GetConfig(_) => {}
         }
     }
 

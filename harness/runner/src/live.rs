@@ -137,6 +137,11 @@ pub async fn send_reset(out: &mut Output<'_>) -> bool {
     send(out, &Frame::Reset(poda_proto::Reset { magic: poda_proto::RESET_MAGIC })).await.is_ok()
 }
 
+/// Asks the board for its Config frame again (a GetConfig command).
+pub async fn send_get_config(out: &mut Output<'_>) -> bool {
+    send(out, &Frame::GetConfig(poda_proto::GetConfig { reserved: 0 })).await.is_ok()
+}
+
 /// Feeds bytes that arrived `elapsed` after opening; a board that reset is
 /// a note for the user, another protocol version the end.
 fn push(
@@ -167,19 +172,25 @@ fn push(
 /// running when the port opened, a virtual board, a hello lost on the line).
 pub const RESET_AFTER: std::time::Duration = std::time::Duration::from_millis(1500);
 
-/// At most this many resets a session: for a missed hello, and for a boot
-/// whose Config frame was lost (the reference cannot start without it).
+/// At most this many resets a session, for a missed hello.
 pub const MAX_RESETS: u32 = 3;
+
+/// At most this many GetConfig commands a session, for boots whose Config
+/// frame was lost (the reference cannot start without it): one as soon as
+/// a boot's ticks come without it, again after each [`RESET_AFTER`] while
+/// none has come (the command or its answer lost on the line too).
+pub const MAX_CONFIG_ASKS: u32 = 5;
 
 /// Reads `input` (a serial port, a TCP stream) into a live session until
 /// the duration is up, the stream ends or fails, or `stop` says so (looked
 /// at every [`POLL`]). If no hello has come after [`RESET_AFTER`] and
 /// `output` is given, a reset command is sent on it (a real Arduino resets
 /// when the port opens; a board that did not, or a virtual one, needs it),
-/// again after each [`RESET_AFTER`] without one; and when the ticks of a
-/// boot that began after the last reset come without its Config frame
-/// (lost on a lossy line), so nothing could be checked: [`MAX_RESETS`] in
-/// all. `progress` is called about twice a second.
+/// again after each [`RESET_AFTER`] without one, [`MAX_RESETS`] in all; and
+/// when the ticks of a boot come without its Config frame (lost on a lossy
+/// line), so nothing could be checked, a GetConfig command asks for it
+/// (the board goes on, not reset: it may be flying), [`MAX_CONFIG_ASKS`]
+/// in all. `progress` is called about twice a second.
 pub async fn live_loop(
     input: &mut Input<'_>,
     mut output: Option<&mut Output<'_>>,
@@ -193,30 +204,39 @@ pub async fn live_loop(
     let mut notes = Vec::new();
     let mut stream_error = None;
     let mut last_progress = 0.0f64;
-    // Resets asked for, when the last was, and the boots seen by then.
-    let (mut resets, mut last_reset, mut boots_then) = (0u32, std::time::Duration::ZERO, 0u64);
+    // Resets asked for and when the last was; Config frames asked for, when
+    // the last was, and the boot it was asked for.
+    let (mut resets, mut last_reset) = (0u32, std::time::Duration::ZERO);
+    let (mut asks, mut last_ask, mut asked_boot) = (0u32, std::time::Duration::ZERO, 0u64);
     let mut closed = false;
     loop {
         let elapsed = started.elapsed();
-        let boots = u64::from(session.hello().is_some()) + session.stats().resets;
-        let can_reset = output.is_some() && resets < MAX_RESETS;
-        let why = if !can_reset {
-            None
-        } else if session.hello().is_none() && elapsed >= last_reset + RESET_AFTER {
-            Some(format!("no hello after {:.1} s", elapsed.as_secs_f64()))
-        } else if session.config_missing() && boots > boots_then {
-            Some(format!(
-                "ticks of the boot at {:.1} s came without its Config frame (lost on the line), so the reference cannot start",
-                session.stats().boot_ns.unwrap_or(0) as f64 / 1e9
-            ))
-        } else {
-            None
-        };
-        if let (Some(why), Some(out)) = (why, output.as_deref_mut()) {
-            resets += 1;
-            (last_reset, boots_then) = (elapsed, boots);
-            if send_reset(out).await {
-                notes.push(format!("{}: {why}: asked the board to reset", opts.name));
+        if let Some(out) = output.as_deref_mut() {
+            if resets < MAX_RESETS && session.hello().is_none() && elapsed >= last_reset + RESET_AFTER {
+                resets += 1;
+                last_reset = elapsed;
+                if send_reset(out).await {
+                    notes.push(format!(
+                        "{}: no hello after {:.1} s: asked the board to reset",
+                        opts.name,
+                        elapsed.as_secs_f64()
+                    ));
+                }
+            }
+            let boot = u64::from(session.hello().is_some()) + session.stats().resets;
+            if asks < MAX_CONFIG_ASKS
+                && session.config_missing()
+                && (boot > asked_boot || elapsed >= last_ask + RESET_AFTER)
+            {
+                asks += 1;
+                (last_ask, asked_boot) = (elapsed, boot);
+                if send_get_config(out).await {
+                    notes.push(format!(
+                        "{}: ticks of the boot at {:.1} s came without its Config frame (lost on the line), so the reference cannot start: asked the board for it (GetConfig)",
+                        opts.name,
+                        session.stats().boot_ns.unwrap_or(0) as f64 / 1e9
+                    ));
+                }
             }
         }
         if stop() || opts.duration.is_some_and(|d| elapsed >= d) {

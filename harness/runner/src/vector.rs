@@ -208,9 +208,12 @@ impl Recording {
                 self.estimate(t, t_ns)
             }
             Frame::CalResult(r) => self.w.write_json(topics::CAL_RESULT_TOPIC, t_ns, r),
-            Frame::State(_) | Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => {
-                Ok(())
-            }
+            Frame::State(_)
+            | Frame::SetConfig(_)
+            | Frame::StartCalibration(_)
+            | Frame::Reset(_)
+            | Frame::Inject(_)
+            | Frame::GetConfig(_) => Ok(()),
         }
     }
 

@@ -89,7 +89,12 @@ pub fn telemetry_topic(frame: &Frame) -> Option<&'static str> {
         Frame::Config(_) => Some(CONFIG_TOPIC),
         Frame::Tick(_) => Some(TICK_TOPIC),
         Frame::CalResult(_) => Some(CAL_RESULT_TOPIC),
-        Frame::State(_) | Frame::SetConfig(_) | Frame::StartCalibration(_) | Frame::Reset(_) | Frame::Inject(_) => None,
+        Frame::State(_)
+        | Frame::SetConfig(_)
+        | Frame::StartCalibration(_)
+        | Frame::Reset(_)
+        | Frame::Inject(_)
+        | Frame::GetConfig(_) => None,
     }
 }
 
