@@ -50,17 +50,27 @@ fn set_config_takes_effect_at_the_announced_tick_and_the_checker_follows() {
 fn get_config_sends_the_configuration_in_use_again_and_changes_nothing() {
     let base = hover(6.0, |_| {});
     let asked = hover(6.0, |c| {
-        c.commands.push((2_000_000_000, Frame::GetConfig(poda_proto::GetConfig { reserved: 0 })));
-        c.commands.push((4_000_000_000, Frame::GetConfig(poda_proto::GetConfig { reserved: 1 })));
+        c.commands.push((2_000_000_000, Frame::GetConfig(poda_proto::GetConfig { hello: 0 })));
+        c.commands.push((3_000_000_000, Frame::GetConfig(poda_proto::GetConfig { hello: 1 })));
+        c.commands.push((4_000_000_000, Frame::GetConfig(poda_proto::GetConfig { hello: 2 })));
     });
     assert!(asked.check.clean(), "{:#?}", asked.check.first);
     let configs: Vec<_> =
         asked.frames.iter().filter_map(|f| if let Frame::Config(c) = &f.frame { Some(*c) } else { None }).collect();
-    assert_eq!(configs.len(), 2, "the boot's and one answer (reserved 1 is rejected)");
-    let e = configs[1].effective_seq;
-    assert!((18..=22).contains(&e), "the answer says from tick {e}");
-    // The same configuration, from the same source: only effective_seq differs.
-    assert_eq!(poda_proto::Config { effective_seq: 0, ..configs[1] }, configs[0]);
+    assert_eq!(configs.len(), 3, "the boot's and two answers (hello 2 is rejected)");
+    for (c, from) in configs[1..].iter().zip([18..=22, 28..=32]) {
+        assert!(from.contains(&c.effective_seq), "an answer says from tick {}", c.effective_seq);
+        // The same configuration, from the same source: only effective_seq differs.
+        assert_eq!(poda_proto::Config { effective_seq: 0, ..*c }, configs[0]);
+    }
+    // hello 1: the boot's hello again, with the next tick's seq, right
+    // before the Config frame; no reset.
+    let hellos: Vec<_> = asked.frames.iter().filter(|f| matches!(f.frame, Frame::Hello(_))).collect();
+    assert_eq!(hellos.len(), 2);
+    let Frame::Hello(again) = hellos[1].frame else { unreachable!() };
+    assert_eq!(again.next_seq, configs[2].effective_seq);
+    assert_eq!(poda_proto::Hello { next_seq: 0, ..again }, asked.hello.frame);
+    assert!(asked.resets.is_empty(), "a hello sent again is no reset");
     // Every tick as without the commands (no reset, the estimator goes on),
     // but the one after the rejected command, which says so; the cycle
     // counts aside (the command's bytes arrive under interrupts).

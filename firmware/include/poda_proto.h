@@ -72,8 +72,9 @@ typedef struct __attribute__((packed)) {
     uint8_t calib_source; /* @98 Where it came from (config_source:: values). */
     uint8_t mode; /* @99 0: sensors on the I²C bus; 1: injection build (sensor values come from the host's Inject frames). */
     uint8_t lidar_bias_source; /* @100 Where the LiDAR bias table in use at boot came from (config_source:: values; DEFAULT = none). */
+    uint32_t next_seq; /* @101 0 in the Hello a boot sends. In one sent again (GetConfig with `hello` = 1: a host that joined a running board) the seq of the next tick: the same boot goes on, not a reset; the parts' IDs, status and trimming are as last read (a re-probe reads them again). */
 } poda_hello_t;
-_Static_assert(sizeof(poda_hello_t) == 101, "poda_hello_t layout");
+_Static_assert(sizeof(poda_hello_t) == 105, "poda_hello_t layout");
 
 /* One per tick: the raw values the step read, health and timing. */
 #define PODA_FRAME_TICK 0x02u
@@ -236,10 +237,10 @@ typedef struct __attribute__((packed)) {
 } poda_inject_t;
 _Static_assert(sizeof(poda_inject_t) == 31, "poda_inject_t layout");
 
-/* Host → firmware: send the Config frame in use again (a host that lost it on the line, or joined a running board), without resetting the board or changing anything. */
+/* Host → firmware: send the Config frame in use again (a host that lost it on the line), or the Hello frame and then it (a host that joined a running board), without resetting the board or changing anything. */
 #define PODA_FRAME_GETCONFIG 0x85u
 typedef struct __attribute__((packed)) {
-    uint8_t reserved; /* @0 Must be 0 (other values are reserved for other requests). */
+    uint8_t hello; /* @0 1: the Hello frame first; 0: the Config frame only; other values are rejected. */
 } poda_get_config_t;
 _Static_assert(sizeof(poda_get_config_t) == 1, "poda_get_config_t layout");
 

@@ -234,12 +234,18 @@ static uint8_t handle_commands(uint32_t next_seq)
             slow_end();
             send_config(next_seq);
         } else if (type == PODA_FRAME_GETCONFIG) {
-            /* the configuration in use again, for a host that lost its
-             * Config frame: nothing changes (the memos and the State
-             * frame's CRC stay valid) */
-            if (cmd.get_config.reserved != 0) {
+            /* the configuration in use again (a host that lost its Config
+             * frame), after the hello (a host that joined the running
+             * board): nothing changes, the memos and the State frame's
+             * CRC stay valid */
+            if (cmd.get_config.hello > 1) {
                 rejected = 1;
                 continue;
+            }
+            if (cmd.get_config.hello) {
+                hello.next_seq = next_seq; /* the same boot, not a reset */
+                telemetry_send(PODA_FRAME_HELLO, &hello, sizeof hello);
+                hello.next_seq = 0;
             }
             config_frame(next_seq);
         } else if (type == PODA_FRAME_STARTCALIBRATION) {

@@ -146,6 +146,45 @@ fn a_boot_whose_config_frame_was_lost_is_asked_for_it_and_then_checked() {
 }
 
 #[test]
+fn a_session_that_joins_a_running_board_checks_it_without_a_reset() {
+    let _line = one_at_a_time();
+    // The first session sees the boot; the second opens the port on the
+    // board as it runs (a ground station plugged into a flying board): no
+    // hello on the line, so hil board asks for it (GetConfig with hello),
+    // the board sends it again with its next tick's seq and its Config
+    // frame, and goes on; the check starts from the next State frame.
+    let (mut sim, path) = common::sim_pty(&["--pty", "--duration", "120", "--speed", "16"]);
+    let first = hil(&["board", "--port", &path, "--duration", "1", "--hello-timeout", "60", "--json"]);
+    let joined = hil(&["board", "--port", &path, "--duration", "3", "--hello-timeout", "60", "--json"]);
+    let _ = sim.kill();
+    let _ = sim.wait();
+    let parse = |o: &std::process::Output| -> serde_json::Value {
+        serde_json::from_slice(&o.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&o.stderr)))
+    };
+    let (a, v) = (parse(&first), parse(&joined));
+    assert!(first.status.success() && a["joined_at"].is_null(), "{a}");
+    let stderr = String::from_utf8_lossy(&joined.stderr);
+    assert!(
+        stderr.contains("asked the board for it (GetConfig") && stderr.contains("joined the running board at tick"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("asked the board to reset"), "{stderr}");
+    assert_eq!(v["resets"], 0, "{v}");
+    let at = v["joined_at"].as_u64().unwrap_or_else(|| panic!("{v}"));
+    assert!(at > 100, "the board had run the first session's ticks: {v}");
+    let (received, checked, unchecked) = (
+        v["ticks_received"].as_u64().unwrap(),
+        v["ticks_checked"].as_u64().unwrap(),
+        v["ticks_unchecked"].as_u64().unwrap(),
+    );
+    // Unchecked: the tick before the first State frame after the hello.
+    assert!(unchecked <= 2 && checked >= 150 && checked + unchecked == received, "{v}");
+    assert!(v["states_checked"].as_u64().unwrap() >= 50 && v["divergences"] == 0, "{v}");
+    assert!(v["lost_configs"].as_array().unwrap().is_empty() && v["gaps"].as_array().unwrap().is_empty(), "{v}");
+    assert!(joined.status.success() && v["verdict"]["rules"].as_array().unwrap().is_empty(), "{v}");
+}
+
+#[test]
 fn board_resumes_after_every_gap_over_tcp() {
     let _line = one_at_a_time();
     // The ESP8266 bridge's transport: the virtual board's bytes, one frame

@@ -174,6 +174,8 @@ frame! {
         mode: u8,
         /// Where the LiDAR bias table in use at boot came from (config_source:: values; DEFAULT = none).
         lidar_bias_source: u8,
+        /// 0 in the Hello a boot sends. In one sent again (GetConfig with `hello` = 1: a host that joined a running board) the seq of the next tick: the same boot goes on, not a reset; the parts' IDs, status and trimming are as last read (a re-probe reads them again).
+        next_seq: u32,
     }
 }
 
@@ -529,11 +531,11 @@ frame! {
 
 frame! {
     /// Host → firmware: send the Config frame in use again (a host that lost
-    /// it on the line, or joined a running board), without resetting the
-    /// board or changing anything.
+    /// it on the line), or the Hello frame and then it (a host that joined a
+    /// running board), without resetting the board or changing anything.
     pub struct GetConfig = 0x85 as "poda_get_config_t" {
-        /// Must be 0 (other values are reserved for other requests).
-        reserved: u8,
+        /// 1: the Hello frame first; 0: the Config frame only; other values are rejected.
+        hello: u8,
     }
 }
 
@@ -599,7 +601,7 @@ pub const COMMANDS: [(u8, &str, &str, &str); 5] = [
         GetConfig::TYPE,
         "GetConfig",
         "the GetConfig layout",
-        "With `reserved` = 0: a Config frame with the configuration in use, `effective_seq` = the next tick's `seq` (it has been in use since the last Config frame: nothing changes, the board is not reset, the estimator goes on), then, within `every` ticks, a State frame to resume checking from. Any other value: no answer, and the next tick frame has status CMD_REJECTED.",
+        "With `hello` = 1: the Hello frame (`next_seq` = the next tick's `seq`), then as with 0. With `hello` = 0: a Config frame with the configuration in use, `effective_seq` = the next tick's `seq` (it has been in use since the last Config frame). Nothing changes, the board is not reset, the estimator goes on; within `every` ticks a State frame follows, to resume checking from. Any other value: no answer, and the next tick frame has status CMD_REJECTED.",
     ),
 ];
 

@@ -278,6 +278,9 @@ pub struct Checker {
     /// This boot's ticks came without its Config frame (the open entry of
     /// `report.lost_configs`).
     config_lost: bool,
+    /// Joined a running board (its hello sent again): no reference until a
+    /// Config frame and then a State frame.
+    joined: bool,
     report: CheckReport,
 }
 
@@ -305,6 +308,15 @@ impl Checker {
     /// A frame from the firmware.
     pub fn frame(&mut self, frame: &Frame, t_ns: u64) {
         match frame {
+            // Sent again (GetConfig): the same boot goes on. A check that
+            // has no reference yet (a session that joined the running board)
+            // starts from the next State frame, after the Config frame.
+            Frame::Hello(h) if h.next_seq != 0 => {
+                if self.est.is_none() && !self.booted {
+                    self.joined = true;
+                    self.seq.resume_at(h.next_seq.wrapping_sub(1));
+                }
+            }
             Frame::Hello(_) => {
                 // A new boot: the firmware starts from scratch.
                 self.est = None;
@@ -316,14 +328,17 @@ impl Checker {
                 self.config_reported = false;
                 self.booted = true;
                 self.config_lost = false;
+                self.joined = false;
             }
             Frame::Config(c) => {
                 self.report.configs += 1;
                 if self.est.is_none() {
                     self.est = Some(Estimator::new(EstConfig::from_wire(c)));
-                    // After ticks that came without it, the firmware's state
-                    // is not the reference's fresh one: a State frame resumes.
-                    if self.config_lost {
+                    // After ticks that came without it, or joining a running
+                    // board, the firmware's state is not the reference's
+                    // fresh one: a State frame resumes.
+                    let joined = std::mem::take(&mut self.joined);
+                    if self.config_lost || joined {
                         self.suspended = true;
                     }
                 } else {
@@ -716,6 +731,37 @@ mod tests {
         assert!(!c.config_missing());
         assert_eq!(r.lost_configs, [LostConfig { seq: 0, ticks: 20, recovered: true }]);
         assert_eq!((r.ticks_checked, r.ticks_unchecked, r.divergences), (20, 20, 0));
+    }
+
+    /// A session that joined the running board: its hello sent again
+    /// (`next_seq` 10), the Config frame, then the stream from tick 10 on.
+    /// The firmware's state is not a fresh reference's: checking waits for
+    /// the State frame of tick 11 and goes on from there, no gap, no lost
+    /// Config; a hello sent again to a check under way changes nothing.
+    #[test]
+    fn a_joined_board_is_checked_from_its_first_state_frame() {
+        let config = EstConfig::default_for(0.1).to_wire(0, 0);
+        let frames = stream(&config, 30);
+        let again = |next_seq| Frame::Hello(poda_proto::Hello { next_seq, ..poda_proto::Hello::default() });
+        let mut c = Checker::new();
+        c.frame(&again(10), 0);
+        c.frame(&Frame::Config(Config { effective_seq: 10, ..config }), 0);
+        for f in frames.iter().filter(|f| match f {
+            Frame::Tick(t) => t.seq >= 10,
+            Frame::State(w) => w.seq >= 10,
+            _ => false,
+        }) {
+            c.frame(f, 0);
+            if matches!(f, Frame::Tick(t) if t.seq == 20) {
+                c.frame(&again(21), 0);
+            }
+        }
+        let r = c.report();
+        assert_eq!(r.divergences, 0, "{:?}", r.first);
+        // Ticks 10 and 11 wait (tick 11's State frame follows it); 12..=29 are checked.
+        assert_eq!((r.ticks_checked, r.ticks_unchecked), (18, 2));
+        assert!(r.gaps.is_empty() && r.lost_configs.is_empty() && r.errors.is_empty(), "{r:?}");
+        assert!(r.states_checked >= 8);
     }
 
     #[test]

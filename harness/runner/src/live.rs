@@ -138,8 +138,10 @@ pub async fn send_reset(out: &mut Output<'_>) -> bool {
 }
 
 /// Asks the board for its Config frame again (a GetConfig command).
-pub async fn send_get_config(out: &mut Output<'_>) -> bool {
-    send(out, &Frame::GetConfig(poda_proto::GetConfig { reserved: 0 })).await.is_ok()
+/// With `hello`, the Hello frame first (a board that was running when the
+/// port opened: it goes on, not reset).
+pub async fn send_get_config(out: &mut Output<'_>, hello: bool) -> bool {
+    send(out, &Frame::GetConfig(poda_proto::GetConfig { hello: u8::from(hello) })).await.is_ok()
 }
 
 /// Feeds bytes that arrived `elapsed` after opening; a board that reset is
@@ -160,6 +162,12 @@ fn push(
                 hello.fw_version_string(),
                 hello.reset_cause
             )),
+            LiveEvent::Hello { hello, .. } if hello.next_seq != 0 => notes.push(format!(
+                "{}: joined the running board at tick {} (its hello sent again, firmware {}: no reset); checking starts from its next State frame",
+                opts.name,
+                hello.next_seq,
+                hello.fw_version_string()
+            )),
             LiveEvent::Hello { .. } => {}
             LiveEvent::VersionMismatch(error) => return Err(LiveError::Version { name: opts.name.clone(), error }),
         }
@@ -167,9 +175,11 @@ fn push(
     Ok(notes)
 }
 
-/// When no hello has come this long after opening (or after the last
-/// reset it asked for), the host asks the board to reset (a board already
-/// running when the port opened, a virtual board, a hello lost on the line).
+/// When no hello has come this long after opening, the host asks the
+/// board for it (GetConfig with `hello`: a board already running when the
+/// port opened, a virtual board, goes on); when none has come this long
+/// after that, or after the last reset it asked for, it asks the board to
+/// reset (a firmware that did not answer, a hello lost on the line).
 pub const RESET_AFTER: std::time::Duration = std::time::Duration::from_millis(1500);
 
 /// At most this many resets a session, for a missed hello.
@@ -184,9 +194,11 @@ pub const MAX_CONFIG_ASKS: u32 = 5;
 /// Reads `input` (a serial port, a TCP stream) into a live session until
 /// the duration is up, the stream ends or fails, or `stop` says so (looked
 /// at every [`POLL`]). If no hello has come after [`RESET_AFTER`] and
-/// `output` is given, a reset command is sent on it (a real Arduino resets
-/// when the port opens; a board that did not, or a virtual one, needs it),
-/// again after each [`RESET_AFTER`] without one, [`MAX_RESETS`] in all; and
+/// `output` is given, the board is asked for its hello (a real Arduino
+/// resets when the port opens; a board that did not, or a virtual one, is
+/// joined as it runs), and if none has come [`RESET_AFTER`] later, a reset
+/// command is sent, again after each [`RESET_AFTER`] without one,
+/// [`MAX_RESETS`] in all; and
 /// when the ticks of a boot come without its Config frame (lost on a lossy
 /// line), so nothing could be checked, a GetConfig command asks for it
 /// (the board goes on, not reset: it may be flying), [`MAX_CONFIG_ASKS`]
@@ -204,15 +216,26 @@ pub async fn live_loop(
     let mut notes = Vec::new();
     let mut stream_error = None;
     let mut last_progress = 0.0f64;
-    // Resets asked for and when the last was; Config frames asked for, when
-    // the last was, and the boot it was asked for.
-    let (mut resets, mut last_reset) = (0u32, std::time::Duration::ZERO);
+    // The hello asked for; resets asked for; when the last of those was;
+    // Config frames asked for, when the last was, and the boot it was for.
+    let (mut hello_asked, mut resets, mut last_reset) = (false, 0u32, std::time::Duration::ZERO);
     let (mut asks, mut last_ask, mut asked_boot) = (0u32, std::time::Duration::ZERO, 0u64);
     let mut closed = false;
     loop {
         let elapsed = started.elapsed();
         if let Some(out) = output.as_deref_mut() {
-            if resets < MAX_RESETS && session.hello().is_none() && elapsed >= last_reset + RESET_AFTER {
+            let no_hello = session.hello().is_none() && elapsed >= last_reset + RESET_AFTER;
+            if no_hello && !hello_asked {
+                hello_asked = true;
+                last_reset = elapsed;
+                if send_get_config(out, true).await {
+                    notes.push(format!(
+                        "{}: no hello after {:.1} s: asked the board for it (GetConfig: a running board goes on, not reset)",
+                        opts.name,
+                        elapsed.as_secs_f64()
+                    ));
+                }
+            } else if no_hello && resets < MAX_RESETS {
                 resets += 1;
                 last_reset = elapsed;
                 if send_reset(out).await {
@@ -230,7 +253,7 @@ pub async fn live_loop(
             {
                 asks += 1;
                 (last_ask, asked_boot) = (elapsed, boot);
-                if send_get_config(out).await {
+                if send_get_config(out, false).await {
                     notes.push(format!(
                         "{}: ticks of the boot at {:.1} s came without its Config frame (lost on the line), so the reference cannot start: asked the board for it (GetConfig)",
                         opts.name,

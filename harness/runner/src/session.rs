@@ -109,6 +109,9 @@ pub struct SessionStats {
     pub boot_ns: Option<Nanos>,
     /// Tick frames since the latest hello.
     pub boot_ticks: u64,
+    /// The session joined a running board, whose hello came sent again
+    /// (GetConfig, no reset): the `next_seq` it said, the first tick after it.
+    pub joined_at: Option<u32>,
 }
 
 /// Where a session joins the stream.
@@ -261,7 +264,7 @@ impl Session {
             self.silence(t_ns);
         }
         match &f {
-            Frame::Hello(h) => events.push(self.hello_frame(h, t_ns)),
+            Frame::Hello(h) => events.extend(self.hello_frame(h, t_ns)),
             Frame::Tick(t) => self.tick(t),
             Frame::State(w) => self.state(w.seq),
             _ => {}
@@ -296,8 +299,24 @@ impl Session {
         self.stats.last_frame_ns = Some(t_ns);
     }
 
-    /// A hello: a boot, the first or a reset.
-    fn hello_frame(&mut self, h: &Hello, t_ns: Nanos) -> SessionEvent {
+    /// A hello: a boot, the first or a reset; or one sent again
+    /// (`next_seq` > 0, GetConfig), which is no reset: a session that
+    /// joined the running board takes it as its hello (and goes on at
+    /// its `next_seq`), one that has a hello ignores it.
+    fn hello_frame(&mut self, h: &Hello, t_ns: Nanos) -> Option<SessionEvent> {
+        if h.next_seq != 0 {
+            if self.hello.is_some() {
+                return None;
+            }
+            self.hello = Some(*h);
+            self.stats.hello_ns.get_or_insert(t_ns);
+            self.stats.boot_ns = Some(t_ns);
+            self.stats.boot_ticks = 0;
+            self.stats.period_ns = 1_000_000_000 / u64::from(h.tick_hz.max(1));
+            self.stats.joined_at = Some(h.next_seq);
+            self.seq.resume_at(h.next_seq.wrapping_sub(1));
+            return Some(SessionEvent::Hello { hello: *h, reset: false });
+        }
         let reset = self.hello.is_some();
         if reset {
             self.stats.resets += 1;
@@ -308,7 +327,7 @@ impl Session {
         self.stats.boot_ticks = 0;
         self.stats.period_ns = 1_000_000_000 / u64::from(h.tick_hz.max(1));
         self.seq.restart();
-        SessionEvent::Hello { hello: *h, reset }
+        Some(SessionEvent::Hello { hello: *h, reset })
     }
 
     fn tick(&mut self, t: &Tick) {
@@ -463,6 +482,35 @@ mod tests {
         let e = s.push(&hello, 5);
         assert!(matches!(e[..], [SessionEvent::Hello { reset: true, .. }]), "{e:?}");
         assert_eq!(s.stats().resets, 1);
+    }
+
+    /// A hello sent again (GetConfig, `next_seq` > 0) is the hello of a
+    /// session that joined the running board, not a boot: the ticks go on
+    /// from its `next_seq` (none missing); to a session that has a hello it
+    /// is nothing, not a reset.
+    #[test]
+    fn a_hello_sent_again_joins_the_running_board_and_is_no_reset() {
+        let tick = |seq| Frame::Tick(Tick { seq, ..Tick::default() }).to_wire();
+        let again = |next_seq| {
+            Frame::Hello(Hello { proto_version: poda_proto::PROTO_VERSION, next_seq, ..Hello::default() }).to_wire()
+        };
+        let mut s = Session::new();
+        let mut wire = vec![0u8];
+        wire.extend(tick(40));
+        wire.extend(tick(41));
+        s.push(&wire, 1);
+        let e = s.push(&again(42), 2);
+        assert!(matches!(e[..], [SessionEvent::Hello { reset: false, .. }]), "{e:?}");
+        s.push(&tick(42), 3);
+        s.push(&tick(43), 4);
+        let st = s.stats();
+        assert_eq!((st.joined_at, st.missing_ticks, st.resets, st.boot_ticks), (Some(42), 0, 0, 2), "{st:?}");
+        assert!(s.push(&again(44), 5).is_empty(), "the board's hello again, to a session that has it");
+        s.push(&tick(44), 6);
+        assert_eq!((s.stats().resets, s.stats().missing_ticks, s.stats().out_of_order_ticks), (0, 0, 0));
+        // A boot's hello after it is a reset, as ever.
+        let boot = Frame::Hello(Hello { proto_version: poda_proto::PROTO_VERSION, ..Hello::default() }).to_wire();
+        assert!(matches!(s.push(&boot, 7)[..], [SessionEvent::Hello { reset: true, .. }]));
     }
 
     /// Joined mid-stream, a reset whose hello the line lost: the new boot's

@@ -313,6 +313,7 @@ fn print_json(args: &Args, e: &Ended, verdict: &Verdict, injected: Option<usize>
         "frames_per_second": e.fps(),
         "corrupt_frames": stats.corrupt_frames,
         "resets": stats.resets,
+        "joined_at": stats.joined_at,
         "missing_ticks": stats.missing_ticks,
         "missing_before_hello": stats.missing_before_hello,
         "divergences": report.divergences,
@@ -366,6 +367,9 @@ fn print_human(args: &Args, e: &Ended, verdict: &Verdict) {
         stats.resets,
         stats.missing_ticks
     );
+    if let Some(k) = stats.joined_at {
+        println!("  joined the running board at tick {k} (its hello sent again: no reset)");
+    }
     if !report.gaps.is_empty() {
         println!(
             "  gaps: {} ({} ticks lost), {} of {} received ticks checked ({:.1} %), {} unchecked until a State frame",
