@@ -27,6 +27,7 @@ fn opts(name: &str, secs: f64) -> LiveOptions {
         name: name.into(),
         duration: Some(Duration::from_secs_f64(secs)),
         hello_timeout: Duration::from_secs(10),
+        join: true,
     }
 }
 
@@ -120,7 +121,8 @@ fn a_wrong_baud_rate_is_diagnosed() {
     // At a wrong baud rate every byte is garbled: simulate with bytes that
     // never form a frame.
     let garbage: Vec<u8> = (0..20_000u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8).collect();
-    let o = LiveOptions { name: "/dev/ttyX".into(), duration: None, hello_timeout: Duration::from_millis(800) };
+    let o =
+        LiveOptions { name: "/dev/ttyX".into(), duration: None, hello_timeout: Duration::from_millis(800), join: true };
     let err = block(async {
         // A line that trickles 64 bytes every 5 ms and then stays open, silent.
         let (mut line, mut board) = tokio::io::duplex(64);

@@ -156,6 +156,11 @@ fn a_session_that_joins_a_running_board_checks_it_without_a_reset() {
     let (mut sim, path) = common::sim_pty(&["--pty", "--duration", "120", "--speed", "16"]);
     let first = hil(&["board", "--port", &path, "--duration", "1", "--hello-timeout", "60", "--json"]);
     let joined = hil(&["board", "--port", &path, "--duration", "3", "--hello-timeout", "60", "--json"]);
+    // A recording must start at a boot (its replay boots the firmware): for
+    // it the running board is reset, and the replay reproduces it.
+    let rec = std::env::temp_dir().join(format!("poda-join-{}.mcap", std::process::id()));
+    let recorded =
+        hil(&["record", "--port", &path, "-o", rec.to_str().unwrap(), "--duration", "3", "--hello-timeout", "60"]);
     let _ = sim.kill();
     let _ = sim.wait();
     let parse = |o: &std::process::Output| -> serde_json::Value {
@@ -182,6 +187,15 @@ fn a_session_that_joins_a_running_board_checks_it_without_a_reset() {
     assert!(v["states_checked"].as_u64().unwrap() >= 50 && v["divergences"] == 0, "{v}");
     assert!(v["lost_configs"].as_array().unwrap().is_empty() && v["gaps"].as_array().unwrap().is_empty(), "{v}");
     assert!(joined.status.success() && v["verdict"]["rules"].as_array().unwrap().is_empty(), "{v}");
+
+    let stderr = String::from_utf8_lossy(&recorded.stderr);
+    assert!(recorded.status.success(), "{stderr}");
+    assert!(stderr.contains("asked the board to reset") && !stderr.contains("GetConfig"), "{stderr}");
+    let replay = hil(&["run", rec.to_str().unwrap(), "--json"]);
+    let r: serde_json::Value = serde_json::from_slice(&replay.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&replay.stderr)));
+    assert!(replay.status.success() && r["divergences"] == 0, "{r}");
+    std::fs::remove_file(&rec).ok();
 }
 
 #[test]

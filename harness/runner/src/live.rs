@@ -22,6 +22,11 @@ pub struct LiveOptions {
     pub duration: Option<std::time::Duration>,
     /// Give up if no hello frame has come by then.
     pub hello_timeout: std::time::Duration,
+    /// A board running when the port opened (no hello) is joined as it
+    /// runs (GetConfig with hello) before it is reset; false where the
+    /// session must start at a boot (a recording, whose replay boots the
+    /// simulated firmware): then it is reset.
+    pub join: bool,
 }
 
 /// How a live loop ended.
@@ -196,9 +201,9 @@ pub const MAX_CONFIG_ASKS: u32 = 5;
 /// at every [`POLL`]). If no hello has come after [`RESET_AFTER`] and
 /// `output` is given, the board is asked for its hello (a real Arduino
 /// resets when the port opens; a board that did not, or a virtual one, is
-/// joined as it runs), and if none has come [`RESET_AFTER`] later, a reset
-/// command is sent, again after each [`RESET_AFTER`] without one,
-/// [`MAX_RESETS`] in all; and
+/// joined as it runs; not with `opts.join` false), and if none has come
+/// [`RESET_AFTER`] later, a reset command is sent, again after each
+/// [`RESET_AFTER`] without one, [`MAX_RESETS`] in all; and
 /// when the ticks of a boot come without its Config frame (lost on a lossy
 /// line), so nothing could be checked, a GetConfig command asks for it
 /// (the board goes on, not reset: it may be flying), [`MAX_CONFIG_ASKS`]
@@ -225,7 +230,7 @@ pub async fn live_loop(
         let elapsed = started.elapsed();
         if let Some(out) = output.as_deref_mut() {
             let no_hello = session.hello().is_none() && elapsed >= last_reset + RESET_AFTER;
-            if no_hello && !hello_asked {
+            if no_hello && opts.join && !hello_asked {
                 hello_asked = true;
                 last_reset = elapsed;
                 if send_get_config(out, true).await {

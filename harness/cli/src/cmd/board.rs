@@ -159,6 +159,9 @@ pub fn main(args: Args) -> Result<ExitCode> {
             name: name.clone(),
             duration: args.conn.duration.map(Duration::from_secs_f64),
             hello_timeout: Duration::from_secs_f64(args.conn.hello_timeout),
+            // A recording starts at a boot (its replay boots the firmware):
+            // a running board is reset for it, and joined otherwise.
+            join: args.record.is_none(),
         };
         let outcome = match &injects {
             Some(injects) => inject_loop(&mut *input, &mut *output, session, injects, &opts, &should_stop).await,
