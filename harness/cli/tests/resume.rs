@@ -26,6 +26,12 @@ fn hil(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_hil")).args(args).output().expect("run hil")
 }
 
+/// `hil board --json`'s ticks received, checked and unchecked.
+fn tick_counts(v: &serde_json::Value) -> (u64, u64, u64) {
+    let n = |k: &str| v[k].as_u64().unwrap_or_else(|| panic!("no {k}: {v}"));
+    (n("ticks_received"), n("ticks_checked"), n("ticks_unchecked"))
+}
+
 /// The `hil board --json` object, after the checks every lossy session must pass.
 fn lossy_session_checked(out: &std::process::Output) -> serde_json::Value {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
@@ -133,11 +139,7 @@ fn a_boot_whose_config_frame_was_lost_is_asked_for_it_and_then_checked() {
     let lost = v["lost_configs"].as_array().unwrap();
     assert_eq!(lost.len(), 1, "{v}");
     assert_eq!((&lost[0]["seq"], &lost[0]["recovered"]), (&serde_json::json!(0), &serde_json::json!(true)), "{v}");
-    let (received, checked, unchecked) = (
-        v["ticks_received"].as_u64().unwrap(),
-        v["ticks_checked"].as_u64().unwrap(),
-        v["ticks_unchecked"].as_u64().unwrap(),
-    );
+    let (received, checked, unchecked) = tick_counts(&v);
     // Unchecked: the ticks before the answer, and those until its State frame.
     let before = lost[0]["ticks"].as_u64().unwrap();
     assert!(before >= 1 && unchecked >= before && unchecked <= before + 2, "{v}");
@@ -177,11 +179,7 @@ fn a_session_that_joins_a_running_board_checks_it_without_a_reset() {
     assert_eq!(v["resets"], 0, "{v}");
     let at = v["joined_at"].as_u64().unwrap_or_else(|| panic!("{v}"));
     assert!(at > 100, "the board had run the first session's ticks: {v}");
-    let (received, checked, unchecked) = (
-        v["ticks_received"].as_u64().unwrap(),
-        v["ticks_checked"].as_u64().unwrap(),
-        v["ticks_unchecked"].as_u64().unwrap(),
-    );
+    let (received, checked, unchecked) = tick_counts(&v);
     // Unchecked: the tick before the first State frame after the hello.
     assert!(unchecked <= 2 && checked >= 150 && checked + unchecked == received, "{v}");
     assert!(v["states_checked"].as_u64().unwrap() >= 50 && v["divergences"] == 0, "{v}");
