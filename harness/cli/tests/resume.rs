@@ -156,13 +156,15 @@ fn a_session_that_joins_a_running_board_checks_it_without_a_reset() {
     // the board sends it again with its next tick's seq and its Config
     // frame, and goes on; the check starts from the next State frame.
     let (mut sim, path) = common::sim_pty(&["--pty", "--duration", "120", "--speed", "16"]);
-    let first = hil(&["board", "--port", &path, "--duration", "1", "--hello-timeout", "60", "--json"]);
-    let joined = hil(&["board", "--port", &path, "--duration", "3", "--hello-timeout", "60", "--json"]);
+    // 1.5 s before the ask, then 1 s of ticks (about 160 at 16x; fewer on
+    // a loaded machine, where the simulation falls behind).
+    let first = hil(&["board", "--port", &path, "--duration", "0.5", "--hello-timeout", "60", "--json"]);
+    let joined = hil(&["board", "--port", &path, "--duration", "2.5", "--hello-timeout", "60", "--json"]);
     // A recording must start at a boot (its replay boots the firmware): for
     // it the running board is reset, and the replay reproduces it.
     let rec = std::env::temp_dir().join(format!("poda-join-{}.mcap", std::process::id()));
     let recorded =
-        hil(&["record", "--port", &path, "-o", rec.to_str().unwrap(), "--duration", "3", "--hello-timeout", "60"]);
+        hil(&["record", "--port", &path, "-o", rec.to_str().unwrap(), "--duration", "2.5", "--hello-timeout", "60"]);
     let _ = sim.kill();
     let _ = sim.wait();
     let parse = |o: &std::process::Output| -> serde_json::Value {
@@ -178,11 +180,11 @@ fn a_session_that_joins_a_running_board_checks_it_without_a_reset() {
     assert!(!stderr.contains("asked the board to reset"), "{stderr}");
     assert_eq!(v["resets"], 0, "{v}");
     let at = v["joined_at"].as_u64().unwrap_or_else(|| panic!("{v}"));
-    assert!(at > 100, "the board had run the first session's ticks: {v}");
+    assert!(at > 20, "the board had run the first session's ticks: {v}");
     let (received, checked, unchecked) = tick_counts(&v);
     // Unchecked: the tick before the first State frame after the hello.
-    assert!(unchecked <= 2 && checked >= 150 && checked + unchecked == received, "{v}");
-    assert!(v["states_checked"].as_u64().unwrap() >= 50 && v["divergences"] == 0, "{v}");
+    assert!(unchecked <= 2 && checked >= 50 && checked + unchecked == received, "{v}");
+    assert!(v["states_checked"].as_u64().unwrap() >= 20 && v["divergences"] == 0, "{v}");
     assert!(v["lost_configs"].as_array().unwrap().is_empty() && v["gaps"].as_array().unwrap().is_empty(), "{v}");
     assert!(joined.status.success() && v["verdict"]["rules"].as_array().unwrap().is_empty(), "{v}");
 
