@@ -28,6 +28,7 @@ fn opts(name: &str, secs: f64) -> LiveOptions {
         duration: Some(Duration::from_secs_f64(secs)),
         hello_timeout: Duration::from_secs(10),
         join: true,
+        reset: true,
     }
 }
 
@@ -121,8 +122,13 @@ fn a_wrong_baud_rate_is_diagnosed() {
     // At a wrong baud rate every byte is garbled: simulate with bytes that
     // never form a frame.
     let garbage: Vec<u8> = (0..20_000u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8).collect();
-    let o =
-        LiveOptions { name: "/dev/ttyX".into(), duration: None, hello_timeout: Duration::from_millis(800), join: true };
+    let o = LiveOptions {
+        name: "/dev/ttyX".into(),
+        duration: None,
+        hello_timeout: Duration::from_millis(800),
+        join: true,
+        reset: true,
+    };
     let err = block(async {
         // A line that trickles 64 bytes every 5 ms and then stays open, silent.
         let (mut line, mut board) = tokio::io::duplex(64);
@@ -153,4 +159,53 @@ fn a_protocol_mismatch_names_both_versions() {
     let msg = err.to_string();
     assert!(msg.contains(&format!("version {}", poda_proto::PROTO_VERSION + 1)), "{msg}");
     assert!(msg.contains(&format!("supports version {}", poda_proto::PROTO_VERSION)), "{msg}");
+}
+
+/// A board that never says hello (here: ticks without one, and no answer
+/// to commands), with `reset` false (`hil board --no-reset`, a board in
+/// flight): the host asks for the hello again and again and never sends a
+/// Reset, and the session ends with the no-hello error at its timeout.
+#[test]
+fn a_session_that_may_not_reset_only_asks_for_the_hello() {
+    use poda_proto::{Decoder, Event, Frame, Tick};
+    let o = LiveOptions {
+        name: "/dev/ttyX".into(),
+        duration: None,
+        hello_timeout: Duration::from_millis(3_200),
+        join: true,
+        reset: false,
+    };
+    let (err, sent) = block(async {
+        let (mut line, mut board) = tokio::io::duplex(4096);
+        let (mut to_board, mut commands) = tokio::io::duplex(4096);
+        let writer = tokio::spawn(async move {
+            use tokio::io::AsyncWriteExt;
+            board.write_all(&[0]).await.unwrap();
+            for seq in 0.. {
+                let f = Frame::Tick(Tick { seq, ..Tick::default() }).to_wire();
+                if board.write_all(&f).await.is_err() {
+                    break;
+                }
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        });
+        let r = live_loop(&mut line, Some(&mut to_board), LiveSession::new(), &o, &|| false, &mut |_, _| {}).await;
+        writer.abort();
+        drop(to_board);
+        let mut sent = Vec::new();
+        tokio::io::AsyncReadExt::read_to_end(&mut commands, &mut sent).await.unwrap();
+        (r.unwrap_err(), sent)
+    });
+    assert!(matches!(err, LiveError::NoHello { .. }), "{err}");
+    let mut d = Decoder::new();
+    d.push(&sent);
+    let mut frames = Vec::new();
+    while let Some(e) = d.next_event() {
+        if let Event::Frame(f) = e {
+            frames.push(f);
+        }
+    }
+    // Asked at 1.5 s and 3.0 s, before the 3.2 s timeout; no Reset.
+    assert!(frames.len() >= 2, "{frames:?}");
+    assert!(frames.iter().all(|f| matches!(f, Frame::GetConfig(g) if g.hello == 1)), "{frames:?}");
 }

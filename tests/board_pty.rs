@@ -130,6 +130,7 @@ fn the_port_vanishing_mid_run_is_reported_and_the_recording_stays_valid() {
         duration: Some(Duration::from_secs(20)),
         hello_timeout: Duration::from_secs(10),
         join: true,
+        reset: true,
     };
     let o = block(async {
         let mut port = poda_runner::live::open_serial(&path, 1_000_000).unwrap();
@@ -160,6 +161,7 @@ fn real_board_if_one_is_attached() {
         duration: Some(Duration::from_secs(10)),
         hello_timeout: Duration::from_secs(5),
         join: true,
+        reset: true,
     };
     let o = block(async {
         let p = poda_runner::live::open_serial(&port, 1_000_000).expect("open the board");
@@ -184,6 +186,7 @@ fn a_100_hz_recording_replays_bit_for_bit() {
         duration: Some(Duration::from_secs(30)),
         hello_timeout: Duration::from_secs(10),
         join: true,
+        reset: true,
     };
     let enough = Arc::new(AtomicBool::new(false));
     let e2 = enough.clone();

@@ -34,7 +34,13 @@ fn a_vector_injected_over_the_serial_line_is_computed_and_checked() {
     });
     let tracks = Hover { duration_s: 10.0, seed: 5, ..Hover::default() }.tracks().unwrap();
     let injects = frames(&tracks, 10, 60);
-    let opts = LiveOptions { name: path.clone(), duration: None, hello_timeout: Duration::from_secs(10), join: true };
+    let opts = LiveOptions {
+        name: path.clone(),
+        duration: None,
+        hello_timeout: Duration::from_secs(10),
+        join: true,
+        reset: true,
+    };
     let mut session = LiveSession::new();
     session.keep_ticks();
     let o = poda_runner::live::runtime()

@@ -159,7 +159,7 @@ fn a_session_that_joins_a_running_board_checks_it_without_a_reset() {
     // 1.5 s before the ask, then 1 s of ticks (about 160 at 16x; fewer on
     // a loaded machine, where the simulation falls behind).
     let first = hil(&["board", "--port", &path, "--duration", "0.5", "--hello-timeout", "60", "--json"]);
-    let joined = hil(&["board", "--port", &path, "--duration", "2.5", "--hello-timeout", "60", "--json"]);
+    let joined = hil(&["board", "--port", &path, "--duration", "2.5", "--hello-timeout", "60", "--json", "--no-reset"]);
     // A recording must start at a boot (its replay boots the firmware): for
     // it the running board is reset, and the replay reproduces it.
     let rec = std::env::temp_dir().join(format!("poda-join-{}.mcap", std::process::id()));

@@ -27,6 +27,9 @@ pub struct LiveOptions {
     /// session must start at a boot (a recording, whose replay boots the
     /// simulated firmware): then it is reset.
     pub join: bool,
+    /// The board may be asked to reset (false: a board in flight; it is
+    /// then only asked for its hello, again after each [`RESET_AFTER`]).
+    pub reset: bool,
 }
 
 /// How a live loop ended.
@@ -203,7 +206,8 @@ pub const MAX_CONFIG_ASKS: u32 = 5;
 /// resets when the port opens; a board that did not, or a virtual one, is
 /// joined as it runs; not with `opts.join` false), and if none has come
 /// [`RESET_AFTER`] later, a reset command is sent, again after each
-/// [`RESET_AFTER`] without one, [`MAX_RESETS`] in all; and
+/// [`RESET_AFTER`] without one, [`MAX_RESETS`] in all (with `opts.reset`
+/// false, never: the hello is asked for again instead); and
 /// when the ticks of a boot come without its Config frame (lost on a lossy
 /// line), so nothing could be checked, a GetConfig command asks for it
 /// (the board goes on, not reset: it may be flying), [`MAX_CONFIG_ASKS`]
@@ -223,15 +227,18 @@ pub async fn live_loop(
     let mut last_progress = 0.0f64;
     // The hello asked for; resets asked for; when the last of those was;
     // Config frames asked for, when the last was, and the boot it was for.
-    let (mut hello_asked, mut resets, mut last_reset) = (false, 0u32, std::time::Duration::ZERO);
+    let (mut hello_asks, mut resets, mut last_reset) = (0u32, 0u32, std::time::Duration::ZERO);
+    // Once before a reset, or as often as a missing Config frame where the
+    // board may not be reset.
+    let max_hello_asks = if opts.reset { 1 } else { MAX_CONFIG_ASKS };
     let (mut asks, mut last_ask, mut asked_boot) = (0u32, std::time::Duration::ZERO, 0u64);
     let mut closed = false;
     loop {
         let elapsed = started.elapsed();
         if let Some(out) = output.as_deref_mut() {
             let no_hello = session.hello().is_none() && elapsed >= last_reset + RESET_AFTER;
-            if no_hello && opts.join && !hello_asked {
-                hello_asked = true;
+            if no_hello && opts.join && hello_asks < max_hello_asks {
+                hello_asks += 1;
                 last_reset = elapsed;
                 if send_get_config(out, true).await {
                     notes.push(format!(
@@ -240,7 +247,7 @@ pub async fn live_loop(
                         elapsed.as_secs_f64()
                     ));
                 }
-            } else if no_hello && resets < MAX_RESETS {
+            } else if no_hello && opts.reset && resets < MAX_RESETS {
                 resets += 1;
                 last_reset = elapsed;
                 if send_reset(out).await {

@@ -65,6 +65,13 @@ pub struct Args {
     /// Tick rate the injected samples are taken at.
     #[arg(long, default_value_t = 10, value_name = "HZ", value_parser = clap::value_parser!(u32).range(1..=1000))]
     inject_hz: u32,
+    /// Never ask the board to reset (a board in flight): one running when
+    /// the port opened is asked for its hello (GetConfig) and joined as it
+    /// runs, again every 1.5 s while none comes; without a hello by
+    /// --hello-timeout the session ends with that error. Not with --record
+    /// (a recording starts at a boot) or --inject.
+    #[arg(long, conflicts_with_all = ["record", "inject"])]
+    no_reset: bool,
 }
 
 /// `hil record`: the same, with the recording required.
@@ -79,7 +86,7 @@ pub struct RecordArgs {
 
 impl From<RecordArgs> for Args {
     fn from(r: RecordArgs) -> Self {
-        Args { conn: r.conn, record: Some(r.output), inject: None, inject_hz: 10 }
+        Args { conn: r.conn, record: Some(r.output), inject: None, inject_hz: 10, no_reset: false }
     }
 }
 
@@ -162,6 +169,7 @@ pub fn main(args: Args) -> Result<ExitCode> {
             // A recording starts at a boot (its replay boots the firmware):
             // a running board is reset for it, and joined otherwise.
             join: args.record.is_none(),
+            reset: !args.no_reset,
         };
         let outcome = match &injects {
             Some(injects) => inject_loop(&mut *input, &mut *output, session, injects, &opts, &should_stop).await,
