@@ -225,9 +225,9 @@ pub async fn live_loop(
     let mut notes = Vec::new();
     let mut stream_error = None;
     let mut last_progress = 0.0f64;
-    // The hello asked for; resets asked for; when the last of those was;
+    // Hellos asked for, resets asked for, and when the last of either was;
     // Config frames asked for, when the last was, and the boot it was for.
-    let (mut hello_asks, mut resets, mut last_reset) = (0u32, 0u32, std::time::Duration::ZERO);
+    let (mut hello_asks, mut resets, mut last_try) = (0u32, 0u32, std::time::Duration::ZERO);
     // Once before a reset, or as often as a missing Config frame where the
     // board may not be reset.
     let max_hello_asks = if opts.reset { 1 } else { MAX_CONFIG_ASKS };
@@ -236,10 +236,10 @@ pub async fn live_loop(
     loop {
         let elapsed = started.elapsed();
         if let Some(out) = output.as_deref_mut() {
-            let no_hello = session.hello().is_none() && elapsed >= last_reset + RESET_AFTER;
+            let no_hello = session.hello().is_none() && elapsed >= last_try + RESET_AFTER;
             if no_hello && opts.join && hello_asks < max_hello_asks {
                 hello_asks += 1;
-                last_reset = elapsed;
+                last_try = elapsed;
                 if send_get_config(out, true).await {
                     notes.push(format!(
                         "{}: no hello after {:.1} s: asked the board for it (GetConfig: a running board goes on, not reset)",
@@ -249,7 +249,7 @@ pub async fn live_loop(
                 }
             } else if no_hello && opts.reset && resets < MAX_RESETS {
                 resets += 1;
-                last_reset = elapsed;
+                last_try = elapsed;
                 if send_reset(out).await {
                     notes.push(format!(
                         "{}: no hello after {:.1} s: asked the board to reset",
@@ -258,13 +258,13 @@ pub async fn live_loop(
                     ));
                 }
             }
-            let boot = u64::from(session.hello().is_some()) + session.stats().resets;
+            let boot = || u64::from(session.hello().is_some()) + session.stats().resets;
             if asks < MAX_CONFIG_ASKS
                 && session.config_missing()
-                && (boot > asked_boot || elapsed >= last_ask + RESET_AFTER)
+                && (boot() > asked_boot || elapsed >= last_ask + RESET_AFTER)
             {
                 asks += 1;
-                (last_ask, asked_boot) = (elapsed, boot);
+                (last_ask, asked_boot) = (elapsed, boot());
                 if send_get_config(out, false).await {
                     notes.push(format!(
                         "{}: ticks of the boot at {:.1} s came without its Config frame (lost on the line), so the reference cannot start: asked the board for it (GetConfig)",

@@ -69,7 +69,9 @@ impl Sequence {
 /// What a session noticed that its owner must act on.
 #[derive(Debug, Clone, PartialEq)]
 pub enum SessionEvent {
-    /// The board said hello (at boot); `reset` if it had already said hello once.
+    /// The board said hello (at boot; or, `hello.next_seq` > 0, sent again
+    /// to a session that joined the running board, never a reset); `reset`
+    /// if it had already said hello once.
     Hello { hello: Hello, reset: bool },
     /// The firmware speaks another protocol version: nothing can be checked.
     VersionMismatch(FrameError),
