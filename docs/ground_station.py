@@ -242,6 +242,19 @@ def exercise(st):
     # A late client of a virtual board sees ticks, not necessarily a hello.
     first = st.wait_for("a tick", is_tick, bound)
     st.wait_for("a second tick", lambda f: is_tick(f) and f["seq"] > first["seq"], bound)
+    # GetConfig with hello = 1 (joining the running board): its hello again,
+    # next_seq its next tick, its config from that tick, then that tick; the
+    # board goes on, not reset.
+    st.send("GetConfig", {"hello": 1})
+    again = st.wait_for("the hello sent again", lambda f: f["type"] == "hello", bound)
+    if again["next_seq"] == 0:
+        fail("the hello sent again says next_seq 0, a boot's")
+    config = st.wait_for("the config after the hello sent again", lambda f: f["type"] in ("config", "tick"), bound)
+    if config["type"] != "config" or config["effective_seq"] != again["next_seq"]:
+        fail(f"after the hello sent again: {config}")
+    tick = st.wait_for("the tick after it", is_tick, bound)
+    if tick["seq"] != again["next_seq"]:
+        fail(f"the tick after the hello sent again is {tick['seq']}, not its next_seq {again['next_seq']}")
     # Reset with the magic: hello (WDRF), config (effective_seq 0), ticks from seq 0.
     st.send("Reset", {"magic": 0xA5})
     st.wait_for("the hello after Reset", lambda f: f["type"] == "hello", bound)

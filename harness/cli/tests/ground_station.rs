@@ -88,8 +88,20 @@ fn the_docs_ground_station_talks_to_a_virtual_board() {
     let ticks = lines.iter().filter(|l| is(l, "rx", "tick")).count();
     assert!(ticks >= 6, "{ticks} ticks\n{out}");
 
+    // GetConfig with hello = 1: the hello again (next_seq the next tick),
+    // the config from that tick, then that tick: no reset, the ticks go on.
+    let ask = find(&lines, 0, "GetConfig sent", |l| is(l, "tx", "get_config") && l["hello"] == 1);
+    let again = find(&lines, ask, "hello sent again", |l| is(l, "rx", "hello"));
+    let (h, next) = (&lines[again], u(&lines[again], "next_seq"));
+    assert!(next > 0, "{h}");
+    let before = lines[..again].iter().rev().find(|l| is(l, "rx", "tick")).expect("a tick before it");
+    assert!(u(before, "seq") < next, "{before}");
+    let (c, t) = (&lines[again + 1], &lines[again + 2]);
+    assert!(is(c, "rx", "config") && u(c, "effective_seq") == next, "after the hello sent again: {c}");
+    assert!(is(t, "rx", "tick") && u(t, "seq") == next, "{t}");
+
     // Reset (magic 0xA5): a new hello from a watchdog reset, the config, ticks from 0.
-    let reset = find(&lines, 0, "Reset sent", |l| is(l, "tx", "reset") && l["magic"] == 0xA5);
+    let reset = find(&lines, again, "Reset sent", |l| is(l, "tx", "reset") && l["magic"] == 0xA5);
     assert!(lines[..reset].iter().any(|l| is(l, "rx", "tick")), "ticks before the first command\n{out}");
     let hello = find(&lines, reset, "hello after Reset", |l| is(l, "rx", "hello"));
     let h = &lines[hello];
