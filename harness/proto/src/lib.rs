@@ -781,4 +781,10 @@ impl Hello {
         let [a, b, c] = self.fw_version;
         format!("{a}.{b}.{c}")
     }
+
+    /// Sent again (GetConfig with `hello` = 1, `next_seq` > 0): the same
+    /// boot goes on, not a reset.
+    pub fn sent_again(&self) -> bool {
+        self.next_seq != 0
+    }
 }

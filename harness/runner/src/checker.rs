@@ -311,7 +311,7 @@ impl Checker {
             // Sent again (GetConfig): the same boot goes on. A check that
             // has no reference yet (a session that joined the running board)
             // starts from the next State frame, after the Config frame.
-            Frame::Hello(h) if h.next_seq != 0 => {
+            Frame::Hello(h) if h.sent_again() => {
                 if self.est.is_none() && !self.booted {
                     self.joined = true;
                     self.seq.resume_at(h.next_seq.wrapping_sub(1));

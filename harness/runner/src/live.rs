@@ -170,7 +170,7 @@ fn push(
                 hello.fw_version_string(),
                 hello.reset_cause
             )),
-            LiveEvent::Hello { hello, .. } if hello.next_seq != 0 => notes.push(format!(
+            LiveEvent::Hello { hello, .. } if hello.sent_again() => notes.push(format!(
                 "{}: joined the running board at tick {} (its hello sent again, firmware {}: no reset); checking starts from its next State frame",
                 opts.name,
                 hello.next_seq,

@@ -306,20 +306,11 @@ impl Session {
     /// joined the running board takes it as its hello (and goes on at
     /// its `next_seq`), one that has a hello ignores it.
     fn hello_frame(&mut self, h: &Hello, t_ns: Nanos) -> Option<SessionEvent> {
-        if h.next_seq != 0 {
-            if self.hello.is_some() {
-                return None;
-            }
-            self.hello = Some(*h);
-            self.stats.hello_ns.get_or_insert(t_ns);
-            self.stats.boot_ns = Some(t_ns);
-            self.stats.boot_ticks = 0;
-            self.stats.period_ns = 1_000_000_000 / u64::from(h.tick_hz.max(1));
-            self.stats.joined_at = Some(h.next_seq);
-            self.seq.resume_at(h.next_seq.wrapping_sub(1));
-            return Some(SessionEvent::Hello { hello: *h, reset: false });
+        let again = h.sent_again();
+        if again && self.hello.is_some() {
+            return None;
         }
-        let reset = self.hello.is_some();
+        let reset = !again && self.hello.is_some();
         if reset {
             self.stats.resets += 1;
         }
@@ -328,7 +319,12 @@ impl Session {
         self.stats.boot_ns = Some(t_ns);
         self.stats.boot_ticks = 0;
         self.stats.period_ns = 1_000_000_000 / u64::from(h.tick_hz.max(1));
-        self.seq.restart();
+        if again {
+            self.stats.joined_at = Some(h.next_seq);
+            self.seq.resume_at(h.next_seq.wrapping_sub(1));
+        } else {
+            self.seq.restart();
+        }
         Some(SessionEvent::Hello { hello: *h, reset })
     }
 

@@ -452,7 +452,7 @@ impl TickRecorder {
             if self.hello_t.is_none() {
                 self.hello_t = Some(t_ns);
                 self.period_ns = 1_000_000_000 / u64::from(h.tick_hz.max(1));
-            } else if h.next_seq == 0 {
+            } else if !h.sent_again() {
                 // A reset (a hello sent again, GetConfig, is the same boot).
                 self.frozen = true;
             }
