@@ -8,6 +8,12 @@
 
 use crate::trajectory::{rotate, rotation_matrix};
 
+/// How far below the floor a point may be and still be on it: a
+/// trajectory that comes to rest on the floor may end a rounding error
+/// under it (a landing interpolated to z = 0 gives -4.4e-16 m), and is
+/// there neither solid ([`World::is_solid`]) nor out of the LiDAR's sight.
+pub const SURFACE_TOLERANCE_M: f64 = 1e-9;
+
 /// An axis-aligned box, e.g. the GVI plate or a table.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -84,11 +90,12 @@ impl World {
 
     /// Distance from `origin` along the unit vector `dir` to the first
     /// surface (the floor from above, or any box), None if the ray meets
-    /// nothing.
+    /// nothing. An origin on the floor (within [`SURFACE_TOLERANCE_M`]
+    /// below it) is at distance 0 from it.
     pub fn ray_distance(&self, origin: [f64; 3], dir: [f64; 3]) -> Option<f64> {
         let mut best: Option<f64> = None;
-        if dir[2] < 0.0 && origin[2] >= self.floor_z_m {
-            best = Some((origin[2] - self.floor_z_m) / -dir[2]);
+        if dir[2] < 0.0 && origin[2] >= self.floor_z_m - SURFACE_TOLERANCE_M {
+            best = Some(((origin[2] - self.floor_z_m) / -dir[2]).max(0.0));
         }
         for b in &self.boxes {
             if let Some(t) = b.ray_distance(origin, dir) {
@@ -123,7 +130,7 @@ impl World {
     /// Whether `p` is below the floor or inside a box: a trajectory must
     /// never be there.
     pub fn is_solid(&self, p: [f64; 3]) -> bool {
-        p[2] < self.floor_z_m - 1e-9 || self.boxes.iter().any(|b| b.contains(p))
+        p[2] < self.floor_z_m - SURFACE_TOLERANCE_M || self.boxes.iter().any(|b| b.contains(p))
     }
 
     /// The box `p` is in, if any (for error messages).
@@ -178,5 +185,20 @@ mod tests {
         assert!(w.is_solid([0.0, 0.0, -0.01]));
         assert!(!w.is_solid([0.0, 0.0, 0.0]));
         assert_eq!(w.box_at([1.0, 0.0, 0.398]).map(|b| b.name.as_str()), Some("plate"));
+    }
+
+    #[test]
+    fn a_sensor_resting_a_rounding_error_below_the_floor_is_on_it() {
+        // hil gen of a landing at [-0.6, 0.8, 0] m ended its descent at
+        // z = -4.4e-16: the truth had no height and no range there, and
+        // every height flag counted a false alarm on the ground.
+        let w = World::default();
+        let p = [-0.6, 0.8, -4.440892098500626e-16];
+        assert!(!w.is_solid(p));
+        assert_eq!(w.height_below(p, [0.0; 3], [0.0; 3]), Some(0.0));
+        assert_eq!(w.lidar_range(p, [0.0; 3], [0.0; 3], 40.0), Some(0.0));
+        // Below the tolerance it is under the floor, which a trajectory
+        // never is: nothing below.
+        assert_eq!(w.height_below([0.0, 0.0, -1e-6], [0.0; 3], [0.0; 3]), None);
     }
 }
