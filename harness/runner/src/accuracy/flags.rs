@@ -44,6 +44,8 @@ pub struct FlagReport {
     pub false_alarm_ticks: u64,
     /// The false-alarm ticks' periods summed, s.
     pub false_alarm_s: f64,
+    /// When the first false-alarm tick came (vector time, s), to look at.
+    pub false_alarm_first_s: Option<f64>,
     /// Ticks with the flag on.
     pub on_ticks: u64,
 }
@@ -103,6 +105,7 @@ fn report(spec: &Spec, aligned: &[Aligned], o: &Options) -> FlagReport {
         misses: 0,
         false_alarm_ticks: 0,
         false_alarm_s: 0.0,
+        false_alarm_first_s: None,
         on_ticks: on.iter().filter(|x| **x).count() as u64,
     };
     let mut armed = true;
@@ -110,6 +113,7 @@ fn report(spec: &Spec, aligned: &[Aligned], o: &Options) -> FlagReport {
         if on[k] && v[k] >= thr[k] + o.false_alarm_margin_m {
             r.false_alarm_ticks += 1;
             r.false_alarm_s += f64::from(aligned[k].config.dt);
+            r.false_alarm_first_s.get_or_insert(t_s[k]);
         }
         if !armed {
             armed = v[k] > release[k];

@@ -87,9 +87,10 @@ impl Accuracy {
             }
         }
         for f in &self.flags {
+            let first = f.false_alarm_first_s.map_or(String::new(), |t| format!(", the first at {t:.1} s"));
             let _ = writeln!(
                 s,
-                "    {:<12} ({} < {:.2} m): {} crossings, latency max {} s, {} missed, {} false-alarm ticks ({:.2} s), on in {} ticks",
+                "    {:<12} ({} < {:.2} m): {} crossings, latency max {} s, {} missed, {} false-alarm ticks ({:.2} s{first}), on in {} ticks",
                 f.flag,
                 f.truth,
                 f.threshold_m,

@@ -215,6 +215,10 @@ fn flags_latency_false_alarms_and_misses() {
     assert_eq!(ob.false_alarm_ticks, 40, "{ob:?}");
     // The false-alarm time: the ticks' periods (dt = 0.1 s) summed.
     assert!(close(lz.false_alarm_s, 0.4, 1e-6) && close(ob.false_alarm_s, 4.0, 1e-5), "{lz:?} {ob:?}");
+    // ... and when the first one came, to look at; none: none.
+    assert!(close(ob.false_alarm_first_s.unwrap(), 0.1, 1e-9), "{ob:?}");
+    assert!(close(lz.false_alarm_first_s.unwrap(), 2.0, 1e-9), "{lz:?}");
+    assert_eq!(td.false_alarm_first_s, None);
     for (bound, met) in [(0.5, true), (0.3, false)] {
         let env = Envelope { expect: Expect { landing_zone_false_alarm_s: Some(bound), ..Expect::default() } };
         assert_eq!(env.verdict(&a).met(), met, "landing_zone_false_alarm_s ≤ {bound}");
