@@ -1,7 +1,8 @@
 //! Accuracy gates (issue 8) on a landing a user writes, with other
 //! stations, speeds, landing point and seed than the committed vectors
 //! (whose envelopes tests/committed_vectors.rs checks): it meets issue 8's
-//! "Must show" envelope through the default firmware, every bound measured.
+//! "Must show" envelope through the default firmware, every bound measured;
+//! and on a committed scenario at another seed than its vector's.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -50,4 +51,25 @@ misses = 0
     let (v, text) = verdict_of(&VectorSource { path, vector });
     assert!(v.not_measured.is_empty(), "{:?}", v.not_measured);
     assert!(v.met(), "{text}");
+}
+
+/// A committed scenario's envelope holds at a seed other than its vector's
+/// (docs/accuracy.md "Other seeds"): gvi-3 at seed 4, whose ground station
+/// is over issue 8's 2 cm with that seed's noise (the bound set on seed 1
+/// was 2 cm, and failed there) but within 1.5x of the causal limit filter
+/// at that station, which is what the station bound now asks.
+#[test]
+fn a_committed_scenario_meets_its_envelope_at_another_seed() {
+    let s = poda_vectors::scenario::find("gvi-3").unwrap();
+    let g = generate(&s, 4).unwrap();
+    let path = PathBuf::from("<gvi-3 seed 4>");
+    let vector = mcap_format::read_bytes(&mcap_format::synthetic_bytes(&g).unwrap(), &path).unwrap();
+    let (_, _, report) = poda_hil::run_against_envelope(&VectorSource { path, vector });
+    let text = report.human();
+    let v = report.envelope.as_ref().expect("an [expect] envelope");
+    assert!(v.not_measured.is_empty(), "{:?}", v.not_measured);
+    assert!(v.met(), "{text}");
+    let metric = |name| poda_runner::accuracy::envelope::metric(&report.accuracy, name).expect(name);
+    let (rms, ratio) = (metric("station_fused_h_rms_cm"), metric("station_fused_h_limit_ratio"));
+    assert!(rms > 2.0 && ratio <= 1.5, "worst station {rms:.2} cm, {ratio:.2}x the limit filter:\n{text}");
 }
