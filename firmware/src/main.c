@@ -581,6 +581,17 @@ static void read_sensors(void)
     tick.present = hello.present;
 }
 #else
+#ifdef PRE_TICK_MS
+/* The pre-tick point (hal/timer.h): the LiDAR's measurement for the next
+ * tick, if that tick reads a present part that is not failing (a failing
+ * or missing one is initialised at the read, which starts one). */
+static void pre_tick(void)
+{
+    if ((present & PODA_DEV_LIDAR) && !(failing & PODA_DEV_LIDAR) && watch[LIDAR_INDEX].read_wait == 0)
+        lidar_start_before_tick();
+}
+#endif
+
 /* Reads every sensor into the tick frame: health, faults, present and
  * reinit; a probe of the missing ones every REPROBE_TICKS. */
 static void read_sensors(void)
@@ -672,6 +683,8 @@ int main(void)
     uint32_t first_tick = 0, seq = 0, last_tick = 0;
     uint8_t stalled = 0, rejected = 0;
     for (;;) {
+        /* TWI timeouts from here on are this tick's (the pre-tick LiDAR start too) */
+        uint16_t timeouts_before = twi_timeouts;
 #ifdef PODA_INJECT
         /* One step per Inject frame, as soon as it has arrived. */
         while (!inject_pending) {
@@ -683,6 +696,10 @@ int main(void)
         uint32_t ticks = seq, stamp = cycles_now();
         (void)tick_pending;
 #else
+#ifdef PRE_TICK_MS
+        if (wait_pre_tick())
+            pre_tick();
+#endif
         wait_tick();
         uint8_t late = tick_pending() > 1;
         uint32_t ticks, stamp;
@@ -700,7 +717,6 @@ int main(void)
             for (;;)
                 ;
 #endif
-        uint16_t timeouts_before = twi_timeouts;
 
         tick.seq = seq;
         tick.t_us = (ticks - first_tick) * TICK_US;

@@ -51,6 +51,54 @@ static uint8_t lidar_unstarted;
 #endif
 static uint8_t lidar_check_wait;
 
+#ifdef PRE_TICK_MS
+/* Below 100 Hz the measurement is started at the pre-tick point
+ * (lidar_start_before_tick), PRE_TICK_MS before the tick that reads it,
+ * not at the end of the read the tick before: the distance a tick reads
+ * was measured ~7.5 ms before it instead of ~95 ms (at 10 Hz a tick's
+ * worth of climb or descent, and a plate edge seen a tick late). The part
+ * holds the distance until the next measurement, so a read with none
+ * started since the last one (the pre-tick point was missed: the part was
+ * failing then, or the step ran late) starts one itself and waits for it.
+ * A failed start is the next read's fault. */
+static uint8_t lidar_taken;
+static uint8_t lidar_start_fault;
+#endif
+
+/* Starts a measurement (ACQ_COMMAND) and, every LIDAR_CHECK_EVERY
+ * commands, reads STATUS at once: a measurement keeps the part busy for
+ * milliseconds, so idle there is a command not taken. PODA_FAULT_* bits. */
+static uint8_t lidar_start(void)
+{
+    twi_result_t r = twi_write_reg(LIDAR_ADDR, 0x00, LIDAR_ACQ_COMMAND);
+    LIDAR_COMMAND_SENT();
+    if (r != TWI_OK)
+        return twi_fault(r);
+#ifdef PRE_TICK_MS
+    lidar_taken = 0;
+#endif
+    /* the new measurement must show busy at once */
+    if (lidar_check_wait == 0) {
+        uint8_t s = 0;
+        if ((r = twi_read_regs(LIDAR_ADDR, 0x01, &s, 1)) != TWI_OK)
+            return twi_fault(r);
+        lidar_unstarted = !(s & 0x01);
+        lidar_check_wait = LIDAR_CHECK_EVERY - 1u;
+    } else {
+        lidar_check_wait--;
+    }
+    return 0;
+}
+
+#ifdef PRE_TICK_MS
+void lidar_start_before_tick(void)
+{
+    uint8_t f = lidar_start();
+    if (f)
+        lidar_start_fault = f;
+}
+#endif
+
 uint8_t lidar_init(uint8_t *status)
 {
     *status = 0;
@@ -70,6 +118,10 @@ uint8_t lidar_init(uint8_t *status)
     idle_ms(1);
     lidar_unstarted = 0;
     lidar_check_wait = 0;
+#ifdef PRE_TICK_MS
+    lidar_start_fault = 0;
+    lidar_taken = 0;
+#endif
     r = twi_write_reg(LIDAR_ADDR, 0x00, 0x04);
     LIDAR_COMMAND_SENT();
     return twi_fault(r);
@@ -80,6 +132,19 @@ uint8_t lidar_read(uint16_t *cm, uint8_t *status)
     uint8_t s = 0x01;
     uint8_t polls = 0;
     twi_result_t r;
+#ifdef PRE_TICK_MS
+    if (lidar_start_fault) {
+        uint8_t f = lidar_start_fault;
+        lidar_start_fault = 0;
+        lidar_taken = 1;
+        return f;
+    }
+    if (lidar_taken) {
+        uint8_t f = lidar_start();
+        if (f)
+            return f;
+    }
+#endif
     do {
         if ((r = twi_read_regs(LIDAR_ADDR, 0x01, &s, 1)) != TWI_OK)
             return twi_fault(r);
@@ -98,18 +163,11 @@ uint8_t lidar_read(uint16_t *cm, uint8_t *status)
         else if (lidar_unstarted)
             f = PODA_FAULT_STALE;
     }
-    r = twi_write_reg(LIDAR_ADDR, 0x00, LIDAR_ACQ_COMMAND);
-    LIDAR_COMMAND_SENT();
-    if (r != TWI_OK)
-        return twi_fault(r);
-    /* the new measurement must show busy at once */
-    if (lidar_check_wait == 0) {
-        if ((r = twi_read_regs(LIDAR_ADDR, 0x01, &s, 1)) != TWI_OK)
-            return twi_fault(r);
-        lidar_unstarted = !(s & 0x01);
-        lidar_check_wait = LIDAR_CHECK_EVERY - 1u;
-    } else {
-        lidar_check_wait--;
-    }
+#ifdef PRE_TICK_MS
+    lidar_taken = 1;
     return f;
+#else
+    uint8_t g = lidar_start();
+    return g ? g : f;
+#endif
 }

@@ -41,9 +41,12 @@ void est_config_default(est_config_t *c, float dt)
     c->fl_hacc_q = 0.32f;
     c->fl_range_r = 4.0e-4f;
     c->fl_gate_k2 = 25.0f;
+    /* 0.02 s of readings, at least one: at 10 Hz the reading that shows a
+     * step in the surface (the GVI plate's edge) is measured just before
+     * its tick (PRE_TICK_MS), and the height restarts on it */
     c->fl_reinit_n = (uint16_t)(0.02f / dt + 0.5f);
-    if (c->fl_reinit_n < 2)
-        c->fl_reinit_n = 2;
+    if (c->fl_reinit_n < 1)
+        c->fl_reinit_n = 1;
     c->fl_cos_tilt = 0.70710677f;
     c->fl_vel_tau = 1.0f;
     c->fl_zupt_r = 1.0e-4f;

@@ -11,6 +11,13 @@ static volatile uint16_t cyc_hi;
 static volatile uint32_t tick_count;
 static volatile uint32_t tick_stamp;
 static volatile uint8_t ticks_pending;
+#ifdef PRE_TICK_MS
+#define PRE_TICK_COUNTS (PRE_TICK_MS * (F_CPU / 64UL / 1000UL))
+#if PRE_TICK_COUNTS >= F_CPU / 64UL / TICK_HZ
+#error "PRE_TICK_MS must be shorter than the tick period"
+#endif
+static volatile uint8_t pre_tick_due;
+#endif
 
 void timer_init(void)
 {
@@ -32,8 +39,15 @@ void tick_start(void)
     TCCR1A = 0;
     TCNT1 = 0;
     OCR1A = (uint16_t)(F_CPU / 64UL / TICK_HZ - 1);
+#ifdef PRE_TICK_MS
+    OCR1B = (uint16_t)(F_CPU / 64UL / TICK_HZ - 1 - PRE_TICK_COUNTS);
+    TIFR1 = _BV(OCF1A) | _BV(OCF1B);
+    TIMSK1 = _BV(OCIE1A) | _BV(OCIE1B);
+    pre_tick_due = 0;
+#else
     TIFR1 = _BV(OCF1A);
     TIMSK1 = _BV(OCIE1A);
+#endif
     tick_count = 0;
     ticks_pending = 0;
     TCCR1B = _BV(WGM12) | _BV(CS11) | _BV(CS10);
@@ -81,12 +95,39 @@ ISR(TIMER1_COMPA_vect)
         ticks_pending++;
 }
 
+#ifdef PRE_TICK_MS
+ISR(TIMER1_COMPB_vect)
+{
+    pre_tick_due = 1;
+}
+
+uint8_t wait_pre_tick(void)
+{
+    sleep_enable();
+    for (;;) {
+        cli();
+        if (pre_tick_due || ticks_pending)
+            break;
+        sei(); /* the instruction after SEI runs before any interrupt */
+        sleep_cpu();
+    }
+    uint8_t came = pre_tick_due && !ticks_pending;
+    pre_tick_due = 0;
+    sei();
+    sleep_disable();
+    return came;
+}
+#endif
+
 void tick_take(uint32_t *ticks, uint32_t *stamp)
 {
     cli();
     *ticks = tick_count;
     *stamp = tick_stamp;
     ticks_pending = 0;
+#ifdef PRE_TICK_MS
+    pre_tick_due = 0; /* a point passed in a late step is not the next tick's */
+#endif
     sei();
 }
 

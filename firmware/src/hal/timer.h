@@ -27,6 +27,18 @@ uint8_t tick_pending(void);
 void idle_until_interrupt(void);
 /* SLEEP (idle) until no earlier than ms milliseconds from now. */
 void idle_ms(uint16_t ms);
+/* Below 100 Hz, a point PRE_TICK_MS before each tick (Timer1 OCR1B): the
+ * LiDAR's measurement is started there, so that the tick reads a distance
+ * measured just before it instead of one started at the tick before
+ * (lidar_lite_v3.c). 12 ms: the bias-corrected measurement (~4.5 ms) is
+ * over by the tick, and the read's busy bound (10 ms after the command)
+ * has passed, so its first poll decides as before. */
+#if TICK_HZ < 100
+#define PRE_TICK_MS 12u
+/* SLEEP (idle) until the pre-tick point or a pending tick; 1 if the
+ * pre-tick point came (and no tick is pending yet). */
+uint8_t wait_pre_tick(void);
+#endif
 #endif
 #ifndef HAL_TIMER_WAIT_TICK
 #define HAL_TIMER_WAIT_TICK

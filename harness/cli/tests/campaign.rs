@@ -189,7 +189,11 @@ fn a_divergent_firmware_fails_the_campaign_naming_the_seed() {
 fn json_output_is_the_campaign_file_with_no_progress_text_and_the_bar_shows_otherwise() {
     let (a, b) = (dir("json"), dir("bar"));
     let args = |out: &Path, json: bool| {
-        let mut v = vec!["campaign", "landing-150cm", "--seeds", "1", "--duration", "2", "-o", out.to_str().unwrap()];
+        // the whole 25 s: the first 2 s of the hover, the firmware's start
+        // against a limit filter that takes the first reading at once, are
+        // 1.7x the limit (fused_h_limit_ratio's bound is 1.5), and ok()
+        // needs a clean run
+        let mut v = vec!["campaign", "landing-150cm", "--seeds", "1", "-o", out.to_str().unwrap()];
         if json {
             v.push("--json");
         }

@@ -141,7 +141,8 @@ impl EstConfig {
             fl_hacc_q: 0.32,
             fl_range_r: 4.0e-4,
             fl_gate_k2: 25.0,
-            fl_reinit_n: ((0.02f32 / dt + 0.5f32) as u16).max(2),
+            // 0.02 s of readings, at least one (estimator.c)
+            fl_reinit_n: ((0.02f32 / dt + 0.5f32) as u16).max(1),
             fl_cos_tilt: 0.70710677,
             fl_vel_tau: 1.0,
             fl_zupt_r: 1.0e-4,
@@ -549,7 +550,13 @@ mod tests {
     #[test]
     fn a_rejected_range_clears_the_landing_flags_until_the_height_restarts() {
         let all = dev::ACCEL | dev::GYRO | dev::LIDAR;
-        let mut e = Estimator::new(EstConfig::default_for(0.1));
+        let mut c = EstConfig::default_for(0.1);
+        // at 10 Hz the height restarts at the first rejected range (the
+        // reading measured just before its tick); two, as at 100 Hz, leave
+        // a tick in doubt between
+        assert_eq!(c.fl_reinit_n, 1);
+        c.fl_reinit_n = 2;
+        let mut e = Estimator::new(c);
         let input = |k: u32, lidar_cm: u16| vibrating(k, lidar_cm, all);
         for k in 0..100 {
             e.step(&input(k, 25));
@@ -566,6 +573,16 @@ mod tests {
         e.step(&input(101, 70));
         assert_eq!(e.state.fl_rejects, 0);
         assert!((e.outputs().fused_h - 0.7).abs() < 0.01, "restarted: {}", e.outputs().fused_h);
+        assert_eq!(e.state.flags & poda_proto::est::LANDING_ZONE, 0);
+
+        // The 10 Hz default: restarted at the step's first reading.
+        let mut e = Estimator::new(EstConfig::default_for(0.1));
+        for k in 0..100 {
+            e.step(&input(k, 25));
+        }
+        e.step(&input(100, 70));
+        assert_eq!(e.state.fl_rejects, 0);
+        assert!((e.outputs().fused_h - 0.7).abs() < 0.01, "restarted at once: {}", e.outputs().fused_h);
         assert_eq!(e.state.flags & poda_proto::est::LANDING_ZONE, 0);
     }
 

@@ -27,9 +27,10 @@
 //!   (the vertical distance to a horizontal surface), variance the model's
 //!   table at r plus the whole-cm rounding (1/12 cm²); the invalid 1 cm
 //!   reading is skipped;
-//! - the LIDAR is pipelined (the reading of tick k was measured at tick
-//!   k − `lag`), so the causal estimate at tick k is the prediction from
-//!   the filter state that includes the readings of ticks ≤ k;
+//! - the reading of tick k measured the height at tick k − `lag` (1 where
+//!   the firmware pipelines the LIDAR, 0 where it measures just before the
+//!   tick), so the causal estimate at tick k is the prediction from the
+//!   filter state that includes the readings of ticks ≤ k;
 //! - the surface is piecewise flat (floor, plate): an innovation beyond
 //!   [`STEP_SIGMAS`] standard deviations and [`STEP_MIN_M`] is a new surface
 //!   level; the height is then counted from it (the surface's elevation
@@ -201,7 +202,8 @@ fn update(x: &mut V3, p: &mut M3, i: usize, y: f64, r: f64) {
 
 /// Runs the filter and the smoother over a run's ticks. `lag`: ticks
 /// between a LIDAR measurement and the tick that reports it (1 for the
-/// firmware's pipelined read).
+/// firmware's pipelined read at 100 Hz and above, 0 below:
+/// `series::lidar_lag_ticks`).
 pub fn estimate(model: &NoiseModel, ticks: &[TickInput], tick_hz: f64, lag: usize) -> Result<LimitRun, LimitError> {
     if !(tick_hz > 0.0 && tick_hz.is_finite()) {
         return Err(LimitError::BadRate(tick_hz));

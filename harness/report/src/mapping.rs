@@ -28,7 +28,7 @@
 //! crossed" (gvi-1's lanes run along x and never cross the y edges).
 
 use crate::limit::LimitRun;
-use crate::series::{RunData, LIDAR_LAG_TICKS};
+use crate::series::RunData;
 use poda_vectors::scenario::Mission;
 use poda_vectors::trajectory::rotation_matrix;
 use poda_vectors::world::Aabb;
@@ -133,7 +133,7 @@ pub fn points(run: &RunData, limit: &LimitRun, source: Source) -> Vec<Point> {
     let mut out = Vec::new();
     for (j, m) in limit.measured_h.iter().enumerate() {
         // The reading of tick j + lag, measured at tick j.
-        let Some(reading) = run.ticks.get(j + LIDAR_LAG_TICKS) else { continue };
+        let Some(reading) = run.ticks.get(j + run.lidar_lag()) else { continue };
         if m.is_none() {
             continue;
         }

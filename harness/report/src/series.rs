@@ -2,9 +2,9 @@
 //!
 //! A tick's instant (vector time) is the time its frame's last byte left
 //! the USART minus the step's cycles (the sensors are read at the start
-//! of the step); the truth is interpolated linearly there. The LIDAR is
-//! pipelined: the reading a tick reports was measured one tick earlier
-//! ([`LIDAR_LAG_TICKS`]). The true height is the accuracy metrics' own
+//! of the step); the truth is interpolated linearly there. At 100 Hz and
+//! above the LIDAR is pipelined: the reading a tick reports was measured
+//! one tick earlier; below, just before the tick ([`lidar_lag_ticks`]). The true height is the accuracy metrics' own
 //! (`poda_runner::accuracy::Truth`: the world's surface below the LiDAR),
 //! so the limit and the firmware are compared on the same footing.
 
@@ -13,9 +13,18 @@ use poda_proto::Tick;
 use poda_vectors::scenario::Scenario;
 use poda_vectors::TruthSample;
 
-/// Ticks between the LIDAR measurement and the tick frame that reports it
-/// (the firmware reads the measurement started by the tick before).
-pub const LIDAR_LAG_TICKS: usize = 1;
+/// Ticks between the LIDAR measurement and the tick frame that reports it:
+/// at 100 Hz and above the firmware reads the measurement started by the
+/// read of the tick before (1); below it starts the measurement 12 ms
+/// before the tick that reads it (0: the height ~7.5 ms before the tick;
+/// firmware/src/drivers/lidar_lite_v3.c, PRE_TICK_MS).
+pub fn lidar_lag_ticks(tick_hz: f64) -> usize {
+    if tick_hz < 100.0 {
+        0
+    } else {
+        1
+    }
+}
 /// Ticks left out of the limit comparison: none, so the firmware's RMS is
 /// over the same ticks as its accuracy metrics (`fused_h.rms`).
 pub const SETTLE_TICKS: usize = 0;
@@ -180,7 +189,7 @@ impl RunData {
             truth.iter().map(|s| s.as_ref().and_then(truth_height)).collect()
         };
         let truth_h_measured =
-            (0..truth_h.len()).map(|k| k.checked_sub(LIDAR_LAG_TICKS).and_then(|j| truth_h[j])).collect();
+            (0..truth_h.len()).map(|k| k.checked_sub(self.lidar_lag()).and_then(|j| truth_h[j])).collect();
         Series { t, truth, truth_h, truth_h_measured }
     }
 
@@ -196,7 +205,12 @@ impl RunData {
             Err(e) => return Some(Err(e)),
         };
         let inputs: Vec<TickInput> = self.ticks.iter().map(|(_, t)| TickInput::of_tick(t)).collect();
-        Some(limit::estimate(&model, &inputs, self.tick_hz, LIDAR_LAG_TICKS))
+        Some(limit::estimate(&model, &inputs, self.tick_hz, self.lidar_lag()))
+    }
+
+    /// [`lidar_lag_ticks`] at this run's tick rate.
+    pub fn lidar_lag(&self) -> usize {
+        lidar_lag_ticks(self.tick_hz)
     }
 
     /// The firmware's fused-height RMS beside the limit's (None without

@@ -30,7 +30,7 @@ pub const CAL6_SETTLE: u16 = 10;
 /// A LiDAR station: the truth (or the vehicle) still for at least this long.
 pub const MIN_STATION_S: f64 = 3.0;
 /// Readings of a station's first second are not used (the move just ended;
-/// the LIDAR's measurement is pipelined by one tick).
+/// the LIDAR reading of a tick was measured up to a tick before it).
 pub const STATION_SETTLE_S: f64 = 1.0;
 /// The LIDAR-Lite's "no measurement" value, cm.
 pub const LIDAR_INVALID_CM: u16 = crate::models::LIDAR_INVALID_CM;
