@@ -57,7 +57,7 @@ misses = 0
 /// (docs/accuracy.md "Other seeds"): gvi-3 at seed 4, whose ground station
 /// is over issue 8's 2 cm with that seed's noise (the bound set on seed 1
 /// was 2 cm, and failed there) but within 1.5x of the causal limit filter
-/// at that station, which is what the station bound now asks.
+/// at that station (the station bound asks 2x and 3.5 cm).
 #[test]
 fn a_committed_scenario_meets_its_envelope_at_another_seed() {
     let s = poda_vectors::scenario::find("gvi-3").unwrap();
