@@ -11,6 +11,22 @@ static volatile uint16_t cyc_hi;
 static volatile uint32_t tick_count;
 static volatile uint32_t tick_stamp;
 static volatile uint8_t ticks_pending;
+
+/* SLEEP (idle) until cond holds, with SE kept set between wakes (the CPU
+ * wakes once per telemetry byte, the UDRE interrupt: a check and a SLEEP a
+ * wake); cond is tested with interrupts off, and they stay off when it
+ * holds. wait_tick and wait_pre_tick. */
+#define SLEEP_UNTIL(cond) \
+    do { \
+        sleep_enable(); \
+        for (;;) { \
+            cli(); \
+            if (cond) \
+                break; \
+            sei(); /* the instruction after SEI runs before any interrupt */ \
+            sleep_cpu(); \
+        } \
+    } while (0)
 #ifdef PRE_TICK_MS
 #define PRE_TICK_COUNTS (PRE_TICK_MS * (F_CPU / 64UL / 1000UL))
 #if PRE_TICK_COUNTS >= F_CPU / 64UL / TICK_HZ
@@ -103,14 +119,7 @@ ISR(TIMER1_COMPB_vect)
 
 uint8_t wait_pre_tick(void)
 {
-    sleep_enable();
-    for (;;) {
-        cli();
-        if (pre_tick_due || ticks_pending)
-            break;
-        sei(); /* the instruction after SEI runs before any interrupt */
-        sleep_cpu();
-    }
+    SLEEP_UNTIL(pre_tick_due || ticks_pending);
     uint8_t came = pre_tick_due && !ticks_pending;
     pre_tick_due = 0;
     sei();
@@ -153,18 +162,9 @@ void idle_ms(uint16_t ms)
         idle_until_interrupt();
 }
 
-/* Between ticks the CPU wakes once per telemetry byte (the UDRE
- * interrupt): the loop keeps SE set and costs a check and a SLEEP a wake. */
 void wait_tick(void)
 {
-    sleep_enable();
-    for (;;) {
-        cli();
-        if (ticks_pending)
-            break;
-        sei(); /* the instruction after SEI runs before any interrupt */
-        sleep_cpu();
-    }
+    SLEEP_UNTIL(ticks_pending);
     sei();
     sleep_disable();
 }

@@ -4,7 +4,8 @@
 //! the USART minus the step's cycles (the sensors are read at the start
 //! of the step); the truth is interpolated linearly there. At 100 Hz and
 //! above the LIDAR is pipelined: the reading a tick reports was measured
-//! one tick earlier; below, just before the tick ([`lidar_lag_ticks`]). The true height is the accuracy metrics' own
+//! one tick earlier; below, just before the tick ([`lidar_lag_ticks`]).
+//! The true height is the accuracy metrics' own
 //! (`poda_runner::accuracy::Truth`: the world's surface below the LiDAR),
 //! so the limit and the firmware are compared on the same footing.
 
